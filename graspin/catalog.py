@@ -1,0 +1,56 @@
+"""Hands that graspin can open by name, offline: example-robot-data's and the URDFs it ships.
+
+example-robot-data 6.x is data only; its URDFs are found among the installed package's files.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import importlib.resources
+from pathlib import Path
+
+from graspin.exceptions import UnknownNameError, URDFError
+
+# name -> (source, path): source "erd" is relative to example-robot-data's robots/ folder,
+# "graspin" names a file in the project's urdf/ folder (installed as graspin.urdf).
+EXAMPLE_HANDS: dict[str, tuple[str, str]] = {
+    "allegro_left": ("erd", "allegro_hand_description/urdf/allegro_left_hand.urdf"),
+    "allegro_right": ("erd", "allegro_hand_description/urdf/allegro_right_hand.urdf"),
+    "finger_edu": ("erd", "finger_edu_description/robots/finger_edu.urdf"),
+    "seed_two_finger": ("graspin", "seed_two_finger.urdf"),
+}
+
+
+def example_hands() -> list[str]:
+    """Names accepted by :func:`example_hand_path` and ``Hand.from_example``."""
+    return sorted(EXAMPLE_HANDS)
+
+
+def example_hand_path(name: str) -> Path:
+    """Path of the URDF of the example hand ``name`` (see :func:`example_hands`)."""
+    if name not in EXAMPLE_HANDS:
+        raise UnknownNameError("example hand", name, example_hands())
+    source, relative = EXAMPLE_HANDS[name]
+    path = _erd_robots() / relative if source == "erd" else _bundled(relative)
+    if not path.is_file():
+        raise URDFError(f"example hand {name!r}: expected its URDF at {path}, which is missing")
+    return path
+
+
+def _bundled(relative: str) -> Path:
+    return Path(str(importlib.resources.files("graspin.urdf").joinpath(relative)))
+
+
+def _erd_robots() -> Path:
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise URDFError(
+            "example-robot-data is not installed; install it with `pip install example-robot-data`"
+        ) from exc
+    for file in dist.files or ():
+        parts = Path(str(file)).parts
+        if "robots" in parts and parts[-1].endswith(".urdf"):
+            index = parts.index("robots")
+            return Path(str(dist.locate_file(Path(*parts[: index + 1]))))
+    raise URDFError("example-robot-data is installed but ships no robots/ folder of URDFs")

@@ -1,0 +1,69 @@
+"""Errors and warnings raised by graspin.
+
+Every error derives from :class:`GraspinError`; each carries the offending value and says what was
+expected, so that the CLI can print it as one line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class GraspinError(Exception):
+    """Base class of every error raised by graspin."""
+
+
+class InvalidInputError(GraspinError, ValueError):
+    """A user-supplied value has the wrong shape, sign or content."""
+
+
+class URDFError(GraspinError):
+    """A URDF file does not exist, does not parse, or describes a hand graspin cannot use."""
+
+
+class UnknownNameError(GraspinError, KeyError):
+    """A link, joint, finger or example hand name that does not exist.
+
+    Attributes:
+        kind: what was looked up ("link", "joint", "example hand", ...).
+        name: the name given.
+        known: the names that exist.
+    """
+
+    def __init__(self, kind: str, name: str, known: Iterable[str]):
+        self.kind = kind
+        self.name = name
+        self.known = tuple(known)
+        super().__init__(f"unknown {kind} {name!r}; expected one of: {', '.join(self.known)}")
+
+    def __str__(self) -> str:
+        # KeyError would print the repr of the message; keep it readable.
+        return self.args[0]
+
+
+class SingularGraspError(GraspinError):
+    """The linearised grasp equations are singular (e.g. a finger at a singular configuration)."""
+
+
+class UnbalancedForcesError(GraspinError):
+    """Contact forces and external wrench do not balance.
+
+    Attributes:
+        residual: the net wrench [N; N·m] left over, of shape (6,).
+    """
+
+    def __init__(self, message: str, residual):
+        self.residual = residual
+        super().__init__(message)
+
+
+class ConvergenceError(GraspinError):
+    """An iterative solver (quasi-static Newton, QP) did not converge."""
+
+
+class InfeasibleError(GraspinError):
+    """An optimisation problem (e.g. internal-force selection) has no solution."""
+
+
+class GraspinWarning(UserWarning):
+    """A soft problem with the input: results are computed but may not mean what you expect."""

@@ -1,0 +1,279 @@
+"""A grasp: a hand at a configuration, its contacts with the object, and its joint servos.
+
+Conventions (README, "Conventions"): SI units; twists and wrenches [linear; angular]; W is the
+wrench the hand applies to the object, [force; moment about O], world (base) axes; the object
+frame O has base-aligned axes.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from collections.abc import Sequence
+from functools import cached_property
+
+import numpy as np
+import pinocchio as pin
+
+from graspin.contact import Contact
+from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
+from graspin.hand import Hand
+from graspin.spatial import wrench_transform
+from graspin.validation import finite_array, readonly, spd_matrix
+
+logger = logging.getLogger(__name__)
+
+#: A contact point farther than this from its link's geometry chain draws a warning [m].
+GEOMETRY_TOLERANCE = 0.02
+
+
+class Grasp:
+    """A hand holding an object through contacts, with joint servos of stiffness Kq.
+
+    Args:
+        hand: the hand.
+        q: joint configuration, shape (nq,).
+        contacts: the contacts, in order; their components fill the columns of :attr:`G`.
+        joint_stiffness: servo stiffness Kq: a scalar, a per-joint vector (nv) or an nv×nv
+            symmetric positive-definite matrix [N·m/rad for revolute, N/m for prismatic joints].
+        object_origin: origin O of the object frame [m], shape (3,); default: the centroid of
+            the contact points.
+
+    Attributes:
+        G: grasp matrix of shape (6, nc): W = G @ f for contact forces f (finger on object,
+            contact-frame components, contact after contact, forces before moments).
+        J: hand Jacobian of shape (nc, nv): the transmitted contact-frame velocity components of
+            the fingers, J = [M] @ J_contact_frame(LOCAL), from Pinocchio frame Jacobians.
+        joint_stiffness: Kq of shape (nv, nv).
+    """
+
+    def __init__(
+        self,
+        hand: Hand,
+        q,
+        contacts: Sequence[Contact],
+        *,
+        joint_stiffness,
+        object_origin=None,
+    ):
+        if not isinstance(hand, Hand):
+            raise InvalidInputError(f"hand must be a graspin.Hand, got {hand!r}")
+        self.hand = hand
+        self.q = readonly(finite_array("joint configuration q", q, (hand.nq,)))
+        contacts = tuple(contacts)
+        if not contacts:
+            raise InvalidInputError("a grasp needs at least one contact, got none")
+        for c in contacts:
+            if not isinstance(c, Contact):
+                raise InvalidInputError(f"contacts must be graspin.Contact objects, got {c!r}")
+        self.contacts = contacts
+        self.joint_stiffness = readonly(
+            spd_matrix("joint_stiffness", joint_stiffness, hand.nv, "N·m/rad, N/m")
+        )
+        if object_origin is None:
+            object_origin = np.mean([c.point for c in contacts], axis=0)
+        self.object_origin = readonly(finite_array("object_origin", object_origin, (3,)))
+
+        sizes = [c.size for c in contacts]
+        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self.slices = tuple(slice(int(a), int(b)) for a, b in zip(offsets[:-1], offsets[1:]))
+        self.nc = int(offsets[-1])
+
+        self.model, self.frame_ids = self._add_contact_frames()
+        self.data = self.model.createData()
+        pin.computeJointJacobians(self.model, self.data, self.q)
+        pin.updateFramePlacements(self.model, self.data)
+        # (k, 6, nv) frame Jacobians at the contact points, base-aligned axes
+        self.frame_jacobians = readonly(
+            np.stack(
+                [
+                    pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+                    for fid in self.frame_ids
+                ]
+            )
+        )
+        self.G = readonly(self._grasp_matrix())
+        self.J = readonly(self._hand_jacobian())
+
+    # -- construction -----------------------------------------------------------------------
+    def _add_contact_frames(self):
+        model = pin.Model(self.hand.model)
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, self.q)
+        frame_ids = []
+        for i, c in enumerate(self.contacts):
+            link_id = self.hand.link_frame_id(c.link)
+            link = model.frames[link_id]
+            oMl = data.oMf[link_id]
+            oMc = pin.SE3(np.asarray(c.rotation), np.asarray(c.point))
+            lMc = oMl.actInv(oMc)
+            distance = self.hand.geometry_distance(c.link, lMc.translation)
+            if distance > GEOMETRY_TOLERANCE:
+                warnings.warn(
+                    f"contact {i} at {c.point.tolist()} is {distance:.3g} m from the geometry "
+                    f"of link {c.link!r} at this configuration (expected within "
+                    f"{GEOMETRY_TOLERANCE} m); is it on the right link?",
+                    GraspinWarning,
+                    stacklevel=4,
+                )
+            frame = pin.Frame(
+                f"graspin_contact_{i}",
+                link.parentJoint,
+                link_id,
+                link.placement * lMc,
+                pin.FrameType.OP_FRAME,
+            )
+            frame_ids.append(model.addFrame(frame, False))
+        return model, tuple(frame_ids)
+
+    def _grasp_matrix(self) -> np.ndarray:
+        blocks = [
+            wrench_transform(c.rotation, c.point - self.object_origin) @ c.model.selection.T
+            for c in self.contacts
+        ]
+        return np.hstack(blocks)
+
+    def _hand_jacobian(self) -> np.ndarray:
+        rows = []
+        for c, Jf in zip(self.contacts, self.frame_jacobians):
+            R = c.rotation
+            local = np.vstack([R.T @ Jf[:3], R.T @ Jf[3:]])
+            rows.append(c.model.selection @ local)
+        return np.vstack(rows)
+
+    # -- derived data -----------------------------------------------------------------------
+    @cached_property
+    def compliance(self) -> np.ndarray:
+        """Block-diagonal contact compliance [Kc]⁻¹ of shape (nc, nc); zero blocks are rigid."""
+        C = np.zeros((self.nc, self.nc))
+        for c, s in zip(self.contacts, self.slices):
+            C[s, s] = c.model.compliance()
+        return readonly(C)
+
+    @cached_property
+    def rigid_components(self) -> np.ndarray:
+        """Boolean mask of shape (nc,): the components of rigid contacts."""
+        mask = np.zeros(self.nc, dtype=bool)
+        for c, s in zip(self.contacts, self.slices):
+            mask[s] = c.model.is_rigid
+        return readonly(mask)
+
+    @cached_property
+    def kinematic_hessians(self) -> np.ndarray:
+        """Frame kinematic Hessians of the contact frames, shape (k, 6, nv, nv).
+
+        H[i, :, a, b] = ∂J_i[:, a]/∂q_b, base-aligned axes (LOCAL_WORLD_ALIGNED).
+        """
+        pin.computeJointKinematicHessians(self.model, self.data, self.q)
+        hessians = []
+        for fid in self.frame_ids:
+            H = pin.getFrameKinematicHessian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+            # pin 4.1 hands back Eigen's column-major buffer under a C-ordered header; checked
+            # against finite differences in tests/test_grasp.py.
+            hessians.append(H.reshape(-1).reshape(H.shape, order="F"))
+        return readonly(np.stack(hessians))
+
+    @property
+    def arms(self) -> np.ndarray:
+        """Vectors from O to each contact point [m], shape (k, 3)."""
+        return np.array([c.point - self.object_origin for c in self.contacts])
+
+    @property
+    def link_size(self) -> float:
+        """A length scale of the grasp [m]: the largest distance from O to a contact (≥ 1 mm)."""
+        return max(float(np.max(np.linalg.norm(self.arms, axis=1))), 1e-3)
+
+    # -- forces -----------------------------------------------------------------------------
+    def contact_forces(self, forces, *, external_wrench=None, balance_tol: float = 1e-6):
+        """Check contact forces (shape (nc,)) against the grasp: length, balance and pressing.
+
+        The forces with ``external_wrench`` (applied to the object by the world, [N; N·m] about
+        O) must sum to zero: ‖G f + W_ext‖ ≤ balance_tol · scale, with scale the sum of the
+        force magnitudes (times the grasp size for moments). The n component of a pressing
+        force is negative (n is the object's outward normal; f_n = −f·n ≥ 0). A contact pulling
+        instead of pressing (f_n < 0) draws a GraspinWarning: the linearisation treats it as
+        bilateral.
+
+        Returns:
+            The forces as a read-only array of shape (nc,).
+
+        Raises:
+            InvalidInputError: wrong length or NaN.
+            UnbalancedForcesError: the net wrench is not zero; it gives the residual.
+        """
+        f = finite_array("contact forces", forces)
+        if f.shape != (self.nc,):
+            raise InvalidInputError(
+                f"contact forces must have {self.nc} components (the columns of grasp.G: "
+                f"{self.component_labels()}), got shape {f.shape}"
+            )
+        w_ext = np.zeros(6) if external_wrench is None else finite_array(
+            "external_wrench", external_wrench, (6,)
+        )
+        residual = self.G @ f + w_ext
+        scale_f = float(np.abs(f).sum() + np.abs(w_ext[:3]).sum())
+        scale_m = scale_f * self.link_size + float(np.abs(w_ext[3:]).sum())
+        if (
+            np.linalg.norm(residual[:3]) > balance_tol * max(scale_f, 1e-300)
+            or np.linalg.norm(residual[3:]) > balance_tol * max(scale_m, 1e-300)
+        ):
+            raise UnbalancedForcesError(
+                "contact forces do not balance the object: net wrench G f + W_ext = "
+                f"{np.array2string(residual, precision=4)} [N; N·m], expected zero within "
+                f"{balance_tol:g} relative",
+                residual,
+            )
+        for i, (c, s) in enumerate(zip(self.contacts, self.slices)):
+            normal_force = -f[s][2]  # f_n = −f·n: the frame's n is the object's outward normal
+            if normal_force < -balance_tol * max(scale_f, 1e-300):
+                warnings.warn(
+                    f"contact {i} on {c.link!r} pulls the object (f_n = {normal_force:.6g} N "
+                    "< 0); it is treated as a bilateral contact",
+                    GraspinWarning,
+                    stacklevel=3,
+                )
+        return readonly(f)
+
+    def wrench(self, forces) -> np.ndarray:
+        """W = G f [N; N·m], the wrench the contact forces apply to the object about O."""
+        return self.G @ finite_array("contact forces", forces, (self.nc,))
+
+    def joint_torques(self, forces) -> np.ndarray:
+        """τ = Jᵗ f [N·m or N], the joint torques that hold the contact forces f, shape (nv,)."""
+        return self.J.T @ finite_array("contact forces", forces, (self.nc,))
+
+    def component_labels(self) -> list[str]:
+        """A label per column of G, e.g. 'c0.f_n'."""
+        return [
+            f"c{i}.{name}"
+            for i, c in enumerate(self.contacts)
+            for name in c.model.component_names
+        ]
+
+    # -- stiffness ---------------------------------------------------------------------------
+    def stiffness(self, forces=None, *, external_wrench=None, balance_tol: float = 1e-6):
+        """The grasp stiffness K = −∂W/∂δx at the given contact forces.
+
+        Args:
+            forces: contact forces of shape (nc,) (see :attr:`G`), or None for none.
+            external_wrench: the wrench the world applies to the object [N; N·m about O];
+                the forces must balance it.
+            balance_tol: relative tolerance of the balance check.
+
+        Returns:
+            A :class:`graspin.GraspStiffness`.
+        """
+        from graspin.stiffness import grasp_stiffness
+
+        f = None
+        if forces is not None:
+            f = self.contact_forces(
+                forces, external_wrench=external_wrench, balance_tol=balance_tol
+            )
+        elif external_wrench is not None:
+            raise InvalidInputError("an external_wrench needs contact forces that balance it")
+        return grasp_stiffness(self, f)
+
+    def __repr__(self) -> str:
+        links = [c.link for c in self.contacts]
+        return f"Grasp({self.hand!r}, contacts={links}, nc={self.nc})"

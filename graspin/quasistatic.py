@@ -1,0 +1,218 @@
+"""Nonlinear quasi-static solver: displace the object by a finite twist, re-solve the fingers.
+
+The joint servos are springs Kq about a reference q_ref preloaded so that the grasp configuration
+q₀ holds the given contact forces λ₀: Kq (q_ref ⊖ q₀) = J(q₀)ᵗ λ₀. For an object displaced by
+δx = [δp; θ] (O moves by δp, the object turns by exp([θ]×) about O) Newton's method solves
+
+    Kq (q ⊖ q_ref) + Aq(q, x)ᵗ λ = 0,        ζ(q, x) − [Kc]⁻¹ (λ − λ₀) = 0,
+
+for q and λ, with ζ the transmitted contact displacements of :mod:`graspin.geometric` computed
+exactly from Pinocchio placements and frame Jacobians. Only first derivatives enter the
+equations, so central differences of the returned wrench are an independent check of the
+stiffness, which uses second derivatives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from graspin.exceptions import ConvergenceError, InvalidInputError
+from graspin.spatial import skew, so3_exp
+from graspin.validation import finite_array, readonly
+
+
+@dataclass(frozen=True)
+class QuasiStaticResult:
+    """Equilibrium of the grasp with the object displaced.
+
+    Attributes:
+        wrench: W, the wrench the hand applies to the object [N; N·m about the displaced O] (6,).
+        q: the joint configuration (nq,).
+        forces: the contact forces (nc,), components in the fingers' contact frames.
+        iterations: Newton iterations used.
+        residual: the final scaled residual norm (dimensionless).
+    """
+
+    wrench: np.ndarray
+    q: np.ndarray
+    forces: np.ndarray
+    iterations: int
+    residual: float
+
+
+class QuasiStaticSolver:
+    """Re-solves the equilibrium of a preloaded grasp for finite object displacements.
+
+    Args:
+        grasp: the grasp.
+        forces: the contact forces λ₀ (nc,) at the grasp configuration, or None for zero.
+        external_wrench: optional external wrench [N; N·m about O] that ``forces`` balance.
+    """
+
+    def __init__(self, grasp, forces=None, *, external_wrench=None):
+        self.grasp = grasp
+        if forces is None:
+            self.forces0 = np.zeros(grasp.nc)
+        else:
+            self.forces0 = np.array(
+                grasp.contact_forces(forces, external_wrench=external_wrench)
+            )
+        self._model, self._data = grasp.model, grasp.model.createData()
+        Kq = grasp.joint_stiffness
+        self._q_ref = pin.integrate(
+            self._model, grasp.q, np.linalg.solve(Kq, grasp.J.T @ self.forces0)
+        )
+        self._torque_scale = max(float(np.abs(grasp.J.T @ self.forces0).max()), 1e-12) + float(
+            np.abs(Kq).max()
+        ) * 1e-6
+        self._length_scale = grasp.link_size
+
+    def solve(self, twist, *, max_iter: int = 60, tol: float = 1e-13) -> QuasiStaticResult:
+        """Equilibrium with the object displaced by ``twist`` = [δp; θ] [m; rad], shape (6,).
+
+        Raises:
+            ConvergenceError: Newton's method did not reach the tolerance (the displacement is
+                too large, or moves the object along a rigidly blocked direction).
+        """
+        twist = finite_array("object twist", twist, (6,))
+        g = self.grasp
+        origin = g.object_origin + twist[:3]
+        R_obj = so3_exp(twist[3:])
+        p_obj = origin + (np.array([c.point for c in g.contacts]) - g.object_origin) @ R_obj.T
+        R_objc = np.einsum("ab,kbc->kac", R_obj, np.stack([c.rotation for c in g.contacts]))
+        q, lam = np.array(g.q), self.forces0.copy()
+        best = np.inf
+        for iteration in range(1, max_iter + 1):
+            E, jac, _ = self._equations(q, lam, p_obj, R_objc, origin, need_jacobian=True)
+            norm = self._scaled_norm(E)
+            if norm < tol or (iteration > 3 and norm >= 0.5 * best and norm < 1e3 * tol):
+                break
+            best = min(best, norm)
+            step = np.linalg.lstsq(jac, -E, rcond=None)[0]
+            q, lam = self._line_search(q, lam, step, norm, p_obj, R_objc, origin)
+        E, _, wrench = self._equations(q, lam, p_obj, R_objc, origin, need_jacobian=False)
+        norm = self._scaled_norm(E)
+        if not norm < 1e3 * tol:
+            raise ConvergenceError(
+                f"quasi-static solve for twist {twist.tolist()} did not converge: scaled "
+                f"residual {norm:.3g} after {iteration} iterations (expected < {1e3 * tol:g}); "
+                "the motion may be too large or rigidly blocked"
+            )
+        return QuasiStaticResult(
+            wrench=readonly(wrench),
+            q=readonly(q),
+            forces=readonly(lam),
+            iterations=iteration,
+            residual=norm,
+        )
+
+    def wrench_jacobian(self, directions=None, step: float | None = None) -> np.ndarray:
+        """Central-difference estimate of K = −∂W/∂δx from :meth:`solve`.
+
+        Args:
+            directions: twists (6, k) to differentiate along; default the identity (all of K).
+                Rigidly blocked directions cannot be solved for: leave them out.
+            step: length of the step [m; rad times the grasp size]; default 1e-5 times the
+                grasp size.
+
+        Returns:
+            −∂W/∂δx @ directions, of shape (6, k).
+        """
+        D = np.eye(6) if directions is None else finite_array("directions", directions)
+        if D.ndim != 2 or D.shape[0] != 6:
+            raise InvalidInputError(f"directions must have shape (6, k), got {D.shape}")
+        h = 1e-5 * self._length_scale if step is None else float(step)
+        # ‖d·scale‖ is about how far a unit twist d moves the contacts [m]
+        scale = np.concatenate([np.ones(3), np.full(3, self._length_scale)])
+        columns = []
+        for d in D.T:
+            t = h / max(np.linalg.norm(d * scale), 1e-300)
+            e = t * d
+            plus, minus = self.solve(e).wrench, self.solve(-e).wrench
+            columns.append(-(plus - minus) / (2 * t))
+        return np.column_stack(columns)
+
+    # -- equations ---------------------------------------------------------------------------
+    def _scaled_norm(self, E) -> float:
+        nv = self.grasp.hand.nv
+        return float(
+            np.hypot(
+                np.linalg.norm(E[:nv]) / self._torque_scale,
+                np.linalg.norm(E[nv:]) / self._length_scale,
+            )
+        )
+
+    def _line_search(self, q, lam, step, norm, p_obj, R_objc, origin):
+        nv = self.grasp.hand.nv
+        alpha = 1.0
+        for _ in range(30):
+            q_new = pin.integrate(self._model, q, alpha * step[:nv])
+            lam_new = lam + alpha * step[nv:]
+            E, _, _ = self._equations(q_new, lam_new, p_obj, R_objc, origin, need_jacobian=False)
+            if self._scaled_norm(E) < norm or alpha < 1e-6:
+                return q_new, lam_new
+            alpha *= 0.5
+        return q_new, lam_new
+
+    def _equations(self, q, lam, p_obj, R_objc, origin, *, need_jacobian):
+        g, model, data = self.grasp, self._model, self._data
+        nv = g.hand.nv
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        E1 = g.joint_stiffness @ pin.difference(model, self._q_ref, q)
+        E2 = np.zeros(g.nc)
+        Aq = np.zeros((g.nc, nv))
+        force, moment = np.zeros(3), np.zeros(3)
+        full = np.zeros(6)
+        for i, (c, s, fid) in enumerate(zip(g.contacts, g.slices, g.frame_ids)):
+            placement = data.oMf[fid]
+            R_f, p_f = placement.rotation, placement.translation
+            Jf = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            u = p_f - p_obj[i]
+            R_rel = R_objc[i].T @ R_f
+            Jlog = pin.Jlog3(R_rel)
+            zeta = np.concatenate([R_f.T @ u, pin.log3(R_rel)])
+            dzeta = np.vstack([R_f.T @ (Jf[:3] + skew(u) @ Jf[3:]), Jlog @ R_f.T @ Jf[3:]])
+            M = c.model.selection
+            E2[s] = M @ zeta - c.model.compliance() @ (lam[s] - self.forces0[s])
+            Aq[s] = M @ dzeta
+            full[:] = 0.0
+            full[list(c.model.indices)] = lam[s]
+            f = R_f @ full[:3]
+            force += f
+            moment += np.cross(p_obj[i] - origin, f) + R_f @ (Jlog.T @ full[3:])
+        E1 += Aq.T @ lam
+        E = np.concatenate([E1, E2])
+        jac = None
+        if need_jacobian:
+            jac = np.zeros((nv + g.nc, nv + g.nc))
+            jac[:nv, :nv] = g.joint_stiffness + self._finger_geometric(q, lam)
+            jac[:nv, nv:] = Aq.T
+            jac[nv:, :nv] = Aq
+            jac[nv:, nv:] = -g.compliance
+        return E, jac, np.concatenate([force, moment])
+
+    def _finger_geometric(self, q, lam):
+        """Finger-side geometric stiffness at q (the grasp-configuration formula; exact there).
+
+        Newton only needs a good Jacobian: its fixed point is set by the exact equations.
+        """
+        g, model, data = self.grasp, self._model, self._data
+        pin.computeJointKinematicHessians(model, data, q)
+        total = np.zeros((g.hand.nv, g.hand.nv))
+        full = np.zeros(6)
+        for c, s, fid in zip(g.contacts, g.slices, g.frame_ids):
+            R_f = data.oMf[fid].rotation
+            full[:] = 0.0
+            full[list(c.model.indices)] = lam[s]
+            f, m = R_f @ full[:3], R_f @ full[3:]
+            H = pin.getFrameKinematicHessian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            H = H.reshape(-1).reshape(H.shape, order="F")
+            Jf = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            T = np.einsum("a,aij->ij", f, H[:3]) + np.einsum("a,aij->ij", m, H[3:])
+            X = Jf[3:].T @ skew(f) @ Jf[:3]
+            total += 0.5 * (T + T.T) + X + X.T
+        return total

@@ -1,0 +1,236 @@
+"""Grasp stiffness: the Schur complement of the linearised grasp equations, and its analysis.
+
+The linearised equations in the finger motion δq, the contact-force change δλ and the object
+twist δx = [δp; δθ] (world axes, about O) are
+
+    [L_qq  Aqᵗ] [δq]     [L_qx]                                [δq]
+    [Aq   −C  ] [δλ] = − [Ax  ] δx,      δW = −L_xx δx − [L_xq  Axᵗ] [δλ],
+
+with Aq = J, Ax = −Gᵗ, C = [Kc]⁻¹ (zero for rigid contacts), L_qq = Kq + geometric terms and
+L_xq, L_xx the geometric terms of :mod:`graspin.geometric`. So
+
+    K = −∂W/∂δx = L_xx − [L_xq  Axᵗ] [[L_qq, Aqᵗ], [Aq, −C]]⁻¹ [L_qx; Ax],
+
+which at zero force is the structural stiffness G (Kc⁻¹ + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ. Rigid contacts whose
+rows of J are dependent (over-determined fingers) block some object motions rigidly: those rows
+are compressed to an independent set first, and K is the stiffness on the motions they allow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from graspin.exceptions import SingularGraspError
+from graspin.validation import readonly
+
+#: Relative tolerance for ranks and for zero eigenvalues.
+RANK_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class GraspStiffness:
+    """The stiffness of a grasp about the object origin O, and what follows from it.
+
+    K = −∂W/∂δx (6×6) for the object twist δx = [δp; δθ] [m; rad] and the wrench W the hand
+    applies to the object [N; N·m about O]; blocks in N/m, N (per rad, and per m for the moment
+    rows) and N·m/rad. The seed's [Kb] is −K.
+
+    K is the stiffness on the motions the hand allows: motions in :attr:`rigid` are blocked
+    rigidly (infinite stiffness) and K is zero along them. Motions in :attr:`free` move no
+    contact; K along them holds only geometric terms, zero when no external load acts.
+
+    Attributes:
+        K: the full stiffness (6, 6), K = K_structural + K_geometric.
+        K_structural: the stiffness at zero contact force, G (Kc⁻¹ + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ (6, 6).
+        K_geometric: what the contact forces add (6, 6): force directions, moment arms and
+            finger Jacobians changing with the motion, including their coupling through the
+            finger equilibrium. Zero when no forces are given.
+        rigid: orthonormal basis (6, r) of the rigidly blocked object motions.
+        free: orthonormal basis (6, k) of the object motions that move no contact.
+        modes: orthonormal basis (6, m) of the other motions: the eigenvectors of the
+            symmetric part of K there, by ascending eigenvalue (the principal directions).
+        eigenvalues: the eigenvalues (m,) belonging to ``modes`` (mixed units, see above).
+        is_stable: True when K's symmetric part is positive definite on ``modes``.
+        unstable_modes: the modes (6, u) of negative stiffness.
+        critical_load: factor by which the forces can be scaled before the grasp loses
+            stability (the smallest α > 0 making K at α·forces singular on ``modes``);
+            inf when no force, however large, destabilises it.
+        origin: the object origin O [m] (3,).
+        forces: the contact forces used (nc,), or None.
+    """
+
+    K: np.ndarray
+    K_structural: np.ndarray
+    K_geometric: np.ndarray
+    rigid: np.ndarray
+    free: np.ndarray
+    modes: np.ndarray
+    eigenvalues: np.ndarray
+    is_stable: bool
+    unstable_modes: np.ndarray
+    critical_load: float
+    origin: np.ndarray
+    forces: np.ndarray | None
+
+    @property
+    def compliance(self) -> np.ndarray:
+        """K's inverse on ``modes``, zero on ``rigid`` and ``free`` (6, 6) [m/N, rad/(N·m)].
+
+        Raises:
+            SingularGraspError: K is singular on ``modes`` (the grasp is at a stability limit).
+        """
+        Kmm = self.modes.T @ self.K @ self.modes
+        try:
+            inner = np.linalg.solve(Kmm, self.modes.T)
+        except np.linalg.LinAlgError as exc:
+            raise SingularGraspError("K is singular on the resisted motions") from exc
+        return self.modes @ inner
+
+
+@dataclass(frozen=True)
+class _Constraints:
+    """The independent linearised contact constraints and the motions they allow."""
+
+    Aq: np.ndarray  # (nr, nv)
+    Ax: np.ndarray  # (nr, 6)
+    C: np.ndarray  # (nr, nr)
+    rigid: np.ndarray  # (6, r)
+    feasible: np.ndarray  # (6, 6 - r)
+
+
+def grasp_stiffness(grasp, forces: np.ndarray | None) -> GraspStiffness:
+    """Assemble and analyse the stiffness of ``grasp`` at contact ``forces`` (nc,) or None."""
+    from graspin.geometric import geometric_terms
+
+    cons = _constraints(grasp.J, -grasp.G.T, grasp.compliance, grasp.rigid_components)
+    Kq = grasp.joint_stiffness
+    nv = Kq.shape[0]
+    zero_xq, zero_xx = np.zeros((6, nv)), np.zeros((6, 6))
+    K_s = _schur(zero_xx, zero_xq, Kq, cons, cons.feasible)
+    free = _null_space(grasp.G.T)
+    modes_basis = _complement(np.hstack([cons.rigid, free]))
+
+    loaded = forces is not None and np.any(forces != 0)
+    if loaded:
+        Gqq, Gxq, Gxx = geometric_terms(grasp, forces)
+        K = _schur(Gxx, Gxq, Kq + Gqq, cons, cons.feasible)
+        critical = _critical_load((Gxx, Gxq, Gqq), Kq, cons, modes_basis)
+    else:
+        K, critical = K_s, np.inf
+
+    sym = 0.5 * (K + K.T)
+    eigenvalues, vectors = np.linalg.eigh(modes_basis.T @ sym @ modes_basis)
+    modes = modes_basis @ vectors
+    scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), 1e-300)
+    tol = RANK_TOL * scale
+    unstable = modes[:, eigenvalues < -tol]
+    is_stable = bool(eigenvalues.size == 0 or eigenvalues[0] > tol)
+    return GraspStiffness(
+        K=readonly(K),
+        K_structural=readonly(K_s),
+        K_geometric=readonly(K - K_s),
+        rigid=readonly(cons.rigid),
+        free=readonly(free),
+        modes=readonly(modes),
+        eigenvalues=readonly(eigenvalues),
+        is_stable=is_stable,
+        unstable_modes=readonly(unstable),
+        critical_load=float(critical),
+        origin=readonly(np.array(grasp.object_origin)),
+        forces=None if forces is None else readonly(np.array(forces)),
+    )
+
+
+def _constraints(Aq, Ax, C, rigid_mask) -> _Constraints:
+    """Compress dependent rigid rows; find the object motions rigid contacts block."""
+    if not rigid_mask.any():
+        return _Constraints(Aq, Ax, C, np.zeros((6, 0)), np.eye(6))
+    compliant = ~rigid_mask
+    Ar, Xr = Aq[rigid_mask], Ax[rigid_mask]
+    U, s, _ = np.linalg.svd(Ar)
+    rank = int(np.sum(s > RANK_TOL * max(s.max(initial=0.0), 1.0)))
+    # Combinations of rigid rows that no finger motion can produce must not move the object.
+    blocked = U[:, rank:].T @ Xr
+    if blocked.size:
+        _, sb, Vt = np.linalg.svd(blocked)
+        nb = int(np.sum(sb > RANK_TOL * max(sb.max(initial=0.0), 1.0)))
+        rigid, feasible = Vt[:nb].T, Vt[nb:].T
+    else:
+        rigid, feasible = np.zeros((6, 0)), np.eye(6)
+    Ur = U[:, :rank]
+    Aq_red = np.vstack([Ur.T @ Ar, Aq[compliant]])
+    Ax_red = np.vstack([Ur.T @ Xr, Ax[compliant]])
+    nk = int(compliant.sum())
+    C_red = np.zeros((rank + nk, rank + nk))
+    C_red[rank:, rank:] = C[np.ix_(compliant, compliant)]
+    return _Constraints(Aq_red, Ax_red, C_red, rigid, feasible)
+
+
+def _kkt(Lqq, cons: _Constraints) -> np.ndarray:
+    nv, nr = Lqq.shape[0], cons.Aq.shape[0]
+    M = np.empty((nv + nr, nv + nr))
+    M[:nv, :nv] = Lqq
+    M[:nv, nv:] = cons.Aq.T
+    M[nv:, :nv] = cons.Aq
+    M[nv:, nv:] = -cons.C
+    return M
+
+
+def _schur(Lxx, Lxq, Lqq, cons: _Constraints, P) -> np.ndarray:
+    """K = P (PᵗL_xxP − [PᵗL_xq, PᵗAxᵗ] KKT⁻¹ [L_qx P; Ax P]) Pᵗ."""
+    right = np.vstack([Lxq.T @ P, cons.Ax @ P])
+    left = np.hstack([P.T @ Lxq, P.T @ cons.Ax.T])
+    try:
+        solved = np.linalg.solve(_kkt(Lqq, cons), right)
+    except np.linalg.LinAlgError as exc:
+        raise SingularGraspError(
+            "the linearised grasp equations are singular: a finger is at a singular "
+            "configuration or its contact forces make it buckle"
+        ) from exc
+    return P @ (P.T @ Lxx @ P - left @ solved) @ P.T
+
+
+def _critical_load(geometric, Kq, cons: _Constraints, Q) -> float:
+    """Smallest α > 0 with the bordered matrix B0 + α B1 singular (x restricted to Q).
+
+    K(α) is the Schur complement of B0 + αB1 (all blocks are linear in the forces), so K(α)
+    loses rank exactly where B0 + αB1 does: a generalised eigenproblem.
+    """
+    Gxx, Gxq, Gqq = geometric
+    m, nv, nr = Q.shape[1], Kq.shape[0], cons.Aq.shape[0]
+    if m == 0:
+        return np.inf
+    n = m + nv + nr
+    B0 = np.zeros((n, n))
+    B0[m:, m:] = _kkt(Kq, cons)
+    B0[:m, m + nv :] = Q.T @ cons.Ax.T
+    B0[m + nv :, :m] = cons.Ax @ Q
+    B1 = np.zeros((n, n))
+    B1[:m, :m] = Q.T @ Gxx @ Q
+    B1[:m, m : m + nv] = Q.T @ Gxq
+    B1[m : m + nv, :m] = Gxq.T @ Q
+    B1[m : m + nv, m : m + nv] = Gqq
+    try:
+        nu = np.linalg.eigvals(np.linalg.solve(B0, B1))
+    except np.linalg.LinAlgError:
+        return np.nan
+    # (B0 + αB1)v = 0  ⇔  B0⁻¹B1 v = −v/α
+    real = nu[np.abs(nu.imag) <= 1e-9 * np.abs(nu).max(initial=1.0)].real
+    alphas = -1.0 / real[real < -1e-14 * np.abs(nu).max(initial=1.0)]
+    return float(alphas.min()) if alphas.size else np.inf
+
+
+def _null_space(A: np.ndarray) -> np.ndarray:
+    """Orthonormal basis (n, k) of the null space of A (m, n)."""
+    _, s, Vt = np.linalg.svd(A)
+    rank = int(np.sum(s > RANK_TOL * max(s.max(initial=0.0), 1.0)))
+    return Vt[rank:].T
+
+
+def _complement(B: np.ndarray) -> np.ndarray:
+    """Orthonormal basis of the orthogonal complement of the columns of B (6, k)."""
+    if B.shape[1] == 0:
+        return np.eye(6)
+    return _null_space(B.T)
