@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import logging
 import warnings
 from collections.abc import Mapping, Sequence
@@ -78,17 +79,29 @@ class Hand:
         path = Path(path)
         if not path.is_file():
             raise URDFError(f"URDF file {str(path)!r} does not exist")
+        return cls.from_xml(path.read_text(), tips=tips, path=path)
+
+    @classmethod
+    def from_xml(
+        cls,
+        xml: str,
+        *,
+        tips: Sequence[str] | Mapping[str, str] | None = None,
+        path: Path | None = None,
+    ) -> Hand:
+        """Load a hand from URDF text (see :meth:`from_urdf`); ``path`` only names it."""
+        path = Path(path) if path is not None else Path("<urdf string>")
         try:
             urdf = yourdfpy.URDF.load(
-                str(path),
+                io.StringIO(xml),
                 build_scene_graph=False,
                 build_collision_scene_graph=False,
                 load_meshes=False,
                 load_collision_meshes=False,
             )
-            model = pin.buildModelFromUrdf(str(path))
+            model = pin.buildModelFromXML(xml)
         except Exception as exc:  # both parsers raise assorted exception types
-            raise URDFError(f"URDF file {str(path)!r} does not parse: {exc}") from exc
+            raise URDFError(f"URDF {str(path)!r} does not parse: {exc}") from exc
         _check_joints(model, urdf, path)
         fingers = _find_fingers(model, urdf, tips)
         logger.debug("loaded %s: nq=%d nv=%d fingers=%s", path, model.nq, model.nv, fingers)

@@ -1,13 +1,13 @@
 <?xml version="1.0"?>
-<!-- The two planar fingers of Cutkosky & Wright, Section 5 and Figure C-1: each finger has a
-     prismatic joint a toward the object, a prismatic joint b along its face and a revolute joint
-     c about z, with the fingertip r_f = 0.03 m in front of c. At q = 0 the tips touch a rectangle
-     of width w = 0.05 m centred on the palm origin: the left tip at x = -w/2, the right at +w/2. -->
+<!-- The two planar fingers of Cutkosky & Wright, Section 5 and Figure C-1, written by
+     graspin.builders.planar_two_finger_urdf(width=0.05, tip_offset=0.03): prismatic a toward the
+     object, prismatic b along its face, revolute c about z, tip r_f = 0.03 m in front of c; at q = 0
+     the tips touch the faces x = -0.025 and x = +0.025 m of a rectangle centred on the palm. -->
 <robot name="seed_two_finger">
   <link name="palm"/>
   <joint name="left_mount" type="fixed">
     <parent link="palm"/><child link="left_base"/>
-    <origin xyz="-0.055 0 0" rpy="0 0 0"/>
+    <origin xyz="-0.055 0 0" rpy="0 0 0.0"/>
   </joint>
   <link name="left_base"/>
   <joint name="left_a" type="prismatic">
