@@ -18,6 +18,7 @@ EXAMPLE_HANDS: dict[str, tuple[str, str]] = {
     "allegro_right": ("erd", "allegro_hand_description/urdf/allegro_right_hand.urdf"),
     "finger_edu": ("erd", "finger_edu_description/robots/finger_edu.urdf"),
     "seed_two_finger": ("graspin", "seed_two_finger.urdf"),
+    "trifinger_edu": ("graspin", "trifinger_edu.urdf"),
 }
 
 
