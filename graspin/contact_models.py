@@ -12,7 +12,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from graspin.validation import nonnegative, readonly, spd_matrix
+from graspin.exceptions import InvalidInputError
+from graspin.validation import finite_array, nonnegative, readonly, spd_matrix
 
 COMPONENTS = ("f_l", "f_m", "f_n", "m_l", "m_m", "m_n")
 
@@ -29,6 +30,8 @@ class ContactModel:
     """
 
     indices: ClassVar[tuple[int, ...]] = ()
+    #: True for models whose contact point moves on the surfaces as the finger rolls.
+    rolls: ClassVar[bool] = False
     mu: float
     stiffness: object = None
     _stiffness_matrix: np.ndarray | None = field(init=False, repr=False, compare=False)
@@ -105,3 +108,105 @@ class PlanarContact(ContactModel):
     """Planar (flat or glued) contact: transmits all six components."""
 
     indices: ClassVar[tuple[int, ...]] = (0, 1, 2, 3, 4, 5)
+
+
+class RollingContact(ContactModel):
+    """Hard curved fingertip rolling without slipping on the object (the seed's Section 4.2).
+
+    Transmits f_l, f_m, f_n; the contact point moves on both surfaces as the finger rolls
+    (Montana's contact equations), which adds the rolling terms to the stiffness. The
+    fingertip's centre of curvature lies at ``point + finger_radius·normal``, a convex object's
+    at ``point − object_radius·normal``.
+
+    Args:
+        mu: Coulomb friction coefficient.
+        finger_radius: fingertip radius of curvature r_f [m], > 0.
+        object_radius: object radius of curvature r_o [m] at the contact, > 0; inf for a flat
+            face. A concave object has a negative radius, with |r_o| > r_f.
+        stiffness: as for :class:`ContactModel`; a compliant rolling contact keeps the axes of
+            the contact frame at the grasp configuration for its force components.
+
+    Attributes:
+        finger_curvature: curvature matrix of the fingertip surface (2, 2) [1/m] in the
+            contact frame's (l, m) axes; convex toward the object is positive.
+        object_curvature: the same for the object surface (convex is positive).
+    """
+
+    indices: ClassVar[tuple[int, ...]] = (0, 1, 2)
+    rolls: ClassVar[bool] = True
+
+    def __init__(self, mu: float, finger_radius: float, object_radius: float = np.inf,
+                 stiffness=None):
+        r_f = finite_array("RollingContact finger_radius", finger_radius, ())
+        if not r_f > 0:
+            raise InvalidInputError(
+                f"RollingContact finger_radius must be > 0 [m], got {float(r_f)}; use "
+                "PointContact for a pointed fingertip"
+            )
+        r_o = float(object_radius)
+        if np.isnan(r_o) or r_o == 0 or r_o == -np.inf:
+            raise InvalidInputError(
+                f"RollingContact object_radius must be non-zero (inf for a flat face) [m], "
+                f"got {object_radius}"
+            )
+        k_o = 0.0 if np.isinf(r_o) else 1.0 / r_o
+        self._init(mu, np.eye(2) / float(r_f), k_o * np.eye(2), stiffness)
+        object.__setattr__(self, "finger_radius", float(r_f))
+        object.__setattr__(self, "object_radius", r_o)
+
+    @classmethod
+    def from_curvatures(cls, mu: float, finger_curvature, object_curvature, stiffness=None):
+        """A rolling contact from the surfaces' curvature matrices (2, 2) [1/m] in (l, m) axes.
+
+        Scalars give isotropic curvatures. Their sum must be positive definite (else the
+        contact point is not unique: flat on flat, or an object more concave than the tip).
+        """
+        self = cls.__new__(cls)
+        self._init(mu, _curvature("finger_curvature", finger_curvature),
+                   _curvature("object_curvature", object_curvature), stiffness)
+        object.__setattr__(self, "finger_radius", None)
+        object.__setattr__(self, "object_radius", None)
+        return self
+
+    def _init(self, mu, finger_curvature, object_curvature, stiffness):
+        object.__setattr__(self, "mu", mu)
+        object.__setattr__(self, "stiffness", stiffness)
+        self.__post_init__()
+        total = finger_curvature + object_curvature
+        if np.linalg.eigvalsh(total)[0] <= 0:
+            raise InvalidInputError(
+                "RollingContact: finger plus object curvature must be positive definite, got "
+                f"{total.tolist()} [1/m]: flat on flat or an object more concave than the "
+                "fingertip has no unique contact point"
+            )
+        object.__setattr__(self, "finger_curvature", readonly(finger_curvature))
+        object.__setattr__(self, "object_curvature", readonly(object_curvature))
+
+    def __repr__(self) -> str:
+        if self.finger_radius is not None:
+            return (f"RollingContact(mu={self.mu}, finger_radius={self.finger_radius}, "
+                    f"object_radius={self.object_radius}, stiffness={self.stiffness!r})")
+        return (f"RollingContact.from_curvatures(mu={self.mu}, finger_curvature="
+                f"{self.finger_curvature.tolist()}, object_curvature="
+                f"{self.object_curvature.tolist()}, stiffness={self.stiffness!r})")
+
+    def __eq__(self, other) -> bool:
+        return (type(other) is type(self) and self.mu == other.mu
+                and np.array_equal(self.finger_curvature, other.finger_curvature)
+                and np.array_equal(self.object_curvature, other.object_curvature)
+                and np.array_equal(np.asarray(self.stiffness_matrix, dtype=float),
+                                   np.asarray(other.stiffness_matrix, dtype=float)))
+
+    __hash__ = None
+
+
+def _curvature(name: str, value) -> np.ndarray:
+    array = finite_array(f"RollingContact {name}", value)
+    if array.ndim == 0:
+        return float(array) * np.eye(2)
+    if array.shape != (2, 2) or not np.allclose(array, array.T):
+        raise InvalidInputError(
+            f"RollingContact {name} must be a scalar or a symmetric 2x2 matrix [1/m] in the "
+            f"contact frame's (l, m) axes, got {array.tolist()}"
+        )
+    return 0.5 * (array + array.T)

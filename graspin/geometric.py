@@ -29,15 +29,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspin.spatial import skew_stack
+from graspin.spatial import skew, skew_stack
 
 
 def geometric_terms(grasp, forces: np.ndarray):
-    """The force-dependent blocks (L_qq, L_xq, L_xx) at contact forces ``forces`` (nc,).
+    """The force-dependent blocks (L_qq, L_xq, L_qx, L_xx) at contact forces ``forces`` (nc,).
 
     Returns:
-        L_qq of shape (nv, nv), L_xq of shape (6, nv), L_xx of shape (6, 6); all linear in the
-        forces. L_qq excludes the joint stiffness Kq.
+        L_qq of shape (nv, nv), L_xq of shape (6, nv), L_qx of shape (nv, 6), L_xx of shape
+        (6, 6); all linear in the forces. L_qq excludes the joint stiffness Kq. L_qx = L_xqᵗ
+        unless a contact rolls.
     """
     k = len(grasp.contacts)
     full = np.zeros((k, 6))
@@ -46,25 +47,69 @@ def geometric_terms(grasp, forces: np.ndarray):
     R = np.stack([c.rotation for c in grasp.contacts])  # (k, 3, 3)
     f = np.einsum("kab,kb->ka", R, full[:, :3])
     m = np.einsum("kab,kb->ka", R, full[:, 3:])
+    rolls = np.array([c.model.rolls for c in grasp.contacts])
+    fixed = ~rolls
     r = grasp.arms
     Jl = grasp.frame_jacobians[:, :3]
     Ja = grasp.frame_jacobians[:, 3:]
     H = grasp.kinematic_hessians
     F = skew_stack(f)
 
-    T = np.einsum("ka,kaij->ij", f, H[:, :3]) + np.einsum("ka,kaij->ij", m, H[:, 3:])
-    X = np.einsum("kai,kab,kbj->ij", Ja, F, Jl)  # Σ J_aᵗ [f]× J_l
+    # Contacts whose point is fixed on the finger: the Lagrangian terms of the module doc.
+    T = np.einsum("ka,kaij->ij", f, H[:, :3]) + np.einsum("ka,kaij->ij", m[fixed], H[fixed, 3:])
+    X = np.einsum("kai,kab,kbj->ij", Ja[fixed], F[fixed], Jl[fixed])  # Σ J_aᵗ [f]× J_l
     L_qq = 0.5 * (T + T.T) + X + X.T
 
     L_xq = np.zeros((6, grasp.hand.nv))
-    L_xq[:3] = np.einsum("kab,kbj->aj", F, Ja)
-    L_xq[3:] = np.einsum("kab,kbc,kcj->aj", skew_stack(r), F, Ja) + 0.5 * np.einsum(
-        "kab,kbj->aj", skew_stack(m), Ja
+    L_xq[:3] = np.einsum("kab,kbj->aj", F[fixed], Ja[fixed])
+    L_xq[3:] = np.einsum("kab,kbc,kcj->aj", skew_stack(r[fixed]), F[fixed], Ja[fixed]) + 0.5 * (
+        np.einsum("kab,kbj->aj", skew_stack(m[fixed]), Ja[fixed])
     )
+    L_qx = L_xq.T.copy()
 
-    fr = np.einsum("ka,ka->k", f, r)
-    outer = np.einsum("ka,kb->ab", f, r)
-    moment = np.cross(r, f).sum(axis=0) + m.sum(axis=0)
+    fr = np.einsum("ka,ka->k", f[fixed], r[fixed])
+    outer = np.einsum("ka,kb->ab", f[fixed], r[fixed])
+    moment = np.cross(r[fixed], f[fixed]).sum(axis=0) + m[fixed].sum(axis=0)
     L_xx = np.zeros((6, 6))
     L_xx[3:, 3:] = fr.sum() * np.eye(3) - 0.5 * (outer + outer.T) + 0.5 * skew_stack(moment)
-    return L_qq, L_xq, L_xx
+
+    for i in np.flatnonzero(rolls):
+        rq, rqx, rxq, rxx = _rolling_terms(
+            grasp.contacts[i], f[i], r[i], Jl[i], Ja[i]
+        )
+        L_qq += rq
+        L_qx += rqx
+        L_xq += rxq
+        L_xx += rxx
+    return L_qq, L_xq, L_qx, L_xx
+
+
+def _rolling_terms(contact, f, r, Jl, Ja):
+    """Terms of a rolling contact, beyond f·H_l (already in L_qq), in world-fixed force axes.
+
+    The contact point p, taken on the fingertip's surface, slides along the link relative to
+    the finger's material point by (Montana's contact equations, to first order)
+
+        δr = (K_f + K_o)⁻¹ [δφ_rel × n − K_o (δp_F − δp_O)],   δφ_rel = J_a δq − δθ,
+
+    with K_f, K_o the surfaces' curvature matrices in the tangent plane and δp_F − δp_O the
+    tangential deflection of a compliant contact. The force f acts at p: on the finger through
+    the Jacobian of its material point there, J_l − [δr]× J_a, and on the object with the arm
+    p − O. For a rigid contact these terms do not depend on the force axes.
+    """
+    R = contact.rotation
+    T, n = R[:, :2], R[:, 2]
+    model = contact.model
+    Ko = T @ model.object_curvature @ T.T
+    Kinv = T @ np.linalg.inv(model.finger_curvature + model.object_curvature) @ T.T
+    Xi = np.hstack([np.eye(3), -skew(r)])  # object material point: δp_O = Ξ δx
+    E_p = np.hstack([np.eye(3), np.zeros((3, 3))])
+    E_theta = np.hstack([np.zeros((3, 3)), np.eye(3)])
+    N, F = skew(n), skew(f)
+    D_q = -Kinv @ (N @ Ja + Ko @ Jl)  # δr = D_q δq + D_x δx
+    D_x = Kinv @ (N @ E_theta + Ko @ Xi)
+    L_xq = np.zeros((6, Jl.shape[1]))
+    L_xq[3:] = F @ (Jl + D_q)
+    L_xx = np.zeros((6, 6))
+    L_xx[3:] = F @ (D_x - E_p)
+    return -Ja.T @ F @ D_q, -Ja.T @ F @ D_x, L_xq, L_xx

@@ -69,6 +69,14 @@ class QuasiStaticSolver:
             np.abs(Kq).max()
         ) * 1e-6
         self._length_scale = grasp.link_size
+        self._rolling_contacts = [c for c in grasp.contacts if c.model.rolls]
+        for c in self._rolling_contacts:
+            if c.model.finger_radius is None:
+                raise InvalidInputError(
+                    f"the quasi-static solver needs rolling contacts given by radii "
+                    f"(RollingContact(mu, finger_radius, object_radius)); the contact on "
+                    f"{c.link!r} is given by curvature matrices"
+                )
 
     def solve(self, twist, *, max_iter: int = 60, tol: float = 1e-13) -> QuasiStaticResult:
         """Equilibrium with the object displaced by ``twist`` = [δp; θ] [m; rad], shape (6,).
@@ -164,36 +172,90 @@ class QuasiStaticSolver:
         pin.updateFramePlacements(model, data)
         E1 = g.joint_stiffness @ pin.difference(model, self._q_ref, q)
         E2 = np.zeros(g.nc)
-        Aq = np.zeros((g.nc, nv))
+        Aq = np.zeros((g.nc, nv))  # ∂(constraints)/∂q
+        Bq = np.zeros((g.nc, nv))  # joint torques per unit force: E1 += Bqᵗ λ
         force, moment = np.zeros(3), np.zeros(3)
         full = np.zeros(6)
         for i, (c, s, fid) in enumerate(zip(g.contacts, g.slices, g.frame_ids)):
             placement = data.oMf[fid]
             R_f, p_f = placement.rotation, placement.translation
             Jf = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-            u = p_f - p_obj[i]
-            R_rel = R_objc[i].T @ R_f
-            Jlog = pin.Jlog3(R_rel)
-            zeta = np.concatenate([R_f.T @ u, pin.log3(R_rel)])
-            dzeta = np.vstack([R_f.T @ (Jf[:3] + skew(u) @ Jf[3:]), Jlog @ R_f.T @ Jf[3:]])
-            M = c.model.selection
-            E2[s] = M @ zeta - c.model.compliance() @ (lam[s] - self.forces0[s])
-            Aq[s] = M @ dzeta
             full[:] = 0.0
             full[list(c.model.indices)] = lam[s]
-            f = R_f @ full[:3]
+            if c.model.rolls:
+                zeta, Aq[s], Bq[s], p = self._rolling(c, R_f, p_f, Jf, p_obj[i], R_objc[i])
+                f = c.rotation @ full[:3]
+                m_world = np.zeros(3)
+            else:
+                u = p_f - p_obj[i]
+                R_rel = R_objc[i].T @ R_f
+                Jlog = pin.Jlog3(R_rel)
+                zeta = c.model.selection @ np.concatenate([R_f.T @ u, pin.log3(R_rel)])
+                dzeta = np.vstack([R_f.T @ (Jf[:3] + skew(u) @ Jf[3:]), Jlog @ R_f.T @ Jf[3:]])
+                Aq[s] = Bq[s] = c.model.selection @ dzeta
+                f, p = R_f @ full[:3], p_obj[i]
+                m_world = R_f @ (Jlog.T @ full[3:])
+            E2[s] = zeta - c.model.compliance() @ (lam[s] - self.forces0[s])
             force += f
-            moment += np.cross(p_obj[i] - origin, f) + R_f @ (Jlog.T @ full[3:])
-        E1 += Aq.T @ lam
+            moment += np.cross(p - origin, f) + m_world
+        E1 += Bq.T @ lam
         E = np.concatenate([E1, E2])
         jac = None
         if need_jacobian:
             jac = np.zeros((nv + g.nc, nv + g.nc))
-            jac[:nv, :nv] = g.joint_stiffness + self._finger_geometric(q, lam)
-            jac[:nv, nv:] = Aq.T
+            jac[:nv, nv:] = Bq.T
             jac[nv:, :nv] = Aq
             jac[nv:, nv:] = -g.compliance
+            if self._rolling_contacts:
+                jac[:, :nv] = self._q_jacobian(q, lam, p_obj, R_objc, origin, E)
+            else:
+                jac[:nv, :nv] = g.joint_stiffness + self._finger_geometric(q, lam)
         return E, jac, np.concatenate([force, moment])
+
+    def _rolling(self, c, R_f, p_f, Jf, p_obj, R_objc):
+        """A rolling contact between spheres (or a sphere and a plane) at the current state.
+
+        The contact point p follows from the centres of curvature (c_F fixed in the link, c_O
+        in the object); the normal gap is the distance between the surfaces, and the
+        tangential components compare the material points that touched at the grasp
+        configuration: no slip, to first order in the displacement, which is all that central
+        differences of the wrench see. The force f = R_c λ acts at p, in the axes of the
+        contact frame at the grasp configuration.
+        """
+        model = c.model
+        r_f, r_o = model.finger_radius, model.object_radius
+        n_obj = R_objc[:, 2]
+        c_f = p_f + r_f * R_f[:, 2]
+        if np.isinf(r_o):
+            normal = n_obj
+            gap = normal @ (c_f - p_obj) - r_f
+        else:
+            c_o = p_obj - r_o * n_obj
+            normal = np.sign(r_o) * (c_f - c_o) / np.linalg.norm(c_f - c_o)
+            gap = normal @ (c_f - c_o) - (r_f + r_o)
+        p = c_f - r_f * normal
+        R_c = c.rotation
+        tangential = R_c[:, :2].T @ (p_f - p_obj)
+        zeta = np.array([tangential[0], tangential[1], gap])
+        J_centre = Jf[:3] - skew(c_f - p_f) @ Jf[3:]
+        Aq = np.vstack([R_c[:, :2].T @ Jf[:3], normal @ J_centre])
+        Bq = R_c.T @ (Jf[:3] - skew(p - p_f) @ Jf[3:])
+        return zeta, Aq, Bq, p
+
+    def _q_jacobian(self, q, lam, p_obj, R_objc, origin, E):
+        """∂E/∂q by forward differences (rolling contacts: Newton needs only a good Jacobian)."""
+        nv = self.grasp.hand.nv
+        h = 1e-7
+        columns = []
+        for j in range(nv):
+            dq = np.zeros(nv)
+            dq[j] = h
+            Ej, _, _ = self._equations(
+                pin.integrate(self._model, q, dq), lam, p_obj, R_objc, origin,
+                need_jacobian=False,
+            )
+            columns.append((Ej - E) / h)
+        return np.column_stack(columns)
 
     def _finger_geometric(self, q, lam):
         """Finger-side geometric stiffness at q (the grasp-configuration formula; exact there).

@@ -108,15 +108,15 @@ def grasp_stiffness(grasp, forces: np.ndarray | None) -> GraspStiffness:
     Kq = grasp.joint_stiffness
     nv = Kq.shape[0]
     zero_xq, zero_xx = np.zeros((6, nv)), np.zeros((6, 6))
-    K_s = _schur(zero_xx, zero_xq, Kq, cons, cons.feasible)
+    K_s = _schur(zero_xx, zero_xq, zero_xq.T, Kq, cons, cons.feasible)
     free = _null_space(grasp.G.T)
     modes_basis = _complement(np.hstack([cons.rigid, free]))
 
     loaded = forces is not None and np.any(forces != 0)
     if loaded:
-        Gqq, Gxq, Gxx = geometric_terms(grasp, forces)
-        K = _schur(Gxx, Gxq, Kq + Gqq, cons, cons.feasible)
-        critical = _critical_load((Gxx, Gxq, Gqq), Kq, cons, modes_basis)
+        Gqq, Gxq, Gqx, Gxx = geometric_terms(grasp, forces)
+        K = _schur(Gxx, Gxq, Gqx, Kq + Gqq, cons, cons.feasible)
+        critical = _critical_load((Gxx, Gxq, Gqx, Gqq), Kq, cons, modes_basis)
     else:
         K, critical = K_s, np.inf
 
@@ -178,9 +178,9 @@ def _kkt(Lqq, cons: _Constraints) -> np.ndarray:
     return M
 
 
-def _schur(Lxx, Lxq, Lqq, cons: _Constraints, P) -> np.ndarray:
+def _schur(Lxx, Lxq, Lqx, Lqq, cons: _Constraints, P) -> np.ndarray:
     """K = P (PᵗL_xxP − [PᵗL_xq, PᵗAxᵗ] KKT⁻¹ [L_qx P; Ax P]) Pᵗ."""
-    right = np.vstack([Lxq.T @ P, cons.Ax @ P])
+    right = np.vstack([Lqx @ P, cons.Ax @ P])
     left = np.hstack([P.T @ Lxq, P.T @ cons.Ax.T])
     try:
         solved = np.linalg.solve(_kkt(Lqq, cons), right)
@@ -198,7 +198,7 @@ def _critical_load(geometric, Kq, cons: _Constraints, Q) -> float:
     K(α) is the Schur complement of B0 + αB1 (all blocks are linear in the forces), so K(α)
     loses rank exactly where B0 + αB1 does: a generalised eigenproblem.
     """
-    Gxx, Gxq, Gqq = geometric
+    Gxx, Gxq, Gqx, Gqq = geometric
     m, nv, nr = Q.shape[1], Kq.shape[0], cons.Aq.shape[0]
     if m == 0:
         return np.inf
@@ -210,7 +210,7 @@ def _critical_load(geometric, Kq, cons: _Constraints, Q) -> float:
     B1 = np.zeros((n, n))
     B1[:m, :m] = Q.T @ Gxx @ Q
     B1[:m, m : m + nv] = Q.T @ Gxq
-    B1[m : m + nv, :m] = Gxq.T @ Q
+    B1[m : m + nv, :m] = Gqx @ Q
     B1[m : m + nv, m : m + nv] = Gqq
     try:
         nu = np.linalg.eigvals(np.linalg.solve(B0, B1))
