@@ -1,0 +1,370 @@
+"""The grasp matrix G, the hand Jacobian J and their derivatives, against independent references.
+
+References: G from its explicit per-column formula; J and the frame Jacobians from central
+differences of link placements on the configuration manifold (``pin.integrate``); the kinematic
+Hessians from central differences of frame Jacobians; torques from virtual work.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from graspin import (
+    Contact,
+    Grasp,
+    GraspinWarning,
+    Hand,
+    InvalidInputError,
+    PlanarContact,
+    PointContact,
+    SoftFinger,
+    UnbalancedForcesError,
+    UnknownNameError,
+)
+
+ALLEGRO = Hand.from_example("allegro_right")
+SEED = Hand.from_example("seed_two_finger")
+TIP_RADIUS = 0.012  # radius of the Allegro fingertips' collision spheres [m]
+W = 0.05  # the seed hand's object width [m]
+# The documented component order [f_l, f_m, f_n, m_l, m_m, m_n] and each model's components.
+INDICES = {PointContact: [0, 1, 2], SoftFinger: [0, 1, 2, 5], PlanarContact: [0, 1, 2, 3, 4, 5]}
+MIXED = [PointContact(0.5), SoftFinger(0.5, 0.01), PlanarContact(0.8), PointContact(0.3)]
+
+
+def allegro_q(seed):
+    """A random bent-finger configuration, in the middle half of the joint ranges."""
+    lo, hi = ALLEGRO.model.lowerPositionLimit, ALLEGRO.model.upperPositionLimit
+    return lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, ALLEGRO.nq)
+
+
+def link_placement(hand, q, link):
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q)
+    return data.oMf[hand.model.getFrameId(link, pin.BODY)].copy()
+
+
+def allegro_contacts(q, models):
+    """Fingertip contacts on a sphere-like object: each at the side of the tip facing the others."""
+    tips = np.array([link_placement(ALLEGRO, q, f.tip).translation for f in ALLEGRO.fingers])
+    centre = tips.mean(axis=0)
+    contacts = []
+    for finger, p, model in zip(ALLEGRO.fingers, tips, models, strict=True):
+        n = (p - centre) / np.linalg.norm(p - centre)
+        contacts.append(Contact(finger.tip, p - TIP_RADIUS * n, n, model))
+    return contacts
+
+
+def allegro_grasp(seed, models=MIXED, **kwargs):
+    q = allegro_q(seed)
+    kwargs.setdefault("joint_stiffness", 2.0)
+    return Grasp(ALLEGRO, q, allegro_contacts(q, models), **kwargs)
+
+
+def seed_grasp(model=None, **kwargs):
+    model = PointContact(0.5) if model is None else model
+    contacts = [
+        Contact("left_tip", [-W / 2, 0, 0], [-1, 0, 0], model),
+        Contact("right_tip", [W / 2, 0, 0], [1, 0, 0], model),
+    ]
+    kwargs.setdefault("joint_stiffness", 1.0)
+    return Grasp(SEED, SEED.neutral(), contacts, **kwargs)
+
+
+def contact_placement(grasp, contact, q):
+    """The contact frame carried by its link from the grasp configuration to ``q``."""
+    oMl0 = link_placement(grasp.hand, grasp.q, contact.link)
+    lMc = oMl0.actInv(pin.SE3(np.array(contact.rotation), np.array(contact.point)))
+    return link_placement(grasp.hand, q, contact.link) * lMc
+
+
+# -- G --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", [0, 1])
+def test_grasp_matrix_matches_its_explicit_formula(seed):
+    origin = np.array([0.01, 0.05, 0.09])
+    grasp = allegro_grasp(seed, object_origin=origin)
+    columns = []
+    for contact, model in zip(grasp.contacts, MIXED, strict=True):
+        r = contact.point - origin
+        for k in INDICES[type(model)]:
+            axis = contact.rotation[:, k % 3]
+            if k < 3:  # a force along the axis: force a, moment r × a about O
+                columns.append(np.r_[axis, np.cross(r, axis)])
+            else:  # a pure moment about the axis
+                columns.append(np.r_[np.zeros(3), axis])
+    np.testing.assert_allclose(grasp.G, np.column_stack(columns), rtol=0, atol=1e-15)
+    assert grasp.G.shape == (6, 16) and grasp.nc == 16
+    assert [(s.start, s.stop) for s in grasp.slices] == [(0, 3), (3, 7), (7, 13), (13, 16)]
+    assert grasp.component_labels()[3:7] == ["c1.f_l", "c1.f_m", "c1.f_n", "c1.m_n"]
+
+
+def test_default_object_origin_is_the_centroid_of_the_contact_points():
+    grasp = allegro_grasp(2)
+    centroid = np.mean([c.point for c in grasp.contacts], axis=0)
+    np.testing.assert_allclose(grasp.object_origin, centroid, rtol=1e-15)
+    explicit = allegro_grasp(2, object_origin=centroid)
+    np.testing.assert_allclose(grasp.G, explicit.G, rtol=0, atol=1e-16)
+
+
+def test_transposed_grasp_matrix_gives_the_object_points_transmitted_motion():
+    grasp = allegro_grasp(3)
+    dx = np.random.default_rng(3).normal(size=6)
+    dp, dtheta = dx[:3], dx[3:]
+    expected = []
+    for contact, model in zip(grasp.contacts, MIXED, strict=True):
+        # the object's material point at the contact moves by δp + δθ × (p − O) and turns by δθ
+        v = dp + np.cross(dtheta, contact.point - grasp.object_origin)
+        local = np.r_[contact.rotation.T @ v, contact.rotation.T @ dtheta]
+        expected.extend(local[INDICES[type(model)]])
+    np.testing.assert_allclose(grasp.G.T @ dx, expected, rtol=0, atol=1e-14)
+
+
+# -- J and frame Jacobians -------------------------------------------------------------------------
+def finite_difference_contact_jacobian(grasp, contact, h=1e-6):
+    """(6, nv) motion of the contact frame in its own axes at q: [R₀ᵗ dp; log3(R₀ᵗ R)]/dq."""
+    oMc0 = contact_placement(grasp, contact, grasp.q)
+    R0 = oMc0.rotation
+    columns = []
+    for k in range(grasp.hand.nv):
+        v = np.zeros(grasp.hand.nv)
+        v[k] = h
+        plus = contact_placement(grasp, contact, pin.integrate(grasp.hand.model, grasp.q, v))
+        minus = contact_placement(grasp, contact, pin.integrate(grasp.hand.model, grasp.q, -v))
+        dp = R0.T @ (plus.translation - minus.translation) / (2 * h)
+        dw = (pin.log3(R0.T @ plus.rotation) - pin.log3(R0.T @ minus.rotation)) / (2 * h)
+        columns.append(np.r_[dp, dw])
+    return np.column_stack(columns)
+
+
+@pytest.mark.parametrize("seed", [4, 5, 6])
+def test_hand_jacobian_matches_finite_differences_on_the_manifold(seed):
+    grasp = allegro_grasp(seed)
+    for contact, model, s in zip(grasp.contacts, MIXED, grasp.slices, strict=True):
+        reference = finite_difference_contact_jacobian(grasp, contact)
+        np.testing.assert_allclose(grasp.J[s], reference[INDICES[type(model)]], rtol=0, atol=1e-8)
+    assert grasp.J.shape == (16, 16)
+
+
+SPIN_XML = """<robot name="spinner"><link name="palm"/>
+  <joint name="spin" type="continuous"><parent link="palm"/><child link="arm"/>
+    <axis xyz="0 0 1"/></joint>
+  <link name="arm"/>
+  <joint name="bend" type="revolute"><parent link="arm"/><child link="tip"/>
+    <origin xyz="0.05 0 0"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/>
+  </joint>
+  <link name="tip"><collision><origin xyz="0.04 0 0"/><geometry><sphere radius="0.01"/></geometry>
+  </collision></link></robot>"""
+
+
+def test_hand_jacobian_on_a_continuous_joint_uses_the_manifold():
+    # a continuous joint has q = (cos φ, sin φ), nq = 3 > nv = 2: only pin.integrate moves along it
+    hand = Hand.from_xml(SPIN_XML)
+    q = np.array([np.cos(0.7), np.sin(0.7), 0.3])
+    p = link_placement(hand, q, "tip").act(np.array([0.05, 0.0, 0.0]))
+    grasp = Grasp(
+        hand, q, [Contact("tip", p, p / np.linalg.norm(p), PlanarContact(0.5))], joint_stiffness=1.0
+    )
+    reference = finite_difference_contact_jacobian(grasp, grasp.contacts[0])
+    np.testing.assert_allclose(grasp.J, reference, rtol=0, atol=1e-9)
+    # closed form for the spin column: the point turns about z at its distance from the axis
+    R = grasp.contacts[0].rotation
+    np.testing.assert_allclose(grasp.J[:3, 0], R.T @ np.cross([0, 0, 1], p), atol=1e-15)
+    np.testing.assert_allclose(grasp.J[3:, 0], R.T @ [0, 0, 1], atol=1e-15)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="pin.getFrameJacobian returns shape (6,) instead of (6, 1) when nv == 1, so "
+    "Grasp._hand_jacobian fails; reshape to (6, nv) in grasp.py and quasistatic.py",
+)
+def test_a_one_joint_hand_has_a_six_by_one_frame_jacobian():
+    hand = Hand.from_xml(SPIN_XML.replace('type="revolute"', 'type="fixed"'))
+    assert hand.nv == 1
+    q = np.array([1.0, 0.0])
+    p = np.array([0.1, 0.0, 0.0])  # the tip's sphere centre is 0.09 m out, radius 10 mm
+    grasp = Grasp(hand, q, [Contact("tip", p, [1, 0, 0], PointContact(0.5))], joint_stiffness=1.0)
+    assert grasp.frame_jacobians.shape == (1, 6, 1)
+    # the point at 0.1 m on x turns about z: velocity 0.1 m/rad along y, i.e. along the frame's l
+    np.testing.assert_allclose(
+        grasp.J[:, 0], grasp.contacts[0].rotation.T @ [0, 0.1, 0], atol=1e-15
+    )
+
+
+def shifted_link_jacobian(grasp, contact, q):
+    """Frame Jacobian at the contact point, base-aligned axes, from the link's Jacobian."""
+    model, data = grasp.hand.model, grasp.hand.model.createData()
+    link = model.getFrameId(contact.link, pin.BODY)
+    Jl = pin.computeFrameJacobian(model, data, q, link, pin.LOCAL_WORLD_ALIGNED)
+    r = contact_placement(grasp, contact, q).translation - data.oMf[link].translation
+    return np.vstack([Jl[:3] - np.cross(r, Jl[3:].T).T, Jl[3:]])  # v_c = v_l + ω × r
+
+
+def test_frame_jacobians_equal_the_shifted_link_jacobians():
+    grasp = allegro_grasp(7)
+    for contact, Jf in zip(grasp.contacts, grasp.frame_jacobians, strict=True):
+        np.testing.assert_allclose(Jf, shifted_link_jacobian(grasp, contact, grasp.q), atol=1e-14)
+
+
+def test_kinematic_hessians_match_finite_differences_of_frame_jacobians():
+    grasp = allegro_grasp(8)
+    H = grasp.kinematic_hessians
+    nv, h = grasp.hand.nv, 1e-6
+    assert H.shape == (4, 6, nv, nv)
+    for i, contact in enumerate(grasp.contacts):
+        reference = np.empty((6, nv, nv))
+        for b in range(nv):
+            v = np.zeros(nv)
+            v[b] = h
+            plus = shifted_link_jacobian(
+                grasp, contact, pin.integrate(grasp.hand.model, grasp.q, v)
+            )
+            minus = shifted_link_jacobian(
+                grasp, contact, pin.integrate(grasp.hand.model, grasp.q, -v)
+            )
+            reference[:, :, b] = (plus - minus) / (2 * h)  # H[:, a, b] = ∂J[:, a]/∂q_b
+        np.testing.assert_allclose(H[i], reference, rtol=0, atol=1e-8)
+        assert np.abs(reference).max() > 0.01  # the check is not vacuous
+
+
+# -- torques and forces ---------------------------------------------------------------------------
+def test_joint_torques_equal_the_virtual_work_of_the_contact_forces():
+    grasp = allegro_grasp(9)
+    f = np.random.default_rng(9).normal(size=grasp.nc)
+    tau = np.zeros(grasp.hand.nv)
+    for contact, model, s, Jf in zip(
+        grasp.contacts, MIXED, grasp.slices, grasp.frame_jacobians, strict=True
+    ):
+        local = np.zeros(6)
+        local[INDICES[type(model)]] = f[s]
+        R = contact.rotation
+        wrench = np.r_[R @ local[:3], R @ local[3:]]  # at the contact point, base axes
+        tau += Jf.T @ wrench
+    np.testing.assert_allclose(grasp.joint_torques(f), tau, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(grasp.joint_torques(f), grasp.J.T @ f, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(grasp.wrench(f), grasp.G @ f, rtol=0, atol=1e-15)
+
+
+def test_pressing_forces_that_balance_are_accepted():
+    grasp = seed_grasp()
+    f = np.array([0, 0, -2.0, 0, 0, -2.0])  # both fingers press 2 N toward each other
+    np.testing.assert_allclose(grasp.G @ f, 0, atol=1e-15)
+    out = grasp.contact_forces(f)
+    np.testing.assert_array_equal(out, f)
+    assert not out.flags.writeable
+
+
+def test_unbalanced_forces_raise_with_the_residual():
+    grasp = seed_grasp()
+    f = np.array([0, 0, -2.0, 0, 0, -1.0])
+    with pytest.raises(UnbalancedForcesError, match="do not balance") as info:
+        grasp.stiffness(f)
+    # the left finger pushes 2 N along +x, the right 1 N along −x, both on the x axis
+    np.testing.assert_allclose(info.value.residual, [1.0, 0, 0, 0, 0, 0], atol=1e-15)
+
+
+def test_external_wrench_enters_the_balance():
+    grasp = seed_grasp()
+    f = np.array([0, 0, -2.0, 0, 0, -1.0])
+    grasp.contact_forces(f, external_wrench=[-1.0, 0, 0, 0, 0, 0])
+    with pytest.raises(InvalidInputError, match="external_wrench needs contact forces"):
+        grasp.stiffness(None, external_wrench=np.zeros(6))
+
+
+def test_pulling_contact_warns():
+    grasp = seed_grasp()
+    with pytest.warns(GraspinWarning) as record:
+        grasp.contact_forces(np.array([0, 0, 1.0, 0, 0, 1.0]))  # balanced, but both pull
+    messages = sorted(str(w.message) for w in record)
+    assert len(messages) == 2
+    assert messages[0].startswith("contact 0 on 'left_tip' pulls the object (f_n = -1 N < 0)")
+    assert messages[1].startswith("contact 1 on 'right_tip' pulls the object (f_n = -1 N < 0)")
+
+
+@pytest.mark.parametrize("length", [5, 7])
+def test_forces_of_the_wrong_length_are_rejected(length):
+    grasp = seed_grasp()
+    with pytest.raises(InvalidInputError, match=rf"6 components .*c0\.f_l.*shape \({length},\)"):
+        grasp.stiffness(np.zeros(length))
+    with pytest.raises(InvalidInputError, match="shape"):
+        grasp.joint_torques(np.zeros(length))
+
+
+# -- construction and bad input -------------------------------------------------------------------
+def test_joint_stiffness_as_scalar_vector_or_matrix():
+    np.testing.assert_array_equal(seed_grasp(joint_stiffness=3.0).joint_stiffness, 3 * np.eye(6))
+    k = np.array([100.0, 200, 1, 100, 200, 1])
+    np.testing.assert_array_equal(seed_grasp(joint_stiffness=k).joint_stiffness, np.diag(k))
+    A = np.random.default_rng(0).normal(size=(6, 6))
+    Kq = A @ A.T + np.eye(6)
+    np.testing.assert_allclose(seed_grasp(joint_stiffness=Kq).joint_stiffness, Kq, rtol=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (np.ones(5), r"a vector of 6 or a 6x6 matrix .*got shape \(5,\)"),
+        (np.eye(7), r"got shape \(7, 7\)"),
+        (np.ones((6, 5)), r"got shape \(6, 5\)"),
+        ([1, 1, 0, 1, 1, 1], "positive definite.*smallest eigenvalue is 0"),
+        (-2.0, "positive definite.*smallest eigenvalue is -2"),
+        (np.triu(np.ones((6, 6))), "symmetric"),
+        ([1, 1, np.nan, 1, 1, 1], "finite"),
+    ],
+)
+def test_bad_joint_stiffness_is_rejected(value, message):
+    with pytest.raises(InvalidInputError, match="joint_stiffness.*" + message):
+        seed_grasp(joint_stiffness=value)
+
+
+@pytest.mark.parametrize(
+    ("q", "message"),
+    [([0, 0, np.nan, 0, 0, 0], "finite.*nan"), ([0, 0, 0], r"shape \(6,\), got shape \(3,\)")],
+)
+def test_bad_configuration_is_rejected(q, message):
+    contacts = seed_grasp().contacts
+    with pytest.raises(InvalidInputError, match="joint configuration q.*" + message):
+        Grasp(SEED, q, contacts, joint_stiffness=1.0)
+
+
+def test_bad_grasp_arguments_are_rejected():
+    contacts = seed_grasp().contacts
+    with pytest.raises(InvalidInputError, match="at least one contact"):
+        Grasp(SEED, SEED.neutral(), [], joint_stiffness=1.0)
+    with pytest.raises(InvalidInputError, match="graspin.Contact"):
+        Grasp(SEED, SEED.neutral(), [contacts[0], "right_tip"], joint_stiffness=1.0)
+    with pytest.raises(InvalidInputError, match="graspin.Hand"):
+        Grasp("seed_two_finger", SEED.neutral(), contacts, joint_stiffness=1.0)
+    with pytest.raises(InvalidInputError, match=r"object_origin .*shape \(3,\)"):
+        Grasp(SEED, SEED.neutral(), contacts, joint_stiffness=1.0, object_origin=[0, 0])
+
+
+def test_contact_on_an_unknown_link_lists_the_links():
+    bad = [Contact("left_finger", [-W / 2, 0, 0], [-1, 0, 0], PointContact(0.5))]
+    with pytest.raises(UnknownNameError, match="unknown link 'left_finger'.*left_tip.*right_tip"):
+        Grasp(SEED, SEED.neutral(), bad, joint_stiffness=1.0)
+
+
+def test_contact_far_from_its_links_geometry_warns():
+    q = allegro_q(10)
+    contacts = allegro_contacts(q, MIXED)
+    moved = Contact("link_3.0_tip", contacts[0].point + [0, 0, 0.05], contacts[0].normal, MIXED[0])
+    with pytest.warns(
+        GraspinWarning, match=r"contact 0 .* m from the geometry of link 'link_3.0_tip'"
+    ):
+        Grasp(ALLEGRO, q, [moved] + contacts[1:], joint_stiffness=1.0)
+    # the same point named on a link of another finger is far from that link too
+    wrong = Contact("link_7.0_tip", contacts[0].point, contacts[0].normal, MIXED[0])
+    with pytest.warns(GraspinWarning, match="link 'link_7.0_tip'"):
+        Grasp(ALLEGRO, q, [wrong] + contacts[1:], joint_stiffness=1.0)
+
+
+def test_results_are_read_only():
+    grasp = allegro_grasp(11)
+    for array in (
+        grasp.G,
+        grasp.J,
+        grasp.q,
+        grasp.joint_stiffness,
+        grasp.frame_jacobians,
+        grasp.object_origin,
+    ):
+        assert not array.flags.writeable

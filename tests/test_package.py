@@ -1,0 +1,59 @@
+"""Repository consistency: the package's table of contents and its exception hierarchy."""
+
+import inspect
+import subprocess
+import sys
+
+import graspin
+import graspin.exceptions
+
+
+def test_all_is_sorted_and_every_name_imports():
+    assert list(graspin.__all__) == sorted(graspin.__all__)
+    assert len(set(graspin.__all__)) == len(graspin.__all__)
+    for name in graspin.__all__:
+        assert getattr(graspin, name) is not None, name
+
+
+def test_all_names_the_fixed_public_api():
+    # The names the issue fixes; later issues may add more.
+    required = {
+        "Hand",
+        "Contact",
+        "PointContact",
+        "SoftFinger",
+        "PlanarContact",
+        "Grasp",
+        "GraspStiffness",
+        "GraspinError",
+    }
+    assert required <= set(graspin.__all__)
+
+
+def test_version_is_a_dotted_string():
+    assert isinstance(graspin.__version__, str)
+    parts = graspin.__version__.split(".")
+    assert len(parts) >= 2 and all(p.isdigit() for p in parts[:2])
+
+
+def test_every_public_exception_derives_from_graspin_error():
+    errors = [
+        cls
+        for _, cls in inspect.getmembers(graspin.exceptions, inspect.isclass)
+        if issubclass(cls, BaseException) and cls.__module__ == "graspin.exceptions"
+    ]
+    assert len(errors) >= 8
+    for cls in errors:
+        if issubclass(cls, Warning):
+            assert issubclass(cls, UserWarning), cls
+        else:
+            assert issubclass(cls, graspin.GraspinError), cls
+    exported = [getattr(graspin, n) for n in graspin.__all__]
+    for cls in errors:
+        assert cls in exported, f"{cls.__name__} is not exported by graspin"
+
+
+def test_import_does_not_load_optional_heavy_dependencies():
+    code = "import sys, graspin; print(any(m.startswith('matplotlib') for m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
