@@ -118,7 +118,7 @@ def test_transposed_grasp_matrix_gives_the_object_points_transmitted_motion():
     np.testing.assert_allclose(grasp.G.T @ dx, expected, rtol=0, atol=1e-14)
 
 
-# -- J and frame Jacobians -------------------------------------------------------------------------
+# -- J and frame Jacobians ------------------------------------------------------------------------
 def finite_difference_contact_jacobian(grasp, contact, h=1e-6):
     """(6, nv) motion of the contact frame in its own axes at q: [R₀ᵗ dp; log3(R₀ᵗ R)]/dq."""
     oMc0 = contact_placement(grasp, contact, grasp.q)
