@@ -347,3 +347,13 @@ def test_over_determined_planar_contact_blocks_exactly_the_unmatchable_motions()
     K_feasible = dq.T @ Kq @ dq + stretch.T @ Kc @ stretch
     assert_close(feasible.T @ s.K @ feasible, K_feasible)
     assert_close(s.K, feasible @ K_feasible @ feasible.T)
+
+
+def test_four_rigid_planar_contacts_block_every_motion():
+    # each 4-joint finger leaves 2 of its 6 contact components unmatched: 8 blocking
+    # combinations for 6 object motions
+    s = allegro_grasp(0, [PlanarContact(0.5)] * 4).stiffness()
+    np.testing.assert_allclose(s.rigid.T @ s.rigid, np.eye(6), atol=1e-12)
+    assert s.free.shape == (6, 0) and s.modes.shape == (6, 0) and s.eigenvalues.shape == (0,)
+    np.testing.assert_array_equal(s.K, np.zeros((6, 6)))
+    np.testing.assert_array_equal(s.compliance, np.zeros((6, 6)))
