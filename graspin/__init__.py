@@ -2,7 +2,14 @@
 
 from graspin.catalog import example_hand_path, example_hands
 from graspin.contact import Contact
-from graspin.contact_models import ContactModel, PlanarContact, PointContact, SoftFinger
+from graspin.contact_models import (
+    ContactModel,
+    PlanarContact,
+    PointContact,
+    RollingContact,
+    SoftCurvedContact,
+    SoftFinger,
+)
 from graspin.exceptions import (
     ConvergenceError,
     GraspinError,
@@ -16,6 +23,7 @@ from graspin.exceptions import (
 )
 from graspin.grasp import Grasp
 from graspin.hand import Finger, Hand
+from graspin.quasistatic import QuasiStaticResult, QuasiStaticSolver
 from graspin.stiffness import GraspStiffness
 
 __version__ = "0.1.0"
@@ -34,7 +42,11 @@ __all__ = [
     "InvalidInputError",
     "PlanarContact",
     "PointContact",
+    "QuasiStaticResult",
+    "QuasiStaticSolver",
+    "RollingContact",
     "SingularGraspError",
+    "SoftCurvedContact",
     "SoftFinger",
     "URDFError",
     "UnbalancedForcesError",

@@ -184,7 +184,7 @@ class RollingContact(ContactModel):
 
     def __repr__(self) -> str:
         if self.finger_radius is not None:
-            return (f"RollingContact(mu={self.mu}, finger_radius={self.finger_radius}, "
+            return (f"{type(self).__name__}(mu={self.mu}, finger_radius={self.finger_radius}, "
                     f"object_radius={self.object_radius}, stiffness={self.stiffness!r})")
         return (f"RollingContact.from_curvatures(mu={self.mu}, finger_curvature="
                 f"{self.finger_curvature.tolist()}, object_curvature="
@@ -210,3 +210,35 @@ def _curvature(name: str, value) -> np.ndarray:
             f"contact frame's (l, m) axes, got {array.tolist()}"
         )
     return 0.5 * (array + array.T)
+
+
+class SoftCurvedContact(RollingContact):
+    """Soft curved fingertip (the seed's Section 4.4): rolling plus the compliance of a pad.
+
+    The forces are transmitted as by :class:`RollingContact`, the contact point moving as the
+    finger rolls; the pad also resists the relative rotation of finger and object with its
+    bending and torsional stiffness, so all six components are transmitted. Small fingertips
+    with small pads tend to the pointed contact; large radii with large pads to the planar one
+    (Figure 6-1).
+
+    Args:
+        mu: Coulomb friction coefficient.
+        finger_radius: fingertip radius of curvature r_f [m].
+        stiffness: the pad's stiffness [Kc], 6 components (e.g.
+            :meth:`graspin.soft_pad.SoftPad.stiffness_matrix`); required.
+        object_radius: object radius of curvature [m]; inf for a flat face.
+        torsion_mu: torsional friction coefficient [m] for the friction cones.
+    """
+
+    indices: ClassVar[tuple[int, ...]] = (0, 1, 2, 3, 4, 5)
+
+    def __init__(self, mu: float, finger_radius: float, stiffness, object_radius: float = np.inf,
+                 torsion_mu: float = 0.0):
+        if stiffness is None:
+            raise InvalidInputError(
+                "SoftCurvedContact needs the pad's stiffness (6 components); use "
+                "RollingContact for a hard curved fingertip"
+            )
+        object.__setattr__(self, "torsion_mu", nonnegative("SoftCurvedContact torsion_mu",
+                                                           torsion_mu))
+        super().__init__(mu, finger_radius, object_radius, stiffness)

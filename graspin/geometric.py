@@ -56,20 +56,22 @@ def geometric_terms(grasp, forces: np.ndarray):
     F = skew_stack(f)
 
     # Contacts whose point is fixed on the finger: the Lagrangian terms of the module doc.
-    T = np.einsum("ka,kaij->ij", f, H[:, :3]) + np.einsum("ka,kaij->ij", m[fixed], H[fixed, 3:])
+    # Moments (soft, planar and soft curved contacts) act through the relative rotation of the
+    # two frames whether or not the contact point rolls.
+    T = np.einsum("ka,kaij->ij", f, H[:, :3]) + np.einsum("ka,kaij->ij", m, H[:, 3:])
     X = np.einsum("kai,kab,kbj->ij", Ja[fixed], F[fixed], Jl[fixed])  # Σ J_aᵗ [f]× J_l
     L_qq = 0.5 * (T + T.T) + X + X.T
 
     L_xq = np.zeros((6, grasp.hand.nv))
     L_xq[:3] = np.einsum("kab,kbj->aj", F[fixed], Ja[fixed])
     L_xq[3:] = np.einsum("kab,kbc,kcj->aj", skew_stack(r[fixed]), F[fixed], Ja[fixed]) + 0.5 * (
-        np.einsum("kab,kbj->aj", skew_stack(m[fixed]), Ja[fixed])
+        np.einsum("kab,kbj->aj", skew_stack(m), Ja)
     )
     L_qx = L_xq.T.copy()
 
     fr = np.einsum("ka,ka->k", f[fixed], r[fixed])
     outer = np.einsum("ka,kb->ab", f[fixed], r[fixed])
-    moment = np.cross(r[fixed], f[fixed]).sum(axis=0) + m[fixed].sum(axis=0)
+    moment = np.cross(r[fixed], f[fixed]).sum(axis=0) + m.sum(axis=0)
     L_xx = np.zeros((6, 6))
     L_xx[3:, 3:] = fr.sum() * np.eye(3) - 0.5 * (outer + outer.T) + 0.5 * skew_stack(moment)
 

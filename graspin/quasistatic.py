@@ -182,20 +182,24 @@ class QuasiStaticSolver:
             Jf = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
             full[:] = 0.0
             full[list(c.model.indices)] = lam[s]
+            R_rel = R_objc[i].T @ R_f
+            Jlog = pin.Jlog3(R_rel)
+            rotation = np.column_stack([pin.log3(R_rel), Jlog @ R_f.T @ Jf[3:]])  # ζ_r, ∂ζ_r/∂q
+            m_world = R_f @ (Jlog.T @ full[3:])
             if c.model.rolls:
-                zeta, Aq[s], Bq[s], p = self._rolling(c, R_f, p_f, Jf, p_obj[i], R_objc[i])
+                translation, Bt, p = self._rolling(c, R_f, p_f, Jf, p_obj[i], R_objc[i])
                 f = c.rotation @ full[:3]
-                m_world = np.zeros(3)
+                zeta6 = np.concatenate([translation[:, 0], rotation[:, 0]])
+                dzeta = np.vstack([translation[:, 1:], rotation[:, 1:]])
+                dforce = np.vstack([Bt, rotation[:, 1:]])
             else:
                 u = p_f - p_obj[i]
-                R_rel = R_objc[i].T @ R_f
-                Jlog = pin.Jlog3(R_rel)
-                zeta = c.model.selection @ np.concatenate([R_f.T @ u, pin.log3(R_rel)])
-                dzeta = np.vstack([R_f.T @ (Jf[:3] + skew(u) @ Jf[3:]), Jlog @ R_f.T @ Jf[3:]])
-                Aq[s] = Bq[s] = c.model.selection @ dzeta
+                zeta6 = np.concatenate([R_f.T @ u, rotation[:, 0]])
+                dzeta = dforce = np.vstack([R_f.T @ (Jf[:3] + skew(u) @ Jf[3:]), rotation[:, 1:]])
                 f, p = R_f @ full[:3], p_obj[i]
-                m_world = R_f @ (Jlog.T @ full[3:])
-            E2[s] = zeta - c.model.compliance() @ (lam[s] - self.forces0[s])
+            M = c.model.selection
+            Aq[s], Bq[s] = M @ dzeta, M @ dforce
+            E2[s] = M @ zeta6 - c.model.compliance() @ (lam[s] - self.forces0[s])
             force += f
             moment += np.cross(p - origin, f) + m_world
         E1 += Bq.T @ lam
@@ -236,11 +240,17 @@ class QuasiStaticSolver:
         p = c_f - r_f * normal
         R_c = c.rotation
         tangential = R_c[:, :2].T @ (p_f - p_obj)
-        zeta = np.array([tangential[0], tangential[1], gap])
         J_centre = Jf[:3] - skew(c_f - p_f) @ Jf[3:]
-        Aq = np.vstack([R_c[:, :2].T @ Jf[:3], normal @ J_centre])
+        # columns: ζ_t, then ∂ζ_t/∂q; rows l, m, n
+        translation = np.vstack(
+            [
+                np.concatenate([[tangential[0]], R_c[:, 0] @ Jf[:3]]),
+                np.concatenate([[tangential[1]], R_c[:, 1] @ Jf[:3]]),
+                np.concatenate([[gap], normal @ J_centre]),
+            ]
+        )
         Bq = R_c.T @ (Jf[:3] - skew(p - p_f) @ Jf[3:])
-        return zeta, Aq, Bq, p
+        return translation, Bq, p
 
     def _q_jacobian(self, q, lam, p_obj, R_objc, origin, E):
         """∂E/∂q by forward differences (rolling contacts: Newton needs only a good Jacobian)."""
