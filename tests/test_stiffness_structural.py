@@ -357,3 +357,35 @@ def test_four_rigid_planar_contacts_block_every_motion():
     assert s.free.shape == (6, 0) and s.modes.shape == (6, 0) and s.eigenvalues.shape == (0,)
     np.testing.assert_array_equal(s.K, np.zeros((6, 6)))
     np.testing.assert_array_equal(s.compliance, np.zeros((6, 6)))
+
+
+def test_straight_fingers_are_singular_and_over_determine_their_contacts():
+    # at q = 0 the three Allegro fingers are straight: a rigid point contact at the tip centre
+    # can only be moved along the flexion direction (J of rank 1), the thumb's along two
+    q = ALLEGRO.neutral()
+    data = ALLEGRO.model.createData()
+    pin.framesForwardKinematics(ALLEGRO.model, data, q)
+    tips = [
+        data.oMf[ALLEGRO.model.getFrameId(f.tip, pin.BODY)].translation for f in ALLEGRO.fingers
+    ]
+    centre = np.mean(tips, axis=0)
+    contacts = [
+        Contact(f.tip, p, (p - centre) / np.linalg.norm(p - centre), PointContact(0.5))
+        for f, p in zip(ALLEGRO.fingers, tips, strict=True)
+    ]
+    Kq = random_spd(16, 11, 2.0)
+    grasp = Grasp(ALLEGRO, q, contacts, joint_stiffness=Kq)
+    J, G = grasp.J, grasp.G
+    ranks = [np.linalg.matrix_rank(J[s], tol=1e-10) for s in grasp.slices]
+    assert sorted(ranks) == [1, 1, 1, 2]
+    s = grasp.stiffness()
+    # the object motions the fingers can follow: Gᵗ δx in the range of J
+    feasible = null_space((np.eye(12) - J @ np.linalg.pinv(J, rcond=1e-10)) @ G.T, rcond=1e-10)
+    assert feasible.shape == (6, 2) and s.rigid.shape == (6, 4)
+    np.testing.assert_allclose(projector(s.rigid), np.eye(6) - projector(feasible), atol=1e-10)
+    # on them, the minimum-energy finger motion
+    particular = np.linalg.pinv(J, rcond=1e-10) @ G.T @ feasible
+    N = null_space(J, rcond=1e-10)
+    dq = particular - N @ np.linalg.solve(N.T @ Kq @ N, N.T @ Kq @ particular)
+    np.testing.assert_allclose(J @ dq, G.T @ feasible, atol=1e-12)
+    assert_close(s.K, feasible @ (dq.T @ Kq @ dq) @ feasible.T)
