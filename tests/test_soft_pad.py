@@ -9,6 +9,8 @@ limits by the closed form G (C + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ with the limiting com
 """
 
 import math
+import runpy
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -352,3 +354,11 @@ def test_limits_need_friction_and_a_pressing_force():
 def test_series_compliance_checks_shapes():
     with pytest.raises(InvalidInputError, match="pad_stiffness"):
         series_compliance(np.ones((6, 2)), 1.0, np.ones(3))
+
+
+def test_the_table_4_1_example_prints_the_table(capsys):
+    path = Path(__file__).parents[1] / "examples" / "table_4_1.py"
+    runpy.run_path(str(path), run_name="__main__")
+    out = capsys.readouterr().out
+    for row in ("167 N/cm", "2000 N/cm", "0.096 radian", "0.67 Ncm", "5.33 Ncm"):
+        assert row in out
