@@ -40,6 +40,10 @@ class UnknownNameError(GraspinError, KeyError):
         # KeyError would print the repr of the message; keep it readable.
         return self.args[0]
 
+    def __reduce__(self):
+        # errors cross process boundaries (batch workers): rebuild from the data, not the text
+        return (type(self), (self.kind, self.name, self.known))
+
 
 class SingularGraspError(GraspinError):
     """The linearised grasp equations are singular (e.g. a finger at a singular configuration)."""
@@ -55,6 +59,9 @@ class UnbalancedForcesError(GraspinError):
     def __init__(self, message: str, residual):
         self.residual = residual
         super().__init__(message)
+
+    def __reduce__(self):
+        return (type(self), (self.args[0], self.residual))
 
 
 class ConvergenceError(GraspinError):

@@ -87,7 +87,11 @@ class Grasp:
         self.frame_jacobians = readonly(
             np.stack(
                 [
-                    pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+                    # reshaped: for nv == 1 Pinocchio hands back a vector of shape (6,)
+                    np.reshape(
+                        pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED),
+                        (6, self.model.nv),
+                    )
                     for fid in self.frame_ids
                 ]
             )

@@ -179,7 +179,7 @@ class QuasiStaticSolver:
         for i, (c, s, fid) in enumerate(zip(g.contacts, g.slices, g.frame_ids)):
             placement = data.oMf[fid]
             R_f, p_f = placement.rotation, placement.translation
-            Jf = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            Jf = np.reshape(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED), (6, nv))
             full[:] = 0.0
             full[list(c.model.indices)] = lam[s]
             R_rel = R_objc[i].T @ R_f
@@ -273,6 +273,7 @@ class QuasiStaticSolver:
         Newton only needs a good Jacobian: its fixed point is set by the exact equations.
         """
         g, model, data = self.grasp, self._model, self._data
+        nv = g.hand.nv
         pin.computeJointKinematicHessians(model, data, q)
         total = np.zeros((g.hand.nv, g.hand.nv))
         full = np.zeros(6)
@@ -283,7 +284,7 @@ class QuasiStaticSolver:
             f, m = R_f @ full[:3], R_f @ full[3:]
             H = pin.getFrameKinematicHessian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
             H = H.reshape(-1).reshape(H.shape, order="F")
-            Jf = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            Jf = np.reshape(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED), (6, nv))
             T = np.einsum("a,aij->ij", f, H[:3]) + np.einsum("a,aij->ij", m, H[3:])
             X = Jf[3:].T @ skew(f) @ Jf[:3]
             total += 0.5 * (T + T.T) + X + X.T

@@ -38,7 +38,10 @@ class GraspStiffness:
     rows) and N·m/rad. The seed's [Kb] is −K.
 
     K is the stiffness on the motions the hand allows: motions in :attr:`rigid` are blocked
-    rigidly (infinite stiffness) and K is zero along them. Motions in :attr:`free` move no
+    rigidly (infinite stiffness) and K is zero along them. "Along them" uses the plain Euclidean
+    complement in [m; rad], so when a grasp has rigid directions only K restricted to the allowed
+    motions (``modes`` and ``free``) transforms covariantly under a change of origin; the rigid
+    basis transforms like wrenches and the free basis like twists. Motions in :attr:`free` move no
     contact; K along them holds only geometric terms, zero when no external load acts.
 
     Attributes:

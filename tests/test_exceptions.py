@@ -67,22 +67,12 @@ def test_errors_survive_pickling_for_multiprocessing_users():
     assert str(err) == "mu must be >= 0, got -1.0"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="UnknownNameError.__init__ takes (kind, name, known) but args holds only the message, "
-    "so unpickling calls UnknownNameError(message) and fails; needs __reduce__",
-)
 def test_unknown_name_error_survives_pickling():
     err = pickle.loads(pickle.dumps(UnknownNameError("link", "thumb", ["palm", "tip"])))
     assert (err.kind, err.name, err.known) == ("link", "thumb", ("palm", "tip"))
     assert str(err) == "unknown link 'thumb'; expected one of: palm, tip"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="UnbalancedForcesError.__init__ takes (message, residual) but args holds only the "
-    "message, so unpickling fails; needs __reduce__",
-)
 def test_unbalanced_forces_error_survives_pickling():
     err = pickle.loads(pickle.dumps(UnbalancedForcesError("net wrench", np.arange(6.0))))
     assert str(err) == "net wrench"

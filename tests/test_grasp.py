@@ -171,11 +171,6 @@ def test_hand_jacobian_on_a_continuous_joint_uses_the_manifold():
     np.testing.assert_allclose(grasp.J[3:, 0], R.T @ [0, 0, 1], atol=1e-15)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="pin.getFrameJacobian returns shape (6,) instead of (6, 1) when nv == 1, so "
-    "Grasp._hand_jacobian fails; reshape to (6, nv) in grasp.py and quasistatic.py",
-)
 def test_a_one_joint_hand_has_a_six_by_one_frame_jacobian():
     hand = Hand.from_xml(SPIN_XML.replace('type="revolute"', 'type="fixed"'))
     assert hand.nv == 1
