@@ -135,8 +135,9 @@ class RollingContact(ContactModel):
     indices: ClassVar[tuple[int, ...]] = (0, 1, 2)
     rolls: ClassVar[bool] = True
 
-    def __init__(self, mu: float, finger_radius: float, object_radius: float = np.inf,
-                 stiffness=None):
+    def __init__(
+        self, mu: float, finger_radius: float, object_radius: float = np.inf, stiffness=None
+    ):
         r_f = finite_array("RollingContact finger_radius", finger_radius, ())
         if not r_f > 0:
             raise InvalidInputError(
@@ -162,8 +163,12 @@ class RollingContact(ContactModel):
         contact point is not unique: flat on flat, or an object more concave than the tip).
         """
         self = cls.__new__(cls)
-        self._init(mu, _curvature("finger_curvature", finger_curvature),
-                   _curvature("object_curvature", object_curvature), stiffness)
+        self._init(
+            mu,
+            _curvature("finger_curvature", finger_curvature),
+            _curvature("object_curvature", object_curvature),
+            stiffness,
+        )
         object.__setattr__(self, "finger_radius", None)
         object.__setattr__(self, "object_radius", None)
         return self
@@ -184,18 +189,27 @@ class RollingContact(ContactModel):
 
     def __repr__(self) -> str:
         if self.finger_radius is not None:
-            return (f"{type(self).__name__}(mu={self.mu}, finger_radius={self.finger_radius}, "
-                    f"object_radius={self.object_radius}, stiffness={self.stiffness!r})")
-        return (f"RollingContact.from_curvatures(mu={self.mu}, finger_curvature="
-                f"{self.finger_curvature.tolist()}, object_curvature="
-                f"{self.object_curvature.tolist()}, stiffness={self.stiffness!r})")
+            return (
+                f"{type(self).__name__}(mu={self.mu}, finger_radius={self.finger_radius}, "
+                f"object_radius={self.object_radius}, stiffness={self.stiffness!r})"
+            )
+        return (
+            f"RollingContact.from_curvatures(mu={self.mu}, finger_curvature="
+            f"{self.finger_curvature.tolist()}, object_curvature="
+            f"{self.object_curvature.tolist()}, stiffness={self.stiffness!r})"
+        )
 
     def __eq__(self, other) -> bool:
-        return (type(other) is type(self) and self.mu == other.mu
-                and np.array_equal(self.finger_curvature, other.finger_curvature)
-                and np.array_equal(self.object_curvature, other.object_curvature)
-                and np.array_equal(np.asarray(self.stiffness_matrix, dtype=float),
-                                   np.asarray(other.stiffness_matrix, dtype=float)))
+        return (
+            type(other) is type(self)
+            and self.mu == other.mu
+            and np.array_equal(self.finger_curvature, other.finger_curvature)
+            and np.array_equal(self.object_curvature, other.object_curvature)
+            and np.array_equal(
+                np.asarray(self.stiffness_matrix, dtype=float),
+                np.asarray(other.stiffness_matrix, dtype=float),
+            )
+        )
 
     __hash__ = None
 
@@ -232,13 +246,20 @@ class SoftCurvedContact(RollingContact):
 
     indices: ClassVar[tuple[int, ...]] = (0, 1, 2, 3, 4, 5)
 
-    def __init__(self, mu: float, finger_radius: float, stiffness, object_radius: float = np.inf,
-                 torsion_mu: float = 0.0):
+    def __init__(
+        self,
+        mu: float,
+        finger_radius: float,
+        stiffness,
+        object_radius: float = np.inf,
+        torsion_mu: float = 0.0,
+    ):
         if stiffness is None:
             raise InvalidInputError(
                 "SoftCurvedContact needs the pad's stiffness (6 components); use "
                 "RollingContact for a hard curved fingertip"
             )
-        object.__setattr__(self, "torsion_mu", nonnegative("SoftCurvedContact torsion_mu",
-                                                           torsion_mu))
+        object.__setattr__(
+            self, "torsion_mu", nonnegative("SoftCurvedContact torsion_mu", torsion_mu)
+        )
         super().__init__(mu, finger_radius, object_radius, stiffness)

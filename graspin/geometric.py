@@ -76,9 +76,7 @@ def geometric_terms(grasp, forces: np.ndarray):
     L_xx[3:, 3:] = fr.sum() * np.eye(3) - 0.5 * (outer + outer.T) + 0.5 * skew_stack(moment)
 
     for i in np.flatnonzero(rolls):
-        rq, rqx, rxq, rxx = _rolling_terms(
-            grasp.contacts[i], f[i], r[i], Jl[i], Ja[i]
-        )
+        rq, rqx, rxq, rxx = _rolling_terms(grasp.contacts[i], f[i], r[i], Jl[i], Ja[i])
         L_qq += rq
         L_qx += rqx
         L_xq += rxq

@@ -211,16 +211,17 @@ class Grasp:
                 f"contact forces must have {self.nc} components (the columns of grasp.G: "
                 f"{self.component_labels()}), got shape {f.shape}"
             )
-        w_ext = np.zeros(6) if external_wrench is None else finite_array(
-            "external_wrench", external_wrench, (6,)
+        w_ext = (
+            np.zeros(6)
+            if external_wrench is None
+            else finite_array("external_wrench", external_wrench, (6,))
         )
         residual = self.G @ f + w_ext
         scale_f = float(np.abs(f).sum() + np.abs(w_ext[:3]).sum())
         scale_m = scale_f * self.link_size + float(np.abs(w_ext[3:]).sum())
-        if (
-            np.linalg.norm(residual[:3]) > balance_tol * max(scale_f, 1e-300)
-            or np.linalg.norm(residual[3:]) > balance_tol * max(scale_m, 1e-300)
-        ):
+        if np.linalg.norm(residual[:3]) > balance_tol * max(scale_f, 1e-300) or np.linalg.norm(
+            residual[3:]
+        ) > balance_tol * max(scale_m, 1e-300):
             raise UnbalancedForcesError(
                 "contact forces do not balance the object: net wrench G f + W_ext = "
                 f"{np.array2string(residual, precision=4)} [N; N·m], expected zero within "
@@ -249,9 +250,7 @@ class Grasp:
     def component_labels(self) -> list[str]:
         """A label per column of G, e.g. 'c0.f_n'."""
         return [
-            f"c{i}.{name}"
-            for i, c in enumerate(self.contacts)
-            for name in c.model.component_names
+            f"c{i}.{name}" for i, c in enumerate(self.contacts) for name in c.model.component_names
         ]
 
     # -- stiffness ---------------------------------------------------------------------------

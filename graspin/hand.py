@@ -181,7 +181,9 @@ class Hand:
             origin = np.eye(4) if shape.origin is None else shape.origin
             centres.append(origin[:3, 3])
             radii.append(_bounding_radius(shape.geometry))
-        distances = [max(0.0, np.linalg.norm(point_in_link - c) - r) for c, r in zip(centres, radii)]
+        distances = [
+            max(0.0, np.linalg.norm(point_in_link - c) - r) for c, r in zip(centres, radii)
+        ]
         for joint in self.urdf.joint_map.values():
             if joint.parent == link and joint.origin is not None:
                 end = joint.origin[:3, 3]

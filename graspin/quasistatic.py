@@ -57,17 +57,16 @@ class QuasiStaticSolver:
         if forces is None:
             self.forces0 = np.zeros(grasp.nc)
         else:
-            self.forces0 = np.array(
-                grasp.contact_forces(forces, external_wrench=external_wrench)
-            )
+            self.forces0 = np.array(grasp.contact_forces(forces, external_wrench=external_wrench))
         self._model, self._data = grasp.model, grasp.model.createData()
         Kq = grasp.joint_stiffness
         self._q_ref = pin.integrate(
             self._model, grasp.q, np.linalg.solve(Kq, grasp.J.T @ self.forces0)
         )
-        self._torque_scale = max(float(np.abs(grasp.J.T @ self.forces0).max()), 1e-12) + float(
-            np.abs(Kq).max()
-        ) * 1e-6
+        self._torque_scale = (
+            max(float(np.abs(grasp.J.T @ self.forces0).max()), 1e-12)
+            + float(np.abs(Kq).max()) * 1e-6
+        )
         self._length_scale = grasp.link_size
         self._rolling_contacts = [c for c in grasp.contacts if c.model.rolls]
         for c in self._rolling_contacts:
@@ -179,7 +178,9 @@ class QuasiStaticSolver:
         for i, (c, s, fid) in enumerate(zip(g.contacts, g.slices, g.frame_ids)):
             placement = data.oMf[fid]
             R_f, p_f = placement.rotation, placement.translation
-            Jf = np.reshape(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED), (6, nv))
+            Jf = np.reshape(
+                pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED), (6, nv)
+            )
             full[:] = 0.0
             full[list(c.model.indices)] = lam[s]
             R_rel = R_objc[i].T @ R_f
@@ -261,7 +262,11 @@ class QuasiStaticSolver:
             dq = np.zeros(nv)
             dq[j] = h
             Ej, _, _ = self._equations(
-                pin.integrate(self._model, q, dq), lam, p_obj, R_objc, origin,
+                pin.integrate(self._model, q, dq),
+                lam,
+                p_obj,
+                R_objc,
+                origin,
                 need_jacobian=False,
             )
             columns.append((Ej - E) / h)
@@ -284,7 +289,9 @@ class QuasiStaticSolver:
             f, m = R_f @ full[:3], R_f @ full[3:]
             H = pin.getFrameKinematicHessian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
             H = H.reshape(-1).reshape(H.shape, order="F")
-            Jf = np.reshape(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED), (6, nv))
+            Jf = np.reshape(
+                pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED), (6, nv)
+            )
             T = np.einsum("a,aij->ij", f, H[:3]) + np.einsum("a,aij->ij", m, H[3:])
             X = Jf[3:].T @ skew(f) @ Jf[:3]
             total += 0.5 * (T + T.T) + X + X.T

@@ -46,7 +46,7 @@ def frame_from_normal(normal: np.ndarray, tangent: np.ndarray | None = None) -> 
 
 
 def wrench_transform(rotation: np.ndarray, arm: np.ndarray) -> np.ndarray:
-    """6×6 map from a wrench in a frame (rotation R, origin at ``arm`` from O) to [force; moment about O].
+    """6×6 map from a wrench in a frame (rotation R, origin at ``arm`` from O) to W about O.
 
     W_O = [[R, 0], [[arm]× R, R]] @ w_c; its transpose maps a twist of O to the frame's twist
     components, which is why G and the object part of the hand Jacobian are transposes.
@@ -64,8 +64,4 @@ def so3_exp(theta: np.ndarray) -> np.ndarray:
     K = skew(theta)
     if angle < 1e-8:
         return np.eye(3) + K + 0.5 * K @ K
-    return (
-        np.eye(3)
-        + np.sin(angle) / angle * K
-        + (1.0 - np.cos(angle)) / angle**2 * K @ K
-    )
+    return np.eye(3) + np.sin(angle) / angle * K + (1.0 - np.cos(angle)) / angle**2 * K @ K

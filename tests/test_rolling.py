@@ -84,7 +84,9 @@ def test_planar_rolling_matches_the_solver_exactly(model):
 def test_rolling_in_3d_matches_the_solver(allegro, model):
     hand, q, points, normals = allegro
     models = [model] + [SoftFinger(0.5, 0.01)] * 3
-    contacts = [Contact(f.tip, p, n, m) for f, p, n, m in zip(hand.fingers, points, normals, models)]
+    contacts = [
+        Contact(f.tip, p, n, m) for f, p, n, m in zip(hand.fingers, points, normals, models)
+    ]
     rng = np.random.default_rng(2)
     grasp = Grasp(hand, q, contacts, joint_stiffness=rng.uniform(0.2, 0.5, hand.nv))
     lam = 3 * rng.normal(size=grasp.nc)
@@ -177,9 +179,7 @@ def test_rolling_is_more_stable_than_pointed_fingers_on_the_squeezed_rectangle()
     Kr = rolling.stiffness(squeeze(rolling, 5.0)).K
     assert Kr[5, 5] > Kp[5, 5]
     # the structural stiffness does not see the fingertip shape
-    np.testing.assert_allclose(
-        rolling.stiffness().K, pointed.stiffness().K, rtol=1e-12, atol=1e-12
-    )
+    np.testing.assert_allclose(rolling.stiffness().K, pointed.stiffness().K, rtol=1e-12, atol=1e-12)
 
 
 def test_soft_curved_with_a_small_tip_and_pad_tends_to_the_pointed_contact():
