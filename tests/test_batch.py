@@ -1,0 +1,294 @@
+"""Batched and re-evaluated stiffness against the single-grasp path, Grasp.stiffness.
+
+Grasp.stiffness is itself checked against central differences of the quasi-static solver
+(tests/test_geometric_stiffness.py); here the batch must reproduce it to 1e-12 relative on
+random configurations, contact sets and balanced forces, with rigid and compliant contacts,
+and the Lie-bracket kinematic Hessians must equal Pinocchio's.
+"""
+
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from graspin.batch import (
+    StiffnessEvaluator,
+    batch_stiffness,
+    read_configurations,
+    run_batch_file,
+    serial_chain_hessians,
+)
+from graspin.contact import Contact
+from graspin.contact_models import PlanarContact, PointContact, SoftFinger
+from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
+from graspin.grasp import Grasp
+from graspin.hand import Hand
+
+ALLEGRO = Hand.from_example("allegro_right")
+SEED = Hand.from_example("seed_two_finger")
+TRIFINGER = Hand.from_example("trifinger_edu")
+RTOL = 1e-12
+KQ = np.linspace(1.0, 3.0, ALLEGRO.nv)  # [N·m/rad], distinct per joint
+
+
+def tip_points(hand, q, offset=0.0):
+    """Fingertip link origins at q (k, 3) [m], optionally shifted along z (still on the link)."""
+    model = hand.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    return np.array(
+        [data.oMf[model.getFrameId(f.tip)].translation + [0, 0, offset] for f in hand.fingers]
+    )
+
+
+# Bent trifinger fingers (upper, middle, lower joint) [rad]: the straight finger is singular,
+# and near it the rigid stiffness is so ill-conditioned that rounding alone exceeds 1e-12.
+TRIFINGER_RANGE = (np.tile([-0.4, 0.3, -2.0], 3), np.tile([0.4, 0.9, -1.0], 3))
+
+
+def random_grasps(hand, models, n, seed, *, loaded=True, box=None):
+    """Random grasps: configurations, tip contacts with random normals, balanced forces.
+
+    Configurations are uniform in the middle half of the joint ranges (or in ``box``); forces
+    f = N z come from the null space N of each G (or None).
+    """
+    rng = np.random.default_rng(seed)
+    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    qs, points, normals, forces, grasps = [], [], [], [], []
+    for _ in range(n):
+        if box is None:
+            q = lo + (hi - lo) * rng.uniform(0.25, 0.75, hand.nq)
+        else:
+            q = rng.uniform(*box)
+        p = tip_points(hand, q)
+        nrm = rng.normal(size=p.shape)
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        contacts = [Contact(f.tip, pi, ni, m) for f, pi, ni, m in zip(hand.fingers, p, nrm, models)]
+        grasp = Grasp(hand, q, contacts, joint_stiffness=KQ[: hand.nv])
+        null = np.linalg.svd(grasp.G)[2][np.linalg.matrix_rank(grasp.G) :].T
+        qs.append(q), points.append(p), normals.append(nrm), grasps.append(grasp)
+        forces.append(null @ rng.normal(size=null.shape[1]) * 3.0)
+    return (np.array(qs), np.array(points), np.array(normals),
+            np.array(forces) if loaded else None, grasps)
+
+
+def reference(grasps, forces):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)  # random forces may pull
+        return [g.stiffness(None if forces is None else f) for g, f in
+                zip(grasps, forces if forces is not None else [None] * len(grasps))]
+
+
+def assert_close(actual, expected):
+    scale = max(float(np.abs(expected).max(initial=0.0)), 1e-300)
+    np.testing.assert_allclose(actual, expected, rtol=0, atol=RTOL * scale)
+
+
+def check_batch(out, refs):
+    for g, ref in enumerate(refs):
+        assert_close(out.K[g], ref.K)
+        assert_close(out.K_structural[g], ref.K_structural)
+        m = ref.eigenvalues.size
+        assert_close(out.eigenvalues[g, :m], ref.eigenvalues)
+        assert np.isnan(out.eigenvalues[g, m:]).all()
+        assert out.n_rigid[g] == ref.rigid.shape[1]
+        assert out.n_free[g] == ref.free.shape[1]
+        assert out.is_stable[g] == ref.is_stable
+
+
+ALLEGRO_MODELS = {
+    "compliant point": [PointContact(0.5, stiffness=800.0)] * 4,
+    "rigid point": [PointContact(0.5)] * 4,
+    "soft finger": [SoftFinger(0.5, 0.01, stiffness=[1e3, 1e3, 2e3, 0.5])] * 4,
+    "planar": [PlanarContact(0.5, stiffness=np.diag([1e3] * 3 + [1.0] * 3))] * 4,
+    "mixed": [PointContact(0.5, stiffness=500.0), PointContact(0.5),
+              SoftFinger(0.5, 0.01, stiffness=[1e3, 1e3, 2e3, 0.5]), PointContact(0.5)],
+}
+
+
+@pytest.mark.parametrize("name", sorted(ALLEGRO_MODELS))
+@pytest.mark.parametrize("loaded", [True, False])
+def test_batch_equals_single_grasps_on_allegro(name, loaded):
+    models = ALLEGRO_MODELS[name]
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 6, seed=len(name))
+    forces = forces if loaded else None
+    template = grasps[0].contacts
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        out = batch_stiffness(ALLEGRO, qs, template, points, normals, joint_stiffness=KQ,
+                              forces=forces, critical_load=True)
+    refs = reference(grasps, forces)
+    check_batch(out, refs)
+    for g, ref in enumerate(refs):
+        assert out.critical_load[g] == pytest.approx(ref.critical_load, rel=1e-9)
+
+
+def test_rigid_planar_contacts_block_motions_and_take_the_exact_path():
+    # four joints cannot follow six rigid components: rows are dependent, motions blocked
+    models = [PlanarContact(0.5)] * 4
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 3, seed=3)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        out = ev.batch(qs, points, normals, forces)
+    refs = reference(grasps, forces)
+    assert all(ref.rigid.shape[1] > 0 for ref in refs)
+    check_batch(out, refs)
+
+
+@pytest.mark.parametrize("loaded", [True, False])
+def test_batch_equals_single_grasps_on_the_seed_hand_with_a_free_rotation(loaded):
+    models = [PointContact(0.5, stiffness=1e3)] * 2
+    qs, points, normals, forces, grasps = random_grasps(SEED, models, 4, seed=5, loaded=loaded)
+    ev = StiffnessEvaluator(SEED, grasps[0].contacts, joint_stiffness=KQ[: SEED.nv])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        out = ev.batch(qs, points, normals, forces)
+    refs = reference(grasps, forces)
+    assert all(ref.free.shape[1] >= 1 for ref in refs)  # two point contacts: a free axis
+    check_batch(out, refs)
+
+
+@pytest.mark.parametrize("rigid", [True, False])
+def test_batch_equals_single_grasps_on_trifinger(rigid):
+    models = [PointContact(0.8, stiffness=None if rigid else 2e3)] * 3
+    qs, points, normals, forces, grasps = random_grasps(TRIFINGER, models, 5, seed=7,
+                                                        box=TRIFINGER_RANGE)
+    ev = StiffnessEvaluator(TRIFINGER, grasps[0].contacts, joint_stiffness=KQ[: TRIFINGER.nv])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        out = ev.batch(qs, points, normals, forces)
+    check_batch(out, reference(grasps, forces))
+
+
+def test_single_re_evaluation_equals_grasp_stiffness():
+    models = ALLEGRO_MODELS["mixed"]
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 4, seed=11)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    refs = reference(grasps, forces)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        for g, ref in enumerate(refs):
+            assert_close(ev.stiffness(qs[g], points[g], normals[g], forces[g]), ref.K)
+            assert_close(ev.stiffness(qs[g], points[g], normals[g]), ref.K_structural)
+
+
+def test_contacts_attached_to_links_move_with_them():
+    models = [PointContact(0.5, stiffness=800.0)] * 4
+    _, _, _, _, grasps = random_grasps(ALLEGRO, models, 1, seed=13)
+    grasp = grasps[0]
+    ev = StiffnessEvaluator.from_grasp(grasp)
+    assert_close(ev.stiffness(grasp.q), grasp.stiffness().K)
+    # at a new q the contact frames ride on their links: rebuild them from link placements
+    q_new = grasp.q + 0.05
+    model, data = ALLEGRO.model, ALLEGRO.model.createData()
+    pin.framesForwardKinematics(model, data, grasp.q)
+    old = [data.oMf[ALLEGRO.link_frame_id(c.link)].copy() for c in grasp.contacts]
+    pin.framesForwardKinematics(model, data, q_new)
+    new = [data.oMf[ALLEGRO.link_frame_id(c.link)] for c in grasp.contacts]
+    moved = []
+    for c, a, b in zip(grasp.contacts, old, new):
+        R = b.rotation @ a.rotation.T @ c.rotation
+        p = b.act(a.actInv(c.point))
+        moved.append(Contact(c.link, p, R[:, 2], c.model, tangent=R[:, 0]))
+    # the object origin stays where the grasp put it
+    ref = Grasp(ALLEGRO, q_new, moved, joint_stiffness=grasp.joint_stiffness,
+                object_origin=grasp.object_origin).stiffness()
+    assert_close(ev.stiffness(q_new), ref.K)
+    out = ev.batch(np.array([grasp.q, q_new]))
+    assert_close(out.K[1], ref.K)
+    assert out.is_stable[1] == ref.is_stable
+
+
+def test_lie_bracket_hessians_equal_pinocchio():
+    _, _, _, _, grasps = random_grasps(ALLEGRO, [PointContact(0.5)] * 4, 2, seed=17)
+    for grasp in grasps:
+        H = serial_chain_hessians(grasp.frame_jacobians)
+        np.testing.assert_allclose(H, grasp.kinematic_hessians, rtol=0, atol=1e-12)
+    _, _, _, _, grasps = random_grasps(SEED, [PointContact(0.5)] * 2, 1, seed=19)
+    # prismatic joints: their columns are constant, their Hessian columns vanish
+    H = serial_chain_hessians(grasps[0].frame_jacobians)
+    np.testing.assert_allclose(H, grasps[0].kinematic_hessians, rtol=0, atol=1e-12)
+
+
+def test_chunks_and_processes_give_the_same_results():
+    models = ALLEGRO_MODELS["compliant point"]
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 7, seed=23)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        whole = ev.batch(qs, points, normals, forces)
+        chunked = ev.batch(qs, points, normals, forces, chunk_size=3)
+        parallel = ev.batch(qs, points, normals, forces, chunk_size=2, n_jobs=2)
+        starts = [start for start, _ in ev.iter_batch(qs, points, normals, forces, chunk_size=3)]
+    for other in (chunked, parallel):
+        np.testing.assert_array_equal(other.K, whole.K)
+        np.testing.assert_array_equal(other.is_stable, whole.is_stable)
+    assert starts == [0, 3, 6]
+
+
+def test_progress_bar_only_when_asked(capsys):
+    models = ALLEGRO_MODELS["compliant point"]
+    qs, points, normals, _, grasps = random_grasps(ALLEGRO, models, 3, seed=29, loaded=False)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    ev.batch(qs, points, normals)
+    assert capsys.readouterr().err == ""
+    ev.batch(qs, points, normals, progress=True, chunk_size=2)
+    assert "3/3" in capsys.readouterr().err or "3/3" in capsys.readouterr().err
+
+
+def test_bad_input_is_named():
+    models = ALLEGRO_MODELS["compliant point"]
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 3, seed=31)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    with pytest.raises(InvalidInputError, match=r"configurations qs must have shape \(N, 16\)"):
+        ev.batch(qs[:, :3], points, normals)
+    with pytest.raises(InvalidInputError, match="contact points must have 3 rows"):
+        ev.batch(qs, points[:2], normals[:2])
+    with pytest.raises(InvalidInputError, match="only an evaluator made by"):
+        ev.batch(qs)
+    bad = forces.copy()
+    bad[1, 2] += 1.0
+    with pytest.raises(UnbalancedForcesError, match="grasp 1"):
+        ev.batch(qs, points, normals, bad)
+    with pytest.raises(InvalidInputError, match="finite; row 2"):
+        nan = qs.copy()
+        nan[2, 0] = np.nan
+        ev.batch(nan, points, normals)
+
+
+def test_pulling_contacts_warn_once():
+    models = ALLEGRO_MODELS["compliant point"]
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 5, seed=37)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    pulling = int((forces[:, 2::3] > 0).any(axis=1).sum())
+    assert pulling > 0  # random internal forces pull somewhere
+    with pytest.warns(GraspinWarning, match=f"{pulling} of 5 grasps have a contact pulling"):
+        ev.batch(qs, points, normals, forces)
+
+
+def test_run_batch_file_writes_stiffness_of_every_configuration(tmp_path):
+    from graspin.__main__ import default_grasp_path
+    from graspin.grasp_file import load_grasp_file
+
+    spec = load_grasp_file(default_grasp_path())
+    grasp = spec.grasp
+    qs = grasp.q + np.array([[0.0], [0.02], [-0.03]]) * np.ones(ALLEGRO.nq)
+    header = ",".join(reversed(ALLEGRO.joint_names))
+    csv = tmp_path / "q.csv"
+    np.savetxt(csv, qs[:, ::-1], delimiter=",", header=header, comments="")
+    np.testing.assert_array_equal(read_configurations(csv, ALLEGRO)["q"], qs)
+    out = tmp_path / "out.npz"
+    assert run_batch_file(default_grasp_path(), csv, out, chunk_size=2) == 3
+    ref = StiffnessEvaluator.from_grasp(grasp).batch(qs)
+    with np.load(out) as data:
+        assert_close(data["K"], ref.K)
+        np.testing.assert_array_equal(data["is_stable"], ref.is_stable)
+        np.testing.assert_array_equal(data["q"], qs)
+        assert data["eigenvalues"].shape == (3, 6)
+    assert_close(ref.K[0], grasp.stiffness().K)  # row 0 is the file's own configuration
+    npz = tmp_path / "q.npz"
+    np.savez(npz, q=qs, extra=qs)
+    with pytest.raises(InvalidInputError, match="expected arrays"):
+        run_batch_file(default_grasp_path(), npz, out)
