@@ -1,0 +1,367 @@
+"""The ``graspin`` command: grasp stiffness from a grasp file, and help to write one.
+
+    graspin stiffness [GRASP.toml] [--json] [-v]   K, its principal directions, rigid/free motions
+    graspin hand NAME_OR_PATH                      a hand's links, fingers and joints
+    graspin examples                               the bundled example hands (alias: hands)
+
+Errors print one line ``graspin: error: ...`` on stderr and exit with status 2 (``-v`` adds the
+traceback); warnings print one line each. A subcommand is a function that adds its arguments
+and one that runs it, registered in :data:`COMMANDS`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.resources
+import json
+import logging
+import sys
+import traceback
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from graspin.exceptions import GraspinError, GraspinWarning
+
+#: Labels of K's rows (the wrench W) and columns (the displacement δx).
+ROW_LABELS = ("fx", "fy", "fz", "mx", "my", "mz")
+COLUMN_LABELS = ("x", "y", "z", "θx", "θy", "θz")
+#: Units of K's blocks: ∂force/∂δp, ∂force/∂δθ, ∂moment/∂δp, ∂moment/∂δθ.
+BLOCK_UNITS = {
+    "force/translation": "N/m",
+    "force/rotation": "N/rad",
+    "moment/translation": "N·m/m",
+    "moment/rotation": "N·m/rad",
+}
+
+
+@dataclass(frozen=True)
+class Command:
+    """A subcommand: its name, aliases, one-line help, argument setup and what it runs."""
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+    aliases: tuple[str, ...] = ()
+
+
+def default_grasp_path() -> Path:
+    """The bundled default grasp file: the Allegro right hand holding a sphere."""
+    return Path(str(importlib.resources.files("graspin.data").joinpath("default_grasp.toml")))
+
+
+# -- graspin stiffness --------------------------------------------------------------------------
+
+
+def _stiffness_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "grasp_file",
+        nargs="?",
+        type=Path,
+        metavar="GRASP.toml",
+        help="grasp file (default: the bundled Allegro hand holding a sphere)",
+    )
+    parser.add_argument("--json", action="store_true", help="print the results as JSON")
+
+
+def _run_stiffness(args: argparse.Namespace) -> int:
+    from graspin.grasp_file import load_grasp_file
+
+    path = args.grasp_file if args.grasp_file is not None else default_grasp_path()
+    spec = load_grasp_file(path)
+    result = spec.stiffness()
+    if args.json:
+        print(json.dumps(stiffness_report(spec, result), indent=2))
+    else:
+        label = str(path) if args.grasp_file is not None else f"the bundled default ({path.name})"
+        print(_stiffness_text(spec, result, label))
+    return 0
+
+
+def _finite_or_string(x: float):
+    # JSON has no infinity: inf is written as the string "inf" (and NaN as null).
+    if np.isnan(x):
+        return None
+    if np.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return float(x)
+
+
+def stiffness_report(spec, result) -> dict:
+    """The results of ``graspin stiffness`` as JSON-ready data (see the README, "CLI").
+
+    Matrices are nested lists by rows; bases (``modes``, ``rigid``, ``free``) are lists of
+    6-vectors, one per direction; ``critical_load`` is a number, "inf", or null without forces.
+    """
+    grasp = spec.grasp
+    return {
+        "file": str(spec.path) if spec.path is not None else None,
+        "hand": str(grasp.hand.path),
+        "contacts": [
+            {"link": c.link, "model": type(c.model).__name__, "mu": c.model.mu}
+            for c in grasp.contacts
+        ],
+        "nc": grasp.nc,
+        "object_origin": grasp.object_origin.tolist(),
+        "rows": list(ROW_LABELS),
+        "columns": list(COLUMN_LABELS),
+        "units": BLOCK_UNITS,
+        "K": result.K.tolist(),
+        "K_structural": result.K_structural.tolist(),
+        "K_geometric": result.K_geometric.tolist(),
+        "eigenvalues": result.eigenvalues.tolist(),
+        "modes": result.modes.T.tolist(),
+        "rigid": result.rigid.T.tolist(),
+        "free": result.free.T.tolist(),
+        "forces": None if spec.forces is None else spec.forces.tolist(),
+        "external_wrench": (
+            None if spec.external_wrench is None else spec.external_wrench.tolist()
+        ),
+        "is_stable": result.is_stable,
+        "unstable_modes": result.unstable_modes.T.tolist(),
+        "critical_load": (None if spec.forces is None else _finite_or_string(result.critical_load)),
+    }
+
+
+def _matrix_text(M: np.ndarray, rows: Sequence[str], columns: Sequence[str]) -> list[str]:
+    lines = ["      " + "".join(f"{c:>12}" for c in columns)]
+    for label, row in zip(rows, M, strict=True):
+        lines.append(f"  {label:<4}" + "".join(f"{x:>12.5g}" for x in row))
+    return lines
+
+
+def _vector_text(v: np.ndarray, spec: str = "+.4f") -> str:
+    return "[" + " ".join(format(x, spec) for x in v) + "]"
+
+
+def _basis_text(name: str, B: np.ndarray, meaning: str) -> list[str]:
+    if B.shape[1] == 0:
+        return [f"{name}: none"]
+    lines = [f"{name} ({B.shape[1]}, {meaning}), as [x y z θx θy θz]:"]
+    lines += [f"  {_vector_text(v)}" for v in B.T]
+    return lines
+
+
+def _stiffness_text(spec, result, label: str) -> str:
+    grasp = spec.grasp
+    models = sorted({type(c.model).__name__ for c in grasp.contacts})
+    out = [
+        f"grasp: {label}",
+        f"hand: {grasp.hand.path.name} ({grasp.hand.nv} joints), {len(grasp.contacts)} contacts "
+        f"({', '.join(models)}), {grasp.nc} force components",
+        f"object origin O: {np.array2string(grasp.object_origin, precision=5)} m",
+        "contact forces: "
+        + (
+            "none (structural stiffness)"
+            if spec.forces is None
+            else f"given, |f| = {np.linalg.norm(spec.forces):.4g} N"
+            + (
+                ""
+                if spec.external_wrench is None
+                else f", external wrench {np.array2string(spec.external_wrench, precision=4)}"
+            )
+        ),
+        "",
+        "grasp stiffness K = -∂W/∂δx about O",
+        "  W = [force; moment] the hand applies to the object, δx = [δp; δθ] its displacement",
+        "  units: " + ", ".join(f"{block} {unit}" for block, unit in BLOCK_UNITS.items()),
+    ]
+    out += _matrix_text(result.K, ROW_LABELS, COLUMN_LABELS)
+    out += [
+        "",
+        "principal stiffnesses (eigenvalues of sym(K) on the resisted motions, mixed units)",
+        "and their directions [x y z θx θy θz]:",
+    ]
+    for value, mode in zip(result.eigenvalues, result.modes.T, strict=True):
+        out.append(f"  {value:>12.5g}  {_vector_text(mode)}")
+    if result.eigenvalues.size == 0:
+        out.append("  none: no object motion is resisted elastically")
+    out.append("")
+    out += _basis_text("rigid directions", result.rigid, "blocked by rigid contacts")
+    out += _basis_text("free directions", result.free, "moving no contact, zero stiffness")
+    out.append("")
+    ks, kg = np.linalg.norm(result.K_structural), np.linalg.norm(result.K_geometric)
+    out.append(
+        f"structural vs geometric: |K_structural| = {ks:.5g}, |K_geometric| = {kg:.5g} "
+        f"(Frobenius norms, ratio {kg / ks if ks > 0 else np.inf:.3g})"
+    )
+    out.append("  diagonal of K_structural: " + _vector_text(np.diag(result.K_structural), ".5g"))
+    out.append("  diagonal of K_geometric:  " + _vector_text(np.diag(result.K_geometric), ".5g"))
+    verdict = "stable" if result.is_stable else "NOT stable"
+    detail = (
+        f"K positive definite on the {result.modes.shape[1]} resisted motions"
+        if result.is_stable
+        else f"{result.unstable_modes.shape[1]} motion(s) of negative stiffness"
+    )
+    out.append(f"stability: {verdict} ({detail})")
+    if spec.forces is not None:
+        out.append(
+            f"critical load factor: {result.critical_load:.5g} (scaling the contact forces "
+            "by this makes the grasp lose stability)"
+        )
+    return "\n".join(out)
+
+
+# -- graspin hand -------------------------------------------------------------------------------
+
+
+def _hand_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("hand", metavar="NAME_OR_PATH", help="an example hand name or a URDF")
+
+
+def _run_hand(args: argparse.Namespace) -> int:
+    from graspin.hand import Hand
+
+    hand = Hand.load(args.hand)
+    model = hand.model
+    print(f"hand: {hand.path}")
+    print(f"nq = {hand.nq}, nv = {hand.nv}")
+    print(f"links ({len(hand.links)}):")
+    for link in hand.links:
+        print(f"  {link}")
+    print(f"fingers ({len(hand.fingers)}):")
+    for finger in hand.fingers:
+        print(f"  {finger.name}: tip {finger.tip}, joints {', '.join(finger.joints)}")
+    print("joints (name, type, axis in its parent link, q index, limits [rad or m]):")
+    for name in hand.joint_names:
+        idx = model.joints[hand.joint_id(name)].idx_q
+        urdf_joint = hand.urdf.joint_map[name]
+        axis = " ".join(f"{x:g}" for x in urdf_joint.axis)
+        lower, upper = model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
+        print(f"  {name:<16} {urdf_joint.type:<10} [{axis}]  q[{idx}]  [{lower:.4g}, {upper:.4g}]")
+    return 0
+
+
+# -- graspin examples ---------------------------------------------------------------------------
+
+
+def _examples_arguments(parser: argparse.ArgumentParser) -> None:
+    pass
+
+
+def _run_examples(args: argparse.Namespace) -> int:
+    from graspin.catalog import example_hands
+
+    for name in example_hands():
+        print(name)
+    return 0
+
+
+#: The subcommands, in the order ``graspin --help`` lists them.
+COMMANDS: list[Command] = [
+    Command(
+        "stiffness",
+        "grasp stiffness K of a grasp file (default: the bundled Allegro grasp)",
+        _stiffness_arguments,
+        _run_stiffness,
+    ),
+    Command(
+        "hand",
+        "list a hand's links, fingers and joints (to help write grasp files)",
+        _hand_arguments,
+        _run_hand,
+    ),
+    Command(
+        "examples",
+        "list the bundled example hands",
+        _examples_arguments,
+        _run_examples,
+        aliases=("hands",),
+    ),
+]
+
+
+# -- entry point --------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand of :data:`COMMANDS`."""
+    from graspin import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="graspin",
+        description="Grasp stiffness of multi-finger hands described by URDF (Cutkosky & Wright).",
+    )
+    parser.add_argument("--version", action="version", version=f"graspin {__version__}")
+    parser.add_argument(
+        "-v", "--verbose", action="count", default=0, help="log more (-vv: debug); tracebacks"
+    )
+    # Repeated on each subcommand so that `graspin stiffness -v` works too; SUPPRESS keeps the
+    # main parser's count when the subcommand is not given -v.
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "-v", "--verbose", action="count", default=argparse.SUPPRESS, help=argparse.SUPPRESS
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for command in COMMANDS:
+        p = sub.add_parser(
+            command.name,
+            aliases=list(command.aliases),
+            help=command.help,
+            description=command.help,
+            parents=[common],
+        )
+        command.add_arguments(p)
+        p.set_defaults(run=command.run)
+    return parser
+
+
+class _WarningPrinter:
+    """Print each distinct GraspinWarning once, as one line on stderr."""
+
+    def __init__(self):
+        self.seen: set[str] = set()
+
+    def __call__(self, message, category, filename, lineno, file=None, line=None):
+        text = str(message)
+        if text in self.seen:
+            return
+        self.seen.add(text)
+        kind = "warning" if issubclass(category, GraspinWarning) else category.__name__
+        print(f"graspin: {kind}: {text}", file=sys.stderr)
+
+
+def _configure_logging(verbose: int) -> None:
+    logger = logging.getLogger("graspin")
+    for handler in list(logger.handlers):
+        if getattr(handler, "_graspin_cli", False):
+            logger.removeHandler(handler)
+    if verbose <= 0:
+        return
+    handler = logging.StreamHandler(sys.stderr)
+    handler._graspin_cli = True
+    handler.setFormatter(logging.Formatter("graspin: %(levelname)s: %(name)s: %(message)s"))
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG if verbose >= 2 else logging.INFO)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``graspin`` command with ``argv`` (default: ``sys.argv[1:]``); return its status.
+
+    Returns:
+        0 on success, 2 when a graspin error or a file error stopped the command.
+    """
+    args = build_parser().parse_args(argv)
+    verbose = args.verbose
+    _configure_logging(verbose)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", GraspinWarning)
+        warnings.showwarning = _WarningPrinter()
+        try:
+            return args.run(args)
+        except (GraspinError, OSError) as exc:
+            if verbose:
+                traceback.print_exc(file=sys.stderr)
+            message = " ".join(str(exc).split())  # one line, whatever the message holds
+            print(f"graspin: error: {message}", file=sys.stderr)
+            return 2
+        finally:
+            _configure_logging(0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

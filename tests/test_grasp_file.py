@@ -1,0 +1,522 @@
+"""Grasp files: the TOML format, its errors, and the bundled default grasp."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import re
+import shutil
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from graspin.__main__ import default_grasp_path
+from graspin.catalog import example_hand_path
+from graspin.contact_models import PlanarContact, PointContact, SoftFinger
+from graspin.exceptions import (
+    GraspinWarning,
+    InvalidInputError,
+    UnbalancedForcesError,
+    UnknownNameError,
+    URDFError,
+)
+from graspin.grasp_file import grasp_from_dict, load_grasp_file
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# The seed's two planar fingers (urdf/seed_two_finger.urdf): w = 0.05 m, r_f = 0.03 m.
+W, RF = 0.05, 0.03
+K_A, K_B, K_C = 1000.0, 500.0, 2.0  # [N/m, N/m, N·m/rad]
+
+JOINT_STIFFNESS_TABLE = (
+    f"joint_stiffness = {{ left_a = {K_A}, left_b = {K_B}, left_c = {K_C}, "
+    f"right_a = {K_A}, right_b = {K_B}, right_c = {K_C} }}"
+)
+
+
+def seed_file(joint_stiffness: str = JOINT_STIFFNESS_TABLE, extra: str = "") -> str:
+    """A grasp file for the seed hand at q = 0: point contacts at x = ∓w/2, normals ∓x."""
+    return f"""hand = "seed_two_finger"
+{joint_stiffness}
+{extra}
+
+[[contacts]]
+link = "left_tip"
+point = [{-W / 2}, 0.0, 0.0]
+normal = [-1.0, 0.0, 0.0]
+model = {{ type = "point", mu = 0.5 }}
+
+[[contacts]]
+link = "right_tip"
+point = [{W / 2}, 0.0, 0.0]
+normal = [1.0, 0.0, 0.0]
+model = {{ type = "point", mu = 0.5 }}
+"""
+
+
+SEED_FILE = seed_file()
+
+
+def write(tmp_path: Path, text: str, name: str = "grasp.toml") -> Path:
+    """Write ``text`` to ``tmp_path / name`` and return the path."""
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def seed_structural_K() -> np.ndarray:
+    """The seed hand's structural K about the contacts' midpoint, derived by hand.
+
+    Each finger is a spring k_a along x and, along y, joint b in series with joint c seen at the
+    tip's lever arm r_f: k_y = 1/(1/k_b + r_f²/k_c). The contacts at x = ∓w/2 give
+    K = diag(2k_a, 2k_y, 0, 0, 0, 2k_y (w/2)²); z and θy are blocked rigidly and θx is free,
+    so K is zero along them.
+    """
+    k_y = 1.0 / (1.0 / K_B + RF**2 / K_C)
+    return np.diag([2 * K_A, 2 * k_y, 0.0, 0.0, 0.0, 2 * k_y * (W / 2) ** 2])
+
+
+# -- the format ---------------------------------------------------------------------------------
+
+
+def test_seed_file_gives_the_closed_form_structural_stiffness(tmp_path):
+    spec = load_grasp_file(write(tmp_path, SEED_FILE))
+    assert spec.forces is None and spec.external_wrench is None
+    assert spec.path == tmp_path / "grasp.toml"
+    np.testing.assert_allclose(spec.grasp.object_origin, [0, 0, 0], atol=1e-15)
+    result = spec.stiffness()
+    np.testing.assert_allclose(result.K, seed_structural_K(), rtol=1e-9, atol=1e-9)
+    # rigid: z and θy; free: θx (rotation about the line through the two contacts)
+    rigid = result.rigid @ result.rigid.T
+    np.testing.assert_allclose(rigid, np.diag([0, 0, 1, 0, 1, 0.0]), atol=1e-9)
+    np.testing.assert_allclose(
+        result.free @ result.free.T, np.diag([0, 0, 0, 1, 0, 0.0]), atol=1e-9
+    )
+
+
+def test_joint_stiffness_and_configuration_forms_agree(tmp_path):
+    by_name = load_grasp_file(write(tmp_path, SEED_FILE, "a.toml")).grasp
+    listed = seed_file(
+        f"joint_stiffness = {[K_A, K_B, K_C, K_A, K_B, K_C]}", "q = [0, 0, 0, 0, 0, 0]"
+    )
+    listed = load_grasp_file(write(tmp_path, listed, "b.toml")).grasp
+    np.testing.assert_array_equal(by_name.joint_stiffness, listed.joint_stiffness)
+    np.testing.assert_array_equal(by_name.joint_stiffness, np.diag([K_A, K_B, K_C] * 2))
+    np.testing.assert_array_equal(by_name.q, listed.q)
+    scalar = seed_file("joint_stiffness = 7.5", "[q]\nleft_c = 0.1")
+    grasp = load_grasp_file(write(tmp_path, scalar, "c.toml")).grasp
+    np.testing.assert_array_equal(grasp.joint_stiffness, 7.5 * np.eye(6))
+    expected_q = grasp.hand.neutral()
+    expected_q[grasp.hand.model.joints[grasp.hand.joint_id("left_c")].idx_q] = 0.1
+    np.testing.assert_array_equal(grasp.q, expected_q)
+
+
+def test_a_relative_urdf_path_is_read_from_the_files_folder(tmp_path, monkeypatch):
+    sub = tmp_path / "grasps"
+    sub.mkdir()
+    shutil.copy(example_hand_path("seed_two_finger"), sub / "two.urdf")
+    path = write(sub, SEED_FILE.replace('"seed_two_finger"', '"two.urdf"'))
+    monkeypatch.chdir(tmp_path)  # the path must not be taken relative to the working directory
+    spec = load_grasp_file(path)
+    assert spec.grasp.hand.path == sub / "two.urdf"
+    np.testing.assert_allclose(spec.stiffness().K, seed_structural_K(), rtol=1e-9, atol=1e-9)
+
+
+def test_models_tangents_tips_origin_and_forces_are_read(tmp_path):
+    text = SEED_FILE.replace(
+        'model = { type = "point", mu = 0.5 }',
+        'model = { type = "soft_finger", mu = 0.4, torsion_mu = 0.002, stiffness = [1e4, 1e4, '
+        "2e4, 1.5] }\ntangent = [0.0, 0.0, 1.0]",
+        1,
+    ).replace(
+        'model = { type = "point", mu = 0.5 }',
+        'model = { type = "planar", mu = 0.3, stiffness = 5e3 }',
+    )
+    text = 'tips = ["left_tip", "right_tip"]\nobject_origin = [0.0, 0.01, 0.0]\n' + text
+    text += "\n[forces]\nvalues = [0, 0, -2, 0,  0, 0, -2, 0, 0, 0]\n"
+    spec = load_grasp_file(write(tmp_path, text))
+    left, right = spec.grasp.contacts
+    assert isinstance(left.model, SoftFinger) and isinstance(right.model, PlanarContact)
+    assert (left.model.mu, left.model.torsion_mu) == (0.4, 0.002)
+    np.testing.assert_array_equal(left.model.stiffness_matrix, np.diag([1e4, 1e4, 2e4, 1.5]))
+    np.testing.assert_array_equal(right.model.stiffness_matrix, 5e3 * np.eye(6))
+    np.testing.assert_allclose(left.rotation[:, 0], [0, 0, 1], atol=1e-15)
+    assert [f.tip for f in spec.grasp.hand.fingers] == ["left_tip", "right_tip"]
+    np.testing.assert_array_equal(spec.grasp.object_origin, [0, 0.01, 0])
+    np.testing.assert_array_equal(spec.forces, [0, 0, -2, 0, 0, 0, -2, 0, 0, 0])
+    assert not spec.forces.flags.writeable
+
+
+def test_a_stiffness_matrix_may_be_given_in_full(tmp_path):
+    text = SEED_FILE.replace(
+        'model = { type = "point", mu = 0.5 }',
+        'model = { type = "point", mu = 0.5, stiffness = [[2e3, 1e2, 0], [1e2, 2e3, 0], '
+        "[0, 0, 4e3]] }",
+        1,
+    )
+    model = load_grasp_file(write(tmp_path, text)).grasp.contacts[0].model
+    assert isinstance(model, PointContact)
+    np.testing.assert_array_equal(
+        model.stiffness_matrix, [[2e3, 1e2, 0], [1e2, 2e3, 0], [0, 0, 4e3]]
+    )
+
+
+def test_a_parsed_dict_is_accepted():
+    data = tomllib.loads(SEED_FILE)
+    spec = grasp_from_dict(data, source="mine")
+    assert spec.path is None
+    data["colour"] = "red"
+    with pytest.raises(InvalidInputError, match=r"^mine: colour: unknown key; expected one of"):
+        grasp_from_dict(data, source="mine")
+
+
+def test_external_wrench_is_balanced_by_the_forces(tmp_path):
+    # the world pushes the object with 1 N along -x: the left finger presses 1 N harder
+    text = SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -4]\n"
+    spec = load_grasp_file(write(tmp_path, text + "external_wrench = [-1, 0, 0, 0, 0, 0]\n"))
+    np.testing.assert_array_equal(spec.external_wrench, [-1, 0, 0, 0, 0, 0])
+    assert not spec.external_wrench.flags.writeable
+    with pytest.raises(UnbalancedForcesError, match="do not balance"):
+        load_grasp_file(write(tmp_path, text + "external_wrench = [1, 0, 0, 0, 0, 0]\n"))
+
+
+# -- every mistake names the file and the key ---------------------------------------------------
+
+CONTACT0 = 'link = "left_tip"'
+
+BAD_FILES = [
+    # (replace this, with that, expected error, message pattern after "FILE: ")
+    ('hand = "seed_two_finger"', "", InvalidInputError, r"hand: missing; expected"),
+    (
+        'hand = "seed_two_finger"',
+        'hand = "seed_two_finger"\ncolour = 1',
+        InvalidInputError,
+        r"colour: unknown key; expected one of: hand, tips, q, joint_stiffness",
+    ),
+    (
+        'hand = "seed_two_finger"',
+        "hand = 3",
+        InvalidInputError,
+        r"hand: expected .* \(a string\), got 3",
+    ),
+    (
+        'hand = "seed_two_finger"',
+        'hand = "no_such_hand"',
+        InvalidInputError,
+        r"hand: expected a bundled example hand \(allegro_left, .*\) or the path of a URDF file",
+    ),
+    ('hand = "seed_two_finger"', 'hand = "broken.urdf"', URDFError, r"hand: URDF .* not parse"),
+    (
+        'hand = "seed_two_finger"',
+        'hand = "seed_two_finger"\ntips = ["nail"]',
+        UnknownNameError,
+        r"tips: unknown link 'nail'; expected one of: palm, ",
+    ),
+    (
+        "left_b = 500.0",
+        "left_b = -500.0",
+        InvalidInputError,
+        r"joint_stiffness: joint_stiffness must be positive definite",
+    ),
+    (
+        "left_b = 500.0",
+        "left_b = nan",
+        InvalidInputError,
+        r"joint_stiffness.left_b: expected a finite number .* got nan",
+    ),
+    (
+        "left_b = 500.0",
+        "left_b = 500.0, elbow = 3",
+        InvalidInputError,
+        r"joint_stiffness: unknown joint 'elbow'; expected one of: left_a, left_b",
+    ),
+    (
+        "left_b = 500.0, ",
+        "",
+        InvalidInputError,
+        r"joint_stiffness: expected a value for every joint, missing \['left_b'\]",
+    ),
+    (
+        "left_b = 500.0",
+        'left_b = "stiff"',
+        InvalidInputError,
+        r"joint_stiffness.left_b: expected a number, got 'stiff'",
+    ),
+    (
+        "left_b = 500.0",
+        "left_b = true",
+        InvalidInputError,
+        r"joint_stiffness.left_b: expected a number, got True",
+    ),
+    (
+        'hand = "seed_two_finger"',
+        'hand = "seed_two_finger"\nq = [0, 0]',
+        InvalidInputError,
+        r"q: expected a list of 6 numbers \(Pinocchio order\) or a table, got \[0, 0\]",
+    ),
+    (
+        'hand = "seed_two_finger"',
+        'hand = "seed_two_finger"\nq = {knee = 1}',
+        InvalidInputError,
+        r"q: unknown joint 'knee'",
+    ),
+    (
+        'hand = "seed_two_finger"',
+        'hand = "seed_two_finger"\nobject_origin = [0, inf, 0]',
+        InvalidInputError,
+        r"object_origin\[1\]: expected a finite number",
+    ),
+    (
+        CONTACT0,
+        'link = "thumb"',
+        UnknownNameError,
+        r"contacts\[0\].link: unknown link 'thumb'; expected one of: palm, left_base",
+    ),
+    (
+        CONTACT0,
+        CONTACT0 + "\nfriction = 1",
+        InvalidInputError,
+        r"contacts\[0\].friction: unknown key; expected one of: link, point, normal, tangent",
+    ),
+    (
+        "point = [-0.025, 0.0, 0.0]",
+        "point = [-0.025, 0.0]",
+        InvalidInputError,
+        r"contacts\[0\].point: expected a list of 3 numbers",
+    ),
+    (
+        "point = [-0.025, 0.0, 0.0]",
+        "point = [-0.025, nan, 0.0]",
+        InvalidInputError,
+        r"contacts\[0\].point\[1\]: expected a finite number \(no nan or inf\), got nan",
+    ),
+    ("point = [-0.025, 0.0, 0.0]", "", InvalidInputError, r"contacts\[0\].point: missing"),
+    (
+        "normal = [-1.0, 0.0, 0.0]",
+        "normal = [0.0, 0.0, 0.0]",
+        InvalidInputError,
+        r"contacts\[0\]: contact normal on 'left_tip' must be a non-zero 3-vector",
+    ),
+    (
+        '{ type = "point", mu = 0.5 }',
+        '{ type = "pointy", mu = 0.5 }',
+        InvalidInputError,
+        r"contacts\[0\].model.type: expected one of 'point', 'soft_finger', 'planar', got 'pointy'",
+    ),
+    (
+        '{ type = "point", mu = 0.5 }',
+        '{ type = "point", mu = -0.5 }',
+        InvalidInputError,
+        r"contacts\[0\].model: PointContact mu must be >= 0, got -0.5",
+    ),
+    (
+        '{ type = "point", mu = 0.5 }',
+        '{ type = "point" }',
+        InvalidInputError,
+        r"contacts\[0\].model.mu: missing; expected the Coulomb friction coefficient",
+    ),
+    (
+        '{ type = "point", mu = 0.5 }',
+        '{ type = "point", mu = 0.5, torsion_mu = 0.1 }',
+        InvalidInputError,
+        r"contacts\[0\].model.torsion_mu: not a parameter of a 'point' contact",
+    ),
+    (
+        '{ type = "point", mu = 0.5 }',
+        '{ type = "point", mu = 0.5, colour = 1 }',
+        InvalidInputError,
+        r"contacts\[0\].model.colour: unknown key; expected one of: type, mu",
+    ),
+    (
+        '{ type = "point", mu = 0.5 }',
+        '{ type = "point", mu = 0.5, stiffness = [1, 2] }',
+        InvalidInputError,
+        r"contacts\[0\].model: PointContact stiffness must be a scalar, a vector of 3",
+    ),
+    (
+        '{ type = "point", mu = 0.5 }',
+        '{ type = "point", mu = 0.5, stiffness = -1.0 }',
+        InvalidInputError,
+        r"contacts\[0\].model: PointContact stiffness must be positive definite",
+    ),
+    (
+        "model = {",
+        "model = 3 #",
+        InvalidInputError,
+        r"contacts\[0\].model: expected a table with keys type, mu",
+    ),
+]
+
+
+SEED_FILE_FORCES = SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n"
+
+
+def bad_file(tmp_path, old, new):
+    """The seed file with forces, ``old`` replaced by ``new`` (once), and a broken URDF beside."""
+    assert old in SEED_FILE_FORCES, old
+    (tmp_path / "broken.urdf").write_text("<robot><link")
+    text = SEED_FILE_FORCES.replace(old, new, 1)
+    if new.startswith("forces = "):
+        text = text.replace("[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n", "")
+    return write(tmp_path, text)
+
+
+BAD_FORCES = [
+    (
+        "values = [0, 0, -5, 0, 0, -5]",
+        "values = [0, 0, -5, 0, 0]",
+        InvalidInputError,
+        r"forces.values: expected a list of 6 numbers, one per column of grasp.G \(c0.f_l, ",
+    ),
+    (
+        "values = [0, 0, -5, 0, 0, -5]",
+        "values = [0, 0, -5, 0, 0, -4]",
+        UnbalancedForcesError,
+        r"forces: contact forces do not balance the object: net wrench",
+    ),
+    (
+        "values = [0, 0, -5, 0, 0, -5]",
+        "values = [0, 0, -5, 0, 0, -5]\nmethod = 1",
+        InvalidInputError,
+        r"forces.method: unknown key; expected one of: values, external_wrench",
+    ),
+    (
+        "values = [0, 0, -5, 0, 0, -5]",
+        "values = [0, 0, -5, 0, 0, -5]\nexternal_wrench = [1]",
+        InvalidInputError,
+        r"forces.external_wrench: expected a list of 6 numbers",
+    ),
+    ("[forces]\n", "[nothing]\n", InvalidInputError, r"nothing: unknown key"),
+    (
+        'hand = "seed_two_finger"',
+        'forces = 5\nhand = "seed_two_finger"',
+        InvalidInputError,
+        r"forces: expected a table with keys values, external_wrench, got 5",
+    ),
+    ("[[contacts]]", "[[contact]]", InvalidInputError, r"contact: unknown key"),
+    ("point = [0.025", "point = [0.025 0", InvalidInputError, r"not a valid TOML file"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "error", "pattern"), BAD_FILES + BAD_FORCES)
+def test_every_mistake_names_the_file_and_the_key(tmp_path, old, new, error, pattern):
+    path = bad_file(tmp_path, old, new)
+    with pytest.raises(error, match="^" + re.escape(str(path)) + ": " + pattern):
+        load_grasp_file(path)
+
+
+def test_a_missing_file_is_an_os_error(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        load_grasp_file(tmp_path / "nothing.toml")
+
+
+def test_a_contact_far_from_its_link_warns(tmp_path):
+    path = write(
+        tmp_path, SEED_FILE.replace("point = [-0.025, 0.0, 0.0]", "point = [-0.025, 0.2, 0.0]")
+    )
+    with pytest.warns(GraspinWarning, match="from the geometry of link 'left_tip'"):
+        load_grasp_file(path)
+
+
+# -- the bundled default grasp ------------------------------------------------------------------
+
+
+def _generator():
+    spec = importlib.util.spec_from_file_location(
+        "make_default_grasp", ROOT / "examples" / "make_default_grasp.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _numbers(data) -> list[float]:
+    """Every number of a parsed TOML document, in document order (keys sorted within tables)."""
+    if isinstance(data, dict):
+        return [x for key in sorted(data) for x in _numbers(data[key])]
+    if isinstance(data, list):
+        return [x for item in data for x in _numbers(item)]
+    if isinstance(data, (int, float)) and not isinstance(data, bool):
+        return [float(data)]
+    return []
+
+
+def test_regenerating_the_default_grasp_reproduces_the_file():
+    bundled = tomllib.loads(default_grasp_path().read_text())
+    regenerated = tomllib.loads(_generator().default_grasp_toml())
+    assert _strings(bundled) == _strings(regenerated)
+    np.testing.assert_allclose(_numbers(regenerated), _numbers(bundled), rtol=1e-9, atol=1e-12)
+
+
+def _strings(data):
+    if isinstance(data, dict):
+        return {key: _strings(value) for key, value in data.items()}
+    if isinstance(data, list):
+        return [_strings(item) for item in data]
+    return data if isinstance(data, str) else type(data).__name__
+
+
+@pytest.fixture(scope="module")
+def default():
+    return load_grasp_file(default_grasp_path())
+
+
+def test_default_grasp_is_the_allegro_hand_with_four_fingertips(default):
+    grasp = default.grasp
+    assert grasp.hand.path == example_hand_path("allegro_right")
+    tips = ["link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip"]
+    assert [c.link for c in grasp.contacts] == tips
+    model = grasp.hand.model
+    assert np.all(grasp.q >= model.lowerPositionLimit) and np.all(
+        grasp.q <= model.upperPositionLimit
+    )
+    assert all(isinstance(c.model, PointContact) and c.model.mu == 0.5 for c in grasp.contacts)
+    assert (
+        1.0
+        <= np.min(np.diag(grasp.joint_stiffness))
+        <= np.max(np.diag(grasp.joint_stiffness))
+        <= 10
+    )
+
+
+def test_default_contacts_lie_on_the_tip_spheres_and_on_one_ball(default):
+    grasp = default.grasp
+    hand = grasp.hand
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, grasp.q)
+    centre = grasp.object_origin
+    radii = []
+    for c in grasp.contacts:
+        (collision,) = hand.urdf.link_map[c.link].collisions
+        tip_radius = collision.geometry.sphere.radius
+        assert tip_radius == 0.012
+        tip_centre = data.oMf[hand.link_frame_id(c.link)].translation
+        assert abs(np.linalg.norm(c.point - tip_centre) - tip_radius) < 1e-3
+        # the contact is where the ball and the tip sphere touch: the normal points out of the
+        # ball, into the fingertip
+        np.testing.assert_allclose(c.point + tip_radius * c.normal, tip_centre, atol=1e-3)
+        radii.append(np.linalg.norm(c.point - centre))
+        np.testing.assert_allclose(c.normal, (c.point - centre) / radii[-1], atol=1e-9)
+    assert 0.03 <= min(radii) and max(radii) <= 0.05
+    np.testing.assert_allclose(radii, radii[0], rtol=1e-9)
+    # the thumb opposes the three fingers
+    normals = np.array([c.normal for c in grasp.contacts])
+    assert normals[3] @ normals[:3].mean(axis=0) < -0.5
+
+
+def test_default_forces_squeeze_inside_the_friction_cones(default):
+    grasp, f = default.grasp, default.forces
+    np.testing.assert_allclose(grasp.G @ f, np.zeros(6), atol=1e-9)
+    for c, s in zip(grasp.contacts, grasp.slices, strict=True):
+        world = c.rotation @ f[s]
+        pressing = -world @ c.normal
+        tangential = np.linalg.norm(world - (world @ c.normal) * c.normal)
+        assert pressing > 1.0
+        assert tangential < c.model.mu * pressing
+    # the minimum-norm balancing of 5 N along -n at each contact
+    f0 = np.tile([0.0, 0.0, -5.0], 4)
+    np.testing.assert_allclose(f, f0 - np.linalg.pinv(grasp.G) @ (grasp.G @ f0), atol=1e-9)
+    assert math.isfinite(default.stiffness().critical_load)
