@@ -517,8 +517,7 @@ class StiffnessEvaluator:
                 K_l = self._loaded(
                     J[idx], GT[idx], Jl[idx], Ja[idx], f, mo, arms[idx], self._groups
                 )
-                if K_l is None:
-                    # finger-side terms not positive definite: exact (pivoted LU) path
+                if K_l is None:  # singular equations: the exact path raises the error
                     slow[idx] = True
                 else:
                     K[idx] = K_l
@@ -587,14 +586,34 @@ class StiffnessEvaluator:
                                     axis=2)
             gram = _bordered_gram(M, border)  # [J; L_xq] M⁻¹ [Jᵗ L_qx]   (m, r+6, r+6)
             if gram is None:
-                return None
+                return self._loaded_lu(J, GT, L_qq, L_xq, L_xx)
             # Stage 2: eliminate the contact multipliers, S = C + J M⁻¹ Jᵗ, B = J M⁻¹ L_qx + Gᵗ
             r = rows.size
             BSB = _bordered_gram(C_g + gram[:, :r, :r], gram[:, :r, r:] + GT[:, rows])
             if BSB is None:
-                return None
+                return self._loaded_lu(J, GT, L_qq, L_xq, L_xx)
             K = K - gram[:, r:, r:] + BSB
         return K
+
+    def _loaded_lu(self, J, GT, L_qq, L_xq, L_xx):
+        """K by stacked pivoted LU of the whole KKT matrix, as graspin.stiffness._schur does.
+
+        For finger-side terms that make Kq + L_qq indefinite (soft servos, large forces):
+        K is still defined as long as the KKT matrix is not singular. None if it is.
+        """
+        m, nv, nc = J.shape[0], self.hand.nv, self.nc
+        KKT = np.empty((m, nv + nc, nv + nc))
+        KKT[:, :nv, :nv] = self.joint_stiffness + L_qq
+        KKT[:, :nv, nv:] = np.swapaxes(J, 1, 2)
+        KKT[:, nv:, :nv] = J
+        KKT[:, nv:, nv:] = -self._C
+        right = np.concatenate([np.swapaxes(L_xq, 1, 2), -GT], axis=1)
+        try:
+            solved = np.linalg.solve(KKT, right)
+        except np.linalg.LinAlgError:
+            return None
+        left = np.concatenate([L_xq, -np.swapaxes(GT, 1, 2)], axis=2)
+        return L_xx - left @ solved
 
     def _structural(self, J, GT):
         """K_s = G (C + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ, J (m, nc, nv), Gᵗ (m, nc, 6); None if singular."""

@@ -292,3 +292,31 @@ def test_run_batch_file_writes_stiffness_of_every_configuration(tmp_path):
     np.savez(npz, q=qs, extra=qs)
     with pytest.raises(InvalidInputError, match="expected arrays"):
         run_batch_file(default_grasp_path(), npz, out)
+
+
+def test_soft_servos_with_indefinite_finger_terms_still_match():
+    # Soft servos (0.05 N·m/rad) and 2 N squeezes: Kq + L_qq is indefinite, so the batch
+    # cannot use its Cholesky stages and must fall back to a pivoted LU of the KKT matrix.
+    q = np.tile([0.2, 0.6, -1.3], 3)
+    rng = np.random.default_rng(41)
+    qs = q + 0.03 * rng.uniform(-1, 1, (4, TRIFINGER.nq))
+    model = PointContact(0.8, stiffness=2e3)
+    points, normals, forces, refs = [], [], [], []
+    for qi in qs:
+        p = tip_points(TRIFINGER, qi)
+        centre = np.array([0.0, 0.0, p[:, 2].mean()])
+        nrm = (p - centre) / np.linalg.norm(p - centre, axis=1, keepdims=True)
+        contacts = [Contact(f.tip, pi, ni, model) for f, pi, ni in zip(TRIFINGER.fingers, p, nrm)]
+        grasp = Grasp(TRIFINGER, qi, contacts, joint_stiffness=0.05)
+        f0 = np.tile([0.0, 0.0, -2.0], 3)
+        f = f0 - np.linalg.pinv(grasp.G) @ (grasp.G @ f0)  # balanced, still pressing
+        ref = grasp.stiffness(f)
+        from graspin.geometric import geometric_terms
+
+        L_qq = geometric_terms(grasp, f)[0]
+        assert np.linalg.eigvalsh(grasp.joint_stiffness + L_qq)[0] < 0  # indefinite
+        points.append(p), normals.append(nrm), forces.append(f), refs.append(ref)
+    ev = StiffnessEvaluator(TRIFINGER, contacts, joint_stiffness=0.05)
+    out = ev.batch(qs, np.array(points), np.array(normals), np.array(forces))
+    check_batch(out, refs)
+    assert_close(ev.stiffness(qs[0], points[0], normals[0], forces[0]), refs[0].K)

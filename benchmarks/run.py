@@ -1,0 +1,328 @@
+"""Benchmark: how long graspin takes to give a grasp's stiffness, against Pinocchio's floor.
+
+    python benchmarks/run.py [--quick] [--json out.json] [--markdown out.md] [--batch N]
+
+For the Allegro hand (4 contacts), trifinger_edu (3) and the seed's planar two-finger hand (2),
+the median time per evaluation, all measured in this one run, of
+
+  (a)  the full stiffness (kinematics, structural and geometric terms) from a configuration:
+       a1 the user path ``Grasp(hand, q, contacts, ...).stiffness(forces)`` (with the
+       analysis: rigid/free motions, eigen-directions, critical load);
+       a2 the re-evaluation method ``StiffnessEvaluator.stiffness(q, points, normals, forces)``
+       (K only); a3 batched, per grasp, ``StiffnessEvaluator.batch`` over N grasps with
+       different configurations, contacts and forces (K only, and with the analysis);
+  (b)  the structural part alone, the same three ways;
+  (c)  the Pinocchio floor: ``computeJointJacobians`` plus one ``getFrameJacobian`` per contact;
+  (d)  the nonlinear alternative: central differences of ``QuasiStaticSolver`` (12 solves);
+  (e)  the internal-force QP (``select_internal_forces``, proxsuite), cold and warm-started.
+
+Timings are medians over repeats of ``timeit``; ratios are taken within this run. The machine
+is shared, so absolute numbers move with its load (printed); the ratios move much less.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+import timeit
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from graspin.batch import StiffnessEvaluator
+from graspin.contact import Contact
+from graspin.contact_models import PointContact
+from graspin.exceptions import GraspinWarning
+from graspin.grasp import Grasp
+from graspin.hand import Hand
+from graspin.quasistatic import QuasiStaticSolver
+
+TARGET_SINGLE = 12.0  # (a) single re-evaluation within 12× the floor (c)
+TARGET_BATCH = 4.0  # (a) batched, per grasp, within 4× the floor (c)
+
+
+# -- the three grasps ---------------------------------------------------------------------------
+def allegro_grasp():
+    """The bundled default grasp: the Allegro right hand holding a ball, 5 N squeeze forces."""
+    from graspin.__main__ import default_grasp_path
+    from graspin.grasp_file import load_grasp_file
+
+    spec = load_grasp_file(default_grasp_path())
+    return spec.grasp, np.array(spec.forces)
+
+
+def trifinger_grasp():
+    """trifinger_edu, fingers bent alike, compliant point contacts squeezing 2 N each."""
+    hand = Hand.from_example("trifinger_edu")
+    q = np.tile([0.2, 0.6, -1.3], 3)
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q)
+    points = np.array([data.oMf[hand.link_frame_id(f.tip)].translation for f in hand.fingers])
+    centre = np.array([0.0, 0.0, points[0, 2]])
+    normals = points - centre
+    model = PointContact(0.8, stiffness=2e3)
+    contacts = [Contact(f.tip, p, n, model) for f, p, n in zip(hand.fingers, points, normals)]
+    grasp = Grasp(hand, q, contacts, joint_stiffness=0.5, object_origin=centre)
+    return grasp, np.tile([0.0, 0.0, -2.0], 3)  # pressing: n component −2 N
+
+
+def seed_grasp():
+    """The seed's two planar fingers squeezing the rectangle (w = 0.05 m) with 1 N each."""
+    hand = Hand.from_example("seed_two_finger")
+    w = 0.05
+    model = PointContact(0.5, stiffness=1e3)
+    contacts = [
+        Contact("left_tip", [-w / 2, 0, 0], [-1.0, 0, 0], model),
+        Contact("right_tip", [w / 2, 0, 0], [1.0, 0, 0], model),
+    ]
+    grasp = Grasp(hand, hand.neutral(), contacts, joint_stiffness=[100, 100, 1] * 2)
+    return grasp, np.array([0.0, 0.0, -1.0] * 2)
+
+
+HANDS = {"allegro_right": allegro_grasp, "trifinger_edu": trifinger_grasp,
+         "seed_two_finger": seed_grasp}
+
+
+def perturbed_grasps(grasp, forces, n, seed=0, spread=0.05):
+    """n grasps near ``grasp``: q + noise [rad/m], contacts riding on the links, forces made
+    to balance each grasp by the minimum-norm correction f − G⁺(G f)."""
+    rng = np.random.default_rng(seed)
+    ev = StiffnessEvaluator.from_grasp(grasp)
+    qs = grasp.q + spread * rng.uniform(-1, 1, (n, grasp.hand.nq))
+    model, data = grasp.hand.model, grasp.hand.model.createData()
+    points, normals, F = [], [], []
+    joints = ev._parent_joints
+    for q in qs:
+        pin.forwardKinematics(model, data, q)
+        p = np.array([data.oMi[j].act(lp) for j, lp in zip(joints, ev._local[0])])
+        R = np.array([data.oMi[j].rotation @ lR for j, lR in zip(joints, ev._local[1])])
+        # the evaluator keeps each contact's tangent hint, so the reference does too
+        contacts = [Contact(c.link, pi, Ri[:, 2], c.model, tangent=c.tangent)
+                    for c, pi, Ri in zip(grasp.contacts, p, R)]
+        G = Grasp(grasp.hand, q, contacts, joint_stiffness=grasp.joint_stiffness,
+                  object_origin=grasp.object_origin).G
+        F.append(forces - np.linalg.pinv(G) @ (G @ forces))
+        points.append(p)
+        normals.append(R[:, :, 2])
+    return qs, np.array(points), np.array(normals), np.array(F)
+
+
+# -- timing -------------------------------------------------------------------------------------
+def per_call(fn, repeat, number) -> float:
+    """Median seconds per call over ``repeat`` runs of ``number`` calls."""
+    times = timeit.repeat(fn, number=number, repeat=repeat)
+    return statistics.median(times) / number
+
+
+def bench_hand(name, quick, batch_n):
+    grasp, forces = HANDS[name]()
+    hand, k = grasp.hand, len(grasp.contacts)
+    repeat, scale = (5, 0.2) if quick else (9, 1.0)
+
+    def n(count):
+        return max(1, int(count * scale))
+
+    model = grasp.model
+    data = model.createData()
+    q = np.array(grasp.q)
+
+    def floor():
+        pin.computeJointJacobians(model, data, q)
+        for fid in grasp.frame_ids:
+            pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+
+    contacts = grasp.contacts
+    points = np.array([c.point for c in contacts])
+    normals = np.array([c.normal for c in contacts])
+    ev = StiffnessEvaluator(hand, contacts, joint_stiffness=grasp.joint_stiffness)
+    origin = np.array(grasp.object_origin)
+    Kq = grasp.joint_stiffness
+
+    def user_full():
+        Grasp(hand, q, contacts, joint_stiffness=Kq, object_origin=origin).stiffness(forces)
+
+    def user_structural():
+        Grasp(hand, q, contacts, joint_stiffness=Kq, object_origin=origin).stiffness()
+
+    def eval_full():
+        ev.stiffness(q, points, normals, forces, object_origin=origin)
+
+    def eval_structural():
+        ev.stiffness(q, points, normals, object_origin=origin)
+
+    qs, P, N, F = perturbed_grasps(grasp, forces, batch_n)
+    origins = np.broadcast_to(origin, (batch_n, 3))
+
+    def batch(loaded, analyse):
+        def run():
+            ev.batch(qs, P, N, F if loaded else None, object_origins=origins, analyse=analyse)
+        return run
+
+    solver = QuasiStaticSolver(grasp, forces)
+    directions = np.eye(6)
+    probe = grasp.stiffness(forces)
+    if probe.free.shape[1] or probe.rigid.shape[1]:
+        directions = probe.modes  # free and blocked motions have nothing to difference
+
+    def finite_differences():
+        solver.wrench_jacobian(directions)
+
+    rows = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        rows["c_floor"] = per_call(floor, repeat, n(20000))
+        rows["a1_user_full"] = per_call(user_full, repeat, n(100))
+        rows["a2_eval_full"] = per_call(eval_full, repeat, n(1000))
+        rows["a3_batch_full"] = per_call(batch(True, False), repeat, 1) / batch_n
+        rows["a3_batch_full_analysed"] = per_call(batch(True, True), repeat, 1) / batch_n
+        rows["b1_user_structural"] = per_call(user_structural, repeat, n(100))
+        rows["b2_eval_structural"] = per_call(eval_structural, repeat, n(1000))
+        rows["b3_batch_structural"] = per_call(batch(False, False), repeat, 1) / batch_n
+        rows["d_quasistatic_fd"] = per_call(finite_differences, max(3, repeat // 3), 1)
+        rows.update(qp_rows(grasp, repeat, n))
+        # a second floor measurement, to see how much the load moved during the run
+        rows["c_floor_again"] = per_call(floor, repeat, n(20000))
+    floor_t = rows["c_floor"]
+    ratios = {
+        "a1/c": rows["a1_user_full"] / floor_t,
+        "a2/c": rows["a2_eval_full"] / floor_t,
+        "a3/c": rows["a3_batch_full"] / floor_t,
+        "a3_analysed/c": rows["a3_batch_full_analysed"] / floor_t,
+        "b2/c": rows["b2_eval_structural"] / floor_t,
+        "b3/c": rows["b3_batch_structural"] / floor_t,
+        "d/a1": rows["d_quasistatic_fd"] / rows["a1_user_full"],
+        "d/a2": rows["d_quasistatic_fd"] / rows["a2_eval_full"],
+    }
+    flags = {
+        "single_within_12x_floor": ratios["a2/c"] <= TARGET_SINGLE,
+        "batch_within_4x_floor": ratios["a3/c"] <= TARGET_BATCH,
+    }
+    return {"hand": name, "contacts": k, "nv": hand.nv, "nc": grasp.nc, "batch_n": batch_n,
+            "seconds": rows, "ratios": ratios, "flags": flags,
+            "fd_directions": int(directions.shape[1])}
+
+
+def qp_rows(grasp, repeat, n):
+    """(e): the internal-force QP, cold and warm; a bare proxsuite QP if graspin has none."""
+    try:
+        from graspin.internal_forces import select_internal_forces
+    except ImportError:  # pragma: no cover - the module exists in this tree
+        return {}
+    first = select_internal_forces(grasp, min_normal=0.5)
+
+    def cold():
+        select_internal_forces(grasp, min_normal=0.5)
+
+    def warm():
+        select_internal_forces(grasp, min_normal=0.5, warm_start=first)
+
+    return {"e_qp_cold": per_call(cold, repeat, n(50)), "e_qp_warm": per_call(warm, repeat, n(50))}
+
+
+# -- reporting ----------------------------------------------------------------------------------
+LABELS = {
+    "c_floor": "(c) Pinocchio floor: computeJointJacobians + frame Jacobians",
+    "a1_user_full": "(a1) full K, user path: Grasp(...).stiffness(f), with analysis",
+    "a2_eval_full": "(a2) full K, StiffnessEvaluator.stiffness (re-evaluation)",
+    "a3_batch_full": "(a3) full K, batched, per grasp",
+    "a3_batch_full_analysed": "(a3') full K + eigenvalues/stability, batched, per grasp",
+    "b1_user_structural": "(b1) structural K, user path: Grasp(...).stiffness()",
+    "b2_eval_structural": "(b2) structural K, StiffnessEvaluator.stiffness",
+    "b3_batch_structural": "(b3) structural K, batched, per grasp",
+    "d_quasistatic_fd": "(d) quasi-static solver, central differences",
+    "e_qp_cold": "(e) internal-force QP (select_internal_forces), cold",
+    "e_qp_warm": "(e) internal-force QP, warm start",
+    "c_floor_again": "(c) floor again, end of run (load drift)",
+}
+
+
+def machine():
+    versions = {}
+    for package in ("graspin", "numpy", "pin", "proxsuite", "example-robot-data", "scipy"):
+        try:
+            versions[package] = importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            versions[package] = None
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "versions": versions,
+        "pinocchio": pin.__version__,
+        "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+    }
+
+
+def markdown(results, info) -> str:
+    hands = [r["hand"] for r in results]
+    lines = [
+        f"Machine: {info['cpu']}, {info['cores']} cores, load average "
+        f"{', '.join(f'{x:.2f}' for x in info['load_average'] or [])}; Python "
+        f"{info['python']}, " + ", ".join(f"{k} {v}" for k, v in info["versions"].items()),
+        "",
+        "| median time per evaluation [µs] | " + " | ".join(hands) + " |",
+        "|---|" + "---:|" * len(hands),
+    ]
+    for key, label in LABELS.items():
+        if all(key in r["seconds"] for r in results):
+            cells = " | ".join(f"{r['seconds'][key] * 1e6:.1f}" for r in results)
+            lines.append(f"| {label} | {cells} |")
+    lines.append("| **ratios** | " + " | ".join("" for _ in hands) + " |")
+    for key in results[0]["ratios"]:
+        cells = " | ".join(f"{r['ratios'][key]:.1f}" for r in results)
+        lines.append(f"| {key} | {cells} |")
+    for key in results[0]["flags"]:
+        cells = " | ".join("yes" if r["flags"][key] else "**no**" for r in results)
+        lines.append(f"| {key} | {cells} |")
+    lines.append(
+        "| contacts / nv / nc / batch N | "
+        + " | ".join(f"{r['contacts']} / {r['nv']} / {r['nc']} / {r['batch_n']}" for r in results)
+        + " |"
+    )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repeats: seconds, not minutes")
+    parser.add_argument("--json", type=Path, help="write the results as JSON here")
+    parser.add_argument("--markdown", type=Path, help="write the table as Markdown here")
+    parser.add_argument("--batch", type=int, default=None, help="grasps per batch (default 1000)")
+    parser.add_argument("--hands", nargs="*", default=list(HANDS), choices=list(HANDS))
+    args = parser.parse_args(argv)
+    batch_n = args.batch or (200 if args.quick else 1000)
+    results = []
+    for name in args.hands:
+        print(f"benchmarking {name} ...", file=sys.stderr)
+        results.append(bench_hand(name, args.quick, batch_n))
+    info = machine()
+    table = markdown(results, info)
+    print(table)
+    if args.json:
+        args.json.write_text(json.dumps({"machine": info, "results": results}, indent=2))
+    if args.markdown:
+        args.markdown.write_text(table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
