@@ -82,6 +82,17 @@ def _run_stiffness(args: argparse.Namespace) -> int:
     return 0
 
 
+def _directions(B: np.ndarray) -> np.ndarray:
+    """The columns of a basis B (6, k) as rows, each signed so its largest component is > 0.
+
+    An eigenvector's sign is arbitrary (it varies with the LAPACK build); fixing it keeps the
+    output the same everywhere.
+    """
+    rows = np.array(B.T, dtype=float).reshape(-1, 6)
+    signs = np.sign(rows[np.arange(len(rows)), np.argmax(np.abs(rows), axis=1)])
+    return rows * signs[:, None]
+
+
 def _finite_or_string(x: float):
     # JSON has no infinity: inf is written as the string "inf" (and NaN as null).
     if np.isnan(x):
@@ -95,7 +106,8 @@ def stiffness_report(spec, result) -> dict:
     """The results of ``graspin stiffness`` as JSON-ready data (see the README, "CLI").
 
     Matrices are nested lists by rows; bases (``modes``, ``rigid``, ``free``) are lists of
-    6-vectors, one per direction; ``critical_load`` is a number, "inf", or null without forces.
+    6-vectors, one per direction, each signed so that its largest component is positive;
+    ``critical_load`` is a number, "inf", or null without forces.
     """
     grasp = spec.grasp
     return {
@@ -114,15 +126,15 @@ def stiffness_report(spec, result) -> dict:
         "K_structural": result.K_structural.tolist(),
         "K_geometric": result.K_geometric.tolist(),
         "eigenvalues": result.eigenvalues.tolist(),
-        "modes": result.modes.T.tolist(),
-        "rigid": result.rigid.T.tolist(),
-        "free": result.free.T.tolist(),
+        "modes": _directions(result.modes).tolist(),
+        "rigid": _directions(result.rigid).tolist(),
+        "free": _directions(result.free).tolist(),
         "forces": None if spec.forces is None else spec.forces.tolist(),
         "external_wrench": (
             None if spec.external_wrench is None else spec.external_wrench.tolist()
         ),
         "is_stable": result.is_stable,
-        "unstable_modes": result.unstable_modes.T.tolist(),
+        "unstable_modes": _directions(result.unstable_modes).tolist(),
         "critical_load": (None if spec.forces is None else _finite_or_string(result.critical_load)),
     }
 
@@ -142,7 +154,7 @@ def _basis_text(name: str, B: np.ndarray, meaning: str) -> list[str]:
     if B.shape[1] == 0:
         return [f"{name}: none"]
     lines = [f"{name} ({B.shape[1]}, {meaning}), as [x y z θx θy θz]:"]
-    lines += [f"  {_vector_text(v)}" for v in B.T]
+    lines += [f"  {_vector_text(v)}" for v in _directions(B)]
     return lines
 
 
@@ -176,7 +188,7 @@ def _stiffness_text(spec, result, label: str) -> str:
         "principal stiffnesses (eigenvalues of sym(K) on the resisted motions, mixed units)",
         "and their directions [x y z θx θy θz]:",
     ]
-    for value, mode in zip(result.eigenvalues, result.modes.T, strict=True):
+    for value, mode in zip(result.eigenvalues, _directions(result.modes), strict=True):
         out.append(f"  {value:>12.5g}  {_vector_text(mode)}")
     if result.eigenvalues.size == 0:
         out.append("  none: no object motion is resisted elastically")

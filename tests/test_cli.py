@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -12,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_grasp_file import SEED_FILE, bad_file, seed_structural_K, write
+from test_grasp_file import ROOT, SEED_FILE, bad_file, seed_structural_K, write
 
 from graspin.__main__ import default_grasp_path, main
 from graspin.catalog import example_hands
@@ -57,7 +58,11 @@ def test_json_of_the_default_equals_the_library(default_json):
     np.testing.assert_allclose(default_json["K"], result.K, rtol=1e-12, atol=0)
     np.testing.assert_allclose(default_json["K_structural"], result.K_structural, rtol=1e-12)
     np.testing.assert_allclose(default_json["eigenvalues"], result.eigenvalues, rtol=1e-12)
-    np.testing.assert_allclose(np.array(default_json["modes"]).T, result.modes, atol=1e-12)
+    modes = np.array(default_json["modes"]).T
+    # each direction is signed so that its largest component is positive
+    signs = np.sign(np.sum(modes * result.modes, axis=0))
+    np.testing.assert_allclose(modes, result.modes * signs, atol=1e-12)
+    assert np.all(np.abs(modes).max(axis=0) == modes.max(axis=0))
     assert default_json["rigid"] == [] and default_json["free"] == []
     assert default_json["is_stable"] is True
     assert default_json["critical_load"] == pytest.approx(result.critical_load, rel=1e-12)
@@ -202,3 +207,44 @@ def test_the_installed_console_script_runs():
     )
     assert done.returncode == 2 and done.stderr.startswith("graspin: error: ")
     assert len(done.stderr.splitlines()) == 1
+
+
+def _readme_block(language: str, after: str) -> str:
+    """The first ```language block of the README after the text ``after``."""
+    text = (ROOT / "README.md").read_text()
+    start = text.index(f"```{language}\n", text.index(after)) + len(language) + 4
+    return text[start : text.index("```", start)]
+
+
+def _numbers(text: str) -> np.ndarray:
+    return np.array([float(x) for x in re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", text)])
+
+
+def test_readme_quick_start_output_is_the_current_output(capsys):
+    status, out, _ = run(capsys, "stiffness")
+    assert status == 0
+    readme = _readme_block("text", "## Quick start")
+    assert [line.split()[:1] for line in readme.splitlines()] == [
+        line.split()[:1] for line in out.splitlines()
+    ]
+    # printed to 4 decimals or 5 significant digits
+    np.testing.assert_allclose(_numbers(readme), _numbers(out), rtol=1e-4, atol=1e-4)
+
+
+def test_readme_grasp_file_example_runs(tmp_path, capsys):
+    path = write(tmp_path, _readme_block("toml", "## Grasp files"))
+    status, out, err = run(capsys, "stiffness", str(path), "--json")
+    assert status == 0 and err == ""
+    assert json.loads(out)["is_stable"] is True
+
+
+def test_readme_python_example_prints_what_it_says(capsys):
+    code = _readme_block("python", "## Python API")
+    exec(compile(code, "README.md", "exec"), {"__name__": "readme"})
+    out = capsys.readouterr().out
+    readme = _readme_block("text", "\nprints\n")
+    printed, expected = _numbers(out), _numbers(readme)
+    assert printed.shape == expected.shape
+    # the last number is the finite-difference error of the quasi-static solver
+    np.testing.assert_allclose(printed[:-1], expected[:-1], rtol=1e-4, atol=1e-4)
+    assert printed[-1] < 1e-6
