@@ -1,0 +1,182 @@
+"""The one wrapper around proxsuite's dense QP solver; nothing else in graspin imports proxsuite.
+
+It solves
+
+    minimise ½ xᵗHx + gᵗx   subject to   A x = b,   l ≤ C x ≤ u
+
+with keyword arguments only (the order of l and u changed once in proxsuite's API), infinite
+bounds clipped to ±:data:`INFINITY`, and the infeasibility detection tightened: with proxsuite's
+defaults feasible grasp-force problems were reported as PRIMAL_INFEASIBLE (always for the LP
+Σ f_n, about 1 in 200 for ½‖f‖²), cured by ``eps_primal_inf = 1e-12`` (NOTES §4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import proxsuite
+
+from graspin.exceptions import InvalidInputError
+from graspin.validation import readonly
+
+#: proxsuite's "no bound" value; larger magnitudes are clipped to it.
+INFINITY = 1e20
+
+_STATUS = {
+    proxsuite.proxqp.PROXQP_SOLVED: "solved",
+    proxsuite.proxqp.PROXQP_MAX_ITER_REACHED: "max_iter_reached",
+    proxsuite.proxqp.PROXQP_PRIMAL_INFEASIBLE: "primal_infeasible",
+    proxsuite.proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE: "solved_closest_primal_feasible",
+    proxsuite.proxqp.PROXQP_DUAL_INFEASIBLE: "dual_infeasible",
+    proxsuite.proxqp.PROXQP_NOT_RUN: "not_run",
+}
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """What the solver returned.
+
+    Attributes:
+        x: the primal solution (n,).
+        y: multipliers of the equalities (n_eq,).
+        z: multipliers of the inequalities (n_in,); positive where the upper bound is active,
+            negative where the lower one is.
+        status: "solved", "primal_infeasible", "dual_infeasible", "max_iter_reached", ...
+        iterations: proxsuite's iteration count (inner iterations, all outer ones together).
+        setup_time: time to set the problem up [s] (factorisation, preconditioning).
+        solve_time: time to solve it [s].
+        objective: ½ xᵗHx + gᵗx at ``x``.
+        primal_residual: proxsuite's primal residual (max-norm of the violation).
+        dual_residual: proxsuite's dual residual.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    status: str
+    iterations: int
+    setup_time: float
+    solve_time: float
+    objective: float
+    primal_residual: float
+    dual_residual: float
+
+    @property
+    def solved(self) -> bool:
+        """True when proxsuite reports a solution within its tolerances."""
+        return self.status == "solved"
+
+
+def solve_qp(
+    *,
+    H,
+    g,
+    A=None,
+    b=None,
+    C=None,
+    l=None,  # noqa: E741 (proxsuite's name)
+    u=None,
+    warm_start: QPSolution | None = None,
+    eps_abs: float = 1e-10,
+    eps_rel: float = 0.0,
+    max_iter: int = 300,
+    max_iter_in: int = 100,
+) -> QPSolution:
+    """Solve min ½xᵗHx + gᵗx s.t. A x = b, l ≤ C x ≤ u with proxsuite (dense).
+
+    Args:
+        H: Hessian (n, n), symmetric positive semi-definite (zero for an LP).
+        g: linear term (n,).
+        A: equality matrix (n_eq, n), or None.
+        b: equality right-hand side (n_eq,), or None.
+        C: inequality matrix (n_in, n), or None.
+        l: lower bounds (n_in,); None for none; −inf is clipped to −:data:`INFINITY`.
+        u: upper bounds (n_in,); None for none; +inf is clipped to :data:`INFINITY`.
+        warm_start: a previous solution of a problem of the same sizes: its x, y, z start
+            the iterations.
+        eps_abs: proxsuite's absolute stopping tolerance.
+        eps_rel: proxsuite's relative stopping tolerance.
+        max_iter: limit of proxsuite's outer (proximal) iterations. Feasible grasp-force
+            problems need 10–20; proxsuite does not flag the infeasible ones reliably (it runs
+            to this limit instead), so the limit is kept low: 300 outer iterations of at most
+            ``max_iter_in`` inner ones take about 0.2 s on an infeasible 16-variable problem.
+        max_iter_in: limit of the inner iterations per outer one.
+
+    Returns:
+        A :class:`QPSolution`; check ``status`` (this function does not raise on infeasibility:
+        callers know what the constraints mean and say so).
+    """
+    H = np.ascontiguousarray(H, dtype=float)
+    g = np.ascontiguousarray(g, dtype=float)
+    n = g.shape[0]
+    if H.shape != (n, n):
+        raise InvalidInputError(f"QP Hessian must have shape ({n}, {n}), got {H.shape}")
+    A, b = _pair("A", "b", A, b, n)
+    C = np.zeros((0, n)) if C is None else np.ascontiguousarray(C, dtype=float)
+    if C.ndim != 2 or C.shape[1] != n:
+        raise InvalidInputError(f"QP inequality matrix C must have {n} columns, got {C.shape}")
+    m = C.shape[0]
+    l = _bound(l, m, -INFINITY)  # noqa: E741
+    u = _bound(u, m, INFINITY)
+    if np.any(l > u):
+        raise InvalidInputError("QP bounds must satisfy l <= u")
+
+    qp = proxsuite.proxqp.dense.QP(n, A.shape[0], m)
+    qp.settings.eps_abs = eps_abs
+    qp.settings.eps_rel = eps_rel
+    qp.settings.max_iter = max_iter
+    qp.settings.max_iter_in = max_iter_in
+    # proxsuite's default (1e-4) reported feasible grasp-force problems as infeasible (NOTES §4)
+    qp.settings.eps_primal_inf = 1e-12
+    qp.settings.eps_dual_inf = 1e-12
+    qp.settings.compute_timings = True
+    if warm_start is not None:
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
+    qp.init(H=H, g=g, A=A, b=b, C=C, l=l, u=u)
+    if warm_start is not None:
+        if (
+            warm_start.x.shape != (n,)
+            or warm_start.y.shape != (A.shape[0],)
+            or (warm_start.z.shape != (m,))
+        ):
+            raise InvalidInputError("warm_start comes from a QP of different sizes")
+        qp.solve(warm_start.x, warm_start.y, warm_start.z)
+    else:
+        qp.solve()
+    res = qp.results
+    x = np.array(res.x)
+    return QPSolution(
+        x=readonly(x),
+        y=readonly(np.array(res.y)),
+        z=readonly(np.array(res.z)),
+        status=_STATUS.get(res.info.status, str(res.info.status)),
+        iterations=int(res.info.iter),
+        setup_time=float(res.info.setup_time) * 1e-6,  # proxsuite reports microseconds
+        solve_time=float(res.info.solve_time) * 1e-6,
+        objective=float(0.5 * x @ H @ x + g @ x),
+        primal_residual=float(res.info.pri_res),
+        dual_residual=float(res.info.dua_res),
+    )
+
+
+def _pair(name_a, name_b, A, b, n):
+    if A is None:
+        return np.zeros((0, n)), np.zeros(0)
+    A = np.ascontiguousarray(A, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    if A.ndim != 2 or A.shape[1] != n or b.shape != (A.shape[0],):
+        raise InvalidInputError(
+            f"QP {name_a} must have shape (k, {n}) and {name_b} shape (k,), got {A.shape} "
+            f"and {b.shape}"
+        )
+    return A, b
+
+
+def _bound(value, m, default):
+    if value is None:
+        return np.full(m, default)
+    v = np.array(value, dtype=float).reshape(-1)
+    if v.shape != (m,):
+        raise InvalidInputError(f"QP bounds must have {m} entries, got {v.shape}")
+    return np.clip(v, -INFINITY, INFINITY)

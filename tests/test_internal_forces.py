@@ -1,0 +1,239 @@
+"""Internal-force selection by QP: closed forms, a second solver, infeasibility, task wrenches."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import quadprog
+from scipy.optimize import linprog
+
+from graspin.builders import cartesian_fingers_urdf
+from graspin.contact import Contact
+from graspin.contact_models import PlanarContact, PointContact, SoftFinger
+from graspin.exceptions import InfeasibleError
+from graspin.friction import friction_used
+from graspin.grasp import Grasp
+from graspin.hand import Hand
+from graspin.internal_forces import (
+    build_internal_force_qp,
+    select_internal_forces,
+    select_internal_forces_for_wrenches,
+    wrench_box_vertices,
+)
+from graspin.slip import passive_slip
+
+ALLEGRO = Hand.from_example("allegro_right")
+TIP_RADIUS = 0.012  # [m]
+MIXED = [PointContact(0.5), SoftFinger(0.5, 0.01), PlanarContact(0.8), PointContact(0.3)]
+R = 0.05  # half-size of the square held by Cartesian fingers [m]
+KN, KL = 2000.0, 1000.0  # normal and lateral finger stiffness [N/m]
+
+
+def square_grip(mu=0.5, n_fingers=4, model=PointContact):
+    """Cartesian fingers on the faces of a square of half-size R, O at its centre."""
+    points = np.array([[R, 0, 0], [-R, 0, 0], [0, R, 0], [0, -R, 0]])[:n_fingers]
+    normals = points / R
+    hand = Hand.from_xml(cartesian_fingers_urdf(points, normals, axes="nlm"))
+    contacts = [
+        Contact(f"finger{i}_tip", p, n, model(mu)) for i, (p, n) in enumerate(zip(points, normals))
+    ]
+    return Grasp(
+        hand,
+        hand.neutral(),
+        contacts,
+        joint_stiffness=np.tile([KN, KL, KL], n_fingers),
+        object_origin=np.zeros(3),
+    )
+
+
+def allegro_grasp(seed=1, models=MIXED):
+    lo, hi = ALLEGRO.model.lowerPositionLimit, ALLEGRO.model.upperPositionLimit
+    q = lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, ALLEGRO.nq)
+    data = ALLEGRO.model.createData()
+    pin.framesForwardKinematics(ALLEGRO.model, data, q)
+    tips = np.array(
+        [data.oMf[ALLEGRO.model.getFrameId(f.tip, pin.BODY)].translation for f in ALLEGRO.fingers]
+    )
+    centre = tips.mean(axis=0)
+    contacts = []
+    for finger, p, model in zip(ALLEGRO.fingers, tips, models, strict=True):
+        n = (p - centre) / np.linalg.norm(p - centre)
+        contacts.append(Contact(finger.tip, p - TIP_RADIUS * n, n, model))
+    return Grasp(ALLEGRO, q, contacts, joint_stiffness=2.0)
+
+
+def quadprog_forces(problem):
+    """The same QP solved by quadprog (Goldfarb–Idnani): min ½fᵗHf + gᵗf."""
+    big = 1e19
+    lower, upper = problem.l > -big, problem.u < big
+    M = np.vstack([problem.A, problem.C[lower], -problem.C[upper]]).T
+    c = np.concatenate([problem.b, problem.l[lower], -problem.u[upper]])
+    return quadprog.solve_qp(
+        np.array(problem.H), -np.array(problem.g), M, c, meq=problem.A.shape[0]
+    )[0]
+
+
+def assert_feasible(grasp, result, external_wrench, min_normal, tol=1e-9):
+    f = result.forces
+    residual = grasp.G @ f + external_wrench
+    assert np.linalg.norm(residual) <= tol * (np.abs(f).sum() + np.abs(external_wrench).sum())
+    problem = result.problem
+    Cf = problem.C @ f
+    assert np.all(Cf <= problem.u + tol * problem.scale)
+    assert np.all(Cf >= problem.l - tol * problem.scale)
+    assert np.all(result.normal_forces >= min_normal * (1 - tol))
+    assert np.all(result.alpha <= 1 + 1e-9)
+
+
+def test_a_square_held_against_gravity_squeezes_just_enough_for_the_inscribed_pyramid():
+    grasp = square_grip(mu=0.5)
+    weight = 2.0  # [N] along −z; each face carries a quarter along its m axis (±z)
+    w_ext = np.array([0, 0, -weight, 0, 0, 0])
+    result = select_internal_forces(grasp, w_ext, min_normal=0.1, facets=8)
+    assert result.status == "solved"
+    assert_feasible(grasp, result, w_ext, 0.1)
+    # the tangential load along m faces facet 2 of 8: |f_m| ≤ μ cos(π/8) f_n
+    expected = weight / 4 / (0.5 * np.cos(np.pi / 8))
+    np.testing.assert_allclose(result.normal_forces, expected, rtol=1e-8)
+    np.testing.assert_allclose(result.alpha, np.cos(np.pi / 8), rtol=1e-8)
+    np.testing.assert_allclose(result.friction_margin, 1 - result.alpha)
+    np.testing.assert_allclose(result.torques, grasp.J.T @ result.forces)
+
+
+def test_with_no_load_every_contact_presses_with_the_minimum():
+    grasp = square_grip()
+    result = select_internal_forces(grasp, min_normal=1.5)
+    np.testing.assert_allclose(result.normal_forces, 1.5, rtol=1e-9)
+    np.testing.assert_allclose(result.alpha, 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_allegro_optimum_agrees_with_quadprog(seed):
+    grasp = allegro_grasp(seed)
+    w_ext = np.array([0.3, -0.2, -1.0, 0.01, 0.0, 0.005])
+    result = select_internal_forces(grasp, w_ext, min_normal=0.5, facets=6)
+    assert_feasible(grasp, result, w_ext, 0.5)
+    reference = quadprog_forces(result.problem)
+    np.testing.assert_allclose(
+        result.forces, reference, rtol=0, atol=1e-6 * np.abs(reference).max()
+    )
+
+
+def test_the_sum_of_normal_forces_agrees_with_highs():
+    grasp = allegro_grasp(4, models=[PointContact(0.6)] * 4)
+    w_ext = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+    result = select_internal_forces(grasp, w_ext, min_normal=0.2, objective="sum_normal")
+    assert_feasible(grasp, result, w_ext, 0.2)
+    p = result.problem
+    big = 1e19
+    lower, upper = p.l > -big, p.u < big
+    ref = linprog(
+        p.g,
+        A_ub=np.vstack([p.C[upper], -p.C[lower]]),
+        b_ub=np.concatenate([p.u[upper], -p.l[lower]]),
+        A_eq=p.A,
+        b_eq=p.b,
+        bounds=[(None, None)] * grasp.nc,
+        method="highs",
+    )
+    assert ref.status == 0
+    assert abs(result.objective - ref.fun) <= 1e-6 * abs(ref.fun)
+    assert np.isclose(result.objective, result.normal_forces.sum())
+
+
+def test_soft_finger_and_planar_limits_hold_and_torque_limits_bind():
+    grasp = allegro_grasp(2)
+    w_ext = np.array([0.0, 0.0, -2.0, 0.0, 0.02, 0.0])
+    free = select_internal_forces(grasp, w_ext, min_normal=0.5)
+    # a limit just below the free optimum's largest torque binds (at 0.97 it is infeasible)
+    tau = 0.995 * np.abs(free.torques).max()
+    limited = select_internal_forces(grasp, w_ext, min_normal=0.5, torque_limits=tau)
+    assert_feasible(grasp, limited, w_ext, 0.5)
+    assert np.abs(limited.torques).max() <= tau * (1 + 1e-9)
+    assert limited.objective >= free.objective - 1e-12
+    soft = grasp.slices[1]
+    assert abs(limited.forces[soft][3]) <= 0.01 * limited.normal_forces[1] * (1 + 1e-9)
+
+
+def test_urdf_torque_limits_come_from_the_effort_limits():
+    grasp = allegro_grasp(3)
+    problem = build_internal_force_qp(grasp, min_normal=0.1, torque_limits="urdf")
+    rows = [i for i, fam in enumerate(problem.row_family) if fam == "torque"]
+    np.testing.assert_allclose(problem.u[rows], ALLEGRO.model.effortLimit)
+    np.testing.assert_allclose(problem.C[rows], grasp.J.T)
+
+
+def test_a_warm_start_gives_the_same_answer():
+    grasp = allegro_grasp(5)
+    w_ext = np.array([0.1, 0.0, -1.0, 0.0, 0.0, 0.0])
+    cold = select_internal_forces(grasp, w_ext, min_normal=0.5)
+    warm = select_internal_forces(grasp, w_ext, min_normal=0.5, warm_start=cold)
+    np.testing.assert_allclose(warm.forces, cold.forces, rtol=0, atol=1e-9)
+    assert warm.iterations <= cold.iterations
+    again = build_internal_force_qp(grasp, w_ext, min_normal=0.5).solve()
+    np.testing.assert_allclose(again.x, cold.qp.x, atol=1e-12)
+
+
+def test_a_wrench_no_contact_transmits_is_infeasible_at_equilibrium():
+    grasp = square_grip(n_fingers=2)  # two opposed point contacts: no moment about their line
+    with pytest.raises(InfeasibleError, match="equilibrium"):
+        select_internal_forces(grasp, [0, 0, 0, 0.1, 0, 0], min_normal=1.0)
+
+
+def test_weight_on_frictionless_contacts_is_infeasible_for_the_cones():
+    grasp = square_grip(mu=0.0)
+    with pytest.raises(InfeasibleError, match="friction cones"):
+        select_internal_forces(grasp, [0, 0, -1.0, 0, 0, 0], min_normal=1.0)
+
+
+def test_a_minimum_normal_force_beyond_the_torque_limits_is_infeasible():
+    grasp = square_grip()
+    with pytest.raises(InfeasibleError, match="joint torque limits"):
+        select_internal_forces(grasp, min_normal=150.0, torque_limits="urdf")  # effort 100 N
+    # a single finger cannot press at all without pushing the object away
+    single = square_grip(n_fingers=1)
+    with pytest.raises(InfeasibleError, match="minimum normal force"):
+        select_internal_forces(single, min_normal=1.0)
+
+
+def test_task_wrench_forces_keep_every_box_vertex_inside_the_cones():
+    grasp = square_grip(mu=0.5)
+    box = wrench_box_vertices([-1, -1, 0, 0, 0, -0.02], [1, 1, 0, 0, 0, 0.02])
+    assert box.shape == (8, 6)
+    tasks = select_internal_forces_for_wrenches(grasp, box, min_normal=0.5, facets=8)
+    nominal = tasks.nominal.forces
+    worst = np.inf
+    for w in box:
+        # the passive hand's first slip along the vertex (structural model, same pyramid)
+        slip = passive_slip(grasp, nominal, w, geometric=False, cone="pyramid", facets=8)
+        assert slip.load >= 1 - 1e-8
+        worst = min(worst, slip.load)
+        np.testing.assert_allclose(
+            tasks.task_forces[list(map(tuple, box)).index(tuple(w))],
+            nominal + tasks.response @ w,
+        )
+    assert abs(worst - 1.0) < 1e-7  # some vertex is at its limit: no more squeeze than needed
+    assert np.all(tasks.task_alpha <= 1 + 1e-9)
+    plain = select_internal_forces(grasp, min_normal=0.5)
+    assert tasks.nominal.objective > plain.objective
+
+
+def test_task_wrenches_with_geometric_terms_converge_and_hold():
+    grasp = square_grip(mu=0.5)
+    box = wrench_box_vertices([-1, -1, 0, 0, 0, 0], [1, 1, 0, 0, 0, 0])
+    tasks = select_internal_forces_for_wrenches(grasp, box, min_normal=0.5, geometric=True)
+    for w in box:
+        slip = passive_slip(grasp, tasks.nominal.forces, w, geometric=True, cone="pyramid")
+        assert slip.load >= 1 - 1e-7
+
+
+def test_task_wrenches_along_an_unresisted_motion_are_infeasible():
+    grasp = square_grip(n_fingers=2)
+    with pytest.raises(InfeasibleError, match="does not resist"):
+        select_internal_forces_for_wrenches(grasp, [[0, 0, 0, 0.1, 0, 0]], min_normal=1.0)
+
+
+def test_friction_used_matches_the_reported_alpha():
+    grasp = allegro_grasp(6)
+    result = select_internal_forces(grasp, [0, 0, -1.0, 0, 0, 0], min_normal=0.3)
+    for c, s, a in zip(grasp.contacts, grasp.slices, result.alpha):
+        assert a == friction_used(c.model, result.forces[s])
