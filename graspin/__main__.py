@@ -26,6 +26,8 @@ import numpy as np
 
 from graspin.exceptions import GraspinError, GraspinWarning
 
+logger = logging.getLogger("graspin.cli")
+
 #: Labels of K's rows (the wrench W) and columns (the displacement δx).
 ROW_LABELS = ("fx", "fy", "fz", "mx", "my", "mz")
 COLUMN_LABELS = ("x", "y", "z", "θx", "θy", "θz")
@@ -72,6 +74,7 @@ def _run_stiffness(args: argparse.Namespace) -> int:
     from graspin.grasp_file import load_grasp_file
 
     path = args.grasp_file if args.grasp_file is not None else default_grasp_path()
+    logger.info("reading grasp file %s", path)
     spec = load_grasp_file(path)
     result = spec.stiffness()
     if args.json:
@@ -300,13 +303,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"graspin {__version__}")
     parser.add_argument(
-        "-v", "--verbose", action="count", default=0, help="log more (-vv: debug); tracebacks"
+        "-v",
+        "--verbose",
+        action="count",
+        default=0,
+        help="log more (-vv: debug) and show tracebacks of errors",
     )
     # Repeated on each subcommand so that `graspin stiffness -v` works too; SUPPRESS keeps the
     # main parser's count when the subcommand is not given -v.
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
-        "-v", "--verbose", action="count", default=argparse.SUPPRESS, help=argparse.SUPPRESS
+        "-v",
+        "--verbose",
+        action="count",
+        default=argparse.SUPPRESS,
+        help="log more (-vv: debug) and show tracebacks of errors",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for command in COMMANDS:

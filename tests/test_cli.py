@@ -151,6 +151,18 @@ def test_verbose_shows_the_traceback(tmp_path, capsys):
     assert status == 2 and "Traceback" in err
 
 
+def test_verbose_logs_to_stderr(tmp_path, capsys):
+    path = write(tmp_path, SEED_FILE)
+    status, out, err = run(capsys, "stiffness", str(path), "-v")
+    assert status == 0 and "grasp stiffness K" in out
+    assert f"graspin: INFO: graspin.cli: reading grasp file {path}" in err.splitlines()
+    assert "DEBUG" not in err
+    status, _, err = run(capsys, "-vv", "stiffness", str(path))
+    assert status == 0 and "graspin: DEBUG: graspin.hand: loaded" in err
+    status, _, err = run(capsys, "stiffness", str(path))
+    assert status == 0 and err == ""  # logging is off again
+
+
 def test_warnings_print_one_line_each(tmp_path, capsys):
     path = write(
         tmp_path, SEED_FILE.replace("point = [-0.025, 0.0, 0.0]", "point = [-0.025, 0.2, 0.0]")
