@@ -138,7 +138,7 @@ def test_structural_part_is_the_classical_formula(allegro):
 
 # -- (b) the seed's planar two-finger hand ------------------------------------------------------
 def planar_grasp(width=0.05, tip_offset=0.03, k=(1000.0, 800.0, 0.5), *, inside=False):
-    """Rigid point contacts at x = ∓w/2; ``inside``: the tips press outward on a ring's bore."""
+    """Rigid point contacts at x = ∓w/2; ``inside``: on a frame's inner faces, pulling outward."""
     hand = Hand.from_xml(planar_two_finger_urdf(width, tip_offset))
     sign = -1.0 if inside else 1.0
     contacts = [
@@ -283,8 +283,10 @@ def test_critical_load_on_allegro_is_a_sign_change():
     assert smallest_mode_eigenvalue(grasp, forces * alpha * (1 + 1e-3)) < 0
 
 
-def test_pressing_outward_in_a_bore_never_destabilises():
-    """Two tips spreading inside a ring: the preload puts the fingers in tension.
+def test_fingers_pulling_on_a_frames_inner_faces_never_destabilise():
+    """Tips hooked on the inner faces of a frame (normals facing the centre) pull outward.
+
+    The preload puts the fingers in tension, like hanging pendulums.
 
     Closed form (same derivation as tests/test_seed_section2.py with f → −f):
     K_yy = 2 k_b (k_c + f r_f)/(k_b r_f² + k_c + f r_f) and
