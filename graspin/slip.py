@@ -1,0 +1,530 @@
+"""Resistance to slipping: the largest external wrench along a direction before a contact slips.
+
+The seed's Section 2.4 in 3D. The world applies W_ext(s) = W₀ + s·d to the object (d a wrench
+direction [N; N·m about O], s ≥ 0 the load). Two hands:
+
+**Passive** (:func:`passive_slip`): the hand keeps its servo set points; the contact forces change
+by the grasp's stiffness. The linearised equations in the finger motion δq, the contact-force
+change δλ and the object twist δx (the KKT system of :mod:`graspin.stiffness`, with the external
+wrench on the right) are
+
+    [L_qq   Jᵗ   L_qx] [δq]   [0   ]
+    [J     −C   −Gᵗ  ] [δλ] = [0   ]        (C = [Kc]⁻¹, zero for rigid contacts)
+    [L_xq  −G    L_xx] [δx]   [δW_ext]
+
+whose solution for δW_ext = d gives δx = K⁻¹ d on the resisted motions and the force change
+per unit load (:func:`passive_response`). At zero force (``geometric=False``, the seed's
+first-order model) it is δλ = −(C + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ δx. Where rigid contacts make the internal
+forces indeterminate (an over-constrained finger), the system is singular and δλ is its
+least-squares (minimum-norm) solution; a load along a motion that no contact resists (e.g. a
+rotation about the line through two point contacts) cannot be carried passively and is
+reported. With ``geometric=True`` (default) the terms of the preload enter, and with
+``frame="object"`` (default) the forces are taken in the object's contact frames (the friction
+cone lies on the object's surface, as for the seed's pointed fingertips); the object turning
+relative to the finger then tilts the force by δf_obj = δλ_f + ρ × f, ρ = R_cᵗ(ω_finger − δθ),
+and the moment by δm_obj = δλ_m + ½ ρ × m (the moment is Jlogᵗλ_m, see
+:mod:`graspin.quasistatic`). ``frame="finger"`` gives the multipliers λ themselves, as
+:class:`graspin.quasistatic.QuasiStaticSolver` reports them. Rolling contacts are not covered by
+the frame correction (their force axes follow the rolling point).
+
+The contact forces along the load are λ(s) = λ₀ + s δλ; the first limit reached ends it:
+slip (‖t‖ = μ f_n with the exact cone, or a pyramid facet with ``cone="pyramid"``),
+torsional slip (|m_n| = torsion_mu f_n), tilt of a planar contact, or separation (f_n = 0).
+With λ_t,0 = 0, δf_n = 0 at the worst contact this is the seed's m_e,max = k_θ μ f_n/(k_l r
+|cos β|) for a moment and f_e,max = k_q μ f_n/(k_l |sin φ|) for a force (Section 2.4).
+
+**Re-optimising** (:func:`active_slip`): the hand chooses new forces for each load; the largest
+load is the LP  max s  s.t.  G f + W₀ + s d = 0, f in the linearised cones, f_n ≥ min_normal,
+|Jᵗf| ≤ τ_max (the internal-force QP of :mod:`graspin.internal_forces` with the wrench scaled).
+
+The external wrench is fixed in world axes and acts at O (it moves with the object).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from graspin.contact_models import PlanarContact, SoftFinger
+from graspin.exceptions import InfeasibleError, InvalidInputError, SingularGraspError
+from graspin.friction import PlanarLimits, friction_used, linearized_cone
+from graspin.validation import finite_array, readonly, unit_vector
+
+RANK_TOL = 1e-10
+
+
+def force_along(direction) -> np.ndarray:
+    """The unit wrench [d; 0] of a force along ``direction`` (3,), applied at O."""
+    return np.concatenate([unit_vector("force direction", direction), np.zeros(3)])
+
+
+def moment_about(axis) -> np.ndarray:
+    """The unit wrench [0; a] of a pure moment about ``axis`` (3,) (a free vector)."""
+    return np.concatenate([np.zeros(3), unit_vector("moment axis", axis)])
+
+
+@dataclass(frozen=True)
+class PassiveResponse:
+    """Linear response of a passive grasp to external wrenches (columns of ``wrenches``).
+
+    Attributes:
+        wrenches: the external wrench changes δW_ext (6, k) [N; N·m about O].
+        forces: contact-force changes δλ (nc, k) [N, N·m] (frame as asked).
+        displacement: object twists δx (6, k) [m; rad].
+        joints: finger motions δq (nv, k) [rad or m].
+        unresisted: orthonormal basis (6, u) of the wrenches no deformation resists; the
+            columns above are meaningless for the components of a wrench along it.
+    """
+
+    wrenches: np.ndarray
+    forces: np.ndarray
+    displacement: np.ndarray
+    joints: np.ndarray
+    unresisted: np.ndarray
+
+    def unresisted_component(self, wrench, tol: float = 1e-9) -> np.ndarray | None:
+        """The component of ``wrench`` (6,) along :attr:`unresisted`, or None if negligible."""
+        w = np.asarray(wrench, dtype=float)
+        if self.unresisted.shape[1] == 0:
+            return None
+        part = self.unresisted @ (self.unresisted.T @ w)
+        return part if np.linalg.norm(part) > tol * max(np.linalg.norm(w), 1e-300) else None
+
+
+def passive_response(
+    grasp,
+    forces=None,
+    wrenches=None,
+    *,
+    external_wrench=None,
+    geometric: bool = True,
+    frame: str = "object",
+    allow_unresisted: bool = False,
+) -> PassiveResponse:
+    """Solve the linearised grasp equations for external-wrench changes (see the module text).
+
+    Args:
+        grasp: the grasp.
+        forces: contact forces λ₀ (nc,) (balancing ``external_wrench``), or None for zero.
+        wrenches: δW_ext (6,) or (6, k); default the identity (k = 6).
+        external_wrench: W₀ that ``forces`` balance (for the balance check).
+        geometric: include the terms of the preload (False: the structural response).
+        frame: "object" (forces in the object's contact frames) or "finger" (in the finger's,
+            as :class:`graspin.quasistatic.QuasiStaticSolver` reports them).
+        allow_unresisted: return even if a wrench has an unresisted component (the
+            :attr:`PassiveResponse.unresisted` basis says which).
+
+    Raises:
+        SingularGraspError: a wrench pushes along a motion that the grasp does not resist.
+    """
+    from graspin.geometric import geometric_terms
+
+    if frame not in ("object", "finger"):
+        raise InvalidInputError(f"frame must be 'object' or 'finger', got {frame!r}")
+    nc, nv = grasp.nc, grasp.hand.nv
+    W = np.eye(6) if wrenches is None else finite_array("wrenches", wrenches)
+    single = W.ndim == 1
+    W = W.reshape(6, -1) if not single else W[:, None]
+    if W.shape[0] != 6:
+        raise InvalidInputError(f"wrenches must have shape (6,) or (6, k), got {W.shape}")
+    lam0 = np.zeros(nc)
+    if forces is not None:
+        lam0 = np.array(grasp.contact_forces(forces, external_wrench=external_wrench))
+    Kq = np.asarray(grasp.joint_stiffness)
+    if geometric and np.any(lam0 != 0):
+        Gqq, Gxq, Gqx, Gxx = geometric_terms(grasp, lam0)
+    else:
+        Gqq, Gxq, Gqx, Gxx = (
+            np.zeros((nv, nv)),
+            np.zeros((6, nv)),
+            np.zeros((nv, 6)),
+            np.zeros((6, 6)),
+        )
+    J, G, C = np.asarray(grasp.J), np.asarray(grasp.G), np.asarray(grasp.compliance)
+    n = nv + nc + 6
+    M = np.zeros((n, n))
+    q_, l_, x_ = slice(0, nv), slice(nv, nv + nc), slice(nv + nc, n)
+    M[q_, q_], M[q_, l_], M[q_, x_] = Kq + Gqq, J.T, Gqx
+    M[l_, q_], M[l_, l_], M[l_, x_] = J, -C, -G.T
+    M[x_, q_], M[x_, l_], M[x_, x_] = Gxq, -G, Gxx
+    # equilibrate rows and columns so that ranks mean something across mixed units
+    r = np.ones(n)
+    c = np.ones(n)
+    for _ in range(8):  # Ruiz equilibration; an all-zero row or column keeps scale 1
+        big = np.abs(r[:, None] * M * c[None, :]).max(axis=1)
+        r = np.where(big > 0, r / np.sqrt(np.where(big > 0, big, 1.0)), r)
+        big = np.abs(r[:, None] * M * c[None, :]).max(axis=0)
+        c = np.where(big > 0, c / np.sqrt(np.where(big > 0, big, 1.0)), c)
+    Ms = r[:, None] * M * c[None, :]
+    U, s, Vt = np.linalg.svd(Ms)
+    rank = int(np.sum(s > RANK_TOL * s.max()))
+    rhs = np.zeros((n, W.shape[1]))
+    rhs[x_] = W
+    z = c[:, None] * (Vt[:rank].T @ ((U[:, :rank].T @ (r[:, None] * rhs)) / s[:rank, None]))
+    # wrenches outside the range: y with yᵗ Ms = 0 and y's wrench part not zero
+    # (a left null vector y of Ms makes (r∘y)ᵗ rhs = 0 a condition; only its wrench part
+    # counts, and only where it is not round-off: indeterminate internal forces have none)
+    left = r[:, None] * U[:, rank:]
+    keep = np.linalg.norm(left[x_], axis=0) > 1e-8 * np.linalg.norm(left, axis=0)
+    unresisted = np.zeros((6, 0))
+    if keep.any():
+        Uw, sw, _ = np.linalg.svd(left[x_][:, keep], full_matrices=False)
+        unresisted = Uw[:, sw > 1e-8 * sw.max()]
+    dq, dlam, dx = z[q_], z[l_], z[x_]
+    # indeterminate internal forces (Jᵗδλ = 0, Gδλ = 0 on rigid components): minimum norm
+    null = _indeterminate_forces(J, G, grasp.rigid_components)
+    if null.shape[1]:
+        dlam = dlam - null @ (null.T @ dlam)
+    if frame == "object" and geometric and np.any(lam0 != 0):
+        dlam = dlam + _frame_tilt(grasp, lam0, dq, dx)
+    if not allow_unresisted and unresisted.shape[1]:
+        for k in range(W.shape[1]):
+            part = unresisted @ (unresisted.T @ W[:, k])
+            if np.linalg.norm(part) > 1e-9 * max(np.linalg.norm(W[:, k]), 1e-300):
+                raise SingularGraspError(
+                    f"the grasp does not resist the external wrench {W[:, k].tolist()}: its "
+                    f"component {np.array2string(part, precision=4)} pushes along a motion "
+                    "no contact deforms against"
+                )
+    return PassiveResponse(
+        wrenches=readonly(W),
+        forces=readonly(dlam),
+        displacement=readonly(dx),
+        joints=readonly(dq),
+        unresisted=readonly(unresisted),
+    )
+
+
+def _indeterminate_forces(J, G, rigid_mask) -> np.ndarray:
+    """Orthonormal basis (nc, k) of force changes on rigid components that nothing determines."""
+    if not rigid_mask.any():
+        return np.zeros((J.shape[0], 0))
+    E = np.eye(J.shape[0])[:, rigid_mask]  # force changes on rigid components only
+    B = np.vstack([J.T @ E, G @ E])
+    _, s, Vt = np.linalg.svd(B)
+    rank = int(np.sum(s > RANK_TOL * max(s.max(initial=0.0), 1.0)))
+    return E @ Vt[rank:].T
+
+
+def _frame_tilt(grasp, lam0, dq, dx) -> np.ndarray:
+    """δλ_obj − δλ_finger: components of λ₀ turned by ρ = R_cᵗ(ω_finger − δθ) (nc, k)."""
+    out = np.zeros((grasp.nc, dq.shape[1]))
+    for c, s, Jf in zip(grasp.contacts, grasp.slices, grasp.frame_jacobians):
+        if getattr(c.model, "rolls", False):
+            continue  # not covered (module text)
+        full = np.zeros(6)
+        full[list(c.model.indices)] = lam0[s]
+        R = np.asarray(c.rotation)
+        rho = R.T @ (Jf[3:] @ dq - dx[3:])  # (3, k), contact axes
+        # force: R_Oᵗ R_F f ≈ f + ρ × f. Moment: the physical moment is Jlog(R_rel)ᵗ λ_m
+        # (the multiplier of the log-map constraint), Jlogᵗ ≈ I − ½[ρ]×, so in the object
+        # frame it changes by ρ × m − ½ ρ × m = ½ ρ × m beyond δλ_m.
+        tilt = np.vstack([np.cross(rho.T, full[:3]).T, 0.5 * np.cross(rho.T, full[3:]).T])
+        out[s] = tilt[list(c.model.indices)]
+    return out
+
+
+@dataclass(frozen=True)
+class SlipResult:
+    """The largest load along a wrench direction before a contact reaches a limit.
+
+    Attributes:
+        load: the largest s ≥ 0 [N for a force direction, N·m for a moment, generally the
+            units of ``direction`` times s]; inf when no limit is ever reached.
+        contact: the contact that reaches its limit first (None when ``load`` is inf).
+        event: "slip", "torsion", "tilt", "separation" (passive) or "limit" (active), "none".
+        limit: label of the limit reached, e.g. "facet 3" or "exact cone".
+        direction: the wrench direction d (6,).
+        alpha: used fraction of friction of each contact at the limit (k,) (exact cones).
+        alpha_now: the same at s = 0 (k,).
+        forces: the contact forces at the limit (nc,) (at s = 0 when ``load`` is inf).
+        displacement: the object twist at the limit (6,) [m; rad] (passive; None otherwise).
+    """
+
+    load: float
+    contact: int | None
+    event: str
+    limit: str
+    direction: np.ndarray
+    alpha: np.ndarray
+    alpha_now: np.ndarray
+    forces: np.ndarray
+    displacement: np.ndarray | None
+
+
+def passive_slip(
+    grasp,
+    forces,
+    direction,
+    *,
+    external_wrench=None,
+    geometric: bool = True,
+    frame: str = "object",
+    cone: str = "exact",
+    facets: int = 8,
+    planar: PlanarLimits | None = None,
+) -> SlipResult:
+    """The largest load along ``direction`` a passive hand holds before a contact slips.
+
+    Args:
+        grasp: the grasp.
+        forces: the contact forces λ₀ (nc,) before the load (balancing ``external_wrench``).
+        direction: the wrench direction d (6,) [N; N·m about O] (see :func:`force_along`,
+            :func:`moment_about`); the load is W₀ + s d.
+        external_wrench: W₀ (6,), the wrench already applied.
+        geometric: include the preload's geometric terms (see :func:`passive_response`).
+        frame: "object" or "finger" axes for the forces (see :func:`passive_response`).
+        cone: "exact" (Coulomb cones) or "pyramid" (the inscribed pyramids).
+        facets: faces of the pyramids for ``cone="pyramid"``.
+        planar: moment limits of planar contacts.
+
+    Raises:
+        SingularGraspError: the load pushes along an unresisted motion.
+    """
+    if cone not in ("exact", "pyramid"):
+        raise InvalidInputError(f"cone must be 'exact' or 'pyramid', got {cone!r}")
+    d = finite_array("direction", direction, (6,))
+    if not np.any(d):
+        raise InvalidInputError("direction must be a non-zero wrench")
+    response = passive_response(
+        grasp, forces, d, external_wrench=external_wrench, geometric=geometric, frame=frame
+    )
+    lam0 = np.array(grasp.contact_forces(forces, external_wrench=external_wrench))
+    dlam = response.forces[:, 0]
+    best = (np.inf, None, "none", "")
+    for i, (c, s) in enumerate(zip(grasp.contacts, grasp.slices)):
+        if cone == "exact":
+            candidates = _exact_limits(c.model, lam0[s], dlam[s], planar)
+        else:
+            pyr = linearized_cone(c.model, facets=facets, planar=planar)
+            candidates = [
+                (_linear_crossing(row @ lam0[s], row @ dlam[s]), _event_of(label), label)
+                for row, label in zip(pyr.matrix, pyr.labels)
+            ]
+            candidates.append(
+                (
+                    _linear_crossing(-pyr.normal_row @ lam0[s], -pyr.normal_row @ dlam[s]),
+                    "separation",
+                    "f_n = 0",
+                )
+            )
+        for load, event, label in candidates:
+            if load < best[0]:
+                best = (load, i, event, label)
+    load, contact, event, label = best
+    at = lam0 + (0.0 if np.isinf(load) else load) * dlam
+    return SlipResult(
+        load=float(load),
+        contact=contact,
+        event=event,
+        limit=label,
+        direction=readonly(d),
+        alpha=readonly(_alphas(grasp, at, planar)),
+        alpha_now=readonly(_alphas(grasp, lam0, planar)),
+        forces=readonly(at),
+        displacement=readonly((0.0 if np.isinf(load) else load) * response.displacement[:, 0]),
+    )
+
+
+def active_slip(
+    grasp,
+    direction,
+    *,
+    external_wrench=None,
+    min_normal: float,
+    facets: int = 8,
+    torque_limits=None,
+    planar: PlanarLimits | None = None,
+    max_load: float = 1e6,
+) -> SlipResult:
+    """The largest load along ``direction`` a hand that re-optimises its forces can hold.
+
+    The LP max s s.t. G f + W₀ + s d = 0 and the limits of
+    :func:`graspin.internal_forces.select_internal_forces`. ``load`` is inf when s reaches
+    ``max_load`` (the cones alone can hold any load along d, e.g. force closure without
+    torque limits).
+
+    Raises:
+        InfeasibleError: not even the load W₀ (s = 0) can be held.
+    """
+    from graspin.internal_forces import build_internal_force_qp, select_internal_forces
+    from graspin.qp import solve_qp
+
+    d = finite_array("direction", direction, (6,))
+    if not np.any(d):
+        raise InvalidInputError("direction must be a non-zero wrench")
+    base = select_internal_forces(
+        grasp,
+        external_wrench,
+        min_normal=min_normal,
+        facets=facets,
+        torque_limits=torque_limits,
+        planar=planar,
+    )  # raises InfeasibleError when s = 0 already fails
+    problem = build_internal_force_qp(
+        grasp,
+        external_wrench,
+        min_normal=min_normal,
+        facets=facets,
+        torque_limits=torque_limits,
+        planar=planar,
+    )
+    nc = grasp.nc
+    G = np.asarray(grasp.G)
+    w0 = problem.external_wrench
+    if _unbounded(problem, d):
+        return SlipResult(
+            load=np.inf,
+            contact=None,
+            event="none",
+            limit="",
+            direction=readonly(d),
+            alpha=readonly(np.array(base.alpha)),
+            alpha_now=readonly(np.array(base.alpha)),
+            forces=readonly(np.array(base.forces)),
+            displacement=None,
+        )
+    # variables (f, s): G f + s d = −W₀, the problem's rows on f, 0 ≤ s ≤ max_load
+    A = np.hstack([G, d[:, None]])
+    C = np.zeros((problem.C.shape[0] + 1, nc + 1))
+    C[:-1, :nc] = problem.C
+    C[-1, -1] = 1.0
+    lo = np.concatenate([problem.l, [0.0]])
+    hi = np.concatenate([problem.u, [max_load]])
+    g = np.zeros(nc + 1)
+    g[-1] = -1.0
+    sol = solve_qp(H=np.zeros((nc + 1, nc + 1)), g=g, A=A, b=-w0, C=C, l=lo, u=hi)
+    if not sol.solved:
+        raise InfeasibleError(
+            f"the re-optimising slip LP ended with status {sol.status!r} although the load "
+            "W₀ is feasible"
+        )
+    f, s = np.array(sol.x[:nc]), float(sol.x[-1])
+    if s >= max_load * (1 - 1e-9):
+        return SlipResult(
+            load=np.inf,
+            contact=None,
+            event="none",
+            limit="",
+            direction=readonly(d),
+            alpha=readonly(_alphas(grasp, base.forces, planar)),
+            alpha_now=readonly(np.array(base.alpha)),
+            forces=readonly(np.array(base.forces)),
+            displacement=None,
+        )
+    # the binding contact: the one whose rows carry the largest multiplier
+    z = np.abs(np.asarray(sol.z[:-1]))
+    k = int(np.argmax(z))
+    family, who = problem.row_family[k], problem.row_contact[k]
+    return SlipResult(
+        load=s,
+        contact=who if family != "torque" else None,
+        event="limit",
+        limit=problem.row_label[k],
+        direction=readonly(d),
+        alpha=readonly(_alphas(grasp, f, planar)),
+        alpha_now=readonly(np.array(base.alpha)),
+        forces=readonly(f),
+        displacement=None,
+    )
+
+
+def _unbounded(problem, d) -> bool:
+    """True when some f_r with G f_r + d = 0 lies in the cones with Jᵗf_r = 0 on limited joints.
+
+    Adding any multiple of such an f_r to a feasible solution stays feasible (the cone rows are
+    homogeneous, f_n only grows, the torques do not change), so the load is unbounded.
+    """
+    from graspin.qp import solve_qp
+
+    keep = np.array([fam != "torque" for fam in problem.row_family])
+    torque = ~keep
+    C = problem.C[keep]
+    lo = np.where(np.array(problem.row_family)[keep] == "normal", 0.0, -np.inf)
+    hi = np.where(np.array(problem.row_family)[keep] == "normal", np.inf, 0.0)
+    A = np.vstack([problem.G, problem.C[torque]])
+    b = np.concatenate([-d, np.zeros(int(torque.sum()))])
+    n = problem.G.shape[1]
+    sol = solve_qp(H=np.eye(n), g=np.zeros(n), A=A, b=b, C=C, l=lo, u=hi)
+    if not sol.solved:
+        return False
+    x = np.asarray(sol.x)
+    residual = np.linalg.norm(A @ x - b) / max(np.abs(x).sum() + 1.0, 1.0)
+    violation = max(np.max(C @ x - hi, initial=0.0), np.max(lo - C @ x, initial=0.0))
+    return bool(residual < 1e-9 and violation < 1e-9 * max(np.abs(x).max(), 1.0))
+
+
+# -- limits along a line λ₀ + s δλ -----------------------------------------------------------
+def _linear_crossing(value0: float, rate: float) -> float:
+    """Smallest s ≥ 0 with value0 + s·rate = 0 for a quantity that must stay ≤ 0."""
+    if value0 > 0:
+        return 0.0
+    if rate <= 0:
+        return np.inf
+    return -value0 / rate
+
+
+def _event_of(label: str) -> str:
+    if label.startswith("facet"):
+        return "slip"
+    return "torsion" if label.startswith("torsion") else "tilt"
+
+
+def _exact_limits(model, lam0, dlam, planar):
+    full0, full1 = np.zeros(6), np.zeros(6)
+    full0[list(model.indices)], full1[list(model.indices)] = lam0, dlam
+    n0, n1 = -full0[2], -full1[2]
+    out = [(_linear_crossing(-n0, -n1), "separation", "f_n = 0")]
+    # ‖t₀ + s t₁‖² = μ²(n₀ + s n₁)²
+    t0, t1, mu = full0[:2], full1[:2], model.mu
+    a = t1 @ t1 - mu**2 * n1**2
+    b = 2 * (t0 @ t1 - mu**2 * n0 * n1)
+    c = t0 @ t0 - mu**2 * n0**2
+    out.append((_quadratic_crossing(a, b, c, n0, n1), "slip", "exact cone"))
+    limits = []
+    if isinstance(model, SoftFinger):
+        limits.append((5, model.torsion_mu, "torsion", "torsion"))
+    if isinstance(model, PlanarContact) and planar is not None:
+        if planar.torsion_mu is not None:
+            limits.append((5, planar.torsion_mu, "torsion", "torsion"))
+        if planar.half_sizes is not None:
+            ha, hb = planar.half_sizes
+            limits += [(3, hb, "tilt", "tilt m_l"), (4, ha, "tilt", "tilt m_m")]
+    for comp, coefficient, event, label in limits:
+        for sign in (1.0, -1.0):
+            # sign·m − coefficient·f_n ≤ 0
+            value0 = sign * full0[comp] - coefficient * n0
+            rate = sign * full1[comp] - coefficient * n1
+            out.append((_linear_crossing(value0, rate), event, label))
+    return out
+
+
+def _quadratic_crossing(a, b, c, n0, n1) -> float:
+    """Smallest s ≥ 0 where a s² + b s + c crosses 0 upward with n₀ + s n₁ ≥ 0 (c ≤ 0 inside)."""
+    scale = max(abs(a), abs(b), abs(c), 1e-300)
+    if c > 1e-14 * scale:
+        return 0.0
+    if abs(a) <= 1e-14 * scale:
+        roots = [-c / b] if b > 0 else []
+    else:
+        disc = b * b - 4 * a * c
+        if disc < 0:
+            return np.inf
+        sq = np.sqrt(disc)
+        # numerically stable pair of roots
+        q = -0.5 * (b + np.copysign(sq, b))
+        roots = [q / a] + ([c / q] if q != 0 else [])
+    valid = [s for s in roots if s >= 0 and n0 + s * n1 >= -1e-12 * max(abs(n0), 1e-300)]
+    # the quadratic's value must rise through zero there (leaving the cone, not entering it)
+    valid = [s for s in valid if 2 * a * s + b >= 0]
+    return float(min(valid)) if valid else np.inf
+
+
+def _alphas(grasp, lam, planar) -> np.ndarray:
+    return np.array(
+        [
+            friction_used(c.model, lam[s], planar=planar)
+            for c, s in zip(grasp.contacts, grasp.slices)
+        ]
+    )
