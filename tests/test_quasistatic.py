@@ -113,7 +113,7 @@ def test_a_large_rotation_matches_the_exact_energy_minimum(theta):
 @pytest.mark.parametrize(
     "model, scale",
     [
-        (PointContact(0.5), 0.3),  # rigid tips: 0.6 mm and 0.01 rad already triple the forces
+        (PointContact(0.5), 0.3),  # rigid tips: 0.6 mm, 0.01 rad double the largest force
         (PointContact(0.5, stiffness=[300.0, 300.0, 500.0]), 1.0),
     ],
 )
@@ -154,6 +154,7 @@ def test_a_large_allegro_motion_satisfies_the_equilibrium_conditions(model, scal
     np.testing.assert_allclose(result.wrench, wrench, atol=1e-10 * np.abs(forces).max())
     # the motion is large: the forces changed far beyond the linear-regime rounding
     assert np.abs(result.forces - forces).max() > 0.1 * np.abs(forces).max()
+    assert all(-result.forces[s.start + 2] > 0 for s in grasp.slices)  # every tip still presses
 
 
 def test_a_rigidly_blocked_motion_does_not_converge():
