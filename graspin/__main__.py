@@ -348,11 +348,23 @@ class _WarningPrinter:
         print(f"graspin: {kind}: {text}", file=sys.stderr)
 
 
-def _configure_logging(verbose: int) -> None:
-    logger = logging.getLogger("graspin")
-    for handler in list(logger.handlers):
-        if getattr(handler, "_graspin_cli", False):
-            logger.removeHandler(handler)
+def _configure_logging(verbose: int | None) -> None:
+    """Log graspin's messages to stderr at INFO (-v) or DEBUG (-vv); None: undo.
+
+    Without -v nothing is logged: a root NullHandler keeps libraries' unhandled log records
+    (yourdfpy reports parse errors that way) from reaching stderr through logging.lastResort,
+    so that an error stays one line.
+    """
+    logger, root = logging.getLogger("graspin"), logging.getLogger()
+    for owner in (logger, root):
+        for handler in list(owner.handlers):
+            if getattr(handler, "_graspin_cli", False):
+                owner.removeHandler(handler)
+    if verbose is None:
+        return
+    quiet = logging.NullHandler()
+    quiet._graspin_cli = True
+    root.addHandler(quiet)
     if verbose <= 0:
         return
     handler = logging.StreamHandler(sys.stderr)
@@ -383,7 +395,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"graspin: error: {message}", file=sys.stderr)
             return 2
         finally:
-            _configure_logging(0)
+            _configure_logging(None)
 
 
 if __name__ == "__main__":

@@ -204,7 +204,7 @@ def test_examples_lists_the_bundled_hands(capsys):
     assert "allegro_right" in example_hands()
 
 
-def test_the_installed_console_script_runs():
+def test_the_installed_console_script_runs(tmp_path):
     script = shutil.which("graspin", path=str(Path(sys.executable).parent))
     assert script is not None, "the graspin console script is not installed beside python"
     done = subprocess.run(
@@ -214,11 +214,13 @@ def test_the_installed_console_script_runs():
     report = json.loads(done.stdout)
     K = load_grasp_file(default_grasp_path()).stiffness().K
     np.testing.assert_allclose(report["K"], K, rtol=1e-12)
-    done = subprocess.run(
-        [script, "stiffness", "no_such_file.toml"], capture_output=True, text=True, timeout=300
-    )
-    assert done.returncode == 2 and done.stderr.startswith("graspin: error: ")
-    assert len(done.stderr.splitlines()) == 1
+    # outside pytest nothing captures log records: a broken URDF must still give one line
+    broken = bad_file(tmp_path, 'hand = "seed_two_finger"', 'hand = "broken.urdf"')
+    for argv in (["stiffness", "no_such_file.toml"], ["stiffness", str(broken)]):
+        done = subprocess.run([script, *argv], capture_output=True, text=True, timeout=300)
+        assert done.returncode == 2 and done.stdout == ""
+        assert done.stderr.startswith("graspin: error: ")
+        assert len(done.stderr.splitlines()) == 1, done.stderr
 
 
 def _readme_block(language: str, after: str) -> str:
