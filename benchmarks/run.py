@@ -125,7 +125,7 @@ def per_call(fn, repeat, number) -> float:
 def bench_hand(name, quick, batch_n):
     grasp, forces = HANDS[name]()
     hand, k = grasp.hand, len(grasp.contacts)
-    repeat, scale = (5, 0.2) if quick else (9, 1.0)
+    repeat, scale = (5, 0.2) if quick else (7, 0.5)
 
     def n(count):
         return max(1, int(count * scale))

@@ -272,8 +272,7 @@ class StiffnessEvaluator:
         Gfull[:, 3:, 3:] = R
         Gfull[:, 3:, :3] = _skew(r) @ R
         G = np.swapaxes(Gfull, 0, 1).reshape(6, 6 * k)[:, sel]
-        if self._rolls or (self._rigid.any() and np.linalg.matrix_rank(
-            J[self._rigid], tol=None) < self._rigid.sum()):
+        if self._rolls or (self._rigid.any() and self._rigid_rows_dependent(J[None])[0]):
             return self._single(q, P, R, forces, origin, external_wrench, 1e-6).K
         if forces is None:
             K = self._structural(J[None], G.T[None])
@@ -485,9 +484,7 @@ class StiffnessEvaluator:
         if self._rolls:
             slow[:] = True
         if self._rigid.any() and not slow.all():
-            s = np.linalg.svd(J[:, self._rigid], compute_uv=False)
-            tol = RANK_TOL * np.maximum(s.max(axis=1, initial=0.0), 1.0)
-            slow |= (s > tol[:, None]).sum(axis=1) < int(self._rigid.sum())
+            slow |= self._rigid_rows_dependent(J)
 
         loaded = None
         if forces is not None:
@@ -552,20 +549,44 @@ class StiffnessEvaluator:
             self._store(result, g, single, analyse, critical_load)
         return result
 
+    def _rigid_rows_dependent(self, J):
+        """True per grasp where the rigid rows of J (m, nc, nv) are linearly dependent.
+
+        The rank test of graspin.stiffness._constraints (singular values above RANK_TOL times
+        the largest, at least 1). The rigid rows of different groups act on disjoint joints, so
+        the singular values of the whole are those of the groups' blocks: small SVDs.
+        """
+        values = []
+        for joints, rows, *_ in self._groups:
+            rigid_rows = rows[self._rigid[rows]]
+            if rigid_rows.size:
+                block = J[:, rigid_rows][:, :, joints]
+                values.append(np.linalg.svd(block, compute_uv=False))
+        s = np.concatenate(values, axis=1)
+        tol = RANK_TOL * np.maximum(s.max(axis=1, initial=0.0), 1.0)
+        return (s > tol[:, None]).sum(axis=1) < int(self._rigid.sum())
+
     def _loaded(self, J, GT, Jl, Ja, f, mo, arms, groups):
         """K with the geometric terms for m grasps (see the module docstring); None if not PD."""
         m, nv = J.shape[0], self.hand.nv
+        k = f.shape[1]
         F = _skew(f)  # (m, k, 3, 3)
-        JaT = np.swapaxes(Ja, -1, -2)
-        X = (JaT @ F @ Jl).sum(axis=1)  # Σ J_aᵗ [f]× J_l   (m, nv, nv)
-        Y = (JaT @ _skew(mo) @ Ja).sum(axis=1)  # Σ J_aᵗ [m]× J_a
+        Mo = _skew(mo)
+        # Sums over contacts as one matmul over the stacked rows: Σ_c A_cᵗ B_c = [A]ᵗ [B].
+        JaS = Ja.reshape(m, 3 * k, nv)
+        JaST = np.swapaxes(JaS, 1, 2)
+        X = JaST @ (F @ Jl).reshape(m, 3 * k, nv)  # Σ J_aᵗ [f]× J_l   (m, nv, nv)
+        Y = JaST @ (Mo @ Ja).reshape(m, 3 * k, nv)  # Σ J_aᵗ [m]× J_a
         XT, YT = np.swapaxes(X, 1, 2), np.swapaxes(Y, 1, 2)
         # T[a, b] = f·∂J_l[:, a]/∂q_b + m·∂J_a[:, a]/∂q_b from the Lie-bracket Hessians
         T = np.where(self._lower, -(XT + YT), -X)
         L_qq = 0.5 * (T + np.swapaxes(T, 1, 2)) + X + XT
         L_xq = np.empty((m, 6, nv))
-        L_xq[:, :3] = (F @ Ja).sum(axis=1)
-        L_xq[:, 3:] = (_skew(arms) @ F @ Ja + 0.5 * _skew(mo) @ Ja).sum(axis=1)
+        FT = np.swapaxes(F, 2, 3).reshape(m, 3 * k, 3)  # rows of [F_1 … F_k]ᵗ
+        L_xq[:, :3] = np.swapaxes(FT, 1, 2) @ JaS  # Σ [f]× J_a
+        # Σ ([r]×[f]× + ½[m]×) J_a
+        A = _skew(arms) @ F + 0.5 * Mo
+        L_xq[:, 3:] = np.swapaxes(np.swapaxes(A, 2, 3).reshape(m, 3 * k, 3), 1, 2) @ JaS
         fr = np.einsum("nka,nka->n", f, arms)
         outer = np.swapaxes(f, 1, 2) @ arms  # Σ f rᵗ (m, 3, 3)
         moment = (_skew(arms) @ f[..., None]).sum(axis=1)[..., 0] + mo.sum(axis=1)  # Σ r × f + m
