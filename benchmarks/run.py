@@ -92,8 +92,11 @@ HANDS = {"allegro_right": allegro_grasp, "trifinger_edu": trifinger_grasp,
 
 
 def perturbed_grasps(grasp, forces, n, seed=0, spread=0.05):
-    """n grasps near ``grasp``: q + noise [rad/m], contacts riding on the links, forces made
-    to balance each grasp by the minimum-norm correction f − G⁺(G f)."""
+    """Grasps near ``grasp``: q + noise, contacts riding on the links, balanced forces.
+
+    q is perturbed by up to ``spread`` [rad or m] per joint; the forces are made to balance
+    each grasp by the minimum-norm correction f − G⁺(G f).
+    """
     rng = np.random.default_rng(seed)
     ev = StiffnessEvaluator.from_grasp(grasp)
     qs = grasp.q + spread * rng.uniform(-1, 1, (n, grasp.hand.nq))
