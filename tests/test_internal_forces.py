@@ -237,3 +237,55 @@ def test_friction_used_matches_the_reported_alpha():
     result = select_internal_forces(grasp, [0, 0, -1.0, 0, 0, 0], min_normal=0.3)
     for c, s, a in zip(grasp.contacts, grasp.slices, result.alpha):
         assert a == friction_used(c.model, result.forces[s])
+
+
+def test_the_most_stable_squeeze_of_two_fingers_is_the_gentlest_one_friction_allows():
+    # the seed's Section 2.4.2: about the axes across the grip the stiffness is 2r(k_l r − f_n)
+    from graspin.internal_forces import select_stable_internal_forces, stability_margin
+
+    grasp = square_grip(mu=0.5, n_fingers=2)
+    w_ext = np.array([0, -2.0, 0, 0, 0, 0])  # carried tangentially along l = ±y
+    result = select_stable_internal_forces(grasp, w_ext, min_normal=0.5, max_normal=30.0)
+    fn = 1.0 / (0.5 * np.cos(np.pi / 8))
+    np.testing.assert_allclose(-result.forces[[2, 5]], fn, rtol=1e-8)
+    # rotations count at the grasp size L = R: 2R(k_l R − f_n)/R² [N/m]
+    assert np.isclose(result.margin, 2 * KL - 2 * fn / R, rtol=1e-9)
+    assert np.isclose(stability_margin(grasp, result.forces, external_wrench=w_ext), result.margin)
+
+
+def test_the_most_stable_internal_forces_beat_every_sampled_feasible_choice():
+    from graspin.internal_forces import select_stable_internal_forces, stability_margin
+
+    points = np.array([[0.04, 0.01, 0], [-0.03, 0.035, 0], [-0.01, -0.05, 0]])
+    normals = np.array([[1.0, 0.3, 0], [-0.6, 1.0, 0], [0.2, -1.0, 0]])
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    hand = Hand.from_xml(cartesian_fingers_urdf(points, normals, axes="nlm"))
+    contacts = [
+        Contact(f"finger{i}_tip", p, n, PointContact(0.6))
+        for i, (p, n) in enumerate(zip(points, normals))
+    ]
+    grasp = Grasp(
+        hand,
+        hand.neutral(),
+        contacts,
+        joint_stiffness=np.tile([KN, KL, KL], 3),
+        object_origin=np.zeros(3),
+    )
+    w_ext = np.array([0, 0, -3.0, 0, 0, 0])
+    result = select_stable_internal_forces(grasp, w_ext, min_normal=0.5, max_normal=20.0)
+    assert result.margin > result.start_margin  # the gentlest forces are not the most stable
+    p = result.start.problem
+    upper = np.array(p.u)
+    upper[[k for k, fam in enumerate(p.row_family) if fam == "normal"]] = 20.0
+    Cf = p.C @ result.forces
+    assert np.all(Cf <= upper + 1e-9 * p.scale) and np.all(Cf >= p.l - 1e-9 * p.scale)
+    assert np.linalg.norm(grasp.G @ result.forces + w_ext) < 1e-9
+    N = np.linalg.svd(grasp.G)[2][6:].T  # internal forces
+    rng = np.random.default_rng(0)
+    sampled = 0
+    for _ in range(1500):
+        f = result.forces + N @ rng.normal(size=N.shape[1]) * rng.uniform(0, 10)
+        if np.all(p.C @ f <= upper) and np.all(p.C @ f >= p.l):
+            sampled += 1
+            assert stability_margin(grasp, f, external_wrench=w_ext) <= result.margin + 1e-9
+    assert sampled > 50
