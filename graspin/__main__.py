@@ -3,6 +3,7 @@
     graspin stiffness [GRASP.toml] [--json] [-v]   K, its principal directions, rigid/free motions
     graspin hand NAME_OR_PATH                      a hand's links, fingers and joints
     graspin examples                               the bundled example hands (alias: hands)
+    graspin batch GRASP.toml CONFIGS -o OUT.npz    K, eigenvalues, verdicts of many configurations
 
 Errors print one line ``graspin: error: ...`` on stderr and exit with status 2 (``-v`` adds the
 traceback); warnings print one line each. A subcommand is a function that adds its arguments
@@ -266,6 +267,31 @@ def _run_examples(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- graspin batch ------------------------------------------------------------------------------
+
+
+def _batch_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("grasp_file", type=Path, metavar="GRASP.toml",
+                        help="grasp file: the hand, the contacts and the joint stiffness")
+    parser.add_argument("configs", type=Path, metavar="CONFIGS",
+                        help=".npz (q, optional points, normals, forces, ...) or .csv (one q "
+                        "per row, optional header of joint names)")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.npz",
+                        help="K, K_structural, eigenvalues, n_rigid, n_free, is_stable, q")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--chunk-size", type=int, default=2048, help="grasps per chunk")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def _run_batch(args: argparse.Namespace) -> int:
+    from graspin.batch import run_batch_file
+
+    n = run_batch_file(args.grasp_file, args.configs, args.output, chunk_size=args.chunk_size,
+                       n_jobs=args.jobs, progress=not args.no_progress)
+    print(f"{n} grasps: stiffness written to {args.output}")
+    return 0
+
+
 #: The subcommands, in the order ``graspin --help`` lists them.
 COMMANDS: list[Command] = [
     Command(
@@ -286,6 +312,12 @@ COMMANDS: list[Command] = [
         _examples_arguments,
         _run_examples,
         aliases=("hands",),
+    ),
+    Command(
+        "batch",
+        "stiffness of many configurations of a grasp file (.npz or .csv in, .npz out)",
+        _batch_arguments,
+        _run_batch,
     ),
 ]
 

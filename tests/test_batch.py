@@ -320,3 +320,22 @@ def test_soft_servos_with_indefinite_finger_terms_still_match():
     out = ev.batch(qs, np.array(points), np.array(normals), np.array(forces))
     check_batch(out, refs)
     assert_close(ev.stiffness(qs[0], points[0], normals[0], forces[0]), refs[0].K)
+
+
+def test_cli_batch_subcommand_writes_the_same_results(tmp_path, capsys):
+    from graspin.__main__ import default_grasp_path, main
+    from graspin.grasp_file import load_grasp_file
+
+    grasp = load_grasp_file(default_grasp_path()).grasp
+    qs = grasp.q + np.linspace(-0.02, 0.02, 4)[:, None] * np.ones(ALLEGRO.nq)
+    npz = tmp_path / "q.npz"
+    np.savez(npz, q=qs)
+    out = tmp_path / "out.npz"
+    assert main(["batch", str(default_grasp_path()), str(npz), "-o", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "4 grasps" in captured.out
+    assert "4/4" in captured.err  # the progress bar is on in the CLI
+    ref = StiffnessEvaluator.from_grasp(grasp).batch(qs)
+    with np.load(out) as data:
+        assert_close(data["K"], ref.K)
+        np.testing.assert_array_equal(data["n_free"], ref.n_free)
