@@ -79,6 +79,7 @@ def find_contacts(
     model: ContactModel | Mapping[str, ContactModel],
     tips: Sequence[str] | None = None,
     tolerance: float = 1e-3,
+    tip_shapes: Mapping[str, Shape] | None = None,
 ) -> list[FoundContact]:
     """Find where the fingertips touch the object at configuration ``q``.
 
@@ -95,6 +96,9 @@ def find_contacts(
         tips: the fingertip links that must touch the object; by default every finger's tip,
             of which those farther than ``tolerance`` from the object are left out (logged).
         tolerance: largest gap or penetration [m] still counted as touching.
+        tip_shapes: optional fingertip shapes, link -> :class:`graspin.objects.Shape` posed in
+            the link's frame, used instead of the link's URDF collision geometry (for links
+            with meshes or none, e.g. ``Sphere(0.01)`` at the link origin).
 
     Returns:
         One :class:`FoundContact` per touching fingertip, in the order of ``tips`` (or of
@@ -128,6 +132,14 @@ def find_contacts(
         if link not in hand.links:
             raise UnknownNameError("link", link, hand.links)
     models = _models(model, links)
+    tip_shapes = {} if tip_shapes is None else dict(tip_shapes)
+    for link, shape in tip_shapes.items():
+        if link not in hand.links:
+            raise UnknownNameError("link", link, hand.links)
+        if not isinstance(shape, Shape):
+            raise InvalidInputError(
+                f"tip_shapes[{link!r}] must be a graspin object shape, got {shape!r}"
+            )
 
     data = hand.model.createData()
     pin.framesForwardKinematics(hand.model, data, q)
@@ -139,7 +151,11 @@ def find_contacts(
         gap, finger_point, object_point, direction, finger_shape = min(
             (
                 _signed_distance(shape, obj_geometry, obj_transform) + (shape,)
-                for shape in _link_shapes(hand, link, oMl)
+                for shape in (
+                    [tip_shapes[link].moved(oMl)]
+                    if link in tip_shapes
+                    else _link_shapes(hand, link, oMl)
+                )
             ),
             key=lambda result: result[0],
         )
@@ -222,14 +238,16 @@ def _link_shapes(hand: Hand, link: str, oMl: np.ndarray) -> list[Shape]:
     if not collisions:
         raise InvalidInputError(
             f"fingertip link {link!r} has no collision geometry in {hand.path.name}; "
-            "contacts can only be found on links with collision primitives"
+            "give its shape in tip_shapes, e.g. {link: Sphere(radius)}"
         )
     shapes = []
     for collision in collisions:
         try:
             shape = shape_from_urdf(collision.geometry, collision.origin)
         except InvalidInputError as exc:
-            raise InvalidInputError(f"fingertip link {link!r}: {exc}") from exc
+            raise InvalidInputError(
+                f"fingertip link {link!r}: {exc}; give its shape in tip_shapes instead"
+            ) from exc
         shapes.append(shape.moved(oMl))
     return shapes
 

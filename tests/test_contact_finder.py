@@ -180,6 +180,27 @@ def test_a_fingertip_on_a_box_edge_warns_and_takes_the_normal_toward_the_tip():
     assert fc.object_curvature is None
 
 
+def test_a_fingertip_without_collision_geometry_takes_its_shape_from_tip_shapes():
+    # finger_edu's tip link has no collision geometry: give it a 1 cm sphere at its origin,
+    # offset 2 mm along the link's x, and put a box face under it.
+    hand = Hand.from_example("finger_edu")
+    tip = hand.fingers[0].tip
+    q = hand.neutral()
+    with pytest.raises(InvalidInputError, match="tip_shapes"):
+        find_contacts(hand, q, Box((0.1, 0.1, 0.1)), model=MODEL)
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q)
+    oMl = data.oMf[hand.link_frame_id(tip)]
+    centre = oMl.act(np.array([0.002, 0.0, 0.0]))
+    box = Box((0.1, 0.1, 0.1), pose=centre - [0, 0, 0.01 + 0.05])  # top face 1 cm below
+    (fc,) = find_contacts(
+        hand, q, box, model=MODEL, tip_shapes={tip: Sphere(0.01, pose=[0.002, 0, 0])}
+    )
+    assert fc.contact.point == pytest.approx(centre - [0, 0, 0.01], abs=1e-9)
+    assert fc.contact.normal == pytest.approx([0, 0, 1], abs=1e-12)
+    assert abs(fc.gap) < 1e-12
+
+
 # -- cylinders and capsules --------------------------------------------------------------------
 def principal(matrix, rotation):
     """Principal curvatures (ascending) and their directions in base axes."""
