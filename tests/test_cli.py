@@ -216,11 +216,12 @@ def test_the_installed_console_script_runs(tmp_path):
     np.testing.assert_allclose(report["K"], K, rtol=1e-12)
     # outside pytest nothing captures log records: a broken URDF must still give one line
     broken = bad_file(tmp_path, 'hand = "seed_two_finger"', 'hand = "broken.urdf"')
-    for argv in (["stiffness", "no_such_file.toml"], ["stiffness", str(broken)]):
-        done = subprocess.run([script, *argv], capture_output=True, text=True, timeout=300)
-        assert done.returncode == 2 and done.stdout == ""
-        assert done.stderr.startswith("graspin: error: ")
-        assert len(done.stderr.splitlines()) == 1, done.stderr
+    done = subprocess.run(
+        [script, "stiffness", str(broken)], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.startswith(f"graspin: error: {broken}: hand: URDF ")
+    assert len(done.stderr.splitlines()) == 1, done.stderr
 
 
 def _readme_block(language: str, after: str) -> str:
