@@ -79,7 +79,11 @@ def normal_force(model: ContactModel, components) -> float:
 
 
 def linearized_cone(
-    model: ContactModel, *, facets: int = 8, planar: PlanarLimits | None = None
+    model: ContactModel,
+    *,
+    facets: int = 8,
+    planar: PlanarLimits | None = None,
+    friction_scale: float = 1.0,
 ) -> FrictionCone:
     """The inscribed friction pyramid (and moment limits) of ``model``; see the module text.
 
@@ -87,7 +91,11 @@ def linearized_cone(
         model: the contact model.
         facets: number N ≥ 3 of faces of the pyramid.
         planar: moment limits used for :class:`PlanarContact` models.
+        friction_scale: factor s in (0, 1] on μ and torsion_mu (not on the patch sizes): the
+            cone of s·μ leaves a friction margin of at least 1 − s.
     """
+    if not 0 < friction_scale <= 1:
+        raise InvalidInputError(f"friction_scale must be in (0, 1], got {friction_scale!r}")
     if int(facets) != facets or facets < 3:
         raise InvalidInputError(f"facets must be an integer >= 3, got {facets!r}")
     facets = int(facets)
@@ -102,7 +110,7 @@ def linearized_cone(
         return r
 
     # d_k·t ≤ μ cos(π/N) f_n  with f_n = −λ_n  ⇔  d_k·t + μ cos(π/N) λ_n ≤ 0
-    apothem = model.mu * np.cos(np.pi / facets)
+    apothem = friction_scale * model.mu * np.cos(np.pi / facets)
     for k in range(facets):
         angle = 2 * np.pi * k / facets
         rows.append(row({_FL: np.cos(angle), _FM: np.sin(angle), _FN: apothem}))
@@ -113,6 +121,7 @@ def linearized_cone(
     elif isinstance(model, PlanarContact) and planar is not None:
         torsion = planar.torsion_mu
     if torsion is not None:
+        torsion *= friction_scale
         for sign, name in ((1.0, "+"), (-1.0, "-")):
             rows.append(row({_MN: sign, _FN: torsion}))  # ±m_n ≤ μ_t f_n
             labels.append(f"torsion {name}")

@@ -173,6 +173,7 @@ def build_internal_force_qp(
     *,
     min_normal: float,
     facets: int = 8,
+    friction_scale: float = 1.0,
     torque_limits=None,
     objective: str = "min_squeeze",
     planar: PlanarLimits | None = None,
@@ -186,6 +187,8 @@ def build_internal_force_qp(
             O], world axes; None for none.
         min_normal: the smallest pressing normal force at every contact [N] (≥ 0).
         facets: faces of each inscribed friction pyramid (≥ 3).
+        friction_scale: use s·μ (0 < s ≤ 1) in the cones, leaving a friction margin of at
+            least 1 − s at every contact (α ≤ s).
         torque_limits: None, "urdf" (the URDF's effort limits) or τ_max (nv,) [N·m or N].
         objective: "min_squeeze" (½ fᵗQf) or "sum_normal" (Σ f_n, an LP).
         planar: moment limits of planar contacts (default: m_l, m_m, m_n unbounded).
@@ -244,7 +247,10 @@ def build_internal_force_qp(
         offsets += list(T)
     rows, lo, hi, lo_relaxed = [], [], [], []
     family, contact, task, label = [], [], [], []
-    cones = [linearized_cone(c.model, facets=facets, planar=planar) for c in grasp.contacts]
+    cones = [
+        linearized_cone(c.model, facets=facets, friction_scale=friction_scale, planar=planar)
+        for c in grasp.contacts
+    ]
     for k, o in enumerate(offsets):
         for i, (cone, s) in enumerate(zip(cones, grasp.slices)):
             for r, name in zip(cone.matrix, cone.labels):
@@ -362,6 +368,7 @@ def select_internal_forces(
     *,
     min_normal: float,
     facets: int = 8,
+    friction_scale: float = 1.0,
     torque_limits=None,
     objective: str = "min_squeeze",
     planar: PlanarLimits | None = None,
@@ -375,6 +382,7 @@ def select_internal_forces(
             world axes (e.g. gravity [0, 0, −m g, 0, 0, 0] with O at the centre of mass).
         min_normal: smallest pressing normal force at each contact [N].
         facets: faces of the inscribed friction pyramids.
+        friction_scale: use s·μ in the cones (α ≤ s; see :func:`build_internal_force_qp`).
         torque_limits: None, "urdf" or τ_max (nv,).
         objective: "min_squeeze" or "sum_normal".
         planar: moment limits of planar contacts.
@@ -392,6 +400,7 @@ def select_internal_forces(
         external_wrench,
         min_normal=min_normal,
         facets=facets,
+        friction_scale=friction_scale,
         torque_limits=torque_limits,
         objective=objective,
         planar=planar,
@@ -450,6 +459,7 @@ def select_internal_forces_for_wrenches(
     *,
     min_normal: float,
     facets: int = 8,
+    friction_scale: float = 1.0,
     torque_limits=None,
     objective: str = "min_squeeze",
     planar: PlanarLimits | None = None,
@@ -470,6 +480,7 @@ def select_internal_forces_for_wrenches(
         external_wrench: the nominal wrench the world applies (6,) [N; N·m about O].
         min_normal: smallest pressing normal force [N], nominal and under every task wrench.
         facets: faces of the inscribed friction pyramids.
+        friction_scale: use s·μ in the cones (α ≤ s; see :func:`build_internal_force_qp`).
         torque_limits: None, "urdf" or τ_max (nv,), nominal and under every task wrench.
         objective: "min_squeeze" or "sum_normal", on the nominal forces.
         planar: moment limits of planar contacts.
@@ -506,6 +517,7 @@ def select_internal_forces_for_wrenches(
             external_wrench,
             min_normal=min_normal,
             facets=facets,
+            friction_scale=friction_scale,
             torque_limits=torque_limits,
             objective=objective,
             planar=planar,
@@ -732,6 +744,7 @@ def select_stable_internal_forces(
     min_normal: float,
     max_normal: float | None = None,
     facets: int = 8,
+    friction_scale: float = 1.0,
     torque_limits=None,
     planar: PlanarLimits | None = None,
     max_iter: int = 60,
@@ -758,6 +771,7 @@ def select_stable_internal_forces(
         max_normal: largest pressing force [N]; needed (or ``torque_limits``) when squeezing
             harder would stiffen the grasp without bound.
         facets: faces of the friction pyramids.
+        friction_scale: use s·μ in the cones (α ≤ s; see :func:`build_internal_force_qp`).
         torque_limits: None, "urdf" or τ_max (nv,).
         planar: moment limits of planar contacts.
         max_iter: iteration limit.
@@ -771,6 +785,7 @@ def select_stable_internal_forces(
         external_wrench,
         min_normal=min_normal,
         facets=facets,
+        friction_scale=friction_scale,
         torque_limits=torque_limits,
         planar=planar,
     )

@@ -334,6 +334,7 @@ def active_slip(
     external_wrench=None,
     min_normal: float,
     facets: int = 8,
+    friction_scale: float = 1.0,
     torque_limits=None,
     planar: PlanarLimits | None = None,
     max_load: float = 1e6,
@@ -344,6 +345,18 @@ def active_slip(
     :func:`graspin.internal_forces.select_internal_forces`. ``load`` is inf when s reaches
     ``max_load`` (the cones alone can hold any load along d, e.g. force closure without
     torque limits).
+
+    Args:
+        grasp: the grasp.
+        direction: the wrench direction d (6,) [N; N·m about O].
+        external_wrench: W₀ (6,), the wrench already applied.
+        min_normal: smallest pressing force [N].
+        facets: faces of the friction pyramids.
+        friction_scale: use s·μ in the cones (see
+            :func:`graspin.internal_forces.build_internal_force_qp`).
+        torque_limits: None, "urdf" or τ_max (nv,).
+        planar: moment limits of planar contacts.
+        max_load: the cap on s that counts as unbounded.
 
     Raises:
         InfeasibleError: not even the load W₀ (s = 0) can be held.
@@ -359,6 +372,7 @@ def active_slip(
         external_wrench,
         min_normal=min_normal,
         facets=facets,
+        friction_scale=friction_scale,
         torque_limits=torque_limits,
         planar=planar,
     )  # raises InfeasibleError when s = 0 already fails
@@ -367,6 +381,7 @@ def active_slip(
         external_wrench,
         min_normal=min_normal,
         facets=facets,
+        friction_scale=friction_scale,
         torque_limits=torque_limits,
         planar=planar,
     )

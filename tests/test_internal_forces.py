@@ -289,3 +289,12 @@ def test_the_most_stable_internal_forces_beat_every_sampled_feasible_choice():
             sampled += 1
             assert stability_margin(grasp, f, external_wrench=w_ext) <= result.margin + 1e-9
     assert sampled > 50
+
+
+def test_a_friction_scale_leaves_the_asked_friction_margin():
+    grasp = square_grip(mu=0.5)
+    w_ext = np.array([0, 0, -2.0, 0, 0, 0])
+    result = select_internal_forces(grasp, w_ext, min_normal=0.1, friction_scale=0.8)
+    expected = 2.0 / 4 / (0.8 * 0.5 * np.cos(np.pi / 8))
+    np.testing.assert_allclose(result.normal_forces, expected, rtol=1e-8)
+    np.testing.assert_allclose(result.friction_margin, 1 - 0.8 * np.cos(np.pi / 8), rtol=1e-8)
