@@ -727,8 +727,9 @@ def batch_stiffness(
     Args:
         hand: the hand.
         qs: joint configurations, shape (N, nq).
-        contacts: the k contacts: links, contact models and tangents (their points and normals
-            are the defaults for every grasp when ``points`` is None).
+        contacts: the k contacts: their links, contact models and tangent hints (their points
+            and normals are not used; for contacts that move with the links use
+            ``StiffnessEvaluator.from_grasp(grasp).batch(qs)``).
         points: contact points, shape (N, k, 3) [m], base frame.
         normals: outward object normals at the points, shape (N, k, 3).
         joint_stiffness: Kq: scalar, vector (nv) or matrix (nv, nv) [N·m/rad, N/m].
@@ -752,11 +753,6 @@ def batch_stiffness(
         SingularGraspError: the equations of some grasp are singular.
     """
     evaluator = StiffnessEvaluator(hand, contacts, joint_stiffness=joint_stiffness)
-    qs = np.asarray(qs, dtype=float)
-    if points is None and normals is None:
-        n = qs.shape[0] if qs.ndim == 2 else 0
-        points = np.broadcast_to(np.array([c.point for c in contacts]), (n, len(contacts), 3))
-        normals = np.broadcast_to(np.array([c.normal for c in contacts]), (n, len(contacts), 3))
     return evaluator.batch(
         qs, points, normals, forces,
         object_origins=object_origins, external_wrenches=external_wrenches, analyse=analyse,
