@@ -272,7 +272,13 @@ class StiffnessEvaluator:
         Gfull[:, 3:, 3:] = R
         Gfull[:, 3:, :3] = _skew(r) @ R
         G = np.swapaxes(Gfull, 0, 1).reshape(6, 6 * k)[:, sel]
-        if self._rolls or (self._rigid.any() and self._rigid_rows_dependent(J[None])[0]):
+        if self._rigid.any() and not self._rolls:
+            # the rank test of graspin.stiffness._constraints, on the whole block (one call)
+            sv = np.linalg.svd(J[self._rigid], compute_uv=False)
+            dependent = (sv > RANK_TOL * max(sv.max(initial=0.0), 1.0)).sum() < sv.size
+        else:
+            dependent = False
+        if self._rolls or dependent or (self._rigid.sum() > nv):
             return self._single(q, P, R, forces, origin, external_wrench, 1e-6).K
         if forces is None:
             K = self._structural(J[None], G.T[None])

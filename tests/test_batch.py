@@ -132,9 +132,11 @@ def test_rigid_planar_contacts_block_motions_and_take_the_exact_path():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
         out = ev.batch(qs, points, normals, forces)
+        single = ev.stiffness(qs[0], points[0], normals[0], forces[0])
     refs = reference(grasps, forces)
     assert all(ref.rigid.shape[1] > 0 for ref in refs)
     check_batch(out, refs)
+    assert_close(single, refs[0].K)
 
 
 @pytest.mark.parametrize("loaded", [True, False])
