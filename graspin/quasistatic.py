@@ -122,7 +122,7 @@ class QuasiStaticSolver:
         Args:
             directions: twists (6, k) to differentiate along; default the identity (all of K).
                 Rigidly blocked directions cannot be solved for: leave them out.
-            step: length of the step [m; rad times the grasp size]; default 1e-5 times the
+            step: length of the step [m; rad times the grasp size]; default 1e-6 times the
                 grasp size.
 
         Returns:
@@ -131,7 +131,7 @@ class QuasiStaticSolver:
         D = np.eye(6) if directions is None else finite_array("directions", directions)
         if D.ndim != 2 or D.shape[0] != 6:
             raise InvalidInputError(f"directions must have shape (6, k), got {D.shape}")
-        h = 1e-5 * self._length_scale if step is None else float(step)
+        h = 1e-6 * self._length_scale if step is None else float(step)
         # ‖d·scale‖ is about how far a unit twist d moves the contacts [m]
         scale = np.concatenate([np.ones(3), np.full(3, self._length_scale)])
         columns = []

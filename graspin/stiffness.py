@@ -55,7 +55,8 @@ class GraspStiffness:
         modes: orthonormal basis (6, m) of the other motions: the eigenvectors of the
             symmetric part of K there, by ascending eigenvalue (the principal directions).
         eigenvalues: the eigenvalues (m,) belonging to ``modes`` (mixed units, see above).
-        is_stable: True when K's symmetric part is positive definite on ``modes``.
+        is_stable: True when K's symmetric part is positive definite on ``modes`` and the
+            fingers are stable with the object held still (no finger buckles under its load).
         unstable_modes: the modes (6, u) of negative stiffness.
         critical_load: factor by which the forces can be scaled before the grasp loses
             stability (the smallest α > 0 making K at α·forces singular on ``modes``);
@@ -116,10 +117,15 @@ def grasp_stiffness(grasp, forces: np.ndarray | None) -> GraspStiffness:
     modes_basis = _complement(np.hstack([cons.rigid, free]))
 
     loaded = forces is not None and np.any(forces != 0)
+    fingers_stable = True
     if loaded:
         Gqq, Gxq, Gqx, Gxx = geometric_terms(grasp, forces)
-        K = _schur(Gxx, Gxq, Gqx, Kq + Gqq, cons, cons.feasible)
+        try:
+            K = _schur(Gxx, Gxq, Gqx, Kq + Gqq, cons, cons.feasible)
+        except SingularGraspError as exc:
+            raise SingularGraspError(f"{exc}; {_singular_fingers(grasp, Kq + Gqq)}") from None
         critical = _critical_load((Gxx, Gxq, Gqx, Gqq), Kq, cons, modes_basis)
+        fingers_stable = _fingers_stable(Kq + Gqq, cons)
     else:
         K, critical = K_s, np.inf
 
@@ -129,7 +135,7 @@ def grasp_stiffness(grasp, forces: np.ndarray | None) -> GraspStiffness:
     scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), 1e-300)
     tol = RANK_TOL * scale
     unstable = modes[:, eigenvalues < -tol]
-    is_stable = bool(eigenvalues.size == 0 or eigenvalues[0] > tol)
+    is_stable = fingers_stable and bool(eigenvalues.size == 0 or eigenvalues[0] > tol)
     return GraspStiffness(
         K=readonly(K),
         K_structural=readonly(K_s),
@@ -223,6 +229,44 @@ def _critical_load(geometric, Kq, cons: _Constraints, Q) -> float:
     real = nu[np.abs(nu.imag) <= 1e-9 * np.abs(nu).max(initial=1.0)].real
     alphas = -1.0 / real[real < -1e-14 * np.abs(nu).max(initial=1.0)]
     return float(alphas.min()) if alphas.size else np.inf
+
+
+def _fingers_stable(Lqq, cons: _Constraints) -> bool:
+    """Whether the fingers are stable with the object held still.
+
+    That is L_qq plus the springs of compliant contacts, positive definite on the finger
+    motions that rigid contacts allow (a finger buckling about its pinned tip fails this).
+    """
+    rigid = np.all(cons.C == 0, axis=1)
+    H = 0.5 * (Lqq + Lqq.T)
+    if (~rigid).any():
+        Ac = cons.Aq[~rigid]
+        H = H + Ac.T @ np.linalg.solve(cons.C[np.ix_(~rigid, ~rigid)], Ac)
+    Z = _null_space(cons.Aq[rigid]) if rigid.any() else np.eye(H.shape[0])
+    if Z.shape[1] == 0:
+        return True
+    ev = np.linalg.eigvalsh(Z.T @ H @ Z)
+    return bool(ev[0] > RANK_TOL * max(np.abs(ev).max(), 1e-300))
+
+
+def _singular_fingers(grasp, Lqq) -> str:
+    """Name the fingers whose own linearised equations are singular (for error messages)."""
+    names = []
+    rows_of = {}
+    for c, s in zip(grasp.contacts, grasp.slices):
+        finger = grasp.hand.finger_of(c.link)
+        if finger is not None:
+            rows_of.setdefault(finger.name, (finger, []))[1].extend(range(s.start, s.stop))
+    for name, (finger, rows) in rows_of.items():
+        v = list(finger.velocity_indices)
+        A, C = grasp.J[np.ix_(rows, v)], grasp.compliance[np.ix_(rows, rows)]
+        M = np.block([[Lqq[np.ix_(v, v)], A.T], [A, -C]])
+        s = np.linalg.svd(M, compute_uv=False)
+        if s[-1] <= 1e-9 * s[0]:
+            names.append(name)
+    if not names:
+        return "no single finger is singular: the fingers' contacts are dependent together"
+    return "singular: finger " + ", finger ".join(repr(n) for n in names)
 
 
 def _null_space(A: np.ndarray) -> np.ndarray:

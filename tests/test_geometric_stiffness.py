@@ -309,12 +309,6 @@ def test_fingers_pulling_on_a_frames_inner_faces_never_destabilise():
     assert fd_error(grasp, squeeze(100.0), directions=IN_PLANE) < TOL
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="is_stable only checks K on the object motions; a finger that buckles about its "
-    "pinned tip (k_b r_f² + k_c < f r_f) makes K positive again past the pole of K_yy while "
-    "the grasp is unstable (lead: also require the KKT matrix to have nv positive eigenvalues)",
-)
 def test_a_finger_buckling_about_its_pinned_tip_is_unstable():
     """A finger pinned at its tip with k_b r_f² + k_c < f r_f buckles: the grasp is unstable.
 
@@ -359,5 +353,6 @@ def test_a_buckling_finger_makes_the_linearisation_singular():
     w, rf, kb, kc, f = 0.5, 0.25, 16.0, 1.0, 8.0
     assert kb * rf**2 + kc == f * rf
     grasp = planar_grasp(w, rf, (100.0, kb, kc))
-    with pytest.raises(SingularGraspError, match="singular"):
+    # both fingers buckle together, and the message says which
+    with pytest.raises(SingularGraspError, match="finger 'left_tip', finger 'right_tip'"):
         grasp.stiffness(squeeze(f))
