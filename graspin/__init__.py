@@ -10,7 +10,9 @@ from graspin.contact_models import (
     SoftCurvedContact,
     SoftFinger,
 )
+from graspin.contact_finder import FoundContact, find_contacts
 from graspin.exceptions import (
+    ContactGapError,
     ConvergenceError,
     GraspinError,
     GraspinWarning,
@@ -23,16 +25,23 @@ from graspin.exceptions import (
 )
 from graspin.grasp import Grasp
 from graspin.hand import Finger, Hand
+from graspin.objects import Box, Capsule, Cylinder, Sphere
 from graspin.quasistatic import QuasiStaticResult, QuasiStaticSolver
+from graspin.soft_pad import SoftPad, series_compliance
 from graspin.stiffness import GraspStiffness
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Box",
+    "Capsule",
     "Contact",
+    "ContactGapError",
     "ContactModel",
     "ConvergenceError",
+    "Cylinder",
     "Finger",
+    "FoundContact",
     "Grasp",
     "GraspStiffness",
     "GraspinError",
@@ -48,9 +57,13 @@ __all__ = [
     "SingularGraspError",
     "SoftCurvedContact",
     "SoftFinger",
+    "SoftPad",
+    "Sphere",
     "URDFError",
     "UnbalancedForcesError",
     "UnknownNameError",
     "example_hand_path",
     "example_hands",
+    "find_contacts",
+    "series_compliance",
 ]

@@ -20,27 +20,17 @@ import pinocchio as pin
 
 from graspin.contact import Contact
 from graspin.contact_models import ContactModel
-from graspin.exceptions import GraspinWarning, InvalidInputError, UnknownNameError
+from graspin.exceptions import (
+    ContactGapError,
+    GraspinWarning,
+    InvalidInputError,
+    UnknownNameError,
+)
 from graspin.hand import Hand
 from graspin.objects import Shape, shape_from_urdf
 from graspin.validation import finite_array, positive, readonly
 
 logger = logging.getLogger(__name__)
-
-
-class ContactGapError(InvalidInputError):
-    """Fingertips that should touch the object are too far from it or penetrate it.
-
-    Attributes:
-        gaps: signed distance [m] of each offending fingertip link to the object (negative:
-            penetration), a dict link -> gap.
-        tolerance: the tolerance [m] the gaps exceed.
-    """
-
-    def __init__(self, message: str, gaps: Mapping[str, float], tolerance: float):
-        self.gaps = dict(gaps)
-        self.tolerance = tolerance
-        super().__init__(message)
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ expected, so that the CLI can print it as one line.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 
 class GraspinError(Exception):
@@ -15,6 +15,24 @@ class GraspinError(Exception):
 
 class InvalidInputError(GraspinError, ValueError):
     """A user-supplied value has the wrong shape, sign or content."""
+
+
+class ContactGapError(InvalidInputError):
+    """Fingertips that should touch the object are too far from it or penetrate it.
+
+    Attributes:
+        gaps: signed distance [m] of each offending fingertip link to the object (negative:
+            penetration), a dict link -> gap.
+        tolerance: the tolerance [m] the gaps exceed.
+    """
+
+    def __init__(self, message: str, gaps: Mapping[str, float], tolerance: float):
+        self.gaps = dict(gaps)
+        self.tolerance = tolerance
+        super().__init__(message)
+
+    def __reduce__(self):
+        return (type(self), (self.args[0], self.gaps, self.tolerance))
 
 
 class URDFError(GraspinError):
