@@ -298,3 +298,37 @@ def test_a_friction_scale_leaves_the_asked_friction_margin():
     expected = 2.0 / 4 / (0.8 * 0.5 * np.cos(np.pi / 8))
     np.testing.assert_allclose(result.normal_forces, expected, rtol=1e-8)
     np.testing.assert_allclose(result.friction_margin, 1 - 0.8 * np.cos(np.pi / 8), rtol=1e-8)
+
+
+def test_the_task_wrench_optimum_agrees_with_quadprog():
+    grasp = allegro_grasp(2, models=[PointContact(0.6)] * 4)
+    grasp = Grasp(grasp.hand, grasp.q, grasp.contacts, joint_stiffness=2.0)
+    box = wrench_box_vertices([-0.2, -0.2, -0.2, 0, 0, 0], [0.2, 0.2, 0.2, 0, 0, 0])
+    tasks = select_internal_forces_for_wrenches(grasp, box, [0, 0, -1.0, 0, 0, 0], min_normal=0.5)
+    reference = quadprog_forces(tasks.nominal.problem)
+    np.testing.assert_allclose(
+        tasks.nominal.forces, reference, rtol=0, atol=1e-6 * np.abs(reference).max()
+    )
+    assert np.all(tasks.task_alpha <= 1 + 1e-9)
+
+
+def test_task_wrenches_too_large_for_the_torque_limits_are_infeasible():
+    grasp = square_grip(mu=0.5)
+    # ±200 N moves the square 33 mm: a face along the load gains 67 N, and to hold 33 N
+    # tangentially under the crosswise load it needs 72 N of squeeze: 139 N > 100 N
+    box = wrench_box_vertices([-200, -200, 0, 0, 0, 0], [200, 200, 0, 0, 0, 0])
+    select_internal_forces(grasp, min_normal=0.5, torque_limits=100.0)  # nominally fine
+    with pytest.raises(InfeasibleError, match="task wrenches"):
+        select_internal_forces_for_wrenches(grasp, box, min_normal=0.5, torque_limits=100.0)
+
+
+def test_the_example_prints_values_next_to_their_closed_forms(capsys):
+    import runpy
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "examples" / "internal_forces.py"
+    runpy.run_path(str(path), run_name="__main__")
+    out = capsys.readouterr().out
+    assert "m_e,max = 0.240000 N·m   (k_θ μ f_n / (k_l r) = 0.240000)" in out
+    assert "f_e,max = 7.200000 N     (k_q μ f_n / k_l = 7.200000)" in out
+    assert "[1.35299 1.35299 1.35299 1.35299] N   (w / (4 μ cos(π/8)) = 1.352990)" in out
