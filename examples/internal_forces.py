@@ -25,6 +25,10 @@ from graspin.slip import active_slip, force_along, moment_about, passive_slip
 KN, KL, R, MU, FN = 2000.0, 1000.0, 0.05, 0.4, 3.0
 
 
+def vector(v, digits: int = 6) -> str:
+    return "[" + " ".join(f"{x:.{digits}f}" for x in v) + "]"
+
+
 def square_grip() -> Grasp:
     points = np.array([[R, 0, 0], [-R, 0, 0], [0, R, 0], [0, -R, 0]])
     hand = Hand.from_xml(cartesian_fingers_urdf(points, points / R, axes="nlm"))
@@ -68,10 +72,10 @@ def square_against_gravity() -> None:
     result = select_internal_forces(grasp, [0, 0, -weight, 0, 0, 0], min_normal=0.1)
     print("2. the square against gravity (2 N), forces by QP")
     print(
-        f"   normal forces {np.round(result.normal_forces, 6)} N   (w / (4 μ cos(π/8)) = "
+        f"   normal forces {vector(result.normal_forces)} N   (w / (4 μ cos(π/8)) = "
         f"{weight / (4 * MU * np.cos(np.pi / 8)):.6f})"
     )
-    print(f"   α = {np.round(result.alpha, 6)}   (cos(π/8) = {np.cos(np.pi / 8):.6f})")
+    print(f"   α = {vector(result.alpha)}   (cos(π/8) = {np.cos(np.pi / 8):.6f})")
 
 
 def allegro() -> None:
@@ -92,7 +96,7 @@ def allegro() -> None:
     )
     warm_wall = time.perf_counter() - start
     print("3. bundled Allegro grasp, 50 g ball, min_normal 1 N, URDF torque limits, 0.8 μ")
-    print(f"   normal forces {np.round(cold.normal_forces, 4)} N, α = {np.round(cold.alpha, 4)}")
+    print(f"   normal forces {vector(cold.normal_forces, 4)} N, α = {vector(cold.alpha, 4)}")
     print(
         f"   equilibrium residual {cold.equilibrium_residual:.1e} (<= 1e-9); warm start "
         f"changes the forces by {np.abs(warm.forces - cold.forces).max():.1e} N"

@@ -331,4 +331,4 @@ def test_the_example_prints_values_next_to_their_closed_forms(capsys):
     out = capsys.readouterr().out
     assert "m_e,max = 0.240000 N·m   (k_θ μ f_n / (k_l r) = 0.240000)" in out
     assert "f_e,max = 7.200000 N     (k_q μ f_n / k_l = 7.200000)" in out
-    assert "[1.35299 1.35299 1.35299 1.35299] N   (w / (4 μ cos(π/8)) = 1.352990)" in out
+    assert "[1.352990 1.352990 1.352990 1.352990] N   (w / (4 μ cos(π/8)) = 1.352990)" in out
