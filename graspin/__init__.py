@@ -23,10 +23,33 @@ from graspin.exceptions import (
     UnknownNameError,
     URDFError,
 )
+from graspin.friction import PlanarLimits, friction_used, linearized_cone
 from graspin.grasp import Grasp
 from graspin.hand import Finger, Hand
+from graspin.internal_forces import (
+    InternalForceQP,
+    InternalForces,
+    StableInternalForces,
+    TaskInternalForces,
+    build_internal_force_qp,
+    select_internal_forces,
+    select_internal_forces_for_wrenches,
+    select_stable_internal_forces,
+    solve_internal_force_qp,
+    stability_margin,
+    wrench_box_vertices,
+)
 from graspin.objects import Box, Capsule, Cylinder, Sphere
 from graspin.quasistatic import QuasiStaticResult, QuasiStaticSolver
+from graspin.slip import (
+    PassiveResponse,
+    SlipResult,
+    active_slip,
+    force_along,
+    moment_about,
+    passive_response,
+    passive_slip,
+)
 from graspin.soft_pad import SoftPad, series_compliance
 from graspin.stiffness import GraspStiffness
 
@@ -48,22 +71,43 @@ __all__ = [
     "GraspinWarning",
     "Hand",
     "InfeasibleError",
+    "InternalForceQP",
+    "InternalForces",
     "InvalidInputError",
+    "PassiveResponse",
     "PlanarContact",
+    "PlanarLimits",
     "PointContact",
     "QuasiStaticResult",
     "QuasiStaticSolver",
     "RollingContact",
     "SingularGraspError",
+    "SlipResult",
     "SoftCurvedContact",
     "SoftFinger",
     "SoftPad",
     "Sphere",
+    "StableInternalForces",
+    "TaskInternalForces",
     "URDFError",
     "UnbalancedForcesError",
     "UnknownNameError",
+    "active_slip",
+    "build_internal_force_qp",
     "example_hand_path",
     "example_hands",
     "find_contacts",
+    "force_along",
+    "friction_used",
+    "linearized_cone",
+    "moment_about",
+    "passive_response",
+    "passive_slip",
+    "select_internal_forces",
+    "select_internal_forces_for_wrenches",
+    "select_stable_internal_forces",
     "series_compliance",
+    "solve_internal_force_qp",
+    "stability_margin",
+    "wrench_box_vertices",
 ]

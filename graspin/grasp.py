@@ -253,6 +253,17 @@ class Grasp:
             f"c{i}.{name}" for i, c in enumerate(self.contacts) for name in c.model.component_names
         ]
 
+    def internal_forces(self, external_wrench=None, **options):
+        """Contact forces chosen by QP: see :func:`graspin.internal_forces.select_internal_forces`.
+
+        The forces balance ``external_wrench`` (the wrench the world applies to the object,
+        [N; N·m about O]), stay inside the linearised friction cones and above ``min_normal``,
+        respect the joint torque limits when asked, and squeeze as little as possible.
+        """
+        from graspin.internal_forces import select_internal_forces
+
+        return select_internal_forces(self, external_wrench, **options)
+
     # -- stiffness ---------------------------------------------------------------------------
     def stiffness(self, forces=None, *, external_wrench=None, balance_tol: float = 1e-6):
         """The grasp stiffness K = −∂W/∂δx at the given contact forces.

@@ -332,3 +332,12 @@ def test_the_example_prints_values_next_to_their_closed_forms(capsys):
     assert "m_e,max = 0.240000 N·m   (k_θ μ f_n / (k_l r) = 0.240000)" in out
     assert "f_e,max = 7.200000 N     (k_q μ f_n / k_l = 7.200000)" in out
     assert "[1.352990 1.352990 1.352990 1.352990] N   (w / (4 μ cos(π/8)) = 1.352990)" in out
+
+
+def test_grasp_internal_forces_is_the_qp_selection():
+    grasp = allegro_grasp()
+    weight = np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0])
+    by_method = grasp.internal_forces(weight, min_normal=0.5)
+    by_function = select_internal_forces(grasp, weight, min_normal=0.5)
+    np.testing.assert_allclose(by_method.forces, by_function.forces, atol=1e-9)
+    assert_feasible(grasp, by_method, weight, 0.5)
