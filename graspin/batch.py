@@ -57,6 +57,8 @@ DEFAULT_CHUNK_SIZE = 2048
 # definite; its value never enters the columns we read (see _bordered_gram).
 _BORDER = 1e150
 _EYE3 = np.eye(3)
+# Up to this many pivots, _bordered_gram factorises column by column across the stack.
+_COLUMN_STEPS_MAX = 6
 
 
 @dataclass(frozen=True)
@@ -141,6 +143,8 @@ class StiffnessEvaluator:
             [6 * i + np.array(c.model.indices, dtype=int) for i, c in enumerate(contacts)]
         )
         self.nc = int(self._selected.size)
+        # every contact transmits exactly f_l, f_m, f_n (point contacts): a cheaper assembly
+        self._forces_only = all(tuple(c.model.indices) == (0, 1, 2) for c in contacts)
         C = np.zeros((self.nc, self.nc))
         rigid = np.zeros(self.nc, dtype=bool)
         start = 0
@@ -477,14 +481,20 @@ class StiffnessEvaluator:
 
         # G (n, 6, nc) and J (n, nc, nv): contact blocks, then the transmitted components.
         RT = np.swapaxes(rotations, -1, -2)
-        Jfull = np.concatenate([RT @ Jl, RT @ Ja], axis=2).reshape(n, 6 * k, nv)
-        J = Jfull[:, self._selected]
-        Gfull = np.zeros((n, k, 6, 6))
-        Gfull[:, :, :3, :3] = rotations
-        Gfull[:, :, 3:, 3:] = rotations
-        Gfull[:, :, 3:, :3] = _skew(arms) @ rotations
-        G = np.swapaxes(Gfull, 1, 2).reshape(n, 6, 6 * k)[:, :, self._selected]
-        GT = np.swapaxes(G, 1, 2)
+        RrT = np.swapaxes(_skew(arms) @ rotations, -1, -2)  # ([r]× R)ᵗ
+        if self._forces_only:
+            # point contacts: only force components, no moment rows or columns to build
+            J = (RT @ Jl).reshape(n, 3 * k, nv)
+            GT = np.concatenate([RT, RrT], axis=3).reshape(n, 3 * k, 6)
+        else:
+            Jfull = np.concatenate([RT @ Jl, RT @ Ja], axis=2).reshape(n, 6 * k, nv)
+            J = Jfull[:, self._selected]
+            GTfull = np.zeros((n, k, 6, 6))  # per contact [[Rᵗ, ([r]×R)ᵗ], [0, Rᵗ]]
+            GTfull[:, :, :3, :3] = RT
+            GTfull[:, :, :3, 3:] = RrT
+            GTfull[:, :, 3:, 3:] = RT
+            GT = GTfull.reshape(n, 6 * k, 6)[:, self._selected]
+        G = np.swapaxes(GT, 1, 2)
 
         slow = np.zeros(n, dtype=bool)  # grasps evaluated through Grasp instead
         if self._rolls:
@@ -558,19 +568,39 @@ class StiffnessEvaluator:
     def _rigid_rows_dependent(self, J):
         """True per grasp where the rigid rows of J (m, nc, nv) are linearly dependent.
 
-        The rank test of graspin.stiffness._constraints (singular values above RANK_TOL times
-        the largest, at least 1). The rigid rows of different groups act on disjoint joints, so
-        the singular values of the whole are those of the groups' blocks: small SVDs.
+        The rank test of graspin.stiffness._constraints: singular values above RANK_TOL times
+        the largest (at least 1). The rigid rows of different groups act on disjoint joints, so
+        the singular values of the whole are those of the groups' blocks A. A cheap
+        certificate settles most grasps, σ_min(A)² ≥ 1/trace((AAᵗ)⁻¹) and σ_max(A)² ≤
+        trace(AAᵗ): far above the tolerance they are independent; the rest get the SVD.
         """
-        values = []
+        m = J.shape[0]
+        blocks = []
         for joints, rows, *_ in self._groups:
             rigid_rows = rows[self._rigid[rows]]
             if rigid_rows.size:
-                block = J[:, rigid_rows][:, :, joints]
-                values.append(np.linalg.svd(block, compute_uv=False))
-        s = np.concatenate(values, axis=1)
-        tol = RANK_TOL * np.maximum(s.max(axis=1, initial=0.0), 1.0)
-        return (s > tol[:, None]).sum(axis=1) < int(self._rigid.sum())
+                blocks.append(J[:, rigid_rows][:, :, joints])
+        lower, upper = np.full(m, np.inf), np.zeros(m)
+        certified = True
+        for A in blocks:
+            r = A.shape[1]
+            gram = A @ np.swapaxes(A, 1, 2)
+            inverse = _bordered_gram(gram, np.broadcast_to(np.eye(r), (m, r, r)))
+            if inverse is None or r > A.shape[2]:
+                certified = False
+                break
+            lower = np.minimum(lower, 1.0 / np.trace(inverse, axis1=1, axis2=2))
+            upper = np.maximum(upper, np.trace(gram, axis1=1, axis2=2))
+        todo = np.ones(m, dtype=bool)
+        if certified:
+            tol = RANK_TOL * np.maximum(np.sqrt(upper), 1.0)
+            todo = ~(lower > (1e3 * tol) ** 2)  # a factor 1e3 of margin for rounding
+        dependent = np.zeros(m, dtype=bool)
+        if todo.any():
+            s = np.concatenate([np.linalg.svd(A[todo], compute_uv=False) for A in blocks], axis=1)
+            tol = RANK_TOL * np.maximum(s.max(axis=1, initial=0.0), 1.0)
+            dependent[todo] = (s > tol[:, None]).sum(axis=1) < int(self._rigid.sum())
+        return dependent
 
     def _loaded(self, J, GT, Jl, Ja, f, mo, arms, groups):
         """K with the geometric terms for m grasps (see the module docstring); None if not PD."""
@@ -967,24 +997,41 @@ def _frames_from_normals(normals: np.ndarray, tangents) -> np.ndarray:
 def _bordered_gram(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
     """Bᵗ A⁻¹ B for stacks of positive-definite A (n, p, p) and B (n, p, r); None if not PD.
 
-    The Cholesky factor of the bordered matrix [[A, B], [Bᵗ, D]] is [[L, 0], [Bᵗ L⁻ᵗ, L₂]]
-    with A = L Lᵗ, so its lower-left block Z = Bᵗ L⁻ᵗ gives Bᵗ A⁻¹ B = Z Zᵗ. Entry (i, j) of
-    a Cholesky factor depends only on columns ≤ j, so D never enters Z; it only has to keep
-    the bordered matrix positive definite, hence a huge D. One stacked LAPACK ``potrf`` call
-    replaces a factorisation plus triangular solves, which NumPy cannot do on stacks.
+    With A = L Lᵗ (Cholesky), Bᵗ A⁻¹ B = Z Zᵗ for Z = Bᵗ L⁻ᵗ, the lower-left block of the
+    Cholesky factor of the bordered matrix [[A, B], [Bᵗ, D]]: entry (i, j) of a Cholesky
+    factor depends only on columns ≤ j, so D never enters Z. NumPy has no stacked triangular
+    solve, so Z comes from one of two equivalent factorisations:
+
+    - small p on a large stack (a finger's joints or contact rows): the first p columns of
+      that factor, computed column by column for the whole stack at once (p ≤ 6 steps, each
+      a few array operations on (n, p + r) columns), 2–3× faster than LAPACK here, whose cost
+      per small matrix dominates;
+    - otherwise one stacked LAPACK ``potrf`` of the bordered matrix with a huge D, which
+      only has to keep the bordered matrix positive definite.
     """
     n, p, r = B.shape
-    P = np.empty((n, p + r, p + r))
-    P[:, :p, :p] = A
-    P[:, :p, p:] = B
-    P[:, p:, :p] = np.swapaxes(B, 1, 2)
-    P[:, p:, p:] = 0.0
-    P[:, p + np.arange(r), p + np.arange(r)] = _BORDER
-    try:
-        L = np.linalg.cholesky(P)
-    except np.linalg.LinAlgError:
-        return None
-    Z = L[:, p:, :p]
+    if p <= _COLUMN_STEPS_MAX and n >= 16:
+        W = np.concatenate([A, np.swapaxes(B, 1, 2)], axis=1)  # the panel [A; Bᵗ] (n, p+r, p)
+        for j in range(p):
+            if j:
+                W[:, j:, j] -= (W[:, j:, :j] @ W[:, j, :j, None])[..., 0]
+            pivot = W[:, j, j]
+            if not (pivot > 0).all():  # also catches NaN
+                return None
+            W[:, j:, j] /= np.sqrt(pivot)[:, None]
+        Z = W[:, p:, :]
+    else:
+        P = np.empty((n, p + r, p + r))
+        P[:, :p, :p] = A
+        P[:, :p, p:] = B
+        P[:, p:, :p] = np.swapaxes(B, 1, 2)
+        P[:, p:, p:] = 0.0
+        P[:, p + np.arange(r), p + np.arange(r)] = _BORDER
+        try:
+            L = np.linalg.cholesky(P)
+        except np.linalg.LinAlgError:
+            return None
+        Z = L[:, p:, :p]
     return Z @ np.swapaxes(Z, 1, 2)
 
 

@@ -341,3 +341,30 @@ def test_cli_batch_subcommand_writes_the_same_results(tmp_path, capsys):
     with np.load(out) as data:
         assert_close(data["K"], ref.K)
         np.testing.assert_array_equal(data["n_free"], ref.n_free)
+
+
+@pytest.mark.parametrize("n", [3, 20])  # LAPACK below 16 grasps, column steps from 16 on
+@pytest.mark.parametrize("p", [3, 8])
+def test_schur_products_by_both_factorisations(n, p):
+    from graspin.batch import _bordered_gram
+
+    rng = np.random.default_rng(n + p)
+    X = rng.normal(size=(n, p, p))
+    A = X @ np.swapaxes(X, 1, 2) + 0.1 * np.eye(p)
+    B = rng.normal(size=(n, p, 5))
+    expected = np.swapaxes(B, 1, 2) @ np.linalg.solve(A, B)
+    assert_close(_bordered_gram(A, B), expected)
+    A[-1] -= 10.0 * np.abs(A[-1]).max() * np.eye(p)  # one indefinite matrix in the stack
+    assert _bordered_gram(A, B) is None
+
+
+@pytest.mark.parametrize("name", ["mixed", "soft finger"])
+def test_a_batch_of_twenty_equals_single_grasps(name):
+    # 20 grasps: the per-finger factorisations take the column-step path (stacks ≥ 16)
+    models = ALLEGRO_MODELS[name]
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 20, seed=43)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        out = ev.batch(qs, points, normals, forces)
+    check_batch(out, reference(grasps, forces))
