@@ -271,13 +271,27 @@ def _run_examples(args: argparse.Namespace) -> int:
 
 
 def _batch_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("grasp_file", type=Path, metavar="GRASP.toml",
-                        help="grasp file: the hand, the contacts and the joint stiffness")
-    parser.add_argument("configs", type=Path, metavar="CONFIGS",
-                        help=".npz (q, optional points, normals, forces, ...) or .csv (one q "
-                        "per row, optional header of joint names)")
-    parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.npz",
-                        help="K, K_structural, eigenvalues, n_rigid, n_free, is_stable, q")
+    parser.add_argument(
+        "grasp_file",
+        type=Path,
+        metavar="GRASP.toml",
+        help="grasp file: the hand, the contacts and the joint stiffness",
+    )
+    parser.add_argument(
+        "configs",
+        type=Path,
+        metavar="CONFIGS",
+        help=".npz (q, optional points, normals, forces, ...) or .csv (one q "
+        "per row, optional header of joint names)",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        required=True,
+        metavar="OUT.npz",
+        help="K, K_structural, eigenvalues, n_rigid, n_free, is_stable, q",
+    )
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--chunk-size", type=int, default=2048, help="grasps per chunk")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -286,8 +300,14 @@ def _batch_arguments(parser: argparse.ArgumentParser) -> None:
 def _run_batch(args: argparse.Namespace) -> int:
     from graspin.batch import run_batch_file
 
-    n = run_batch_file(args.grasp_file, args.configs, args.output, chunk_size=args.chunk_size,
-                       n_jobs=args.jobs, progress=not args.no_progress)
+    n = run_batch_file(
+        args.grasp_file,
+        args.configs,
+        args.output,
+        chunk_size=args.chunk_size,
+        n_jobs=args.jobs,
+        progress=not args.no_progress,
+    )
     print(f"{n} grasps: stiffness written to {args.output}")
     return 0
 
