@@ -513,7 +513,7 @@ class StiffnessEvaluator:
         fast = np.flatnonzero(~slow)
         if fast.size:
             # Structural: K_s = G S⁻¹ Gᵗ with S = C + J Kq⁻¹ Jᵗ (Kq is the same for all).
-            W = self._structural(J[fast], GT[fast])
+            W = self._structural(J[fast], GT[fast], self._groups)
             if W is None:  # S not positive definite: leave these to the exact path
                 slow[fast] = True
             else:
@@ -672,10 +672,20 @@ class StiffnessEvaluator:
         left = np.concatenate([L_xq, -np.swapaxes(GT, 1, 2)], axis=2)
         return L_xx - left @ solved
 
-    def _structural(self, J, GT):
-        """K_s = G (C + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ, J (m, nc, nv), Gᵗ (m, nc, 6); None if singular."""
-        _, _, _, Kq_inv, C = self._one_group[0]
-        return _bordered_gram(C + J @ Kq_inv @ np.swapaxes(J, 1, 2), GT)
+    def _structural(self, J, GT, groups=None):
+        """K_s = G (C + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ, J (m, nc, nv), Gᵗ (m, nc, 6); None if singular.
+
+        S = C + J Kq⁻¹ Jᵗ is block-diagonal over the groups (fingers), so K_s sums the groups'
+        G_g S_g⁻¹ G_gᵗ (``groups`` None: one group of everything, fewer calls for one grasp).
+        """
+        K = None
+        for joints, rows, _, Kq_inv_g, C_g in self._one_group if groups is None else groups:
+            Jg = J[:, rows][:, :, joints]
+            W = _bordered_gram(C_g + Jg @ Kq_inv_g @ np.swapaxes(Jg, 1, 2), GT[:, rows])
+            if W is None:
+                return None
+            K = W if K is None else K + W
+        return K
 
     def _analyse(self, result, idx, G):
         """Free motions, eigenvalues on the rest, stability, as grasp_stiffness finds them.
