@@ -1177,4 +1177,5 @@ __all__ = [
     "batch_stiffness",
     "read_configurations",
     "run_batch_file",
+    "serial_chain_hessians",
 ]

@@ -368,3 +368,24 @@ def test_a_batch_of_twenty_equals_single_grasps(name):
         warnings.simplefilter("ignore", GraspinWarning)
         out = ev.batch(qs, points, normals, forces)
     check_batch(out, reference(grasps, forces))
+
+
+def test_run_batch_file_takes_points_normals_and_forces_from_npz(tmp_path):
+    from graspin.__main__ import default_grasp_path
+    from graspin.grasp_file import load_grasp_file
+
+    spec = load_grasp_file(default_grasp_path())
+    grasp = spec.grasp
+    points = np.array([c.point for c in grasp.contacts])
+    normals = np.array([c.normal for c in grasp.contacts])
+    qs = np.array([grasp.q, grasp.q])
+    shifted = points + [0.0, 0.0, 0.001]  # the same forces balance a translated set
+    npz = tmp_path / "grasps.npz"
+    np.savez(npz, q=qs, points=np.array([points, shifted]), normals=np.array([normals] * 2),
+             forces=np.array([spec.forces] * 2),
+             object_origins=np.array([grasp.object_origin, grasp.object_origin + [0, 0, 0.001]]))
+    out = tmp_path / "out.npz"
+    assert run_batch_file(default_grasp_path(), npz, out) == 2
+    with np.load(out) as data:
+        assert_close(data["K"][0], spec.stiffness().K)  # the file's own grasp, with forces
+        assert data["is_stable"][0] == spec.stiffness().is_stable
