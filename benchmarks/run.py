@@ -119,9 +119,18 @@ def perturbed_grasps(grasp, forces, n, seed=0, spread=0.05):
 
 
 # -- timing -------------------------------------------------------------------------------------
-def per_call(fn, repeat, number) -> float:
-    """Median seconds per call over ``repeat`` runs of ``number`` calls."""
+BEST: dict[str, float] = {}  # fastest repeat of each row, per hand (filled by per_call)
+
+
+def per_call(fn, repeat, number, key=None) -> float:
+    """Median seconds per call over ``repeat`` runs of ``number`` calls.
+
+    The fastest run is kept in BEST[key]: on a loaded machine it shows the code's own cost
+    better than the median does.
+    """
     times = timeit.repeat(fn, number=number, repeat=repeat)
+    if key is not None:
+        BEST[key] = min(times) / number
     return statistics.median(times) / number
 
 
@@ -181,18 +190,21 @@ def bench_hand(name, quick, batch_n):
     rows = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
-        rows["c_floor"] = per_call(floor, repeat, n(20000))
-        rows["a1_user_full"] = per_call(user_full, repeat, n(100))
-        rows["a2_eval_full"] = per_call(eval_full, repeat, n(1000))
-        rows["a3_batch_full"] = per_call(batch(True, False), repeat, 1) / batch_n
-        rows["a3_batch_full_analysed"] = per_call(batch(True, True), repeat, 1) / batch_n
-        rows["b1_user_structural"] = per_call(user_structural, repeat, n(100))
-        rows["b2_eval_structural"] = per_call(eval_structural, repeat, n(1000))
-        rows["b3_batch_structural"] = per_call(batch(False, False), repeat, 1) / batch_n
-        rows["d_quasistatic_fd"] = per_call(finite_differences, max(3, repeat // 3), 1)
+        def timed(key, fn, number, per=1):
+            rows[key] = per_call(fn, repeat, number, key) / per
+
+        timed("c_floor", floor, n(20000))
+        timed("a1_user_full", user_full, n(100))
+        timed("a2_eval_full", eval_full, n(1000))
+        timed("a3_batch_full", batch(True, False), 1, batch_n)
+        timed("a3_batch_full_analysed", batch(True, True), 1, batch_n)
+        timed("b1_user_structural", user_structural, n(100))
+        timed("b2_eval_structural", eval_structural, n(1000))
+        timed("b3_batch_structural", batch(False, False), 1, batch_n)
+        rows["d_quasistatic_fd"] = per_call(finite_differences, max(3, repeat // 3), 1, "d")
         rows.update(qp_rows(grasp, repeat, n))
         # a second floor measurement, to see how much the load moved during the run
-        rows["c_floor_again"] = per_call(floor, repeat, n(20000))
+        timed("c_floor_again", floor, n(20000))
     floor_t = rows["c_floor"]
     ratios = {
         "a1/c": rows["a1_user_full"] / floor_t,
@@ -204,6 +216,9 @@ def bench_hand(name, quick, batch_n):
         "d/a1": rows["d_quasistatic_fd"] / rows["a1_user_full"],
         "d/a2": rows["d_quasistatic_fd"] / rows["a2_eval_full"],
     }
+    best = dict(BEST)
+    ratios["a2/c best"] = best["a2_eval_full"] / best["c_floor"]
+    ratios["a3/c best"] = best["a3_batch_full"] / batch_n / best["c_floor"]
     flags = {
         "single_within_12x_floor": ratios["a2/c"] <= TARGET_SINGLE,
         "batch_within_4x_floor": ratios["a3/c"] <= TARGET_BATCH,
