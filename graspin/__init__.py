@@ -1,5 +1,6 @@
 """graspin: grasp stiffness, stability and internal forces for multi-finger hands from URDF."""
 
+from graspin.batch import BatchStiffness, StiffnessEvaluator, batch_stiffness
 from graspin.catalog import example_hand_path, example_hands
 from graspin.contact import Contact
 from graspin.contact_models import (
@@ -56,6 +57,7 @@ from graspin.stiffness import GraspStiffness
 __version__ = "0.1.0"
 
 __all__ = [
+    "BatchStiffness",
     "Box",
     "Capsule",
     "Contact",
@@ -88,11 +90,13 @@ __all__ = [
     "SoftPad",
     "Sphere",
     "StableInternalForces",
+    "StiffnessEvaluator",
     "TaskInternalForces",
     "URDFError",
     "UnbalancedForcesError",
     "UnknownNameError",
     "active_slip",
+    "batch_stiffness",
     "build_internal_force_qp",
     "example_hand_path",
     "example_hands",
