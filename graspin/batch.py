@@ -45,6 +45,7 @@ from graspin.exceptions import (
     UnbalancedForcesError,
 )
 from graspin.hand import Hand
+from graspin.spatial import skew_stack
 from graspin.stiffness import RANK_TOL
 from graspin.validation import finite_array, readonly, spd_matrix
 
@@ -267,14 +268,14 @@ class StiffnessEvaluator:
         else:
             origin = P.mean(axis=0) if self._origin is None else self._origin
         r = P - origin
-        Jl = (Jw[:3] - _skew(P) @ Jw[3:]) * self._mask  # (k, 3, nv)
+        Jl = (Jw[:3] - skew_stack(P) @ Jw[3:]) * self._mask  # (k, 3, nv)
         Ja = Jw[3:] * self._mask
         RT = np.swapaxes(R, 1, 2)
         J = (RT[:, None] @ np.stack((Jl, Ja), axis=1)).reshape(6 * k, nv)[sel]
         Gfull = np.zeros((k, 6, 6))
         Gfull[:, :3, :3] = R
         Gfull[:, 3:, 3:] = R
-        Gfull[:, 3:, :3] = _skew(r) @ R
+        Gfull[:, 3:, :3] = skew_stack(r) @ R
         G = np.swapaxes(Gfull, 0, 1).reshape(6, 6 * k)[:, sel]
         if self._rigid.any() and not self._rolls:
             # the rank test of graspin.stiffness._constraints, on the whole block (one call)
@@ -476,12 +477,12 @@ class StiffnessEvaluator:
 
         # Contact-frame Jacobians, base-aligned axes: shift the joint twists to the points.
         Jv, Jw = Jworld[:, None, :3, :], Jworld[:, None, 3:, :]  # (n, 1, 3, nv)
-        Jl = (Jv - _skew(points) @ Jw) * self._mask  # (n, k, 3, nv)
+        Jl = (Jv - skew_stack(points) @ Jw) * self._mask  # (n, k, 3, nv)
         Ja = Jw * self._mask
 
         # G (n, 6, nc) and J (n, nc, nv): contact blocks, then the transmitted components.
         RT = np.swapaxes(rotations, -1, -2)
-        RrT = np.swapaxes(_skew(arms) @ rotations, -1, -2)  # ([r]× R)ᵗ
+        RrT = np.swapaxes(skew_stack(arms) @ rotations, -1, -2)  # ([r]× R)ᵗ
         if self._forces_only:
             # point contacts: only force components, no moment rows or columns to build
             J = (RT @ Jl).reshape(n, 3 * k, nv)
@@ -606,8 +607,8 @@ class StiffnessEvaluator:
         """K with the geometric terms for m grasps (see the module docstring); None if not PD."""
         m, nv = J.shape[0], self.hand.nv
         k = f.shape[1]
-        F = _skew(f)  # (m, k, 3, 3)
-        Mo = _skew(mo)
+        F = skew_stack(f)  # (m, k, 3, 3)
+        Mo = skew_stack(mo)
         # Sums over contacts as one matmul over the stacked rows: Σ_c A_cᵗ B_c = [A]ᵗ [B].
         JaS = Ja.reshape(m, 3 * k, nv)
         JaST = np.swapaxes(JaS, 1, 2)
@@ -621,16 +622,16 @@ class StiffnessEvaluator:
         FT = np.swapaxes(F, 2, 3).reshape(m, 3 * k, 3)  # rows of [F_1 … F_k]ᵗ
         L_xq[:, :3] = np.swapaxes(FT, 1, 2) @ JaS  # Σ [f]× J_a
         # Σ ([r]×[f]× + ½[m]×) J_a
-        A = _skew(arms) @ F + 0.5 * Mo
+        A = skew_stack(arms) @ F + 0.5 * Mo
         L_xq[:, 3:] = np.swapaxes(np.swapaxes(A, 2, 3).reshape(m, 3 * k, 3), 1, 2) @ JaS
         fr = np.einsum("nka,nka->n", f, arms)
         outer = np.swapaxes(f, 1, 2) @ arms  # Σ f rᵗ (m, 3, 3)
-        moment = (_skew(arms) @ f[..., None]).sum(axis=1)[..., 0] + mo.sum(axis=1)  # Σ r × f + m
+        moment = (skew_stack(arms) @ f[..., None]).sum(axis=1)[..., 0] + mo.sum(axis=1)  # Σ r × f + m
         L_xx = np.zeros((m, 6, 6))
         L_xx[:, 3:, 3:] = (
             fr[:, None, None] * _EYE3
             - 0.5 * (outer + np.swapaxes(outer, 1, 2))
-            + 0.5 * _skew(moment)
+            + 0.5 * skew_stack(moment)
         )
         # Per group of contacts sharing joints (fingers), in two positive-definite stages.
         K = L_xx
@@ -829,7 +830,7 @@ def serial_chain_hessians(jacobians) -> np.ndarray:
     if Jf.ndim != 3 or Jf.shape[1] != 6:
         raise InvalidInputError(f"jacobians must have shape (k, 6, nv), got {Jf.shape}")
     v, w = Jf[:, :3], Jf[:, 3:]
-    Wb = _skew(np.swapaxes(w, 1, 2))[:, None]  # (k, 1, b, 3, 3): [ω_b]×
+    Wb = skew_stack(np.swapaxes(w, 1, 2))[:, None]  # (k, 1, b, 3, 3): [ω_b]×
     # cross[k, a, b] = ω_b × x_a, laid out (k, 3, a, b)
     wv = np.moveaxis((Wb @ np.swapaxes(v, 1, 2)[:, :, None, :, None])[..., 0], -1, 1)
     ww = np.moveaxis((Wb @ np.swapaxes(w, 1, 2)[:, :, None, :, None])[..., 0], -1, 1)
@@ -976,18 +977,6 @@ def finite_repr(a) -> str:
     return text if len(text) < 200 else text[:197] + "..."
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    """[v]× for a stack of vectors (..., 3) → (..., 3, 3)."""
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1] = -v[..., 2]
-    out[..., 0, 2] = v[..., 1]
-    out[..., 1, 0] = v[..., 2]
-    out[..., 1, 2] = -v[..., 0]
-    out[..., 2, 0] = -v[..., 1]
-    out[..., 2, 1] = v[..., 0]
-    return out
-
-
 def _frames_from_normals(normals: np.ndarray, tangents) -> np.ndarray:
     """Contact frames [l m n] (n, k, 3, 3) as graspin.spatial.frame_from_normal builds them."""
     n = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
@@ -999,7 +988,7 @@ def _frames_from_normals(normals: np.ndarray, tangents) -> np.ndarray:
     l_axis = l_axis / np.linalg.norm(l_axis, axis=-1, keepdims=True)
     R = np.empty(n.shape + (3,))
     R[..., 0] = l_axis
-    R[..., 1] = (_skew(n) @ l_axis[..., None])[..., 0]  # m = n × l
+    R[..., 1] = (skew_stack(n) @ l_axis[..., None])[..., 0]  # m = n × l
     R[..., 2] = n
     return R
 
