@@ -626,7 +626,8 @@ class StiffnessEvaluator:
         L_xq[:, 3:] = np.swapaxes(np.swapaxes(A, 2, 3).reshape(m, 3 * k, 3), 1, 2) @ JaS
         fr = np.einsum("nka,nka->n", f, arms)
         outer = np.swapaxes(f, 1, 2) @ arms  # Σ f rᵗ (m, 3, 3)
-        moment = (skew_stack(arms) @ f[..., None]).sum(axis=1)[..., 0] + mo.sum(axis=1)  # Σ r × f + m
+        # moment: Σ r × f + m
+        moment = (skew_stack(arms) @ f[..., None]).sum(axis=1)[..., 0] + mo.sum(axis=1)
         L_xx = np.zeros((m, 6, 6))
         L_xx[:, 3:, 3:] = (
             fr[:, None, None] * _EYE3
