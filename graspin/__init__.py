@@ -3,6 +3,7 @@
 from graspin.batch import BatchStiffness, StiffnessEvaluator, batch_stiffness
 from graspin.catalog import example_hand_path, example_hands
 from graspin.contact import Contact
+from graspin.contact_finder import FoundContact, find_contacts
 from graspin.contact_models import (
     ContactModel,
     PlanarContact,
@@ -11,7 +12,6 @@ from graspin.contact_models import (
     SoftCurvedContact,
     SoftFinger,
 )
-from graspin.contact_finder import FoundContact, find_contacts
 from graspin.exceptions import (
     ContactGapError,
     ConvergenceError,

@@ -85,7 +85,9 @@ def cartesian_fingers_urdf(
   <joint name="{name}_tip_joint" type="fixed">
     <parent link="{parent}"/><child link="{name}_tip"/>
   </joint>
-  <link name="{name}_tip"><collision><geometry><sphere radius="0.001"/></geometry></collision></link>"""
+  <link name="{name}_tip">
+    <collision><geometry><sphere radius="0.001"/></geometry></collision>
+  </link>"""
         )
     return (
         '<?xml version="1.0"?>\n<robot name="cartesian_fingers">\n  <link name="palm"/>'
@@ -120,7 +122,9 @@ def _planar_finger(side: str, x: float, yaw: float, rf: float) -> str:
     <axis xyz="0 0 1"/><limit lower="-1.57" upper="1.57" effort="5" velocity="1"/>
   </joint>
   <link name="{side}_c_link">
-    <collision><origin xyz="{rf / 2!r} 0 0"/><geometry><box size="{rf!r} 0.004 0.004"/></geometry></collision>
+    <collision>
+      <origin xyz="{rf / 2!r} 0 0"/><geometry><box size="{rf!r} 0.004 0.004"/></geometry>
+    </collision>
   </link>
   <joint name="{side}_tip_joint" type="fixed">
     <parent link="{side}_c_link"/><child link="{side}_tip"/>

@@ -1,0 +1,1 @@
+"""Data files shipped with graspin: the bundled default grasp."""
