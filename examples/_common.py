@@ -1,0 +1,59 @@
+"""What the worked-example scripts share: the --out option, optional matplotlib, claim lines.
+
+Not part of graspin: the scripts import it from their own folder (``python examples/x.py`` puts
+that folder on ``sys.path``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DEFAULT_OUT = Path(__file__).parent / "figures"
+
+
+def parse_args(argv, description: str) -> argparse.Namespace:
+    """The scripts' command line: ``--out DIR`` for the figures (default examples/figures/)."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="folder for the PNG figures")
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    return parser.parse_args(argv)
+
+
+def pyplot(args):
+    """matplotlib.pyplot with the non-interactive Agg backend, or None (one line printed)."""
+    if args.no_plots:
+        print("plots skipped (--no-plots)")
+        return None
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib is not installed: plots skipped (pip install 'graspin[plot]')")
+        return None
+    args.out.mkdir(parents=True, exist_ok=True)
+    return plt
+
+
+def save(plt, fig, args, name: str) -> Path:
+    """Write ``fig`` as ``args.out/name`` and close it."""
+    path = args.out / name
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    print(f"wrote {path}")
+    return path
+
+
+class Claims:
+    """The seed's statements checked by a script: printed as they are decided, kept for tests."""
+
+    def __init__(self):
+        self.results: dict[str, bool] = {}
+
+    def check(self, text: str, holds: bool) -> bool:
+        """Record and print whether the claim ``text`` holds."""
+        self.results[text] = bool(holds)
+        print(f"  [{'holds' if holds else 'DOES NOT HOLD'}] {text}")
+        return bool(holds)
