@@ -20,9 +20,12 @@ solver, with K = −[Kb] (δg_b = [Kb] d_b).
   diag(k_p/3, k_p/3, k_p, B k_p, B k_p, ⅔ B k_p), B = A/12, swept from Table 5-6 to Table 5-7.
 
 What it should be close to: graspin and the finite differences agree to about 1e-8 relative;
-the seed equals graspin without squeeze (the structural stiffness is exact) and differs at f ≠ 0
-by the first-order preload terms it keeps (the finger-side term ∂(Jᵗλ)/∂q it leaves out, see
-docs/seed_section5.md).
+the seed equals graspin without squeeze (the structural stiffness is exact). With a squeeze the
+seed keeps first-order preload terms only (docs/seed_section5.md, docs/examples.md): rounded
+tips' K_yy is exactly 2β (the normal passes through the pivot; the seed keeps the pointed
+tips' 2(β − αf)); a pad's preload turns with the fingertip, so the small-area K_yy is neither the
+seed's nor the exact pointed K_1 in series with k_p/3; glued tips lose 2 f (w/2 + r_f) of K_θθ,
+a term Table 5-7 does not have.
 
 Run: python examples/seed_section5_rounded_soft.py [--out DIR]
 """

@@ -165,6 +165,41 @@ def test_squeezed_rectangle_and_coin(tmp_path):
 # -- Section 5: rounded and soft fingertips ----------------------------------------------------
 
 
+def pad_lateral_by_hand(w, rf, kb, kc, kp, f):
+    """K_yy of one planar finger with a pad (shear k_p/3, compression k_p) turning with its tip.
+
+    U(a, b, c; dy) = ½k_b(a − f/k_b)² + ½k_b b² + ½k_c c² + ½k_p(d_n − f/k_p)² + ½(k_p/3) d_t²
+    with d = R(c)ᵗ(O − T) the pad's deflection in the fingertip's axes, T = pivot + r_f (cos c,
+    sin c) the tip, O = (−w/2, dy) the object's material point; K_yy is the Schur complement of
+    U's Hessian (central second differences, exact for this quadratic-plus-trigonometric U to
+    about 1e-7) on the finger's coordinates.
+    """
+    D = w / 2 + rf
+
+    def U(v):
+        a, b, c, dy = v
+        T = np.array([-D + a + rf * np.cos(c), b + rf * np.sin(c)])
+        R = np.array([[np.cos(c), -np.sin(c)], [np.sin(c), np.cos(c)]])
+        d = R.T @ (np.array([-w / 2, dy]) - T)
+        return (
+            0.5 * kb * (a - f / kb) ** 2 + 0.5 * kb * b**2 + 0.5 * kc * c**2
+            + 0.5 * kp * (d[0] - f / kp) ** 2 + 0.5 * kp / 3 * d[1] ** 2
+        )  # fmt: skip
+
+    h, eye = 1e-4, np.eye(4)
+    H = np.array(
+        [
+            [
+                (U(h * (ei + ej)) - U(h * (ei - ej)) - U(h * (ej - ei)) + U(-h * (ei + ej)))
+                / (4 * h * h)
+                for ej in eye
+            ]
+            for ei in eye
+        ]
+    )
+    return H[3, 3] - H[3, :3] @ np.linalg.solve(H[:3, :3], H[:3, 3])
+
+
 def test_rounded_and_soft_tables(tmp_path):
     module, result = run("seed_section5_rounded_soft", tmp_path)
     claims = result["claims"]
@@ -194,6 +229,12 @@ def test_rounded_and_soft_tables(tmp_path):
     assert xx == pytest.approx(2 * kb * kp / (kb + kp), rel=1e-9)
     assert yy == pytest.approx(2 * lateral, rel=1e-9)
     assert tt == pytest.approx(w**2 / 2 * lateral, rel=1e-9)
+    # squeezed small pad: the energy of one finger (springs k_a = k_b, k_b, k_c about their
+    # preloaded set points) and of a pad whose axes turn with the fingertip, to second order
+    squeezed, *params, f5 = module.SOFT[1]
+    assert f5 > 0
+    k_yy = tables["5-6", squeezed][1][2]
+    assert k_yy == pytest.approx(2 * pad_lateral_by_hand(*params, f5), rel=1e-6)
     # glued: the pivot at w/2 + r_f from the centre turns with the object
     xx, yy, tt = (row[2] for row in tables["5-7", name])
     assert (xx, yy) == (pytest.approx(2 * kb, rel=1e-12), pytest.approx(2 * kb, rel=1e-12))
