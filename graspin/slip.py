@@ -524,7 +524,9 @@ def _quadratic_crossing(a, b, c, n0, n1) -> float:
         roots = [-c / b] if b > 0 else []
     else:
         disc = b * b - 4 * a * c
-        if disc < 0:
+        # A (near) double root touches the cone without leaving it: a path tangent to the cone,
+        # or one through its apex (the force vanishes: separation, which the caller detects).
+        if disc <= 1e-9 * b * b:
             return np.inf
         sq = np.sqrt(disc)
         # numerically stable pair of roots

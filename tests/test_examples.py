@@ -92,11 +92,10 @@ def test_five_grips_numbers_are_the_closed_forms(five_grips):
     i0 = int(np.argmin(np.abs(module.ANGLES)))
     assert ours[1]["f_max"][i0] == pytest.approx(4 * kl * mu * fn / kl, rel=1e-9)
     # a force along y unloads two fingers to f_n = 0 at f = 4 f_n (normal stiffness only); their
-    # lateral force is round-off (about 1e-8 relative, from the SVD of the KKT system), so the
-    # cone |f_t| ≤ μ f_n is met a hair before f_n = 0: slip or separation, at 4 f_n
+    # lateral force is round-off, so the path runs through the cone's apex: they separate
     i90 = int(np.argmin(np.abs(module.ANGLES - np.pi / 2)))
-    assert ours[1]["f_max"][i90] == pytest.approx(4 * fn, rel=1e-7)
-    assert ours[1]["f_events"][i90] in ("slip", "separation")
+    assert ours[1]["f_max"][i90] == pytest.approx(4 * fn, rel=1e-9)
+    assert ours[1]["f_events"][i90] == "separation"
 
 
 def test_an_example_runs_without_matplotlib(tmp_path, monkeypatch, capsys):

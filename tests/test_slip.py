@@ -291,3 +291,14 @@ def test_the_re_optimising_hand_agrees_with_highs():
 def test_a_re_optimising_hand_without_torque_limits_holds_any_moment():
     grasp = pinwheel(0.0)
     assert active_slip(grasp, moment_about(Z), min_normal=1.0).load == np.inf
+
+
+def test_a_force_path_through_the_cone_apex_is_no_slip():
+    from graspin.slip import _quadratic_crossing
+
+    # f(s) = (1 − s)·(0.2, 0, 1) with μ = 0.5: |f_t|² − μ² f_n² = (0.04 − 0.25)(1 − s)², a double
+    # root at s = 1 where the force vanishes: the contact separates there, it does not slip
+    a, b, c = -0.21, 0.42, -0.21
+    assert _quadratic_crossing(a, b, c, 1.0, -1.0) == np.inf
+    # a path that does leave the cone is still found
+    assert _quadratic_crossing(1.0, 0.0, -1.0, 1.0, 0.0) == pytest.approx(1.0)
