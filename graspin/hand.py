@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import logging
 import warnings
+import xml.etree.ElementTree as ElementTree
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,8 +93,11 @@ class Hand:
         """Load a hand from URDF text (see :meth:`from_urdf`); ``path`` only names it."""
         path = Path(path) if path is not None else Path("<urdf string>")
         try:
+            # A syntax error first, with its line and column: yourdfpy only logs it and then
+            # fails on a fallback parse with an unrelated message.
+            ElementTree.fromstring(xml.encode())
             urdf = yourdfpy.URDF.load(
-                io.StringIO(xml),
+                io.BytesIO(xml.encode()),  # lxml reads bytes (StringIO gave a TypeError)
                 build_scene_graph=False,
                 build_collision_scene_graph=False,
                 load_meshes=False,
