@@ -1,22 +1,28 @@
-"""Write graspin's bundled default grasp: the Allegro right hand holding a sphere with four tips.
+"""Write graspin's bundled default grasp: the Allegro right hand holding a ball with four tips.
 
 The joint configuration below was chosen (once, with a small least-squares search, then rounded
 to 0.01 rad) so that the four fingertip spheres (radius 0.012 m, links ``link_*_tip``) touch one
 ball: thumb (joints 12-15) under it, the three fingers over it, every contact on the front half
 of its tip, no link box of the URDF inside the ball, joints within their limits. From it this
-script computes, reproducibly:
+script computes the ball, reproducibly: the sphere through the four tip centres (centre c,
+radius R_s), less the tips' radius, R_obj = R_s - 0.012 m. The file then names the ball as an
+``[object]`` and graspin finds the contacts from the geometry (point contacts, mu = 0.5), and
+selects the forces by QP (``[forces] method = "qp"``):
 
-- the ball: the sphere through the four tip centres (centre c, radius R_s); the object radius is
-  R_obj = R_s - 0.012 m;
-- the contacts: points c + R_obj·u_i and outward normals u_i = (p_i - c)/|p_i - c|, point
-  contacts with friction 0.5, the contact frames' tangents written out so that the forces do not
-  depend on graspin's default choice of tangent;
-- balanced squeeze forces: each contact presses with 5 N along -u_i (f0), made to balance by the
-  minimum-norm correction f = f0 - G⁺ (G f0); the friction ratios |f_t|/f_n are checked < mu.
+- the external wrench is the ball's weight, a 50 g ball (about a tennis ball's 58 g), O at its
+  centre: [0, 0, -0.05·9.81, 0, 0, 0];
+- min_normal = 1 N: every fingertip presses at least 1 N;
+- friction_scale = 0.8: the cones use 0.8·mu, so every contact keeps at least 20 % of its
+  friction in reserve (the gentlest forces otherwise sit on the friction limit of some contact,
+  whose passive slip margin is then zero);
+- torque limits from the URDF's effort limits.
+
+With these the grasp is stable with critical load factor 3.86 (the previous explicit 5 N
+squeeze gave 1.35); :func:`main` prints it.
 
 Run ``python examples/make_default_grasp.py [OUT.toml]`` (default: graspin/data/default_grasp.toml);
-it prints the ball and the friction ratios. ``tests/test_grasp_file.py`` checks that the file
-matches what this script computes.
+it prints the ball, the forces and the stability. ``tests/test_grasp_file.py`` checks that the
+file matches what this script writes.
 """
 
 from __future__ import annotations
@@ -27,11 +33,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from graspin.contact import Contact
-from graspin.contact_models import PointContact
-from graspin.grasp import Grasp
 from graspin.hand import Hand
-from graspin.spatial import frame_from_normal
 
 HAND = "allegro_right"
 TIPS = ("link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip")
@@ -42,9 +44,13 @@ JOINTS = {  # [rad]; index 0-3, middle 4-7, ring 8-11, thumb 12-15
     "joint_8.0": 0.37, "joint_9.0": 0.17, "joint_10.0": 1.32, "joint_11.0": 0.05,
     "joint_12.0": 1.30, "joint_13.0": 0.50, "joint_14.0": 0.92, "joint_15.0": 0.05,
 }  # fmt: skip
+
 MU = 0.5
 JOINT_STIFFNESS = 3.0  # [N·m/rad]
-SQUEEZE = 5.0  # [N] pressing force of each contact before balancing
+BALL_MASS = 0.05  # [kg]
+GRAVITY = 9.81  # [m/s²]
+MIN_NORMAL = 1.0  # [N]
+FRICTION_SCALE = 0.8
 
 
 def tip_centres(hand: Hand, q: np.ndarray) -> np.ndarray:
@@ -63,41 +69,16 @@ def circumsphere(points: np.ndarray) -> tuple[np.ndarray, float]:
     return centre, float(np.linalg.norm(points[0] - centre))
 
 
-def default_grasp() -> dict:
-    """Everything the default grasp file holds, computed from :data:`JOINTS`."""
+def ball() -> tuple[np.ndarray, float]:
+    """The ball the four tips touch: centre (3,) [m] and radius [m]."""
     hand = Hand.from_example(HAND)
-    q = hand.configuration(JOINTS)
-    centres = tip_centres(hand, q)
-    centre, radius_tips = circumsphere(centres)
-    radius = radius_tips - TIP_RADIUS
-    normals = (centres - centre) / np.linalg.norm(centres - centre, axis=1)[:, None]
-    points = centre + radius * normals
-    tangents = np.array([frame_from_normal(n)[:, 0] for n in normals])
-    model = PointContact(MU)
-    contacts = [
-        Contact(tip, p, n, model, tangent=t)
-        for tip, p, n, t in zip(TIPS, points, normals, tangents, strict=True)
-    ]
-    grasp = Grasp(hand, q, contacts, joint_stiffness=JOINT_STIFFNESS, object_origin=centre)
-    # 5 N along -n: in contact-frame components (l, m, n) that is f_n component -5.
-    f0 = np.tile([0.0, 0.0, -SQUEEZE], len(TIPS))
-    forces = f0 - np.linalg.pinv(grasp.G) @ (grasp.G @ f0)
-    return {
-        "q": q,
-        "centre": centre,
-        "radius": radius,
-        "points": points,
-        "normals": normals,
-        "tangents": tangents,
-        "forces": forces,
-        "friction_ratios": friction_ratios(forces),
-    }
+    centre, radius_tips = circumsphere(tip_centres(hand, hand.configuration(JOINTS)))
+    return centre, radius_tips - TIP_RADIUS
 
 
-def friction_ratios(forces: np.ndarray) -> np.ndarray:
-    """|f_t| / f_n of each point contact, f_n = -f·n (pressing is positive), shape (k,)."""
-    f = forces.reshape(-1, 3)
-    return np.linalg.norm(f[:, :2], axis=1) / -f[:, 2]
+def external_wrench() -> np.ndarray:
+    """The ball's weight at its centre [N; N·m] (6,)."""
+    return np.array([0.0, 0.0, -BALL_MASS * GRAVITY, 0.0, 0.0, 0.0])
 
 
 def _numbers(values) -> str:
@@ -106,37 +87,36 @@ def _numbers(values) -> str:
 
 def default_grasp_toml() -> str:
     """The text of graspin/data/default_grasp.toml."""
-    g = default_grasp()
-    if not np.all(g["friction_ratios"] < MU):
-        raise RuntimeError(f"squeeze forces leave the friction cone: {g['friction_ratios']}")
+    centre, radius = ball()
+    tips = ", ".join(f'"{t}"' for t in TIPS)
     lines = [
         "# graspin's default grasp: the Allegro right hand holding a ball with four fingertips.",
-        "# Written by examples/make_default_grasp.py (edit that, not this file).",
-        f"# Ball of radius {g['radius']:.6g} m centred at object_origin; the tips' collision",
-        f"# spheres (radius {TIP_RADIUS} m) touch it. Point contacts, mu = {MU}; squeeze forces",
-        f"# of {SQUEEZE:g} N each, balanced by the minimum-norm correction (f0 - pinv(G) G f0).",
+        "# Written by examples/make_default_grasp.py (edit that, not this file), which says why",
+        f"# these numbers. The ball touches the tips' collision spheres (radius {TIP_RADIUS} m);",
+        "# graspin finds the contacts from the geometry and selects the forces by QP.",
         f'hand = "{HAND}"',
         f"joint_stiffness = {JOINT_STIFFNESS}  # [N·m/rad], every joint",
-        f"object_origin = {_numbers(g['centre'])}  # [m], the ball's centre",
         "",
         "[q]  # [rad]",
     ]
     lines += [f'"{name}" = {value}' for name, value in JOINTS.items()]
-    for tip, p, n, t in zip(TIPS, g["points"], g["normals"], g["tangents"], strict=True):
-        lines += [
-            "",
-            "[[contacts]]",
-            f'link = "{tip}"',
-            f"point = {_numbers(p)}",
-            f"normal = {_numbers(n)}",
-            f"tangent = {_numbers(t)}",
-            f'model = {{ type = "point", mu = {MU} }}',
-        ]
     lines += [
         "",
+        "[object]  # the ball; the object origin O is its centre",
+        'shape = "sphere"',
+        f"radius = {radius:.12g}  # [m]",
+        f"position = {_numbers(centre)}  # [m]",
+        f'model = {{ type = "point", mu = {MU} }}',
+        f"tips = [{tips}]",
+        "",
         "[forces]",
-        "# [N], contact-frame components (l, m, n) per contact; pressing: negative n component",
-        f"values = {_numbers(g['forces'])}",
+        'method = "qp"  # the gentlest forces within the limits below',
+        f"min_normal = {MIN_NORMAL}  # [N]",
+        f"friction_scale = {FRICTION_SCALE}  # keep {1 - FRICTION_SCALE:.0%} of the friction "
+        "in reserve",
+        'torque_limits = "urdf"',
+        f"external_wrench = {_numbers(external_wrench())}  # the ball's weight "
+        f"({BALL_MASS * 1e3:g} g) [N; N·m]",
         "",
     ]
     return "\n".join(lines)
@@ -144,14 +124,19 @@ def default_grasp_toml() -> str:
 
 def main(argv: list[str]) -> int:
     """Write the file and print what it should be close to."""
+    from graspin.grasp_file import load_grasp_file
+
     out = Path(argv[0]) if argv else Path(__file__).parents[1] / "graspin/data/default_grasp.toml"
-    text = default_grasp_toml()
-    out.write_text(text)
-    g = default_grasp()
+    out.write_text(default_grasp_toml())
+    centre, radius = ball()
+    spec = load_grasp_file(out)
+    result = spec.stiffness()
+    sel = spec.internal_forces
     print(f"wrote {out}")
-    print(f"ball centre {np.round(g['centre'], 5)} m, radius {g['radius']:.5f} m (about 0.035)")
-    print(f"friction ratios |f_t|/f_n {np.round(g['friction_ratios'], 3)} (below mu = {MU})")
-    print(f"normal forces {np.round(-g['forces'].reshape(-1, 3)[:, 2], 3)} N")
+    print(f"ball centre {np.round(centre, 5)} m, radius {radius:.5f} m (about 0.035)")
+    print(f"normal forces {np.round(sel.normal_forces, 3)} N (>= {MIN_NORMAL})")
+    print(f"used friction {np.round(sel.alpha, 3)} (<= {FRICTION_SCALE})")
+    print(f"stable {result.is_stable}, critical load factor {result.critical_load:.3f} (3.86)")
     return 0
 
 

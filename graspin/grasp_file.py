@@ -6,18 +6,29 @@ A grasp file names everything :class:`graspin.Grasp` needs (README, "Grasp files
     tips = ["link_3.0_tip", ...]      # optional fingertip links (default: every leaf link)
     joint_stiffness = 3.0             # [N·m/rad, N/m]: number, nv numbers or table by joint
     object_origin = [0.09, 0.0, 0.02] # optional [m]; default: the centroid of the contacts
+                                      # (with [object]: the object's position)
 
     [q]                               # or q = [...] (nq numbers, Pinocchio order)
     "joint_1.0" = 0.8                 # joints not named stay at the neutral configuration
 
-    [[contacts]]
+    [[contacts]]                      # either contacts listed one by one ...
     link = "link_3.0_tip"
     point = [0.1, 0.02, 0.06]         # [m], hand base frame
     normal = [0.0, 0.3, 0.95]         # object's outward normal (the finger presses along -normal)
-    model = { type = "point", mu = 0.5 }   # or "soft_finger" (torsion_mu [m]) or "planar"
+    model = { type = "point", mu = 0.5 }   # or "soft_finger", "planar", "rolling", "soft_curved"
+
+    [object]                          # ... or an object whose contacts are found from geometry
+    shape = "sphere"                  # "box" (size), "cylinder"/"capsule" (radius, length)
+    radius = 0.035                    # [m]
+    position = [0.085, 0.0, 0.037]    # [m]; optional rpy or quaternion
+    model = { type = "point", mu = 0.5 }   # the model of every contact found
+    tips = ["link_3.0_tip", ...]      # optional: fingertips that must touch (default: all that do)
+    tolerance = 1e-3                  # optional [m]: largest gap or penetration that touches
 
     [forces]                          # optional
     values = [...]                    # nc numbers [N, N·m], in the column order of grasp.G
+    # or method = "qp", min_normal = 1.0 [N], optional facets, friction_scale, objective,
+    # torque_limits = "urdf" or nv numbers: forces by graspin.select_internal_forces
     external_wrench = [0, 0, -1, 0, 0, 0]  # optional [N; N·m about O], applied by the world
 
 Every mistake raises a graspin error whose message starts with the file and the key
@@ -34,16 +45,27 @@ import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from graspin.catalog import EXAMPLE_HANDS, example_hands
 from graspin.contact import Contact
-from graspin.contact_models import ContactModel, PlanarContact, PointContact, SoftFinger
+from graspin.contact_finder import FoundContact, find_contacts
+from graspin.contact_models import (
+    ContactModel,
+    PlanarContact,
+    PointContact,
+    RollingContact,
+    SoftCurvedContact,
+    SoftFinger,
+)
 from graspin.exceptions import GraspinError, InvalidInputError, UnknownNameError
 from graspin.grasp import Grasp
 from graspin.hand import Hand
+from graspin.internal_forces import OBJECTIVES, InternalForces, select_internal_forces
+from graspin.objects import Shape, shape_from_mapping
 from graspin.validation import readonly, spd_matrix
 
 __all__ = ["GraspSpec", "grasp_from_dict", "load_grasp_file"]
@@ -59,12 +81,25 @@ class GraspSpec:
             checked to balance ``external_wrench``; None when the file gives none.
         external_wrench: wrench the world applies to the object [N; N·m about O] (6,), or None.
         path: the file read, or None for a dict.
+        object: the ``[object]`` shape posed in the hand's base frame, or None when the file
+            lists its contacts.
+        found_contacts: the contacts found on ``object`` (:class:`graspin.FoundContact`, in
+            the order of ``grasp.contacts``), or None.
+        internal_forces: the QP's :class:`graspin.InternalForces` when ``[forces]`` has
+            ``method = "qp"`` (``forces`` is its ``.forces``), else None.
+        force_options: the keyword arguments of that selection (min_normal, facets,
+            friction_scale, torque_limits, objective), for re-optimising analyses such as
+            :func:`graspin.active_slip`; None without QP.
     """
 
     grasp: Grasp
     forces: np.ndarray | None
     external_wrench: np.ndarray | None
     path: Path | None
+    object: Shape | None = None
+    found_contacts: tuple[FoundContact, ...] | None = None
+    internal_forces: InternalForces | None = None
+    force_options: Mapping[str, Any] | None = None
 
     def stiffness(self):
         """``grasp.stiffness(forces, external_wrench=...)``: a :class:`graspin.GraspStiffness`."""
@@ -85,6 +120,9 @@ def load_grasp_file(path: str | Path) -> GraspSpec:
             are listed).
         URDFError: the URDF named by ``hand`` is missing or does not parse.
         UnbalancedForcesError: the forces do not balance the external wrench.
+        ContactGapError: a fingertip named in ``[object].tips`` misses the object, one
+            penetrates it, or none touches it.
+        InfeasibleError: ``[forces] method = "qp"`` finds no forces within the limits.
     """
     path = Path(path)
     with path.open("rb") as stream:
@@ -122,14 +160,37 @@ def grasp_from_dict(
     if q is None:
         q = hand.neutral()
     joint_stiffness = top.take("joint_stiffness", lambda v, at: _joint_stiffness(v, at, hand))
-    contacts = top.take("contacts", lambda v, at: _contacts(v, at, hand))
+    if ("contacts" in data) == ("object" in data):
+        raise InvalidInputError(
+            f"{source}: expected either [[contacts]] tables or an [object] table (whose "
+            f"contacts are found from geometry), got {'both' if 'contacts' in data else 'neither'}"
+        )
+    shape, found = None, None
+    if "contacts" in data:
+        contacts = top.take("contacts", lambda v, at: _contacts(v, at, hand))
+    else:
+        shape, found = _object(_Table(data["object"], source, "object", OBJECT_KEYS), hand, q)
+        contacts = [f.contact for f in found]
     origin = top.take("object_origin", lambda v, at: _vector(v, at, 3), default=None)
+    if origin is None and shape is not None:
+        origin = np.array(shape.position)  # the object's frame origin (a primitive's centre)
     with _context(source, ""):
         grasp = Grasp(hand, q, contacts, joint_stiffness=joint_stiffness, object_origin=origin)
-    forces, wrench = None, None
+    forces, wrench, selection, options = None, None, None, None
     if "forces" in data:
-        forces, wrench = _forces(_Table(data["forces"], source, "forces", FORCES_KEYS), grasp)
-    return GraspSpec(grasp=grasp, forces=forces, external_wrench=wrench, path=path)
+        forces, wrench, selection, options = _forces(
+            _Table(data["forces"], source, "forces", FORCES_KEYS), grasp
+        )
+    return GraspSpec(
+        grasp=grasp,
+        forces=forces,
+        external_wrench=wrench,
+        path=path,
+        object=shape,
+        found_contacts=found,
+        internal_forces=selection,
+        force_options=options,
+    )
 
 
 # -- the sections -------------------------------------------------------------------------------
@@ -142,7 +203,10 @@ TOP_LEVEL_KEYS = {
     "joint_stiffness": "servo stiffness [N·m/rad, N/m]: a number, nv numbers or a table by joint",
     "object_origin": "origin O of the object frame [m], 3 numbers",
     "contacts": "an array of tables [[contacts]] with link, point, normal, model",
-    "forces": "a table [forces] with values and optional external_wrench",
+    "object": "a table [object] with shape, its dimensions, position, model (instead of "
+    "[[contacts]])",
+    "forces": 'a table [forces] with values, or method = "qp" and min_normal; optional '
+    "external_wrench",
 }
 
 CONTACT_KEYS = {
@@ -150,8 +214,24 @@ CONTACT_KEYS = {
     "point": "the contact point [m] in the hand's base frame, 3 numbers",
     "normal": "the object's outward normal at the point, 3 numbers",
     "tangent": "optional direction of the contact frame's first axis l, 3 numbers",
-    "model": 'a table { type = "point" | "soft_finger" | "planar", mu = ..., ... }',
+    "model": 'a table { type = "point" | "soft_finger" | "planar" | "rolling" | "soft_curved", '
+    "mu = ..., ... }",
 }
+
+#: Keys of ``[object]``: those of :func:`graspin.objects.shape_from_mapping`, then the contacts'.
+OBJECT_KEYS = {
+    "shape": '"sphere", "box", "cylinder" or "capsule"',
+    "radius": "the radius [m] (sphere, cylinder, capsule)",
+    "size": "the edge lengths [x, y, z] [m] (box)",
+    "length": "the length [m] along the shape's z axis (cylinder, capsule)",
+    "position": "the shape's centre [m] in the hand's base frame, 3 numbers",
+    "rpy": "the shape's orientation [roll, pitch, yaw] [rad] (URDF convention)",
+    "quaternion": "the shape's orientation [x, y, z, w]",
+    "model": "the contact model of every contact found, a table as in [[contacts]]",
+    "tips": "the fingertip links that must touch (default: every fingertip that does)",
+    "tolerance": "the largest gap or penetration [m] that counts as touching, a number > 0",
+}
+_SHAPE_KEYS = ("shape", "radius", "size", "length", "position", "rpy", "quaternion")
 
 
 @dataclass(frozen=True)
@@ -164,6 +244,8 @@ class ModelType:
     cls: type[ContactModel]
     required: tuple[str, ...]
     optional: tuple[str, ...] = ("stiffness",)
+    #: Parameters that may be +inf (written ``inf`` in TOML).
+    may_be_infinite: tuple[str, ...] = ()
 
     @property
     def parameters(self) -> tuple[str, ...]:
@@ -177,20 +259,44 @@ MODEL_TYPES: dict[str, ModelType] = {
     "point": ModelType(PointContact, ("mu",)),
     "soft_finger": ModelType(SoftFinger, ("mu", "torsion_mu")),
     "planar": ModelType(PlanarContact, ("mu",)),
+    "rolling": ModelType(
+        RollingContact,
+        ("mu", "finger_radius"),
+        ("object_radius", "stiffness"),
+        may_be_infinite=("object_radius",),
+    ),
+    "soft_curved": ModelType(
+        SoftCurvedContact,
+        ("mu", "finger_radius", "stiffness"),
+        ("object_radius", "torsion_mu"),
+        may_be_infinite=("object_radius",),
+    ),
 }
 
 MODEL_KEYS = {
     "type": "the contact model: " + ", ".join(map(repr, MODEL_TYPES)),
     "mu": "the Coulomb friction coefficient, a number >= 0",
-    "torsion_mu": "the torsional friction coefficient [m] (soft_finger only)",
+    "torsion_mu": "the torsional friction coefficient [m] (soft_finger, soft_curved)",
+    "finger_radius": "the fingertip's radius of curvature [m], a number > 0 (rolling, "
+    "soft_curved; in [object], rolling without it takes the curvatures found)",
+    "object_radius": "the object's radius of curvature [m] at the contact (rolling, "
+    "soft_curved; inf or absent: a flat face)",
     "stiffness": "fingertip stiffness on the transmitted components: a number, a list "
     "(diagonal) or a matrix [N/m, N·m/rad]",
 }
 
 FORCES_KEYS = {
     "values": "the contact forces [N, N·m], nc numbers in the column order of grasp.G",
+    "method": '"qp": select the forces by graspin.select_internal_forces (instead of values)',
+    "min_normal": "the smallest pressing normal force [N] at each contact, a number >= 0 (qp)",
+    "facets": "the faces of the friction pyramids, an integer >= 3 (qp; default 8)",
+    "friction_scale": "the fraction s of mu the cones use, 0 < s <= 1 (qp; default 1)",
+    "torque_limits": 'joint torque limits: "urdf" or nv numbers [N·m, N] (qp; default none)',
+    "objective": "the objective: " + " or ".join(map(repr, OBJECTIVES)) + " (qp)",
     "external_wrench": "the wrench the world applies to the object [N; N·m about O], 6 numbers",
 }
+#: The keys of ``[forces]`` that only ``method = "qp"`` reads.
+QP_KEYS = ("min_normal", "facets", "friction_scale", "torque_limits", "objective")
 
 
 def _hand(value, at: str, base_dir, tips) -> Hand:
@@ -291,7 +397,12 @@ def _link(value, at: str, hand: Hand) -> str:
     return link
 
 
-def _model(value, at: str) -> ContactModel:
+def _model(value, at: str, *, curvatures_found: bool = False) -> ContactModel | None:
+    """The contact model of a ``model`` table.
+
+    With ``curvatures_found`` (an ``[object]`` model) a "rolling" model without finger_radius
+    is allowed: None is returned and each found contact gets its curvatures (see _object).
+    """
     source, key = _split(at)
     table = _Table(value, source, key, MODEL_KEYS)
     kind = table.take("type", lambda v, a: _string(v, a, MODEL_KEYS["type"]))
@@ -306,17 +417,107 @@ def _model(value, at: str) -> ContactModel:
                 f"{at}.{name}: not a parameter of a {kind!r} contact; expected: "
                 f"{', '.join(model.parameters)}"
             )
+    from_geometry = curvatures_found and kind == "rolling" and "finger_radius" not in table.data
+    if from_geometry and "object_radius" in table.data:
+        raise InvalidInputError(
+            f"{at}.object_radius: give it with finger_radius, or neither (the curvatures "
+            "of both surfaces are then taken from the geometry)"
+        )
     kwargs = {}
     for name in model.parameters:
-        parse = _stiffness_value if name == "stiffness" else _number_of(MODEL_KEYS[name])
-        value = table.take(name, parse, default=_Table.REQUIRED if name in model.required else None)
+        if name == "stiffness":
+            parse = _stiffness_value
+        else:
+            parse = _number_of(MODEL_KEYS[name], infinite=name in model.may_be_infinite)
+        required = name in model.required and not (from_geometry and name == "finger_radius")
+        value = table.take(name, parse, default=_Table.REQUIRED if required else None)
         if value is not None:
             kwargs[name] = value
+    if from_geometry:
+        # checked now, built per contact once its curvatures are known
+        with _context(source, key):
+            RollingContact(finger_radius=1.0, **kwargs)
+        return _RollingFromGeometry(kwargs)
     with _context(source, key):
         return model.cls(**kwargs)
 
 
-def _number_of(what: str):
+@dataclass(frozen=True)
+class _RollingFromGeometry:
+    """A "rolling" ``[object]`` model without radii: built per found contact."""
+
+    kwargs: Mapping[str, Any]
+
+    def build(self, found: FoundContact) -> RollingContact:
+        return RollingContact.from_curvatures(
+            self.kwargs["mu"],
+            found.finger_curvature,
+            found.object_curvature,
+            stiffness=self.kwargs.get("stiffness"),
+        )
+
+
+def _object(table: _Table, hand: Hand, q: np.ndarray):
+    """The ``[object]`` shape and the contacts found on it (tuple of FoundContact)."""
+    source = table.source
+    shape_table = {k: v for k, v in table.data.items() if k in _SHAPE_KEYS}
+    if "shape" not in shape_table:
+        raise InvalidInputError(f"{table.at('shape')}: missing; expected {OBJECT_KEYS['shape']}")
+    with _context(source, "object"):
+        shape = shape_from_mapping(shape_table)
+    model = table.take("model", lambda v, at: _model(v, at, curvatures_found=True))
+    tips = table.take("tips", lambda v, at: _tip_links(v, at, hand), default=None)
+    tolerance = table.take(
+        "tolerance", _number_of(OBJECT_KEYS["tolerance"]), default=_DEFAULT_TOLERANCE
+    )
+    first = PointContact(model.kwargs["mu"]) if isinstance(model, _RollingFromGeometry) else model
+    with _context(source, "object"):
+        found = find_contacts(hand, q, shape, model=first, tips=tips, tolerance=tolerance)
+    if isinstance(model, _RollingFromGeometry):
+        rebuilt = []
+        for fc in found:
+            if fc.object_curvature is None or fc.finger_curvature is None:
+                raise InvalidInputError(
+                    f"{table.at('model')}: fingertip {fc.link!r} touches an edge or corner of "
+                    "the object, where the surface has no curvature; give finger_radius and "
+                    "object_radius"
+                )
+            with _context(source, "object.model"):
+                contact = Contact(
+                    fc.link,
+                    fc.contact.point,
+                    fc.contact.normal,
+                    model.build(fc),
+                    tangent=np.asarray(fc.contact.rotation)[:, 0],  # the curvatures' axes
+                )
+            rebuilt.append(
+                FoundContact(
+                    contact=contact,
+                    gap=fc.gap,
+                    object_curvature=fc.object_curvature,
+                    finger_curvature=fc.finger_curvature,
+                    finger_point=fc.finger_point,
+                )
+            )
+        found = rebuilt
+    return shape, tuple(found)
+
+
+#: find_contacts' default tolerance [m].
+_DEFAULT_TOLERANCE = 1e-3
+
+
+def _tip_links(value, at: str, hand: Hand) -> list[str]:
+    if not isinstance(value, list) or not value:
+        raise InvalidInputError(f"{at}: expected a non-empty list of link names, got {value!r}")
+    return [_link(v, f"{at}[{i}]", hand) for i, v in enumerate(value)]
+
+
+def _number_of(what: str, *, infinite: bool = False):
+    if infinite:
+        return lambda value, at: (
+            math.inf if isinstance(value, float) and value == math.inf else _number(value, at, what)
+        )
     return lambda value, at: _number(value, at, what)
 
 
@@ -329,11 +530,88 @@ def _stiffness_value(value, at: str):
 
 
 def _forces(table: _Table, grasp: Grasp):
-    values = table.take("values", lambda v, at: _vector(v, at, grasp.nc, what=_forces_shape(grasp)))
+    """(forces, external wrench, InternalForces or None, QP options or None) of [forces]."""
+    method = table.take("method", lambda v, at: _string(v, at, FORCES_KEYS["method"]), default=None)
+    if method is not None and method != "qp":
+        raise InvalidInputError(
+            f'{table.at("method")}: expected "qp" (or no method and the forces\' values), '
+            f"got {method!r}"
+        )
     wrench = table.take("external_wrench", lambda v, at: _vector(v, at, 6), default=None)
+    if method is None:
+        for name in QP_KEYS:
+            if name in table.data:
+                raise InvalidInputError(
+                    f'{table.at(name)}: only read with method = "qp" (not with values)'
+                )
+        values = table.take(
+            "values", lambda v, at: _vector(v, at, grasp.nc, what=_forces_shape(grasp))
+        )
+        with _context(table.source, "forces"):
+            forces = grasp.contact_forces(values, external_wrench=wrench)
+        return forces, None if wrench is None else readonly(wrench), None, None
+    if "values" in table.data:
+        raise InvalidInputError(
+            f'{table.at("values")}: give either values or method = "qp", not both'
+        )
+    options = {
+        "min_normal": table.take("min_normal", _nonnegative_of(FORCES_KEYS["min_normal"])),
+        "facets": table.take("facets", _facets, default=8),
+        "friction_scale": table.take("friction_scale", _friction_scale, default=1.0),
+        "torque_limits": table.take(
+            "torque_limits", lambda v, at: _torque_limits(v, at, grasp), default=None
+        ),
+        "objective": table.take("objective", _objective, default="min_squeeze"),
+    }
     with _context(table.source, "forces"):
-        forces = grasp.contact_forces(values, external_wrench=wrench)
-    return forces, None if wrench is None else readonly(wrench)
+        selection = select_internal_forces(grasp, wrench, **options)
+        forces = grasp.contact_forces(selection.forces, external_wrench=wrench)
+    return (
+        forces,
+        None if wrench is None else readonly(wrench),
+        selection,
+        MappingProxyType(options),
+    )
+
+
+def _nonnegative_of(what: str):
+    def parse(value, at):
+        x = _number(value, at, what)
+        if x < 0:
+            raise InvalidInputError(f"{at}: expected {what}, got {value!r}")
+        return x
+
+    return parse
+
+
+def _facets(value, at: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 3:
+        raise InvalidInputError(f"{at}: expected {FORCES_KEYS['facets']}, got {value!r}")
+    return value
+
+
+def _friction_scale(value, at: str) -> float:
+    x = _number(value, at, FORCES_KEYS["friction_scale"])
+    if not 0 < x <= 1:
+        raise InvalidInputError(f"{at}: expected {FORCES_KEYS['friction_scale']}, got {value!r}")
+    return x
+
+
+def _torque_limits(value, at: str, grasp: Grasp):
+    if value == "urdf":
+        return "urdf"
+    if isinstance(value, list):
+        tau = _vector(value, at, grasp.hand.nv, what=f"{grasp.hand.nv} numbers (velocity order)")
+        if np.any(tau <= 0):
+            raise InvalidInputError(f"{at}: expected torque limits > 0, got {value!r}")
+        return tau
+    raise InvalidInputError(f"{at}: expected {FORCES_KEYS['torque_limits']}, got {value!r}")
+
+
+def _objective(value, at: str) -> str:
+    if value not in OBJECTIVES:
+        raise InvalidInputError(f"{at}: expected {FORCES_KEYS['objective']}, got {value!r}")
+    return value
 
 
 def _forces_shape(grasp: Grasp) -> str:

@@ -15,9 +15,17 @@ import pytest
 
 from graspin.__main__ import default_grasp_path
 from graspin.catalog import example_hand_path
-from graspin.contact_models import PlanarContact, PointContact, SoftFinger
+from graspin.contact_models import (
+    PlanarContact,
+    PointContact,
+    RollingContact,
+    SoftCurvedContact,
+    SoftFinger,
+)
 from graspin.exceptions import (
+    ContactGapError,
     GraspinWarning,
+    InfeasibleError,
     InvalidInputError,
     UnbalancedForcesError,
     UnknownNameError,
@@ -208,7 +216,12 @@ BAD_FILES = [
         InvalidInputError,
         r"hand: expected a bundled example hand \(allegro_left, .*\) or the path of a URDF file",
     ),
-    ('hand = "seed_two_finger"', 'hand = "broken.urdf"', URDFError, r"hand: URDF .* not parse"),
+    (  # the XML parser's own message, with line and column
+        'hand = "seed_two_finger"',
+        'hand = "broken.urdf"',
+        URDFError,
+        r"hand: URDF .* does not parse: unclosed token: line 1, column 7",
+    ),
     (
         'hand = "seed_two_finger"',
         'hand = "seed_two_finger"\ntips = ["nail"]',
@@ -304,7 +317,8 @@ BAD_FILES = [
         '{ type = "point", mu = 0.5 }',
         '{ type = "pointy", mu = 0.5 }',
         InvalidInputError,
-        r"contacts\[0\].model.type: expected one of 'point', 'soft_finger', 'planar', got 'pointy'",
+        r"contacts\[0\].model.type: expected one of 'point', 'soft_finger', 'planar', 'rolling', "
+        r"'soft_curved', got 'pointy'",
     ),
     (
         '{ type = "point", mu = 0.5 }',
@@ -381,7 +395,7 @@ BAD_FORCES = [
         "values = [0, 0, -5, 0, 0, -5]",
         "values = [0, 0, -5, 0, 0, -5]\nmethod = 1",
         InvalidInputError,
-        r"forces.method: unknown key; expected one of: values, external_wrench",
+        r"forces.method: expected \"qp\": select the forces .* \(a string\), got 1",
     ),
     (
         "values = [0, 0, -5, 0, 0, -5]",
@@ -394,7 +408,7 @@ BAD_FORCES = [
         'hand = "seed_two_finger"',
         'forces = 5\nhand = "seed_two_finger"',
         InvalidInputError,
-        r"forces: expected a table with keys values, external_wrench, got 5",
+        r"forces: expected a table with keys values, method, min_normal, .*, got 5",
     ),
     ("[[contacts]]", "[[contact]]", InvalidInputError, r"contact: unknown key"),
     ("point = [0.025", "point = [0.025 0", InvalidInputError, r"not a valid TOML file"),
@@ -507,16 +521,388 @@ def test_default_contacts_lie_on_the_tip_spheres_and_on_one_ball(default):
     assert normals[3] @ normals[:3].mean(axis=0) < -0.5
 
 
-def test_default_forces_squeeze_inside_the_friction_cones(default):
+def test_default_forces_hold_the_balls_weight_with_friction_in_reserve(default):
     grasp, f = default.grasp, default.forces
-    np.testing.assert_allclose(grasp.G @ f, np.zeros(6), atol=1e-9)
+    weight = 0.05 * 9.81  # [N], the 50 g ball
+    np.testing.assert_allclose(default.external_wrench, [0, 0, -weight, 0, 0, 0], rtol=1e-12)
+    # the hand carries the weight: G f = -W_ext = [0, 0, +weight, 0, 0, 0]
+    np.testing.assert_allclose(grasp.G @ f, [0, 0, weight, 0, 0, 0], atol=1e-9)
     for c, s in zip(grasp.contacts, grasp.slices, strict=True):
         world = c.rotation @ f[s]
         pressing = -world @ c.normal
         tangential = np.linalg.norm(world - (world @ c.normal) * c.normal)
-        assert pressing > 1.0
-        assert tangential < c.model.mu * pressing
-    # the minimum-norm balancing of 5 N along -n at each contact
-    f0 = np.tile([0.0, 0.0, -5.0], 4)
-    np.testing.assert_allclose(f, f0 - np.linalg.pinv(grasp.G) @ (grasp.G @ f0), atol=1e-9)
-    assert math.isfinite(default.stiffness().critical_load)
+        assert pressing >= 1.0 - 1e-9  # min_normal
+        assert tangential <= 0.8 * c.model.mu * pressing * (1 + 1e-9)  # friction_scale 0.8
+    tau = np.abs(grasp.joint_torques(f))
+    assert np.all(tau <= grasp.hand.model.effortLimit * (1 + 1e-9))
+    assert default.internal_forces.status == "solved"
+    np.testing.assert_array_equal(default.internal_forces.forces, f)
+    result = default.stiffness()
+    # stable with a comfortable margin (the earlier explicit 5 N squeeze gave 1.35)
+    assert result.is_stable and 3.0 < result.critical_load < math.inf
+
+
+# -- contacts found on an [object] --------------------------------------------------------------
+
+SMALL_TIP = 0.001  # [m], the seed tips' collision spheres
+
+
+def seed_object_file(model: str = 'model = { type = "point", mu = 0.5 }', extra: str = "") -> str:
+    """The seed hand at q = 0 holding a box between its tips, contacts found from geometry.
+
+    The box is w - 2·0.001 m wide, so each tip sphere (radius 0.001 m) touches a face at
+    x = ∓(w/2 - 0.001); it is offset by 2 mm along y, which moves O but not the contacts.
+    """
+    return f"""hand = "seed_two_finger"
+{JOINT_STIFFNESS_TABLE}
+
+[object]
+shape = "box"
+size = [{W - 2 * SMALL_TIP}, 0.03, 0.02]
+position = [0.0, 0.002, 0.0]
+{model}
+{extra}
+"""
+
+
+def listed_file(model: str) -> str:
+    """The contacts of :func:`seed_object_file` written out by hand, O at the box's centre."""
+    x = W / 2 - SMALL_TIP
+    return f"""hand = "seed_two_finger"
+{JOINT_STIFFNESS_TABLE}
+object_origin = [0.0, 0.002, 0.0]
+
+[[contacts]]
+link = "left_tip"
+point = [{-x}, 0.0, 0.0]
+normal = [-1.0, 0.0, 0.0]
+{model}
+
+[[contacts]]
+link = "right_tip"
+point = [{x}, 0.0, 0.0]
+normal = [1.0, 0.0, 0.0]
+{model}
+"""
+
+
+SQUEEZE = "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n"
+
+
+def test_an_object_gives_the_contacts_written_out_by_hand(tmp_path):
+    found = load_grasp_file(write(tmp_path, seed_object_file(), "found.toml"))
+    listed = load_grasp_file(write(tmp_path, listed_file('model = { type = "point", mu = 0.5 }')))
+    assert found.object is not None and list(found.object.size) == [
+        W - 2 * SMALL_TIP,
+        0.03,
+        0.02,
+    ]
+    assert [f.link for f in found.found_contacts] == ["left_tip", "right_tip"]
+    assert all(abs(f.gap) < 1e-12 for f in found.found_contacts)
+    # the object's position is O, not the contacts' centroid (y = 0)
+    np.testing.assert_array_equal(found.grasp.object_origin, [0.0, 0.002, 0.0])
+    for a, b in zip(found.grasp.contacts, listed.grasp.contacts, strict=True):
+        np.testing.assert_allclose(a.point, b.point, atol=1e-12)
+        np.testing.assert_allclose(a.normal, b.normal, atol=1e-12)
+    np.testing.assert_allclose(found.stiffness().K, listed.stiffness().K, rtol=1e-12, atol=1e-9)
+    assert listed.object is None and listed.found_contacts is None
+
+
+def test_object_origin_and_tips_and_tolerance_are_read(tmp_path):
+    text = seed_object_file(extra='tips = ["right_tip"]\ntolerance = 2e-3')
+    text = text.replace("[object]", "object_origin = [0.0, 0.0, 0.01]\n\n[object]")
+    spec = load_grasp_file(write(tmp_path, text))
+    assert [c.link for c in spec.grasp.contacts] == ["right_tip"]
+    np.testing.assert_array_equal(spec.grasp.object_origin, [0.0, 0.0, 0.01])
+
+
+def test_rolling_contacts_on_an_object_take_the_curvatures_found(tmp_path):
+    # tip spheres of radius 1 mm on the box's flat faces: finger radius 1 mm, object flat
+    found = load_grasp_file(
+        write(
+            tmp_path, seed_object_file('model = { type = "rolling", mu = 0.5 }') + SQUEEZE, "a.toml"
+        )
+    )
+    listed = load_grasp_file(
+        write(
+            tmp_path,
+            listed_file(
+                f'model = {{ type = "rolling", mu = 0.5, finger_radius = {SMALL_TIP}, '
+                "object_radius = inf }"
+            )
+            + SQUEEZE,
+            "b.toml",
+        )
+    )
+    for c in found.grasp.contacts:
+        assert isinstance(c.model, RollingContact)
+        np.testing.assert_allclose(c.model.finger_curvature, np.eye(2) / SMALL_TIP, rtol=1e-9)
+        np.testing.assert_allclose(c.model.object_curvature, np.zeros((2, 2)), atol=1e-9)
+    assert listed.grasp.contacts[0].model.object_radius == math.inf
+    K_found, K_listed = found.stiffness().K, listed.stiffness().K
+    np.testing.assert_allclose(K_found, K_listed, rtol=1e-9, atol=1e-9 * np.abs(K_listed).max())
+    # rolling on 1 mm tips differs from pointed ones (the rolling terms enter K)
+    pointed = load_grasp_file(
+        write(tmp_path, listed_file('model = { type = "point", mu = 0.5 }') + SQUEEZE, "c.toml")
+    )
+    assert np.abs(pointed.stiffness().K - K_listed).max() > 1e-6 * np.abs(K_listed).max()
+
+
+def test_soft_curved_parameters_are_read(tmp_path):
+    model = (
+        'model = { type = "soft_curved", mu = 0.4, finger_radius = 0.01, object_radius = 0.2, '
+        "torsion_mu = 0.003, stiffness = [1e4, 1e4, 2e4, 1.0, 1.0, 0.5] }"
+    )
+    spec = load_grasp_file(write(tmp_path, listed_file(model)))
+    m = spec.grasp.contacts[0].model
+    assert isinstance(m, SoftCurvedContact)
+    assert (m.mu, m.finger_radius, m.object_radius, m.torsion_mu) == (0.4, 0.01, 0.2, 0.003)
+    np.testing.assert_array_equal(m.stiffness_matrix, np.diag([1e4, 1e4, 2e4, 1.0, 1.0, 0.5]))
+
+
+def test_forces_by_qp_hold_the_load_as_gently_as_allowed(tmp_path):
+    # a 1 N load along -y on the seed hand's two point contacts: each takes 0.5 N tangentially,
+    # which needs f_n >= 0.5 / (mu cos(pi/8)) = 1.08 N < min_normal: both press exactly 2 N
+    text = SEED_FILE + (
+        '\n[forces]\nmethod = "qp"\nmin_normal = 2.0\nfacets = 8\nfriction_scale = 1.0\n'
+        'objective = "min_squeeze"\ntorque_limits = [100, 100, 10, 100, 100, 10]\n'
+        "external_wrench = [0, -1, 0, 0, 0, 0]\n"
+    )
+    spec = load_grasp_file(write(tmp_path, text))
+    np.testing.assert_allclose(spec.internal_forces.normal_forces, [2.0, 2.0], atol=1e-7)
+    f = spec.forces.reshape(2, 3)
+    np.testing.assert_allclose(spec.grasp.G @ spec.forces, [0, 1, 0, 0, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(np.abs(f[:, :2]).sum(axis=1), [0.5, 0.5], atol=1e-7)
+    assert spec.force_options == {
+        "min_normal": 2.0,
+        "facets": 8,
+        "friction_scale": 1.0,
+        "torque_limits": spec.force_options["torque_limits"],
+        "objective": "min_squeeze",
+    }
+    np.testing.assert_array_equal(spec.force_options["torque_limits"], [100, 100, 10] * 2)
+    # the defaults: facets 8, friction_scale 1, no torque limits, min_squeeze
+    short = SEED_FILE + '\n[forces]\nmethod = "qp"\nmin_normal = 2.0\n'
+    spec = load_grasp_file(write(tmp_path, short, "short.toml"))
+    assert spec.force_options == {
+        "min_normal": 2.0,
+        "facets": 8,
+        "friction_scale": 1.0,
+        "torque_limits": None,
+        "objective": "min_squeeze",
+    }
+    np.testing.assert_allclose(spec.forces, [0, 0, -2, 0, 0, -2], atol=1e-7)
+
+
+QP = '[forces]\nmethod = "qp"\nmin_normal = 1.0\n'
+
+BAD_OBJECT_FILES = [
+    # (file text, expected error, message pattern after "FILE: ")
+    (
+        seed_object_file()
+        + "\n"
+        + SEED_FILE.split("\n", 2)[2].split("[[contacts]]", 1)[0]
+        + "[[contacts]]"
+        + SEED_FILE.split("[[contacts]]", 1)[1],
+        InvalidInputError,
+        r"expected either \[\[contacts\]\] tables or an \[object\] table .*, got both",
+    ),
+    (
+        'hand = "seed_two_finger"\njoint_stiffness = 1.0\n',
+        InvalidInputError,
+        r"expected either \[\[contacts\]\] tables or an \[object\] table .*, got neither",
+    ),
+    (
+        seed_object_file(extra="colour = 1"),
+        InvalidInputError,
+        r"object.colour: unknown key; expected one of: shape, radius, size",
+    ),
+    (
+        seed_object_file().replace('shape = "box"', ""),
+        InvalidInputError,
+        r"object.shape: missing; expected \"sphere\", \"box\"",
+    ),
+    (
+        seed_object_file().replace('shape = "box"', 'shape = "cone"'),
+        InvalidInputError,
+        r"object: object shape must be one of \['box', 'capsule', 'cylinder', 'sphere'\]",
+    ),
+    (
+        seed_object_file(extra="radius = 0.01"),
+        InvalidInputError,
+        r"object: unknown keys \['radius'\] for a box object",
+    ),
+    (
+        seed_object_file().replace("size = [", "size = [-"),
+        InvalidInputError,
+        r"object: ",
+    ),
+    (
+        seed_object_file(model=""),
+        InvalidInputError,
+        r"object.model: missing; expected the contact model of every contact found",
+    ),
+    (  # a fingertip that misses: the box 1 cm narrower
+        seed_object_file(extra='tips = ["left_tip", "right_tip"]').replace(
+            f"size = [{W - 2 * SMALL_TIP}", f"size = [{W - 2 * SMALL_TIP - 0.01}"
+        ),
+        ContactGapError,
+        r"object: fingertips do not touch the object within 0.001 m: 'left_tip' misses it by "
+        r"0.005 m, 'right_tip' misses it by 0.005 m",
+    ),
+    (
+        seed_object_file().replace(f"size = [{W - 2 * SMALL_TIP}", "size = [0.08"),
+        ContactGapError,
+        r"object: fingertips do not touch the object within 0.001 m: 'left_tip' penetrates",
+    ),
+    (
+        seed_object_file(extra='tips = ["nail"]'),
+        UnknownNameError,
+        r"object.tips\[0\]: unknown link 'nail'",
+    ),
+    (
+        seed_object_file(extra="tips = []"),
+        InvalidInputError,
+        r"object.tips: expected a non-empty list of link names",
+    ),
+    (
+        seed_object_file(extra="tolerance = -1e-3"),
+        InvalidInputError,
+        r"object: tolerance \[m\] must be",
+    ),
+    (
+        seed_object_file('model = { type = "rolling", mu = 0.5, object_radius = 0.1 }'),
+        InvalidInputError,
+        r"object.model.object_radius: give it with finger_radius, or neither",
+    ),
+    (
+        seed_object_file('model = { type = "soft_curved", mu = 0.5, stiffness = 1e3 }'),
+        InvalidInputError,
+        r"object.model.finger_radius: missing; expected the fingertip's radius of curvature",
+    ),
+    (
+        listed_file('model = { type = "rolling", mu = 0.5 }'),
+        InvalidInputError,
+        r"contacts\[0\].model.finger_radius: missing; expected the fingertip's radius",
+    ),
+    (
+        listed_file('model = { type = "rolling", mu = 0.5, finger_radius = -0.01 }'),
+        InvalidInputError,
+        r"contacts\[0\].model: RollingContact finger_radius must be > 0 \[m\], got -0.01",
+    ),
+    (
+        listed_file(
+            'model = { type = "rolling", mu = 0.5, finger_radius = 0.01, object_radius = 0 }'
+        ),
+        InvalidInputError,
+        r"contacts\[0\].model: RollingContact object_radius must be non-zero",
+    ),
+    (
+        listed_file('model = { type = "rolling", mu = 0.5, finger_radius = inf }'),
+        InvalidInputError,
+        r"contacts\[0\].model.finger_radius: expected a finite number",
+    ),
+    (
+        listed_file('model = { type = "soft_curved", mu = 0.5, finger_radius = 0.01 }'),
+        InvalidInputError,
+        r"contacts\[0\].model.stiffness: missing; expected fingertip stiffness",
+    ),
+    (
+        listed_file('model = { type = "rolling", mu = 0.5, finger_radius = 0.01, torsion_mu = 1 }'),
+        InvalidInputError,
+        r"contacts\[0\].model.torsion_mu: not a parameter of a 'rolling' contact; expected: "
+        r"mu, finger_radius, object_radius, stiffness",
+    ),
+    # [forces] by QP
+    (SEED_FILE + '[forces]\nmethod = "qp"\n', InvalidInputError, r"forces.min_normal: missing"),
+    (
+        SEED_FILE + '[forces]\nmethod = "lp"\nmin_normal = 1.0\n',
+        InvalidInputError,
+        r"forces.method: expected \"qp\" \(or no method and the forces' values\), got 'lp'",
+    ),
+    (
+        SEED_FILE + QP + "values = [0, 0, -1, 0, 0, -1]\n",
+        InvalidInputError,
+        r'forces.values: give either values or method = "qp", not both',
+    ),
+    (
+        SEED_FILE + "[forces]\nvalues = [0, 0, -1, 0, 0, -1]\nmin_normal = 1.0\n",
+        InvalidInputError,
+        r'forces.min_normal: only read with method = "qp"',
+    ),
+    (
+        SEED_FILE + '[forces]\nmethod = "qp"\nmin_normal = -1.0\n',
+        InvalidInputError,
+        r"forces.min_normal: expected the smallest pressing normal force .*, got -1.0",
+    ),
+    (
+        SEED_FILE + QP + "torque_limits = [1, 1, 1, 1, 1, -1]\n",
+        InvalidInputError,
+        r"forces.torque_limits: expected torque limits > 0",
+    ),
+    (SEED_FILE + QP + "facets = 2\n", InvalidInputError, r"forces.facets: expected .* got 2"),
+    (SEED_FILE + QP + "facets = 8.0\n", InvalidInputError, r"forces.facets: expected .* 8.0"),
+    (
+        SEED_FILE + QP + "friction_scale = 1.5\n",
+        InvalidInputError,
+        r"forces.friction_scale: expected the fraction s of mu .* got 1.5",
+    ),
+    (
+        SEED_FILE + QP + 'torque_limits = "max"\n',
+        InvalidInputError,
+        r"forces.torque_limits: expected joint torque limits: \"urdf\" or nv numbers",
+    ),
+    (
+        SEED_FILE + QP + "torque_limits = [1, 2]\n",
+        InvalidInputError,
+        r"forces.torque_limits: expected a list of 6 numbers \(velocity order\)",
+    ),
+    (
+        SEED_FILE + QP + 'objective = "max_grip"\n',
+        InvalidInputError,
+        r"forces.objective: expected the objective: 'min_squeeze' or 'sum_normal'",
+    ),
+    (  # the prismatic joints a cannot press 1 N with 0.001 N: no forces within the limits
+        SEED_FILE + QP + "torque_limits = [0.001, 0.001, 0.001, 0.001, 0.001, 0.001]\n",
+        InfeasibleError,
+        r"forces: ",
+    ),
+]
+
+
+@pytest.mark.parametrize(("text", "error", "pattern"), BAD_OBJECT_FILES)
+def test_object_and_qp_mistakes_name_the_file_and_the_key(tmp_path, text, error, pattern):
+    path = write(tmp_path, text)
+    with pytest.raises(error, match="^" + re.escape(str(path)) + ": " + pattern):
+        load_grasp_file(path)
+
+
+def test_a_qp_infeasible_file_says_why(tmp_path):
+    from graspin.internal_forces import select_internal_forces
+
+    text = SEED_FILE + QP + "torque_limits = [0.001, 0.001, 0.001, 0.001, 0.001, 0.001]\n"
+    path = write(tmp_path, text)
+    with pytest.raises(InfeasibleError) as caught:
+        load_grasp_file(path)
+    grasp = load_grasp_file(write(tmp_path, SEED_FILE, "plain.toml")).grasp
+    with pytest.raises(InfeasibleError) as direct:
+        select_internal_forces(grasp, None, min_normal=1.0, torque_limits=[0.001] * 6)
+    assert str(caught.value) == f"{path}: forces: {direct.value}"
+
+
+def test_rolling_from_geometry_on_an_edge_is_an_error(tmp_path):
+    # the box turned 45° about z, its vertical edges on the tips: no curvature there
+    side = (W / 2 - SMALL_TIP) * math.sqrt(2)
+    text = seed_object_file('model = { type = "rolling", mu = 0.5 }').replace(
+        f"size = [{W - 2 * SMALL_TIP}, 0.03, 0.02]\nposition = [0.0, 0.002, 0.0]",
+        f"size = [{side}, {side}, 0.02]\nrpy = [0.0, 0.0, {math.pi / 4}]",
+    )
+    path = write(tmp_path, text)
+    with (
+        pytest.warns(GraspinWarning, match="touches an edge or corner"),
+        pytest.raises(
+            InvalidInputError,
+            match="^" + re.escape(f"{path}: object.model: fingertip 'left_tip' touches an edge"),
+        ),
+    ):
+        load_grasp_file(path)
