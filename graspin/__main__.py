@@ -78,12 +78,76 @@ def _run_stiffness(args: argparse.Namespace) -> int:
     logger.info("reading grasp file %s", path)
     spec = load_grasp_file(path)
     result = spec.stiffness()
+    margins = slip_margins(spec, result) if spec.forces is not None else None
     if args.json:
-        print(json.dumps(stiffness_report(spec, result), indent=2))
+        print(json.dumps(stiffness_report(spec, result, margins), indent=2))
     else:
         label = str(path) if args.grasp_file is not None else f"the bundled default ({path.name})"
-        print(_stiffness_text(spec, result, label))
+        print(_stiffness_text(spec, result, label, margins))
     return 0
+
+
+#: The load directions of the slip margins: (label, wrench direction [N; N·m about O]).
+SLIP_DIRECTIONS = (
+    ("force +x", (1, 0, 0, 0, 0, 0)),
+    ("force -x", (-1, 0, 0, 0, 0, 0)),
+    ("force +y", (0, 1, 0, 0, 0, 0)),
+    ("force -y", (0, -1, 0, 0, 0, 0)),
+    ("force +z", (0, 0, 1, 0, 0, 0)),
+    ("force -z", (0, 0, -1, 0, 0, 0)),
+    ("moment x", (0, 0, 0, 1, 0, 0)),
+    ("moment y", (0, 0, 0, 0, 1, 0)),
+    ("moment z", (0, 0, 0, 0, 0, 1)),
+)
+
+
+@dataclass(frozen=True)
+class SlipMargin:
+    """The extra load along one direction before the first contact slips.
+
+    Attributes:
+        label: e.g. "force -z" or "moment x".
+        direction: the unit wrench d (6,) added to the external wrench, W₀ + s·d.
+        passive: :class:`graspin.SlipResult` of the passive hand, or None when the grasp does
+            not resist d (SingularGraspError).
+        active: the same for a hand that re-optimises its forces within the QP's limits, None
+            when the forces were given (no limits to re-optimise within) or d is not resisted.
+        active_resisted: False when the re-optimising analysis found d not resisted.
+    """
+
+    label: str
+    direction: np.ndarray
+    passive: object | None
+    active: object | None
+    active_resisted: bool = True
+
+
+def slip_margins(spec, result=None) -> list[SlipMargin]:
+    """Passive and re-optimising slip margins of a grasp file's forces along SLIP_DIRECTIONS.
+
+    The passive hand keeps its servo set points (:func:`graspin.passive_slip` at the file's
+    forces and external wrench); the re-optimising one (:func:`graspin.active_slip`, only for
+    ``method = "qp"``) chooses new forces within the same limits as the file's QP.
+    """
+    from graspin.exceptions import SingularGraspError
+    from graspin.slip import active_slip, passive_slip
+
+    margins = []
+    for label, d in SLIP_DIRECTIONS:
+        d = np.array(d, dtype=float)
+        try:
+            passive = passive_slip(spec.grasp, spec.forces, d, external_wrench=spec.external_wrench)
+        except SingularGraspError:
+            passive = None
+        active, resisted = None, True
+        if spec.force_options is not None:
+            try:
+                limits = {k: v for k, v in spec.force_options.items() if k != "objective"}
+                active = active_slip(spec.grasp, d, external_wrench=spec.external_wrench, **limits)
+            except SingularGraspError:
+                resisted = False
+        margins.append(SlipMargin(label, d, passive, active, resisted))
+    return margins
 
 
 def _directions(B: np.ndarray) -> np.ndarray:
@@ -106,14 +170,91 @@ def _finite_or_string(x: float):
     return float(x)
 
 
-def stiffness_report(spec, result) -> dict:
+def contact_loads(spec) -> list[tuple[float, float]]:
+    """(pressing normal force f_n [N], used fraction of friction α) of each contact."""
+    from graspin.friction import friction_used
+
+    loads = []
+    for c, s in zip(spec.grasp.contacts, spec.grasp.slices, strict=True):
+        lam = np.asarray(spec.forces[s])
+        f_n = -float(lam[list(c.model.indices).index(2)])  # n component: −f_n (pressing)
+        loads.append((f_n, friction_used(c.model, lam)))
+    return loads
+
+
+def _force_origin(spec) -> dict:
+    if spec.forces is None:
+        return {"method": "none"}
+    if spec.internal_forces is None:
+        return {"method": "given"}
+    sel, options = spec.internal_forces, spec.force_options
+    torque_limits = options["torque_limits"]
+    return {
+        "method": "qp",
+        "objective": options["objective"],
+        "status": sel.status,
+        "iterations": int(sel.iterations),
+        "min_normal": options["min_normal"],
+        "facets": options["facets"],
+        "friction_scale": options["friction_scale"],
+        "torque_limits": (
+            torque_limits
+            if torque_limits is None or isinstance(torque_limits, str)
+            else np.asarray(torque_limits).tolist()
+        ),
+        "equilibrium_residual": float(sel.equilibrium_residual),
+    }
+
+
+def _slip_json(slip) -> dict:
+    return {
+        "load": _finite_or_string(slip.load),
+        "contact": slip.contact,
+        "link": None,
+        "event": slip.event,
+        "limit": slip.limit,
+    }
+
+
+def _margins_json(spec, margins) -> list[dict] | None:
+    if margins is None:
+        return None
+    out = []
+    for m in margins:
+        passive = "not resisted" if m.passive is None else _slip_json(m.passive)
+        if m.passive is not None and m.passive.contact is not None:
+            passive["link"] = spec.grasp.contacts[m.passive.contact].link
+        if spec.force_options is None:
+            active = None
+        elif not m.active_resisted:
+            active = "not resisted"
+        else:
+            active = _slip_json(m.active)
+            if m.active.contact is not None:
+                active["link"] = spec.grasp.contacts[m.active.contact].link
+        out.append(
+            {"direction": m.label, "wrench": m.direction.tolist(), "passive": passive,
+             "active": active}
+        )  # fmt: skip
+    return out
+
+
+def stiffness_report(spec, result, margins=None) -> dict:
     """The results of ``graspin stiffness`` as JSON-ready data (see the README, "CLI").
 
     Matrices are nested lists by rows; bases (``modes``, ``rigid``, ``free``) are lists of
     6-vectors, one per direction, each signed so that its largest component is positive;
-    ``critical_load`` is a number, "inf", or null without forces.
+    ``critical_load`` is a number, "inf", or null without forces. With forces,
+    ``force_origin`` says where they come from (given, or the QP's objective, status and
+    iterations), ``contact_loads`` gives each contact's normal force and α, and
+    ``slip_margins`` (from :func:`slip_margins`) the extra load along each direction before a
+    contact slips: ``{"load", "contact", "link", "event", "limit"}`` for the passive hand and
+    the re-optimising one (null when the forces were given), or "not resisted".
     """
     grasp = spec.grasp
+    if margins is None and spec.forces is not None:
+        margins = slip_margins(spec, result)
+    loads = None if spec.forces is None else contact_loads(spec)
     return {
         "file": str(spec.path) if spec.path is not None else None,
         "hand": str(grasp.hand.path),
@@ -140,7 +281,22 @@ def stiffness_report(spec, result) -> dict:
         "is_stable": result.is_stable,
         "unstable_modes": _directions(result.unstable_modes).tolist(),
         "critical_load": (None if spec.forces is None else _finite_or_string(result.critical_load)),
+        "object": None if spec.object is None else _object_json(spec.object),
+        "force_origin": _force_origin(spec),
+        "contact_loads": (
+            None
+            if loads is None
+            else [
+                {"link": c.link, "normal_force": f_n, "alpha": _finite_or_string(alpha)}
+                for c, (f_n, alpha) in zip(grasp.contacts, loads, strict=True)
+            ]
+        ),
+        "slip_margins": _margins_json(spec, margins),
     }
+
+
+def _object_json(shape) -> dict:
+    return {"shape": type(shape).__name__, "pose": np.asarray(shape.pose).tolist()}
 
 
 def _matrix_text(M: np.ndarray, rows: Sequence[str], columns: Sequence[str]) -> list[str]:
@@ -162,25 +318,68 @@ def _basis_text(name: str, B: np.ndarray, meaning: str) -> list[str]:
     return lines
 
 
-def _stiffness_text(spec, result, label: str) -> str:
+def _forces_text(spec) -> list[str]:
+    if spec.forces is None:
+        return ["contact forces: none (structural stiffness)"]
+    origin = _force_origin(spec)
+    if origin["method"] == "given":
+        line = f"contact forces: given, |f| = {np.linalg.norm(spec.forces):.4g} N"
+    else:
+        limits = origin["torque_limits"]
+        limits = "none" if limits is None else "URDF" if limits == "urdf" else "given"
+        line = (
+            f"contact forces: QP {origin['objective']} ({origin['status']}, "
+            f"{origin['iterations']} iterations), min f_n {origin['min_normal']:g} N, "
+            f"{origin['friction_scale']:g}·mu, torque limits {limits}"
+        )
+    out = [line]
+    if spec.external_wrench is not None:
+        out.append(
+            "  external wrench (applied by the world) "
+            f"{_vector_text(spec.external_wrench, '.4g')} N, N·m"
+        )
+    for i, (c, (f_n, alpha)) in enumerate(zip(spec.grasp.contacts, contact_loads(spec))):
+        out.append(f"  contact {i} {c.link:<16} f_n {f_n:7.3f} N   used friction α {alpha:.3f}")
+    return out
+
+
+def _margins_text(spec, margins) -> list[str]:
+    active = spec.force_options is not None
+    out = [
+        "",
+        "slip margins: extra load at O before the first contact slips [N, N·m]",
+        "  load        passive hand (contact, event)"
+        + ("      re-optimising hand" if active else ""),
+    ]
+    for m in margins:
+        if m.passive is None:
+            passive = "not resisted"
+        elif m.passive.contact is None:
+            passive = "inf"
+        else:
+            passive = f"{m.passive.load:<8.4g} ({m.passive.contact}, {m.passive.event})"
+        line = f"  {m.label:<10}  {passive:<32}"
+        if active:
+            if not m.active_resisted:
+                line += "  not resisted"
+            elif m.active.contact is None:
+                line += f"  {m.active.load:<8.4g} ({m.active.limit or 'no limit'})"
+            else:
+                line += f"  {m.active.load:<8.4g} ({m.active.contact}, {m.active.event})"
+        out.append(line.rstrip())
+    return out
+
+
+def _stiffness_text(spec, result, label: str, margins=None) -> str:
     grasp = spec.grasp
     models = sorted({type(c.model).__name__ for c in grasp.contacts})
+    found = "" if spec.object is None else f" found on a {type(spec.object).__name__.lower()}"
     out = [
         f"grasp: {label}",
-        f"hand: {grasp.hand.path.name} ({grasp.hand.nv} joints), {len(grasp.contacts)} contacts "
-        f"({', '.join(models)}), {grasp.nc} force components",
+        f"hand: {grasp.hand.path.name} ({grasp.hand.nv} joints), {len(grasp.contacts)} contacts"
+        f"{found} ({', '.join(models)}), {grasp.nc} force components",
         f"object origin O: {np.array2string(grasp.object_origin, precision=5)} m",
-        "contact forces: "
-        + (
-            "none (structural stiffness)"
-            if spec.forces is None
-            else f"given, |f| = {np.linalg.norm(spec.forces):.4g} N"
-            + (
-                ""
-                if spec.external_wrench is None
-                else f", external wrench {np.array2string(spec.external_wrench, precision=4)}"
-            )
-        ),
+        *_forces_text(spec),
         "",
         "grasp stiffness K = -∂W/∂δx about O",
         "  W = [force; moment] the hand applies to the object, δx = [δp; δθ] its displacement",
@@ -219,6 +418,7 @@ def _stiffness_text(spec, result, label: str) -> str:
             f"critical load factor: {result.critical_load:.5g} (scaling the contact forces "
             "by this makes the grasp lose stability)"
         )
+        out += _margins_text(spec, margins if margins is not None else slip_margins(spec))
     return "\n".join(out)
 
 

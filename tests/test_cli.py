@@ -9,6 +9,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +55,7 @@ def test_stiffness_of_the_default_prints_K_with_units(capsys):
 def test_json_of_the_default_equals_the_library(default_json):
     spec = load_grasp_file(default_grasp_path())
     # built again through the public API, not through the file's spec
-    result = spec.grasp.stiffness(spec.forces)
+    result = spec.grasp.stiffness(spec.forces, external_wrench=spec.external_wrench)
     np.testing.assert_allclose(default_json["K"], result.K, rtol=1e-12, atol=0)
     np.testing.assert_allclose(default_json["K_structural"], result.K_structural, rtol=1e-12)
     np.testing.assert_allclose(default_json["eigenvalues"], result.eigenvalues, rtol=1e-12)
@@ -263,3 +264,159 @@ def test_readme_python_example_prints_what_it_says(capsys):
     # the last number is the finite-difference error of the quasi-static solver
     np.testing.assert_allclose(printed[:-1], expected[:-1], rtol=1e-4, atol=1e-4)
     assert printed[-1] < 1e-6
+
+
+# -- forces by QP and slip margins --------------------------------------------------------------
+
+
+def _generator():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "make_default_grasp", ROOT / "examples" / "make_default_grasp.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_default_json_equals_a_direct_api_computation(default_json):
+    # the default grasp rebuilt from the generator's numbers through the public API, not the file
+    import graspin
+
+    gen = _generator()
+    hand = graspin.Hand.from_example("allegro_right")
+    q = hand.configuration(gen.JOINTS)
+    centre, radius = gen.ball()
+    found = graspin.find_contacts(
+        hand, q, graspin.Sphere(radius, pose=centre), model=graspin.PointContact(0.5),
+        tips=list(gen.TIPS),
+    )  # fmt: skip
+    grasp = graspin.Grasp(
+        hand, q, [f.contact for f in found], joint_stiffness=3.0, object_origin=centre
+    )
+    weight = np.array([0, 0, -0.05 * 9.81, 0, 0, 0])
+    limits = dict(min_normal=1.0, friction_scale=0.8, torque_limits="urdf")
+    selected = graspin.select_internal_forces(grasp, weight, **limits)
+    result = grasp.stiffness(selected.forces, external_wrench=weight)
+    close = dict(rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(default_json["K"], result.K, rtol=1e-9, atol=1e-9 * 2e4)
+    np.testing.assert_allclose(default_json["forces"], selected.forces, **close)
+    np.testing.assert_allclose(default_json["external_wrench"], weight, **close)
+    np.testing.assert_allclose(default_json["object_origin"], centre, **close)
+    assert default_json["critical_load"] == pytest.approx(result.critical_load, rel=1e-9)
+    origin = default_json["force_origin"]
+    assert origin["method"] == "qp" and origin["status"] == "solved"
+    assert origin["objective"] == "min_squeeze" and origin["torque_limits"] == "urdf"
+    assert (origin["min_normal"], origin["friction_scale"], origin["facets"]) == (1.0, 0.8, 8)
+    loads = default_json["contact_loads"]
+    assert [c["link"] for c in loads] == list(gen.TIPS)
+    np.testing.assert_allclose([c["normal_force"] for c in loads], selected.normal_forces, **close)
+    np.testing.assert_allclose([c["alpha"] for c in loads], selected.alpha, **close)
+    margins = default_json["slip_margins"]
+    assert [m["direction"] for m in margins] == [
+        "force +x", "force -x", "force +y", "force -y", "force +z", "force -z",
+        "moment x", "moment y", "moment z",
+    ]  # fmt: skip
+    for m in margins:
+        d = np.array(m["wrench"])
+        passive = graspin.passive_slip(grasp, selected.forces, d, external_wrench=weight)
+        assert m["passive"]["load"] == pytest.approx(passive.load, rel=1e-9)
+        assert m["passive"]["contact"] == passive.contact
+        assert m["passive"]["link"] == gen.TIPS[passive.contact]
+        assert m["passive"]["event"] == passive.event == "slip"
+        active = graspin.active_slip(grasp, d, external_wrench=weight, **limits)
+        assert m["active"]["load"] == pytest.approx(active.load, rel=1e-6)  # LP tolerance
+        # re-optimising holds far more than the passive hand
+        assert active.load > 10 * passive.load
+    json.dumps(default_json, allow_nan=False)
+
+
+def test_default_text_prints_the_forces_origin_and_the_slip_margins(capsys, default_json):
+    status, out, err = run(capsys, "stiffness")
+    assert status == 0 and err == ""
+    assert "contact forces: QP min_squeeze (solved, " in out
+    assert "min f_n 1 N, 0.8·mu, torque limits URDF" in out
+    lines = out.splitlines()
+    for i, load in enumerate(default_json["contact_loads"]):
+        line = next(x for x in lines if x.startswith(f"  contact {i} {load['link']} "))
+        assert f"f_n {load['normal_force']:7.3f} N" in line
+        assert f"used friction α {load['alpha']:.3f}" in line
+    start = lines.index("slip margins: extra load at O before the first contact slips [N, N·m]")
+    rows = lines[start + 2 : start + 11]
+    for row, m in zip(rows, default_json["slip_margins"], strict=True):
+        assert row.startswith(f"  {m['direction']} ")
+        words = row[len(m["direction"]) + 2 :].split()
+        assert float(words[0]) == pytest.approx(m["passive"]["load"], rel=5e-4)
+        assert words[1:3] == [f"({m['passive']['contact']},", f"{m['passive']['event']})"]
+        assert float(words[3]) == pytest.approx(m["active"]["load"], rel=5e-4)
+
+
+def test_the_default_command_is_quick():
+    import time
+
+    start = time.perf_counter()
+    done = subprocess.run(
+        [sys.executable, "-m", "graspin", "stiffness"], capture_output=True, text=True, check=False
+    )
+    elapsed = time.perf_counter() - start
+    assert done.returncode == 0, done.stderr
+    assert elapsed < 5.0  # measured about 1.7 s on the 2-core development machine
+
+
+def test_a_direction_the_grasp_does_not_resist_is_named(tmp_path, capsys):
+    # the seed hand's two point contacts do not resist a moment about their line (x); forces
+    # given, so there is no re-optimising column
+    path = write(tmp_path, SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n")
+    status, out, _ = run(capsys, "stiffness", str(path))
+    assert status == 0
+    assert "contact forces: given, |f| = 7.071 N" in out
+    assert "\n  moment x    not resisted\n" in out
+    assert "re-optimising" not in out
+    status, out, _ = run(capsys, "stiffness", str(path), "--json")
+    report = json.loads(out)
+    assert report["force_origin"] == {"method": "given"}
+    by_direction = {m["direction"]: m for m in report["slip_margins"]}
+    assert by_direction["moment x"]["passive"] == "not resisted"
+    assert all(m["active"] is None for m in report["slip_margins"])
+    # a force along x: the fingers' equal springs k_a share it, so the left finger unloads by
+    # half the load and separates at 2·5 N
+    assert by_direction["force +x"]["passive"]["event"] == "separation"
+    assert by_direction["force +x"]["passive"]["contact"] == 0
+    assert by_direction["force +x"]["passive"]["load"] == pytest.approx(10.0, rel=1e-9)
+    assert [c["normal_force"] for c in report["contact_loads"]] == [5.0, 5.0]
+
+
+def test_an_object_file_and_its_errors_on_the_command_line(tmp_path, capsys):
+    from test_grasp_file import seed_object_file
+
+    path = write(tmp_path, seed_object_file())
+    status, out, _ = run(capsys, "stiffness", str(path))
+    assert status == 0 and "2 contacts found on a box (PointContact)" in out
+    missing = write(
+        tmp_path,
+        seed_object_file(extra='tips = ["left_tip", "right_tip"]').replace(
+            "size = [0.048", "size = [0.038"
+        ),
+        "miss.toml",
+    )
+    status, out, err = run(capsys, "stiffness", str(missing))
+    assert status == 2 and out == "" and len(err.splitlines()) == 1
+    assert err.startswith(f"graspin: error: {missing}: object: fingertips do not touch")
+
+
+def test_readme_object_and_qp_blocks_use_the_files_keys(tmp_path, capsys):
+    from graspin.grasp_file import FORCES_KEYS, OBJECT_KEYS
+
+    text = (ROOT / "README.md").read_text()
+    start = text.index("## Grasp files")
+    blocks = text[start : text.index("## The `graspin` command")].split("```toml\n")[2:]
+    obj, forces = (tomllib.loads(block[: block.index("```")]) for block in blocks)
+    assert set(obj["object"]) <= set(OBJECT_KEYS) and obj["object"]["shape"] == "sphere"
+    assert set(forces["forces"]) <= set(FORCES_KEYS) and forces["forces"]["method"] == "qp"
+    # the [forces] block on the default's ball and joints runs
+    default = tomllib.loads(default_grasp_path().read_text())
+    default["forces"] = forces["forces"]
+    from graspin.grasp_file import grasp_from_dict
+
+    assert grasp_from_dict(default).stiffness().is_stable
