@@ -55,8 +55,11 @@ def allegro_grasp():
     from graspin.__main__ import default_grasp_path
     from graspin.grasp_file import load_grasp_file
 
-    spec = load_grasp_file(default_grasp_path())
-    return spec.grasp, np.array(spec.forces)
+    grasp = load_grasp_file(default_grasp_path()).grasp
+    # the default's QP forces hold the ball's weight; the benchmark keeps a self-balanced
+    # 5 N squeeze, f0 − G⁺ G f0
+    f0 = np.tile([0.0, 0.0, -5.0], len(grasp.contacts))
+    return grasp, f0 - np.linalg.pinv(grasp.G) @ (grasp.G @ f0)
 
 
 def trifinger_grasp():

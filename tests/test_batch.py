@@ -383,6 +383,7 @@ def test_run_batch_file_takes_points_normals_and_forces_from_npz(tmp_path):
     npz = tmp_path / "grasps.npz"
     np.savez(npz, q=qs, points=np.array([points, shifted]), normals=np.array([normals] * 2),
              forces=np.array([spec.forces] * 2),
+             external_wrenches=np.array([spec.external_wrench] * 2),
              object_origins=np.array([grasp.object_origin, grasp.object_origin + [0, 0, 0.001]]))
     out = tmp_path / "out.npz"
     assert run_batch_file(default_grasp_path(), npz, out) == 2
