@@ -18,7 +18,9 @@ are compressed to an independent set first, and K is the stiffness on the motion
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -27,6 +29,14 @@ from graspin.validation import readonly
 
 #: Relative tolerance for ranks and for zero eigenvalues.
 RANK_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class _Analysis:
+    modes_basis: np.ndarray  # (6, m): the complement of rigid and free motions
+    tol: float  # eigenvalues within ±tol of zero are neither stable nor unstable
+    fingers_stable: Callable[[], bool]
+    critical_load: Callable[[], float]
 
 
 @dataclass(frozen=True)
@@ -70,13 +80,47 @@ class GraspStiffness:
     K_geometric: np.ndarray
     rigid: np.ndarray
     free: np.ndarray
-    modes: np.ndarray
-    eigenvalues: np.ndarray
-    is_stable: bool
-    unstable_modes: np.ndarray
-    critical_load: float
     origin: np.ndarray
     forces: np.ndarray | None
+    # what the analyses below need; they run on first access, so that asking only for K
+    # (the hot path) does not pay for eigen-decompositions and the critical-load pencil
+    _analysis: _Analysis = field(repr=False, compare=False)
+
+    @cached_property
+    def _spectrum(self):
+        a = self._analysis
+        eigenvalues, vectors = np.linalg.eigh(
+            a.modes_basis.T @ (0.5 * (self.K + self.K.T)) @ a.modes_basis
+        )
+        modes = a.modes_basis @ vectors
+        unstable = modes[:, eigenvalues < -a.tol]
+        stable = a.fingers_stable() and bool(eigenvalues.size == 0 or eigenvalues[0] > a.tol)
+        return readonly(modes), readonly(eigenvalues), readonly(unstable), stable
+
+    @property
+    def modes(self) -> np.ndarray:
+        """Orthonormal basis (6, m) of the resisted motions, the principal directions."""
+        return self._spectrum[0]
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        """The eigenvalues (m,) of K's symmetric part on ``modes``, ascending."""
+        return self._spectrum[1]
+
+    @property
+    def unstable_modes(self) -> np.ndarray:
+        """The modes (6, u) of negative stiffness."""
+        return self._spectrum[2]
+
+    @property
+    def is_stable(self) -> bool:
+        """K positive definite on ``modes``, and the fingers stable with the object held."""
+        return self._spectrum[3]
+
+    @cached_property
+    def critical_load(self) -> float:
+        """The factor by which the forces can be scaled before the grasp loses stability."""
+        return float(self._analysis.critical_load())
 
     @property
     def compliance(self) -> np.ndarray:
@@ -116,39 +160,34 @@ def grasp_stiffness(grasp, forces: np.ndarray | None) -> GraspStiffness:
     free = _null_space(grasp.G.T)
     modes_basis = _complement(np.hstack([cons.rigid, free]))
 
+    scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), 1e-300)
     loaded = forces is not None and np.any(forces != 0)
-    fingers_stable = True
     if loaded:
         Gqq, Gxq, Gqx, Gxx = geometric_terms(grasp, forces)
         try:
             K = _schur(Gxx, Gxq, Gqx, Kq + Gqq, cons, cons.feasible)
         except SingularGraspError as exc:
             raise SingularGraspError(f"{exc}; {_singular_fingers(grasp, Kq + Gqq)}") from None
-        critical = _critical_load((Gxx, Gxq, Gqx, Gqq), Kq, cons, modes_basis)
-        fingers_stable = _fingers_stable(Kq + Gqq, cons)
+        analysis = _Analysis(
+            modes_basis,
+            RANK_TOL * scale,
+            fingers_stable=lambda: _fingers_stable(Kq + Gqq, cons),
+            critical_load=lambda: _critical_load((Gxx, Gxq, Gqx, Gqq), Kq, cons, modes_basis),
+        )
     else:
-        K, critical = K_s, np.inf
-
-    sym = 0.5 * (K + K.T)
-    eigenvalues, vectors = np.linalg.eigh(modes_basis.T @ sym @ modes_basis)
-    modes = modes_basis @ vectors
-    scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), 1e-300)
-    tol = RANK_TOL * scale
-    unstable = modes[:, eigenvalues < -tol]
-    is_stable = fingers_stable and bool(eigenvalues.size == 0 or eigenvalues[0] > tol)
+        K = K_s
+        analysis = _Analysis(
+            modes_basis, RANK_TOL * scale, fingers_stable=lambda: True, critical_load=lambda: np.inf
+        )
     return GraspStiffness(
         K=readonly(K),
         K_structural=readonly(K_s),
         K_geometric=readonly(K - K_s),
         rigid=readonly(cons.rigid),
         free=readonly(free),
-        modes=readonly(modes),
-        eigenvalues=readonly(eigenvalues),
-        is_stable=is_stable,
-        unstable_modes=readonly(unstable),
-        critical_load=float(critical),
         origin=readonly(np.array(grasp.object_origin)),
         forces=None if forces is None else readonly(np.array(forces)),
+        _analysis=analysis,
     )
 
 

@@ -269,3 +269,19 @@ def test_the_solver_refuses_rolling_contacts_given_by_curvature_matrices():
     grasp = two_finger_grasp(RollingContact.from_curvatures(0.5, 50.0, 0.0))
     with pytest.raises(InvalidInputError, match="given by radii"):
         QuasiStaticSolver(grasp)
+
+
+def test_asking_only_for_K_skips_the_stability_analysis(monkeypatch):
+    import graspin.stiffness as stiffness
+
+    grasp = two_finger_grasp(RollingContact(0.5, 0.03))
+    forces = squeeze(grasp, 5.0)
+    expected = grasp.stiffness(forces)
+    calls = []
+    original = stiffness._critical_load
+    monkeypatch.setattr(stiffness, "_critical_load", lambda *a: calls.append(1) or original(*a))
+    result = grasp.stiffness(forces)
+    np.testing.assert_array_equal(result.K, expected.K)
+    assert calls == []
+    assert result.critical_load == expected.critical_load and calls == [1]
+    assert result.critical_load == expected.critical_load and calls == [1]  # cached
