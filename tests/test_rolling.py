@@ -277,11 +277,12 @@ def test_asking_only_for_K_skips_the_stability_analysis(monkeypatch):
     grasp = two_finger_grasp(RollingContact(0.5, 0.03))
     forces = squeeze(grasp, 5.0)
     expected = grasp.stiffness(forces)
+    expected_critical = expected.critical_load
     calls = []
     original = stiffness._critical_load
     monkeypatch.setattr(stiffness, "_critical_load", lambda *a: calls.append(1) or original(*a))
     result = grasp.stiffness(forces)
     np.testing.assert_array_equal(result.K, expected.K)
     assert calls == []
-    assert result.critical_load == expected.critical_load and calls == [1]
-    assert result.critical_load == expected.critical_load and calls == [1]  # cached
+    assert result.critical_load == expected_critical and calls == [1]
+    assert result.critical_load == expected_critical and calls == [1]  # cached
