@@ -51,8 +51,9 @@ from graspin.validation import finite_array, readonly, spd_matrix
 
 logger = logging.getLogger(__name__)
 
-#: Grasps per chunk: bounds the working memory (about 60 kB per grasp for a 16-joint hand).
-DEFAULT_CHUNK_SIZE = 2048
+#: Grasps per chunk: bounds the working memory (about 60 kB per grasp for a 16-joint hand);
+#: small enough that the stacked arrays stay in cache (256 was fastest of 32–2048 here).
+DEFAULT_CHUNK_SIZE = 256
 
 # The border of a bordered Cholesky factorisation only has to keep the matrix positive
 # definite; its value never enters the columns we read (see _bordered_gram).
@@ -91,6 +92,69 @@ class BatchStiffness:
 
     def __len__(self) -> int:
         return self.K.shape[0]
+
+
+@dataclass(frozen=True)
+class _StackPlan:
+    """Index arrays for evaluating every finger of a grasp as one stack of small matrices.
+
+    It exists when each group of :func:`_contact_groups` holds one contact, every group moves
+    the same number p of joints and every contact transmits the same s components with the
+    same rigid ones: then the k fingers' equations are k independent (p + s)-sized systems of
+    equal shape, stacked with the grasps along one axis (n·k small matrices), and nothing is
+    formed over all nv joints.
+    """
+
+    cols: np.ndarray  # (k, p) the joints of each contact's finger, ascending
+    lower: np.ndarray  # (p, p) b ≤ a: joint b carries joint a
+    Kq: np.ndarray  # (k, p, p)
+    Kq_inv: np.ndarray  # (k, p, p)
+    C: np.ndarray  # (k, s, s) contact compliances
+    indices: np.ndarray  # (s,) transmitted components among [f_l, f_m, f_n, m_l, m_m, m_n]
+    rigid: bool  # all contacts rigid (else all compliant)
+    kq_min: np.ndarray  # (k,) smallest eigenvalue of each finger's Kq
+    forces_only: bool  # indices == (0, 1, 2): no moment rows or columns
+
+    @classmethod
+    def build(cls, groups, contacts, mask, Kq, C, rigid, rolls) -> _StackPlan | None:
+        k = len(contacts)
+        if rolls or len(groups) != k:
+            return None
+        chains = mask.reshape(k, -1) > 0
+        cols = [np.flatnonzero(chain) for chain in chains]
+        indices = [tuple(c.model.indices) for c in contacts]
+        size = len(indices[0])
+        rigid_of = rigid.reshape(k, size) if rigid.size == k * size else None
+        if (
+            len({c.size for c in cols}) != 1
+            or len(set(indices)) != 1
+            or rigid_of is None
+            or (rigid_of != rigid_of[0]).any()
+            or rigid_of[0].any() != rigid_of[0].all()
+        ):
+            return None
+        cols = np.array(cols)
+        if cols.shape[1] == 0:
+            return None
+        # each group is one contact's chain, and Kq does not couple the groups (else one group)
+        for joints, rows, *_ in groups:
+            i = int(rows[0]) // size
+            if rows.size != size or not np.array_equal(joints, cols[i]):
+                return None
+        p = cols.shape[1]
+        Kq_s = np.stack([Kq[np.ix_(c, c)] for c in cols])
+        C_s = np.stack([C[i * size:(i + 1) * size, i * size:(i + 1) * size] for i in range(k)])
+        return cls(
+            cols=cols,
+            lower=np.tril(np.ones((p, p), dtype=bool)),
+            Kq=Kq_s,
+            Kq_inv=np.linalg.inv(Kq_s),
+            C=C_s,
+            indices=np.array(indices[0]),
+            rigid=bool(rigid_of[0].all()),
+            kq_min=np.linalg.eigvalsh(Kq_s)[:, 0],
+            forces_only=indices[0] == (0, 1, 2),
+        )
 
 
 class StiffnessEvaluator:
@@ -171,6 +235,8 @@ class StiffnessEvaluator:
             (np.arange(nv), np.arange(self.nc), self.joint_stiffness,
              np.linalg.inv(self.joint_stiffness), C)
         ]
+        self._plan = _StackPlan.build(self._groups, contacts, mask, self.joint_stiffness, C,
+                                      rigid, self._rolls)
         self._data = model.createData()
         self._local = None  # contact placements in their parent joints' frames (from_grasp)
         self._origin = None  # the default object origin (from_grasp), else the centroid
@@ -475,6 +541,13 @@ class StiffnessEvaluator:
             )
         arms = points - origins[:, None, :]  # (n, k, 3)
 
+        if self._plan is not None:
+            G, K_s, K, slow, loaded = self._stacked(
+                Jworld, points, rotations, arms, forces, wrenches, balance_tol
+            )
+            return self._finish(qs, points, rotations, forces, origins, wrenches, G, K_s, K,
+                                slow, loaded, analyse, critical_load, balance_tol)
+
         # Contact-frame Jacobians, base-aligned axes: shift the joint twists to the points.
         Jv, Jw = Jworld[:, None, :3, :], Jworld[:, None, 3:, :]  # (n, 1, 3, nv)
         Jl = (Jv - skew_stack(points) @ Jw) * self._mask  # (n, k, 3, nv)
@@ -535,7 +608,13 @@ class StiffnessEvaluator:
                     slow[idx] = True
                 else:
                     K[idx] = K_l
+        return self._finish(qs, points, rotations, forces, origins, wrenches, G, K_s, K, slow,
+                            loaded, analyse, critical_load, balance_tol)
 
+    def _finish(self, qs, points, rotations, forces, origins, wrenches, G, K_s, K, slow, loaded,
+                analyse, critical_load, balance_tol) -> BatchStiffness:
+        """The analysis, the critical loads and the exact path for the grasps marked slow."""
+        n = qs.shape[0]
         result = BatchStiffness(
             K=K,
             K_structural=K_s,
@@ -566,42 +645,172 @@ class StiffnessEvaluator:
             self._store(result, g, single, analyse, critical_load)
         return result
 
-    def _rigid_rows_dependent(self, J):
-        """True per grasp where the rigid rows of J (m, nc, nv) are linearly dependent.
+    def _stacked(self, Jworld, points, rotations, arms, forces, wrenches, balance_tol):
+        """G, K_s, K, slow, loaded for a chunk, every finger a small matrix of one stack.
 
-        The rank test of graspin.stiffness._constraints: singular values above RANK_TOL times
-        the largest (at least 1). The rigid rows of different groups act on disjoint joints, so
-        the singular values of the whole are those of the groups' blocks A. A cheap
-        certificate settles most grasps, σ_min(A)² ≥ 1/trace((AAᵗ)⁻¹) and σ_max(A)² ≤
-        trace(AAᵗ): far above the tolerance they are independent; the rest get the SVD.
+        The fingers' equations decouple (see :class:`_StackPlan`), so each stage below is one
+        NumPy call on n·k small matrices; matmul operands are made contiguous (a transposed
+        view sends NumPy's matmul to a loop about 3× slower than BLAS on these sizes).
         """
-        m = J.shape[0]
+        pl = self._plan
+        n, k = points.shape[:2]
+        p, s = pl.cols.shape[1], pl.indices.size
+        nk = n * k
+        # The fingers' joint columns of the world Jacobian, shifted to the contact points.
+        Jg = np.ascontiguousarray(np.moveaxis(Jworld[:, :, pl.cols], 1, 2))  # (n, k, 6, p)
+        Ja = Jg[:, :, 3:]
+        P = skew_stack(points)  # [p]×  (n, k, 3, 3)
+        Jl = Jg[:, :, :3] - P @ Ja
+        RT = np.swapaxes(rotations, 2, 3).copy()
+        Rr = skew_stack(arms)  # [r]×
+        RrT = -(RT @ Rr)  # ([r]× R)ᵗ
+        if pl.forces_only:
+            Jc = RT @ Jl  # (n, k, 3, p): the transmitted rows of the contact Jacobian
+            GT = np.concatenate([RT, RrT], axis=3)  # (n, k, 3, 6)
+        else:
+            Jc = np.concatenate([RT @ Jl, RT @ Ja], axis=2)[:, :, pl.indices]
+            GTfull = np.zeros((n, k, 6, 6))  # per contact [[Rᵗ, ([r]×R)ᵗ], [0, Rᵗ]]
+            GTfull[:, :, :3, :3] = RT
+            GTfull[:, :, :3, 3:] = RrT
+            GTfull[:, :, 3:, 3:] = RT
+            GT = GTfull[:, :, pl.indices]
+        G = np.swapaxes(GT.reshape(n, k * s, 6), 1, 2)
+
+        loaded = None
+        if forces is not None:
+            _check_balance(G, forces, wrenches, arms, balance_tol)
+            _warn_pulling(forces, self.contacts)
+            loaded = np.any(forces != 0, axis=1)
+        K_s = np.zeros((n, 6, 6))
+        K = np.zeros((n, 6, 6))
+
+        # Structural: K_s = Σ_fingers G_f S_f⁻¹ G_fᵗ, S_f = C_f + J_f Kq_f⁻¹ J_fᵗ.
+        JcT = np.swapaxes(Jc, 2, 3).copy()  # (n, k, p, s)
+        S = (pl.C + Jc @ pl.Kq_inv @ JcT).reshape(nk, s, s)
+        GTf = GT.reshape(nk, s, 6)
+        slow = np.zeros(n, dtype=bool)
+        fast = np.arange(n)
+        if pl.rigid:
+            # Rigid rows must be independent (the rank test of graspin.stiffness). S_f = A
+            # Kq_f⁻¹ Aᵗ gives a certificate for free: with the identity in the border,
+            # trace(S_f⁻¹) = ‖L⁻¹‖², and σ_min(A)² ≥ λ_min(Kq_f) λ_min(S_f) ≥
+            # λ_min(Kq_f) / trace(S_f⁻¹); σ_max(A)² ≤ ‖A‖². Far above the tolerance the rows
+            # are independent; the others get the SVD.
+            Zt = _cholesky_panel(S, np.concatenate(
+                [GTf, np.broadcast_to(np.eye(s), (nk, s, s))], axis=2))
+            if Zt is None:  # some S singular: the general test, then the others again
+                slow = _rigid_blocks_dependent([Jc], int(self._rigid.sum()))
+                fast = np.flatnonzero(~slow)
+                Zt = None if fast.size == 0 else _cholesky_panel(
+                    S.reshape(n, k, s, s)[fast].reshape(-1, s, s),
+                    GT[fast].reshape(-1, s, 6),
+                )
+            else:
+                trace_inv = np.einsum("nij,nij->n", Zt[:, :, 6:], Zt[:, :, 6:]).reshape(n, k)
+                lower = (pl.kq_min / trace_inv).min(axis=1)
+                upper = np.einsum("nkij,nkij->nk", Jc, Jc).max(axis=1)
+                tol = RANK_TOL * np.maximum(np.sqrt(upper), 1.0)
+                todo = ~(lower > (1e3 * tol) ** 2)  # a factor 1e3 of margin for rounding
+                if todo.any():
+                    slow[todo] = _svd_dependent([Jc[todo]], int(self._rigid.sum()))
+                    fast = np.flatnonzero(~slow)
+                Zt = Zt[:, :, :6].copy()
+        else:
+            Zt = _cholesky_panel(S, GTf)
+        if Zt is None:  # S not positive definite: leave these to the exact path
+            slow[fast] = True
+            return G, K_s, K, slow, loaded
+        W = (np.swapaxes(Zt, 1, 2).copy() @ Zt).reshape(-1, k, 6, 6).sum(axis=1)
+        if W.shape[0] != fast.size:  # certified on all, some dependent: drop them
+            W = W[fast]
+        K_s[fast] = W
+        K[fast] = W
+        if loaded is None:
+            return G, K_s, K, slow, loaded
+
+        # Loaded: the geometric terms of graspin.geometric, per finger.
+        target = fast[loaded[fast]]
+        m = target.size
+        if m == 0:
+            return G, K_s, K, slow, loaded
+        if m < n:
+            Jc, JcT, GT, Jl, Ja, arms, Rr = (
+                a[target] for a in (Jc, JcT, GT, Jl, Ja, arms, Rr)
+            )
+        lam = forces[target].reshape(m, k, s)
+        R = rotations[target]
+        if pl.forces_only:
+            f = (R @ lam[..., None])[..., 0]  # (m, k, 3) base axes
+            mo = None
+        else:
+            full = np.zeros((m, k, 6))
+            full[..., pl.indices] = lam
+            f = (R @ full[..., :3, None])[..., 0]
+            mo = (R @ full[..., 3:, None])[..., 0]
+        F = skew_stack(f)
+        JaT = np.swapaxes(Ja, 2, 3).copy()  # (m, k, p, 3)
+        X = JaT @ (F @ Jl)  # J_aᵗ [f]× J_l  (m, k, p, p)
+        XT = np.swapaxes(X, 2, 3)
+        # T[a, b] = f·∂J_l[:, a]/∂q_b + m·∂J_a[:, a]/∂q_b from the Lie-bracket Hessians;
+        # L_qx = L_xqᵗ with L_pq = [f]× J_a, L_θq = ([r]×[f]× + ½[m]×) J_a
+        if mo is None:
+            T = np.where(pl.lower, -XT, -X)
+            Ft = np.concatenate([-F, F @ Rr], axis=3)  # (m, k, 3, 6)
+        else:
+            Mo = skew_stack(mo)
+            Y = JaT @ (Mo @ Ja)  # J_aᵗ [m]× J_a
+            T = np.where(pl.lower, -(XT + np.swapaxes(Y, 2, 3)), -X)
+            Ft = np.concatenate([-F, F @ Rr - 0.5 * Mo], axis=3)
+        M = pl.Kq + (0.5 * (T + np.swapaxes(T, 2, 3)) + X + XT)  # Kq + L_qq, symmetric
+        L_qx = JaT @ Ft  # (m, k, p, 6)
+        # L_xx: the object side, summed over the contacts
+        fr = np.einsum("nka,nka->n", f, arms)
+        outer = np.einsum("nka,nkb->nab", f, arms)  # Σ f rᵗ
+        moment = np.cross(arms, f).sum(axis=1)
+        if mo is not None:
+            moment = moment + mo.sum(axis=1)
+        L_xx = np.zeros((m, 6, 6))
+        L_xx[:, 3:, 3:] = (
+            fr[:, None, None] * _EYE3
+            - 0.5 * (outer + np.swapaxes(outer, 1, 2))
+            + 0.5 * skew_stack(moment)
+        )
+        # Each finger's bordered KKT matrix [[M, Jᵗ, L_qx], [J, −C, Ax]], Ax = −Gᵗ.
+        t = p + s
+
+        def bordered_kkt():
+            Q = np.empty((m, k, t, t + 6))
+            Q[:, :, :p, :p] = M
+            Q[:, :, :p, p:t] = JcT
+            Q[:, :, :p, t:] = L_qx
+            Q[:, :, p:, :p] = Jc
+            Q[:, :, p:, p:t] = -pl.C
+            Q[:, :, p:, t:] = -GT
+            return Q.reshape(m * k, t, t + 6)
+
+        part = _quasidefinite_schur(bordered_kkt(), p)
+        if part is None:
+            # Kq + L_qq indefinite (soft servos, large forces): pivoted LU of each finger's
+            # KKT matrix (they are block diagonal over the fingers), as graspin.stiffness
+            Q = bordered_kkt()
+            right = Q[:, :, t:]
+            try:
+                solved = np.linalg.solve(Q[:, :, :t], right)
+            except np.linalg.LinAlgError:  # singular: the exact path raises the error
+                slow[target] = True
+                return G, K_s, K, slow, loaded
+            part = -(np.swapaxes(right, 1, 2).copy() @ solved)  # [L_xq, Axᵗ] = rightᵗ
+        K[target] = L_xx + part.reshape(m, k, 6, 6).sum(axis=1)
+        return G, K_s, K, slow, loaded
+
+    def _rigid_rows_dependent(self, J):
+        """True per grasp where the rigid rows of J (m, nc, nv) are linearly dependent."""
         blocks = []
         for joints, rows, *_ in self._groups:
             rigid_rows = rows[self._rigid[rows]]
             if rigid_rows.size:
-                blocks.append(J[:, rigid_rows][:, :, joints])
-        lower, upper = np.full(m, np.inf), np.zeros(m)
-        certified = True
-        for A in blocks:
-            r = A.shape[1]
-            gram = A @ np.swapaxes(A, 1, 2)
-            inverse = _bordered_gram(gram, np.broadcast_to(np.eye(r), (m, r, r)))
-            if inverse is None or r > A.shape[2]:
-                certified = False
-                break
-            lower = np.minimum(lower, 1.0 / np.trace(inverse, axis1=1, axis2=2))
-            upper = np.maximum(upper, np.trace(gram, axis1=1, axis2=2))
-        todo = np.ones(m, dtype=bool)
-        if certified:
-            tol = RANK_TOL * np.maximum(np.sqrt(upper), 1.0)
-            todo = ~(lower > (1e3 * tol) ** 2)  # a factor 1e3 of margin for rounding
-        dependent = np.zeros(m, dtype=bool)
-        if todo.any():
-            s = np.concatenate([np.linalg.svd(A[todo], compute_uv=False) for A in blocks], axis=1)
-            tol = RANK_TOL * np.maximum(s.max(axis=1, initial=0.0), 1.0)
-            dependent[todo] = (s > tol[:, None]).sum(axis=1) < int(self._rigid.sum())
-        return dependent
+                blocks.append(J[:, rigid_rows][:, :, joints][:, None])
+        return _rigid_blocks_dependent(blocks, int(self._rigid.sum()))
 
     def _loaded(self, J, GT, Jl, Ja, f, mo, arms, groups):
         """K with the geometric terms for m grasps (see the module docstring); None if not PD."""
@@ -994,6 +1203,48 @@ def _frames_from_normals(normals: np.ndarray, tangents) -> np.ndarray:
     return R
 
 
+def _cholesky_panel(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
+    """Zᵗ = L⁻¹ B (n, p, r) for A = L Lᵗ (n, p, p), by column steps; None if A is not PD.
+
+    Row j of the work array is column j of the panel [A; Bᵗ] of the bordered factorisation
+    (see :func:`_bordered_gram`), so every step works on contiguous rows.
+    """
+    p = A.shape[1]
+    W = np.concatenate([A, B], axis=2)
+    for j in range(p):
+        if j:
+            W[:, j, j:] -= np.einsum("ni,nij->nj", W[:, :j, j], W[:, :j, j:])
+        pivot = W[:, j, j]
+        if not (pivot > 0).all():  # also catches NaN
+            return None
+        W[:, j, j:] /= np.sqrt(pivot)[:, None]
+    return W[:, :, p:].copy()
+
+
+def _quasidefinite_schur(W: np.ndarray, p: int) -> np.ndarray | None:
+    """−Bᵗ Q⁻¹ B for W = [Q B] (n, t, t + r), Q = [[M, Jᵗ], [J, −C]]; None if not quasi-definite.
+
+    M is p × p; Q is quasi-definite when M and S = C + J M⁻¹ Jᵗ are positive definite.
+    W is overwritten. A Cholesky factorisation with signs, Q = L Σ Lᵗ, Σ = diag(+1 (p), −1 (t − p)),
+    by column steps as in :func:`_cholesky_panel` (no pivoting: the signs are known). Its
+    first p pivots are those of M's Cholesky factor and the others those of S's, so this is
+    the two positive-definite Schur stages (joints, then contact multipliers) in one pass;
+    the wanted block is −Zᵗ Σ Z for Z the border's rows of L Σ.
+    """
+    t = W.shape[1]
+    sign = np.ones(t)
+    sign[p:] = -1.0
+    for j in range(t):
+        if j:
+            W[:, j, j:] -= np.einsum("ni,nij->nj", W[:, :j, j] * sign[:j], W[:, :j, j:])
+        pivot = W[:, j, j] * sign[j]
+        if not (pivot > 0).all():  # also catches NaN
+            return None
+        W[:, j, j:] /= np.sqrt(pivot)[:, None]
+    Zt = W[:, :, t:].copy()
+    return np.swapaxes(Zt * -sign[:, None], 1, 2).copy() @ Zt
+
+
 def _bordered_gram(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
     """Bᵗ A⁻¹ B for stacks of positive-definite A (n, p, p) and B (n, p, r); None if not PD.
 
@@ -1002,37 +1253,79 @@ def _bordered_gram(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
     factor depends only on columns ≤ j, so D never enters Z. NumPy has no stacked triangular
     solve, so Z comes from one of two equivalent factorisations:
 
-    - small p on a large stack (a finger's joints or contact rows): the first p columns of
-      that factor, computed column by column for the whole stack at once (p ≤ 6 steps, each
-      a few array operations on (n, p + r) columns), 2–3× faster than LAPACK here, whose cost
-      per small matrix dominates;
+    - small p (a finger's joints or contact rows): the first p columns of that factor,
+      computed column by column for the whole stack at once (p ≤ 6 steps, each a few array
+      operations), 2–3× faster than LAPACK here, whose cost per small matrix dominates. The
+      choice depends on p only, so a grasp's result does not depend on its chunk;
     - otherwise one stacked LAPACK ``potrf`` of the bordered matrix with a huge D, which
       only has to keep the bordered matrix positive definite.
     """
     n, p, r = B.shape
-    if p <= _COLUMN_STEPS_MAX and n >= 16:
-        W = np.concatenate([A, np.swapaxes(B, 1, 2)], axis=1)  # the panel [A; Bᵗ] (n, p+r, p)
-        for j in range(p):
-            if j:
-                W[:, j:, j] -= (W[:, j:, :j] @ W[:, j, :j, None])[..., 0]
-            pivot = W[:, j, j]
-            if not (pivot > 0).all():  # also catches NaN
-                return None
-            W[:, j:, j] /= np.sqrt(pivot)[:, None]
-        Z = W[:, p:, :]
-    else:
-        P = np.empty((n, p + r, p + r))
-        P[:, :p, :p] = A
-        P[:, :p, p:] = B
-        P[:, p:, :p] = np.swapaxes(B, 1, 2)
-        P[:, p:, p:] = 0.0
-        P[:, p + np.arange(r), p + np.arange(r)] = _BORDER
-        try:
-            L = np.linalg.cholesky(P)
-        except np.linalg.LinAlgError:
+    if p <= _COLUMN_STEPS_MAX:
+        Zt = _cholesky_panel(A, B)
+        if Zt is None:
             return None
-        Z = L[:, p:, :p]
-    return Z @ np.swapaxes(Z, 1, 2)
+        # contiguous operands: NumPy's matmul on a transposed view is ~3× slower here
+        return np.swapaxes(Zt, 1, 2).copy() @ Zt
+    P = np.empty((n, p + r, p + r))
+    P[:, :p, :p] = A
+    P[:, :p, p:] = B
+    P[:, p:, :p] = np.swapaxes(B, 1, 2)
+    P[:, p:, p:] = 0.0
+    P[:, p + np.arange(r), p + np.arange(r)] = _BORDER
+    try:
+        L = np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        return None
+    Z = L[:, p:, :p].copy()
+    return Z @ np.swapaxes(Z, 1, 2).copy()
+
+
+def _rigid_blocks_dependent(blocks, n_rigid: int) -> np.ndarray:
+    """True per grasp where the rigid rows of the grasp's Jacobian are linearly dependent.
+
+    The rank test of graspin.stiffness._constraints: singular values above RANK_TOL times
+    the largest (at least 1). ``blocks`` are the rigid rows of the groups (fingers), arrays
+    (m, b, r, p) of b groups of equal shape each; they act on disjoint joints, so the
+    singular values of the whole are those of the blocks A. A cheap certificate settles most
+    grasps, σ_min(A)² ≥ 1/trace((AAᵗ)⁻¹) and σ_max(A)² ≤ trace(AAᵗ): far above the
+    tolerance they are independent; the rest get the SVD.
+    """
+    m = blocks[0].shape[0]
+    lower, upper = np.full(m, np.inf), np.zeros(m)
+    certified = True
+    for A in blocks:
+        b, r, p = A.shape[1:]
+        if r > p:
+            certified = False
+            break
+        flat = A.reshape(m * b, r, p)
+        gram = flat @ np.swapaxes(flat, 1, 2).copy()  # contiguous operands: BLAS matmul
+        inverse = _bordered_gram(gram, np.broadcast_to(np.eye(r), (m * b, r, r)))
+        if inverse is None:
+            certified = False
+            break
+        lower = np.minimum(lower, (1.0 / np.trace(inverse, axis1=1, axis2=2)).reshape(m, b)
+                           .min(axis=1))
+        upper = np.maximum(upper, np.trace(gram, axis1=1, axis2=2).reshape(m, b).max(axis=1))
+    todo = np.ones(m, dtype=bool)
+    if certified:
+        tol = RANK_TOL * np.maximum(np.sqrt(upper), 1.0)
+        todo = ~(lower > (1e3 * tol) ** 2)  # a factor 1e3 of margin for rounding
+    dependent = np.zeros(m, dtype=bool)
+    if todo.any():
+        dependent[todo] = _svd_dependent([A[todo] for A in blocks], n_rigid)
+    return dependent
+
+
+def _svd_dependent(blocks, n_rigid: int) -> np.ndarray:
+    """The rank test of graspin.stiffness._constraints on blocks (m, b, r, p) of rigid rows."""
+    m = blocks[0].shape[0]
+    s = np.concatenate(
+        [np.linalg.svd(A, compute_uv=False).reshape(m, -1) for A in blocks], axis=1
+    )
+    tol = RANK_TOL * np.maximum(s.max(axis=1, initial=0.0), 1.0)
+    return (s > tol[:, None]).sum(axis=1) < n_rigid
 
 
 def _check_balance(G, forces, wrenches, arms, balance_tol):

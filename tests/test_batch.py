@@ -343,8 +343,8 @@ def test_cli_batch_subcommand_writes_the_same_results(tmp_path, capsys):
         np.testing.assert_array_equal(data["n_free"], ref.n_free)
 
 
-@pytest.mark.parametrize("n", [3, 20])  # LAPACK below 16 grasps, column steps from 16 on
-@pytest.mark.parametrize("p", [3, 8])
+@pytest.mark.parametrize("n", [3, 20])
+@pytest.mark.parametrize("p", [3, 8])  # column steps up to 6 pivots, LAPACK above
 def test_schur_products_by_both_factorisations(n, p):
     from graspin.batch import _bordered_gram
 
@@ -360,7 +360,7 @@ def test_schur_products_by_both_factorisations(n, p):
 
 @pytest.mark.parametrize("name", ["mixed", "soft finger"])
 def test_a_batch_of_twenty_equals_single_grasps(name):
-    # 20 grasps: the per-finger factorisations take the column-step path (stacks ≥ 16)
+    # 20 grasps, mixed models (the general path) and soft fingers (the stacked fingers)
     models = ALLEGRO_MODELS[name]
     qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 20, seed=43)
     ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
@@ -390,3 +390,26 @@ def test_run_batch_file_takes_points_normals_and_forces_from_npz(tmp_path):
     with np.load(out) as data:
         assert_close(data["K"][0], spec.stiffness().K)  # the file's own grasp, with forces
         assert data["is_stable"][0] == spec.stiffness().is_stable
+
+
+def test_rigid_rows_the_certificate_cannot_settle_get_the_rank_test(monkeypatch):
+    # With a huge rank tolerance the cheap certificate (σ_min² ≥ λ_min(Kq)/trace(S⁻¹)) fails
+    # for every grasp, so each goes through the SVD rank test; the rows are independent at
+    # that tolerance too, and the results must not change.
+    import graspin.batch
+
+    calls = []
+    svd = graspin.batch._svd_dependent
+    monkeypatch.setattr(graspin.batch, "RANK_TOL", 1e-4)
+    monkeypatch.setattr(graspin.batch, "_svd_dependent",
+                        lambda *a: calls.append(a[0][0].shape[0]) or svd(*a))
+    models = ALLEGRO_MODELS["rigid point"]
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 5, seed=47)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        out = ev.batch(qs, points, normals, forces, analyse=False)  # the verdicts use RANK_TOL
+    assert calls == [5]
+    for g, ref in enumerate(reference(grasps, forces)):
+        assert_close(out.K[g], ref.K)
+        assert_close(out.K_structural[g], ref.K_structural)
