@@ -674,7 +674,7 @@ class StiffnessEvaluator:
             GTfull[:, :, :3, 3:] = RrT
             GTfull[:, :, 3:, 3:] = RT
             GT = GTfull[:, :, pl.indices]
-        G = np.swapaxes(GT.reshape(n, k * s, 6), 1, 2)
+        G = np.swapaxes(GT.reshape(n, k * s, 6), 1, 2).copy()  # contiguous for matmul
 
         loaded = None
         if forces is not None:
@@ -750,23 +750,24 @@ class StiffnessEvaluator:
         F = skew_stack(f)
         JaT = np.swapaxes(Ja, 2, 3).copy()  # (m, k, p, 3)
         X = JaT @ (F @ Jl)  # J_aᵗ [f]× J_l  (m, k, p, p)
-        XT = np.swapaxes(X, 2, 3)
-        # T[a, b] = f·∂J_l[:, a]/∂q_b + m·∂J_a[:, a]/∂q_b from the Lie-bracket Hessians;
-        # L_qx = L_xqᵗ with L_pq = [f]× J_a, L_θq = ([r]×[f]× + ½[m]×) J_a
+        # L_qq = ½(T + Tᵗ) + X + Xᵗ with T[a, b] = f·∂J_l[:, a]/∂q_b + m·∂J_a[:, a]/∂q_b
+        # from the Lie-bracket Hessians (see _loaded): T = −(X + Y)ᵗ on and below the
+        # diagonal, −X above it, Y = J_aᵗ [m]× J_a antisymmetric. Entry by entry this
+        # is L_qq = X + ½Y on and below the diagonal, mirrored above.
+        # L_qx = L_xqᵗ with L_pq = [f]× J_a, L_θq = ([r]×[f]× + ½[m]×) J_a.
         if mo is None:
-            T = np.where(pl.lower, -XT, -X)
+            Z = X
             Ft = np.concatenate([-F, F @ Rr], axis=3)  # (m, k, 3, 6)
         else:
             Mo = skew_stack(mo)
-            Y = JaT @ (Mo @ Ja)  # J_aᵗ [m]× J_a
-            T = np.where(pl.lower, -(XT + np.swapaxes(Y, 2, 3)), -X)
+            Z = X + 0.5 * (JaT @ (Mo @ Ja))
             Ft = np.concatenate([-F, F @ Rr - 0.5 * Mo], axis=3)
-        M = pl.Kq + (0.5 * (T + np.swapaxes(T, 2, 3)) + X + XT)  # Kq + L_qq, symmetric
+        M = pl.Kq + np.where(pl.lower, Z, np.swapaxes(Z, 2, 3))  # Kq + L_qq, symmetric
         L_qx = JaT @ Ft  # (m, k, p, 6)
         # L_xx: the object side, summed over the contacts
-        fr = np.einsum("nka,nka->n", f, arms)
-        outer = np.einsum("nka,nkb->nab", f, arms)  # Σ f rᵗ
-        moment = np.cross(arms, f).sum(axis=1)
+        fr = (f * arms).sum(axis=(1, 2))
+        outer = np.swapaxes(f, 1, 2).copy() @ arms  # Σ f rᵗ (m, 3, 3)
+        moment = (Rr @ f[..., None]).sum(axis=1)[..., 0]  # Σ r × f
         if mo is not None:
             moment = moment + mo.sum(axis=1)
         L_xx = np.zeros((m, 6, 6))
@@ -1207,42 +1208,47 @@ def _cholesky_panel(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
     """Zᵗ = L⁻¹ B (n, p, r) for A = L Lᵗ (n, p, p), by column steps; None if A is not PD.
 
     Row j of the work array is column j of the panel [A; Bᵗ] of the bordered factorisation
-    (see :func:`_bordered_gram`), so every step works on contiguous rows.
+    (see :func:`_bordered_gram`). The stack axis is moved last, so that every step is a few
+    NumPy operations on rows of n contiguous numbers (with the stack first, each operation
+    would loop over n short rows: 1.5–2× slower here).
     """
     p = A.shape[1]
-    W = np.concatenate([A, B], axis=2)
+    V = np.empty((p, p + B.shape[2], A.shape[0]))
+    V[:, :p] = np.moveaxis(A, 0, -1)
+    V[:, p:] = np.moveaxis(B, 0, -1)
     for j in range(p):
         if j:
-            W[:, j, j:] -= np.einsum("ni,nij->nj", W[:, :j, j], W[:, :j, j:])
-        pivot = W[:, j, j]
+            V[j, j:] -= np.einsum("in,ijn->jn", V[:j, j], V[:j, j:])
+        pivot = V[j, j]
         if not (pivot > 0).all():  # also catches NaN
             return None
-        W[:, j, j:] /= np.sqrt(pivot)[:, None]
-    return W[:, :, p:].copy()
+        V[j, j:] /= np.sqrt(pivot)
+    return np.ascontiguousarray(np.moveaxis(V[:, p:], -1, 0))
 
 
 def _quasidefinite_schur(W: np.ndarray, p: int) -> np.ndarray | None:
     """−Bᵗ Q⁻¹ B for W = [Q B] (n, t, t + r), Q = [[M, Jᵗ], [J, −C]]; None if not quasi-definite.
 
     M is p × p; Q is quasi-definite when M and S = C + J M⁻¹ Jᵗ are positive definite.
-    W is overwritten. A Cholesky factorisation with signs, Q = L Σ Lᵗ, Σ = diag(+1 (p), −1 (t − p)),
+    A Cholesky factorisation with signs, Q = L Σ Lᵗ, Σ = diag(+1 (p), −1 (t − p)),
     by column steps as in :func:`_cholesky_panel` (no pivoting: the signs are known). Its
     first p pivots are those of M's Cholesky factor and the others those of S's, so this is
     the two positive-definite Schur stages (joints, then contact multipliers) in one pass;
     the wanted block is −Zᵗ Σ Z for Z the border's rows of L Σ.
     """
     t = W.shape[1]
+    V = np.ascontiguousarray(np.moveaxis(W, 0, -1))  # (t, t + r, n): the stack axis last
     sign = np.ones(t)
     sign[p:] = -1.0
     for j in range(t):
         if j:
-            W[:, j, j:] -= np.einsum("ni,nij->nj", W[:, :j, j] * sign[:j], W[:, :j, j:])
-        pivot = W[:, j, j] * sign[j]
+            V[j, j:] -= np.einsum("in,ijn->jn", V[:j, j] * sign[:j, None], V[:j, j:])
+        pivot = V[j, j] * sign[j]
         if not (pivot > 0).all():  # also catches NaN
             return None
-        W[:, j, j:] /= np.sqrt(pivot)[:, None]
-    Zt = W[:, :, t:].copy()
-    return np.swapaxes(Zt * -sign[:, None], 1, 2).copy() @ Zt
+        V[j, j:] /= np.sqrt(pivot)
+    Zt = V[:, t:]  # (t, r, n)
+    return np.einsum("ian,ibn->nab", Zt * -sign[:, None, None], Zt)
 
 
 def _bordered_gram(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
