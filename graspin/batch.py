@@ -789,10 +789,31 @@ class StiffnessEvaluator:
             Q[:, :, p:, t:] = -GT
             return Q.reshape(m * k, t, t + 6)
 
-        part = _quasidefinite_schur(bordered_kkt(), p)
+        # the same, laid out with the stack axes last for the elimination; the joints first
+        # (q_first) or the contact multipliers first
+        def stacked_kkt(q_first):
+            V = np.empty((t, t + 6, m, k))
+            last = (2, 3), (0, 1)
+            q, c = (slice(0, p), slice(p, t)) if q_first else (slice(s, t), slice(0, s))
+            V[q, q] = np.moveaxis(M, *last)
+            V[q, c] = np.moveaxis(JcT, *last)
+            V[q, t:] = np.moveaxis(L_qx, *last)
+            V[c, q] = np.moveaxis(Jc, *last)
+            V[c, c] = np.moveaxis(-pl.C, (1, 2), (0, 1))[..., None, :]
+            V[c, t:] = -np.moveaxis(GT, *last)
+            return V.reshape(t, t + 6, m * k)
+
+        sign = np.ones(t)
+        sign[p:] = -1.0
+        part = _quasidefinite_schur(stacked_kkt(True), sign)
+        if part is None and not pl.rigid:
+            # Kq + L_qq indefinite (soft servos, large forces) but held by stiff contact
+            # springs: eliminating the multipliers first, −C and then M + Jᵗ C⁻¹ J, is
+            # quasi-definite again
+            part = _quasidefinite_schur(stacked_kkt(False), sign[::-1].copy())
         if part is None:
-            # Kq + L_qq indefinite (soft servos, large forces): pivoted LU of each finger's
-            # KKT matrix (they are block diagonal over the fingers), as graspin.stiffness
+            # otherwise a pivoted LU of each finger's KKT matrix (they are block diagonal
+            # over the fingers), as graspin.stiffness does
             Q = bordered_kkt()
             right = Q[:, :, t:]
             try:
@@ -1190,16 +1211,16 @@ def finite_repr(a) -> str:
 
 def _frames_from_normals(normals: np.ndarray, tangents) -> np.ndarray:
     """Contact frames [l m n] (n, k, 3, 3) as graspin.spatial.frame_from_normal builds them."""
-    n = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    n = normals / np.sqrt(np.einsum("nki,nki->nk", normals, normals))[..., None]
     t = _EYE3[np.argmin(np.abs(n), axis=-1)]
     for i, tangent in enumerate(tangents):
         if tangent is not None:
             t[:, i] = tangent
-    l_axis = t - np.sum(t * n, axis=-1, keepdims=True) * n
-    l_axis = l_axis / np.linalg.norm(l_axis, axis=-1, keepdims=True)
+    l_axis = t - np.einsum("nki,nki->nk", t, n)[..., None] * n
+    l_axis /= np.sqrt(np.einsum("nki,nki->nk", l_axis, l_axis))[..., None]
     R = np.empty(n.shape + (3,))
     R[..., 0] = l_axis
-    R[..., 1] = (skew_stack(n) @ l_axis[..., None])[..., 0]  # m = n × l
+    R[..., 1] = np.cross(n, l_axis)  # m = n × l
     R[..., 2] = n
     return R
 
@@ -1226,20 +1247,19 @@ def _cholesky_panel(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
     return np.ascontiguousarray(np.moveaxis(V[:, p:], -1, 0))
 
 
-def _quasidefinite_schur(W: np.ndarray, p: int) -> np.ndarray | None:
-    """−Bᵗ Q⁻¹ B for W = [Q B] (n, t, t + r), Q = [[M, Jᵗ], [J, −C]]; None if not quasi-definite.
+def _quasidefinite_schur(V: np.ndarray, sign: np.ndarray) -> np.ndarray | None:
+    """−Bᵗ Q⁻¹ B (n, r, r) for [Q B] = V (t, t + r, n), Q symmetric quasi-definite.
 
-    M is p × p; Q is quasi-definite when M and S = C + J M⁻¹ Jᵗ are positive definite.
-    A Cholesky factorisation with signs, Q = L Σ Lᵗ, Σ = diag(+1 (p), −1 (t − p)),
-    by column steps as in :func:`_cholesky_panel` (no pivoting: the signs are known). Its
-    first p pivots are those of M's Cholesky factor and the others those of S's, so this is
-    the two positive-definite Schur stages (joints, then contact multipliers) in one pass;
-    the wanted block is −Zᵗ Σ Z for Z the border's rows of L Σ.
+    Q is a KKT matrix [[M, Jᵗ], [J, −C]] (or its multipliers first), ``sign`` (t,) the signs
+    its pivots must have: +1 for the joints, −1 for the contact multipliers. None where a
+    pivot has the wrong sign. The stack axis is last (see :func:`_cholesky_panel`); V is
+    overwritten. A Cholesky factorisation with signs, Q = L Σ Lᵗ, Σ = diag(sign), by column
+    steps as in :func:`_cholesky_panel` (no pivoting: the signs are known). With the joints
+    first, its pivots are those of the Cholesky factors of M and then of S = C + J M⁻¹ Jᵗ,
+    so this is the two positive-definite Schur stages (joints, then contact multipliers) in
+    one pass; the wanted block is −Zᵗ Σ Z for Z the border's rows of L Σ.
     """
-    t = W.shape[1]
-    V = np.ascontiguousarray(np.moveaxis(W, 0, -1))  # (t, t + r, n): the stack axis last
-    sign = np.ones(t)
-    sign[p:] = -1.0
+    t = V.shape[0]
     for j in range(t):
         if j:
             V[j, j:] -= np.einsum("in,ijn->jn", V[:j, j] * sign[:j, None], V[:j, j:])

@@ -296,13 +296,26 @@ def test_run_batch_file_writes_stiffness_of_every_configuration(tmp_path):
         run_batch_file(default_grasp_path(), npz, out)
 
 
-def test_soft_servos_with_indefinite_finger_terms_still_match():
+@pytest.mark.parametrize("stiffness", [2e3, None])
+def test_soft_servos_with_indefinite_finger_terms_still_match(stiffness, monkeypatch):
     # Soft servos (0.05 N·m/rad) and 2 N squeezes: Kq + L_qq is indefinite, so the batch
-    # cannot use its Cholesky stages and must fall back to a pivoted LU of the KKT matrix.
+    # cannot eliminate the joints first. Stiff contact springs: it eliminates the contact
+    # multipliers first; rigid contacts: it falls back to a pivoted LU of the KKT matrices.
+    import graspin.batch
+
+    orders = []
+    schur = graspin.batch._quasidefinite_schur
+
+    def recording(V, sign):
+        result = schur(V, sign)
+        orders.append((int(sign[0]), result is not None))
+        return result
+
+    monkeypatch.setattr(graspin.batch, "_quasidefinite_schur", recording)
     q = np.tile([0.2, 0.6, -1.3], 3)
     rng = np.random.default_rng(41)
     qs = q + 0.03 * rng.uniform(-1, 1, (4, TRIFINGER.nq))
-    model = PointContact(0.8, stiffness=2e3)
+    model = PointContact(0.8, stiffness=stiffness)
     points, normals, forces, refs = [], [], [], []
     for qi in qs:
         p = tip_points(TRIFINGER, qi)
@@ -321,6 +334,7 @@ def test_soft_servos_with_indefinite_finger_terms_still_match():
     ev = StiffnessEvaluator(TRIFINGER, contacts, joint_stiffness=0.05)
     out = ev.batch(qs, np.array(points), np.array(normals), np.array(forces))
     check_batch(out, refs)
+    assert orders == ([(1, False), (-1, True)] if stiffness else [(1, False)])
     assert_close(ev.stiffness(qs[0], points[0], normals[0], forces[0]), refs[0].K)
 
 
