@@ -12,8 +12,12 @@ outward normals and contact forces. Per grasp it runs **one** Pinocchio call,
   for b > a, so their contraction with the forces is a pair of triangular masks of
   Σ J_ωᵗ[f]×J_v and Σ J_ωᵗ[m]×J_ω (checked against Pinocchio in tests/test_batch.py);
 - the Schur complement K = L_xx − [L_xq Axᵗ] KKT⁻¹ [L_qx; Ax] of :mod:`graspin.stiffness`
-  is taken in two positive-definite stages, each by one stacked Cholesky factorisation of a
-  bordered matrix (see :func:`_bordered_gram`).
+  is taken in two positive-definite stages (joints, then contact multipliers) by stacked
+  Cholesky factorisations of bordered matrices (see :func:`_bordered_gram`);
+- when every finger carries one contact of the same shape (:class:`_StackPlan`), the KKT
+  matrix is block diagonal over the fingers: each finger is one small matrix of a stack of
+  n·k, its geometric terms are formed on its own joints only and both Schur stages are one
+  signed Cholesky pass (:func:`_quasidefinite_schur`).
 
 The results equal :meth:`graspin.grasp.Grasp.stiffness` (tests: to 1e-12 relative). Grasps the
 fast path cannot take exactly (rigid contacts with dependent rows, finger-side terms that are
