@@ -727,8 +727,9 @@ class StiffnessEvaluator:
         W = (np.swapaxes(Zt, 1, 2).copy() @ Zt).reshape(-1, k, 6, 6).sum(axis=1)
         if W.shape[0] != fast.size:  # certified on all, some dependent: drop them
             W = W[fast]
-        K_s[fast] = W
-        K[fast] = W
+        every = slice(None) if fast.size == n else fast  # a slice is cheaper than an index
+        K_s[every] = W
+        K[every] = W
         if loaded is None:
             return G, K_s, K, slow, loaded
 
@@ -826,7 +827,7 @@ class StiffnessEvaluator:
                 slow[target] = True
                 return G, K_s, K, slow, loaded
             part = -(np.swapaxes(right, 1, 2).copy() @ solved)  # [L_xq, Axᵗ] = rightᵗ
-        K[target] = L_xx + part.reshape(m, k, 6, 6).sum(axis=1)
+        K[slice(None) if m == n else target] = L_xx + part.reshape(m, k, 6, 6).sum(axis=1)
         return G, K_s, K, slow, loaded
 
     def _rigid_rows_dependent(self, J):
@@ -1362,11 +1363,13 @@ def _check_balance(G, forces, wrenches, arms, balance_tol):
     """The balance check of Grasp.contact_forces, on the stack."""
     w_ext = np.zeros((forces.shape[0], 6)) if wrenches is None else wrenches
     residual = (G @ forces[:, :, None])[..., 0] + w_ext
-    size = np.maximum(np.linalg.norm(arms, axis=2).max(axis=1), 1e-3)
+    # plain NumPy reductions: np.linalg.norm's wrapper costs more than the arithmetic here
+    size = np.maximum(np.sqrt(np.einsum("nki,nki->nk", arms, arms).max(axis=1)), 1e-3)
     scale_f = np.abs(forces).sum(axis=1) + np.abs(w_ext[:, :3]).sum(axis=1)
     scale_m = scale_f * size + np.abs(w_ext[:, 3:]).sum(axis=1)
-    bad = (np.linalg.norm(residual[:, :3], axis=1) > balance_tol * np.maximum(scale_f, 1e-300)) | (
-        np.linalg.norm(residual[:, 3:], axis=1) > balance_tol * np.maximum(scale_m, 1e-300)
+    square = (residual * residual).reshape(-1, 2, 3).sum(axis=2)  # |force|², |moment|²
+    bad = (np.sqrt(square[:, 0]) > balance_tol * np.maximum(scale_f, 1e-300)) | (
+        np.sqrt(square[:, 1]) > balance_tol * np.maximum(scale_m, 1e-300)
     )
     if bad.any():
         g = int(np.flatnonzero(bad)[0])
