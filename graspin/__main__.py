@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from graspin.batch import DEFAULT_CHUNK_SIZE
 from graspin.exceptions import GraspinError, GraspinWarning
 
 logger = logging.getLogger("graspin.cli")
@@ -493,7 +494,9 @@ def _batch_arguments(parser: argparse.ArgumentParser) -> None:
         help="K, K_structural, eigenvalues, n_rigid, n_free, is_stable, q",
     )
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
-    parser.add_argument("--chunk-size", type=int, default=2048, help="grasps per chunk")
+    parser.add_argument(
+        "--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, help="grasps per chunk"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
