@@ -57,3 +57,34 @@ class Claims:
         self.results[text] = bool(holds)
         print(f"  [{'holds' if holds else 'DOES NOT HOLD'}] {text}")
         return bool(holds)
+
+
+def two_fingers(w, rf, ka, kb, kc, model):
+    """The seed's two planar fingers squeezing a rectangle of width ``w`` [m] (tips on x = ∓w/2).
+
+    Joint springs k_a, k_b [N/m] and k_c [N·m/rad] on both fingers, fingertip ``model``, O at
+    the rectangle's centre.
+    """
+    from graspin.builders import planar_two_finger_urdf
+    from graspin.contact import Contact
+    from graspin.grasp import Grasp
+    from graspin.hand import Hand
+
+    hand = Hand.from_xml(planar_two_finger_urdf(w, rf))
+    contacts = [
+        Contact(f"{side}_tip", [sign * w / 2, 0, 0], [sign, 0, 0], model)
+        for side, sign in (("left", -1.0), ("right", 1.0))
+    ]
+    return Grasp(
+        hand, hand.neutral(), contacts, joint_stiffness=[ka, kb, kc] * 2, object_origin=[0, 0, 0]
+    )
+
+
+def squeeze(grasp, f: float):
+    """Every contact presses with f [N] along its normal (pressing: negative n component)."""
+    import numpy as np
+
+    forces = np.zeros(grasp.nc)
+    for s in grasp.slices:
+        forces[s.start + 2] = -f
+    return forces

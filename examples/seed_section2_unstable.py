@@ -29,14 +29,10 @@ Run: python examples/seed_section2_unstable.py [--out DIR]
 from __future__ import annotations
 
 import numpy as np
-from _common import Claims, parse_args, pyplot, save
+from _common import Claims, parse_args, pyplot, save, squeeze, two_fingers
 from scipy.optimize import brentq
 
-from graspin.builders import planar_two_finger_urdf
-from graspin.contact import Contact
 from graspin.contact_models import PointContact, RollingContact, SoftCurvedContact
-from graspin.grasp import Grasp
-from graspin.hand import Hand
 from graspin.quasistatic import QuasiStaticSolver
 from graspin.soft_pad import SoftPad
 
@@ -54,26 +50,6 @@ COIN_SPRINGS = {"ka": 1000.0, "kb": 1000.0, "kc": 1.0}
 COIN_SQUEEZES = np.linspace(0.0, 40.0, 21)
 #: the seed's rubber (E = 250 N/cm², ν = 1/2), a 6 mm square pad 2 mm thick
 PAD = SoftPad(young_modulus=2.5e6, thickness=0.002, width=0.006, mu=MU)
-
-
-def two_fingers(w, rf, ka, kb, kc, model) -> Grasp:
-    """Two planar fingers squeezing a rectangle of width ``w`` [m], tips on x = ∓w/2."""
-    hand = Hand.from_xml(planar_two_finger_urdf(w, rf))
-    contacts = [
-        Contact(f"{side}_tip", [sign * w / 2, 0, 0], [sign, 0, 0], model)
-        for side, sign in (("left", -1.0), ("right", 1.0))
-    ]
-    return Grasp(
-        hand, hand.neutral(), contacts, joint_stiffness=[ka, kb, kc] * 2, object_origin=[0, 0, 0]
-    )
-
-
-def squeeze(grasp: Grasp, f: float) -> np.ndarray:
-    """Both fingers press with f [N] along their normals (pressing: negative n component)."""
-    forces = np.zeros(grasp.nc)
-    for s in grasp.slices:
-        forces[s.start + 2] = -f
-    return forces
 
 
 def k1(rf, kb, kc, f):

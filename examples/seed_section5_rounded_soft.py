@@ -33,14 +33,10 @@ Run: python examples/seed_section5_rounded_soft.py [--out DIR]
 from __future__ import annotations
 
 import numpy as np
-from _common import Claims, parse_args, pyplot, save
+from _common import Claims, parse_args, pyplot, save, squeeze, two_fingers
 from seed_section5_pointed import IN_PLANE, LABELS, alpha_beta, graspin_and_fd
 
-from graspin.builders import planar_two_finger_urdf
-from graspin.contact import Contact
 from graspin.contact_models import PlanarContact, PointContact, RollingContact
-from graspin.grasp import Grasp
-from graspin.hand import Hand
 
 MU = 0.5
 #: (name, w [m], r_f [m], k_a [N/m], k_b [N/m], k_c [N·m/rad], f [N]) for the rounded tips
@@ -57,26 +53,6 @@ SOFT = [
     ("stiff pivots", 0.05, 0.03, 800.0, 50.0, 2.0e4, 8.0),
 ]
 AREA_B = np.geomspace(1e-12, 1e-1, 23)  # the seed's B = A/12 [m²]
-
-
-def two_fingers(w, rf, ka, kb, kc, model) -> Grasp:
-    """The seed's two planar fingers on the faces x = ∓w/2 with fingertip ``model``."""
-    hand = Hand.from_xml(planar_two_finger_urdf(w, rf))
-    contacts = [
-        Contact(f"{side}_tip", [sign * w / 2, 0, 0], [sign, 0, 0], model)
-        for side, sign in (("left", -1.0), ("right", 1.0))
-    ]
-    return Grasp(
-        hand, hand.neutral(), contacts, joint_stiffness=[ka, kb, kc] * 2, object_origin=[0, 0, 0]
-    )
-
-
-def squeeze(grasp: Grasp, f: float) -> np.ndarray:
-    """Both fingers press with f [N] (pressing: negative n component), nothing else."""
-    forces = np.zeros(grasp.nc)
-    for s in grasp.slices:
-        forces[s.start + 2] = -f
-    return forces
 
 
 def pad(kp: float, B: float | None):
