@@ -361,7 +361,7 @@ def active_slip(
     Raises:
         InfeasibleError: not even the load W₀ (s = 0) can be held.
     """
-    from graspin.internal_forces import build_internal_force_qp, select_internal_forces
+    from graspin.internal_forces import select_internal_forces
     from graspin.qp import solve_qp
 
     d = finite_array("direction", direction, (6,))
@@ -376,15 +376,7 @@ def active_slip(
         torque_limits=torque_limits,
         planar=planar,
     )  # raises InfeasibleError when s = 0 already fails
-    problem = build_internal_force_qp(
-        grasp,
-        external_wrench,
-        min_normal=min_normal,
-        facets=facets,
-        friction_scale=friction_scale,
-        torque_limits=torque_limits,
-        planar=planar,
-    )
+    problem = base.problem  # the same limits, extended below by the load's scale s
     nc = grasp.nc
     G = np.asarray(grasp.G)
     w0 = problem.external_wrench
