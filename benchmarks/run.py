@@ -6,8 +6,8 @@ For the Allegro hand (4 contacts), trifinger_edu (3) and the seed's planar two-f
 the median time per evaluation, all measured in this one run, of
 
   (a)  the full stiffness (kinematics, structural and geometric terms) from a configuration:
-       a1 the user path ``Grasp(hand, q, contacts, ...).stiffness(forces)`` (with the
-       analysis: rigid/free motions, eigen-directions, critical load);
+       a1 the user path ``Grasp(hand, q, contacts, ...).stiffness(forces)`` (building the
+       Grasp: a Pinocchio model with contact frames; the analyses of the result are lazy);
        a2 the re-evaluation method ``StiffnessEvaluator.stiffness(q, points, normals, forces)``
        (K only); a3 batched, per grasp, ``StiffnessEvaluator.batch`` over N grasps with
        different configurations, contacts and forces (K only, and with the analysis);
@@ -16,8 +16,11 @@ the median time per evaluation, all measured in this one run, of
   (d)  the nonlinear alternative: central differences of ``QuasiStaticSolver`` (12 solves);
   (e)  the internal-force QP (``select_internal_forces``, proxsuite), cold and warm-started.
 
-Timings are medians over repeats of ``timeit``; ratios are taken within this run. The machine
-is shared, so absolute numbers move with its load (printed); the ratios move much less.
+Each row is timed in rounds that alternate with the floor (c): a round times the floor, then
+the row, each the fastest of 3 ``timeit`` runs; a row's time is the median over its rounds and
+its ratio to the floor the median of the rounds' ratios. The machine is shared and its speed
+drifts within a run, so absolute numbers move with its load (printed); the paired ratios move
+much less.
 """
 
 from __future__ import annotations
@@ -122,25 +125,35 @@ def perturbed_grasps(grasp, forces, n, seed=0, spread=0.05):
 
 
 # -- timing -------------------------------------------------------------------------------------
-BEST: dict[str, float] = {}  # fastest repeat of each row, per hand (filled by per_call)
+def per_call(fn, repeat, number) -> float:
+    """Fastest seconds per call over ``repeat`` runs of ``number`` calls."""
+    return min(timeit.repeat(fn, number=number, repeat=repeat)) / number
 
 
-def per_call(fn, repeat, number, key=None) -> float:
-    """Median seconds per call over ``repeat`` runs of ``number`` calls.
+def paired(fn, floor, number, floor_number, rounds, per=1):
+    """Time ``fn`` against the floor, round by round.
 
-    The fastest run is kept in BEST[key]: on a loaded machine it shows the code's own cost
-    better than the median does.
+    Each round times the floor, then ``fn`` (fastest of 3 runs each), so that both see the
+    same load; the machine is shared and its speed drifts by 2× within a run.
+
+    Returns:
+        (median seconds per evaluation, median of the rounds' ratios to the floor, the
+        smallest ratio).
     """
-    times = timeit.repeat(fn, number=number, repeat=repeat)
-    if key is not None:
-        BEST[key] = min(times) / number
-    return statistics.median(times) / number
+    times, ratios = [], []
+    for _ in range(rounds):
+        t_floor = per_call(floor, 3, floor_number)
+        t = per_call(fn, 3, number) / per
+        times.append(t)
+        ratios.append(t / t_floor)
+    return statistics.median(times), statistics.median(ratios), min(ratios)
 
 
 def bench_hand(name, quick, batch_n):
     grasp, forces = HANDS[name]()
     hand, k = grasp.hand, len(grasp.contacts)
     repeat, scale = (5, 0.2) if quick else (7, 0.5)
+    rounds = 5 if quick else 9
 
     def n(count):
         return max(1, int(count * scale))
@@ -190,38 +203,39 @@ def bench_hand(name, quick, batch_n):
     def finite_differences():
         solver.wrench_jacobian(directions)
 
-    rows = {}
+    rows, ratios, best = {}, {}, {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
-        def timed(key, fn, number, per=1):
-            rows[key] = per_call(fn, repeat, number, key) / per
-
-        timed("c_floor", floor, n(20000))
-        timed("a1_user_full", user_full, n(100))
-        timed("a2_eval_full", eval_full, n(1000))
-        timed("a3_batch_full", batch(True, False), 1, batch_n)
-        timed("a3_batch_full_analysed", batch(True, True), 1, batch_n)
-        timed("b1_user_structural", user_structural, n(100))
-        timed("b2_eval_structural", eval_structural, n(1000))
-        timed("b3_batch_structural", batch(False, False), 1, batch_n)
-        rows["d_quasistatic_fd"] = per_call(finite_differences, max(3, repeat // 3), 1, "d")
+        fn_floor = n(5000)
+        rows["c_floor"] = statistics.median(per_call(floor, 3, fn_floor) for _ in range(rounds))
+        for key, fn, number, per in (
+            ("a1_user_full", user_full, n(20), 1),
+            ("a2_eval_full", eval_full, n(1000), 1),
+            ("a3_batch_full", batch(True, False), 1, batch_n),
+            ("a3_batch_full_analysed", batch(True, True), 1, batch_n),
+            ("b1_user_structural", user_structural, n(20), 1),
+            ("b2_eval_structural", eval_structural, n(1000), 1),
+            ("b3_batch_structural", batch(False, False), 1, batch_n),
+        ):
+            rows[key], ratios[key], best[key] = paired(fn, floor, number, fn_floor,
+                                                       rounds if per > 1 or number > 50 else 3,
+                                                       per)
+        rows["d_quasistatic_fd"] = per_call(finite_differences, max(3, repeat // 3), 1)
         rows.update(qp_rows(grasp, repeat, n))
         # a second floor measurement, to see how much the load moved during the run
-        timed("c_floor_again", floor, n(20000))
-    floor_t = rows["c_floor"]
+        rows["c_floor_again"] = per_call(floor, 3, fn_floor)
     ratios = {
-        "a1/c": rows["a1_user_full"] / floor_t,
-        "a2/c": rows["a2_eval_full"] / floor_t,
-        "a3/c": rows["a3_batch_full"] / floor_t,
-        "a3_analysed/c": rows["a3_batch_full_analysed"] / floor_t,
-        "b2/c": rows["b2_eval_structural"] / floor_t,
-        "b3/c": rows["b3_batch_structural"] / floor_t,
+        "a1/c": ratios["a1_user_full"],
+        "a2/c": ratios["a2_eval_full"],
+        "a3/c": ratios["a3_batch_full"],
+        "a3_analysed/c": ratios["a3_batch_full_analysed"],
+        "b2/c": ratios["b2_eval_structural"],
+        "b3/c": ratios["b3_batch_structural"],
         "d/a1": rows["d_quasistatic_fd"] / rows["a1_user_full"],
         "d/a2": rows["d_quasistatic_fd"] / rows["a2_eval_full"],
+        "a2/c best": best["a2_eval_full"],
+        "a3/c best": best["a3_batch_full"],
     }
-    best = dict(BEST)
-    ratios["a2/c best"] = best["a2_eval_full"] / best["c_floor"]
-    ratios["a3/c best"] = best["a3_batch_full"] / batch_n / best["c_floor"]
     flags = {
         "single_within_12x_floor": ratios["a2/c"] <= TARGET_SINGLE,
         "batch_within_4x_floor": ratios["a3/c"] <= TARGET_BATCH,
@@ -251,7 +265,7 @@ def qp_rows(grasp, repeat, n):
 # -- reporting ----------------------------------------------------------------------------------
 LABELS = {
     "c_floor": "(c) Pinocchio floor: computeJointJacobians + frame Jacobians",
-    "a1_user_full": "(a1) full K, user path: Grasp(...).stiffness(f), with analysis",
+    "a1_user_full": "(a1) full K, user path: Grasp(...).stiffness(f)",
     "a2_eval_full": "(a2) full K, StiffnessEvaluator.stiffness (re-evaluation)",
     "a3_batch_full": "(a3) full K, batched, per grasp",
     "a3_batch_full_analysed": "(a3') full K + eigenvalues/stability, batched, per grasp",
@@ -267,7 +281,8 @@ LABELS = {
 
 def machine():
     versions = {}
-    for package in ("graspin", "numpy", "pin", "proxsuite", "example-robot-data", "scipy"):
+    for package in ("graspin", "numpy", "numba", "pin", "proxsuite", "example-robot-data",
+                    "scipy"):
         try:
             versions[package] = importlib.metadata.version(package)
         except importlib.metadata.PackageNotFoundError:

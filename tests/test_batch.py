@@ -296,22 +296,26 @@ def test_run_batch_file_writes_stiffness_of_every_configuration(tmp_path):
         run_batch_file(default_grasp_path(), npz, out)
 
 
+def exact_calls(monkeypatch):
+    """Record the grasps that StiffnessEvaluator sends to the exact path (Grasp)."""
+    calls = []
+    exact = StiffnessEvaluator._exact
+
+    def recording(self, g, *args, **kwargs):
+        calls.append(g)
+        return exact(self, g, *args, **kwargs)
+
+    monkeypatch.setattr(StiffnessEvaluator, "_exact", recording)
+    return calls
+
+
 @pytest.mark.parametrize("stiffness", [2e3, None])
 def test_soft_servos_with_indefinite_finger_terms_still_match(stiffness, monkeypatch):
-    # Soft servos (0.05 N·m/rad) and 2 N squeezes: Kq + L_qq is indefinite, so the batch
-    # cannot eliminate the joints first. Stiff contact springs: it eliminates the contact
-    # multipliers first; rigid contacts: it falls back to a pivoted LU of the KKT matrices.
-    import graspin.batch
-
-    orders = []
-    schur = graspin.batch._quasidefinite_schur
-
-    def recording(V, sign):
-        result = schur(V, sign)
-        orders.append((int(sign[0]), result is not None))
-        return result
-
-    monkeypatch.setattr(graspin.batch, "_quasidefinite_schur", recording)
+    # Soft servos (0.05 N·m/rad) and 2 N squeezes: Kq + L_qq is indefinite, so the kernel
+    # cannot eliminate the joints by Cholesky; it solves each finger's KKT matrix by LU, and
+    # no grasp needs the exact path. With rigid contacts the fingers buckle about their pinned
+    # tips: unstable, which the batch's verdict must say too.
+    calls = exact_calls(monkeypatch)
     q = np.tile([0.2, 0.6, -1.3], 3)
     rng = np.random.default_rng(41)
     qs = q + 0.03 * rng.uniform(-1, 1, (4, TRIFINGER.nq))
@@ -334,8 +338,10 @@ def test_soft_servos_with_indefinite_finger_terms_still_match(stiffness, monkeyp
     ev = StiffnessEvaluator(TRIFINGER, contacts, joint_stiffness=0.05)
     out = ev.batch(qs, np.array(points), np.array(normals), np.array(forces))
     check_batch(out, refs)
-    assert orders == ([(1, False), (-1, True)] if stiffness else [(1, False)])
     assert_close(ev.stiffness(qs[0], points[0], normals[0], forces[0]), refs[0].K)
+    assert calls == []
+    if stiffness is None:
+        assert not any(ref.is_stable for ref in refs)
 
 
 def test_cli_batch_subcommand_writes_the_same_results(tmp_path, capsys):
@@ -355,21 +361,6 @@ def test_cli_batch_subcommand_writes_the_same_results(tmp_path, capsys):
     with np.load(out) as data:
         assert_close(data["K"], ref.K)
         np.testing.assert_array_equal(data["n_free"], ref.n_free)
-
-
-@pytest.mark.parametrize("n", [3, 20])
-@pytest.mark.parametrize("p", [3, 8])  # column steps up to 6 pivots, LAPACK above
-def test_schur_products_by_both_factorisations(n, p):
-    from graspin.batch import _bordered_gram
-
-    rng = np.random.default_rng(n + p)
-    X = rng.normal(size=(n, p, p))
-    A = X @ np.swapaxes(X, 1, 2) + 0.1 * np.eye(p)
-    B = rng.normal(size=(n, p, 5))
-    expected = np.swapaxes(B, 1, 2) @ np.linalg.solve(A, B)
-    assert_close(_bordered_gram(A, B), expected)
-    A[-1] -= 10.0 * np.abs(A[-1]).max() * np.eye(p)  # one indefinite matrix in the stack
-    assert _bordered_gram(A, B) is None
 
 
 @pytest.mark.parametrize("name", ["mixed", "soft finger"])
@@ -406,24 +397,25 @@ def test_run_batch_file_takes_points_normals_and_forces_from_npz(tmp_path):
         assert data["is_stable"][0] == spec.stiffness().is_stable
 
 
-def test_rigid_rows_the_certificate_cannot_settle_get_the_rank_test(monkeypatch):
-    # With a huge rank tolerance the cheap certificate (σ_min² ≥ λ_min(Kq)/trace(S⁻¹)) fails
-    # for every grasp, so each goes through the SVD rank test; the rows are independent at
-    # that tolerance too, and the results must not change.
-    import graspin.batch
-
-    calls = []
-    svd = graspin.batch._svd_dependent
-    monkeypatch.setattr(graspin.batch, "RANK_TOL", 1e-4)
-    monkeypatch.setattr(graspin.batch, "_svd_dependent",
-                        lambda *a: calls.append(a[0][0].shape[0]) or svd(*a))
-    models = ALLEGRO_MODELS["rigid point"]
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 5, seed=47)
+def test_only_grasps_with_dependent_rigid_rows_take_the_exact_path(monkeypatch):
+    # Rigid point contacts: three independent rows per four-joint finger, certified in the
+    # kernel. Rigid planar contacts: six rows on four joints, dependent, so the exact path
+    # compresses them (and finds the blocked motions). Mixed in one batch, each grasp takes
+    # its own path and the results do not show which.
+    calls = exact_calls(monkeypatch)
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, ALLEGRO_MODELS["rigid point"],
+                                                        5, seed=47)
     ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
-        out = ev.batch(qs, points, normals, forces, analyse=False)  # the verdicts use RANK_TOL
-    assert calls == [5]
-    for g, ref in enumerate(reference(grasps, forces)):
-        assert_close(out.K[g], ref.K)
-        assert_close(out.K_structural[g], ref.K_structural)
+        out = ev.batch(qs, points, normals, forces)
+    check_batch(out, reference(grasps, forces))
+    assert calls == []
+    models = [PlanarContact(0.5)] * 4
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 3, seed=3)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        out = ev.batch(qs, points, normals, forces)
+    assert calls == [0, 1, 2]
+    check_batch(out, reference(grasps, forces))

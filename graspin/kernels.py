@@ -1,0 +1,877 @@
+"""Compiled kernels of the fast stiffness path: each grasp's K from its world joint Jacobian.
+
+:class:`graspin.batch.StiffnessEvaluator` hands these kernels, per grasp, the world joint
+Jacobian Jw (6, nv) that Pinocchio's ``computeJointJacobians`` returns (joint twists at the
+world origin), the contact points and frames, the object origin and the contact forces; they
+return K, K_structural and, when asked, the analysis of :class:`graspin.GraspStiffness`. The
+mathematics is that of :mod:`graspin.stiffness` and :mod:`graspin.geometric`, evaluated from
+the joint Jacobian instead of Pinocchio frames and kinematic Hessians:
+
+- contact i's frame Jacobian on the joints that carry its link, base-aligned axes:
+  J_l = J_v + ω × p_i, J_a = J_ω (the joint twists shifted to the point p_i);
+- the kinematic Hessians of those serial chains are Lie brackets of the columns (see
+  :func:`graspin.batch.serial_chain_hessians`), so the finger-side term contracts to
+  L_qq[a, b] = X[a, b] + ½ Y[a, b] for a ≥ b (joint b carries joint a), mirrored above, with
+  X = Σ J_aᵗ [f]× J_l and Y = Σ J_aᵗ [m]× J_a;
+- K = L_xx − Bᵗ KKT⁻¹ B with KKT = [[Kq + L_qq, Jᵗ], [J, −C]] and B = [L_qx; −Gᵗ], which is
+  block diagonal over the groups of contacts that share joints (fingers): each group is solved
+  alone, by LU with partial pivoting (as LAPACK's ``gesv`` in the exact path);
+- K_structural = Σ_groups G_g S_g⁻¹ G_gᵗ with S_g = C_g + J_g Kq_g⁻¹ J_gᵗ (Cholesky).
+
+Why compiled code: one grasp is a few thousand flops on matrices of size 3–30, where each NumPy
+call costs more than its arithmetic (benchmarks/README.md); numba turns the whole evaluation
+into one call per batch.
+
+A grasp the kernel cannot take exactly gets ``FALLBACK`` in its status and is evaluated by
+:class:`graspin.grasp.Grasp` instead, so results never depend on the path: rigid contacts
+whose rows might be dependent (those block object motions and need the SVD compression of
+:func:`graspin.stiffness._constraints`), or linearised equations that are singular or nearly
+so. The kernels never raise; bad values are reported in the status.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from graspin.stiffness import RANK_TOL
+
+#: Status bits per grasp.
+FALLBACK = 1  # take the exact path (graspin.grasp.Grasp)
+UNBALANCED = 2  # the forces do not balance the object (with the external wrench)
+PULLING = 4  # a contact pulls (f_n < 0 beyond the balance tolerance)
+BAD_FRAME = 8  # a zero normal, or a tangent hint parallel to the normal
+
+# Placement modes: contact points and normals given, or joint placements and the contacts'
+# placements in their joints' frames (contacts riding on their links).
+POINTS_AND_NORMALS = 0
+JOINT_PLACEMENTS = 1
+
+# A pivot of a group's KKT matrix this small relative to its largest entry sends the grasp
+# to the exact path (which decides whether the grasp is singular and says which finger).
+_PIVOT_TOL = 1e-13
+
+_jit = njit(cache=True, nogil=True, error_model="numpy")
+
+
+# -- small dense linear algebra --------------------------------------------------------------
+@_jit
+def _cholesky(A, n):
+    """A[:n, :n] ← its lower Cholesky factor; False when not positive definite."""
+    for j in range(n):
+        s = A[j, j]
+        for p in range(j):
+            s -= A[j, p] * A[j, p]
+        if not s > 0.0:  # also NaN
+            return False
+        d = np.sqrt(s)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for p in range(j):
+                s -= A[i, p] * A[j, p]
+            A[i, j] = s / d
+    return True
+
+
+@_jit
+def _forward(L, n, B, m):
+    """B[:n, :m] ← L⁻¹ B for the lower-triangular L[:n, :n]."""
+    for c in range(m):
+        for i in range(n):
+            s = B[i, c]
+            for p in range(i):
+                s -= L[i, p] * B[p, c]
+            B[i, c] = s / L[i, i]
+
+
+@_jit
+def _lu_solve(A, n, B, m):
+    """B[:n, :m] ← A⁻¹ B by LU with partial pivoting (A destroyed); False if nearly singular."""
+    scale = 0.0
+    for i in range(n):
+        for j in range(n):
+            scale = max(scale, abs(A[i, j]))
+    tol = _PIVOT_TOL * scale
+    for j in range(n):
+        p, best = j, abs(A[j, j])
+        for i in range(j + 1, n):
+            if abs(A[i, j]) > best:
+                p, best = i, abs(A[i, j])
+        if not best > tol:
+            return False
+        if p != j:
+            for c in range(n):
+                A[j, c], A[p, c] = A[p, c], A[j, c]
+            for c in range(m):
+                B[j, c], B[p, c] = B[p, c], B[j, c]
+        for i in range(j + 1, n):
+            f = A[i, j] / A[j, j]
+            if f != 0.0:
+                for c in range(j + 1, n):
+                    A[i, c] -= f * A[j, c]
+                for c in range(m):
+                    B[i, c] -= f * B[j, c]
+    for c in range(m):
+        for i in range(n - 1, -1, -1):
+            s = B[i, c]
+            for p in range(i + 1, n):
+                s -= A[i, p] * B[p, c]
+            B[i, c] = s / A[i, i]
+    return True
+
+
+@_jit
+def _eigenvalues(A, n, out):
+    """out[:n] ← the eigenvalues of the symmetric A[:n, :n], ascending (cyclic Jacobi; A destroyed).
+
+    Jacobi rotations are accurate to rounding relative to ‖A‖, like LAPACK's ``syev``.
+    """
+    for _ in range(60):
+        off, diag = 0.0, 0.0
+        for i in range(n):
+            diag += A[i, i] * A[i, i]
+            for j in range(i + 1, n):
+                off += A[i, j] * A[i, j]
+        if not off > 1e-34 * (diag + off):
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = A[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (A[q, q] - A[p, p]) / (2.0 * apq)
+                if abs(theta) > 1e150:
+                    t = 0.5 / theta
+                else:
+                    t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                    if theta < 0.0:
+                        t = -t
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):
+                    akp, akq = A[k, p], A[k, q]
+                    A[k, p] = c * akp - s * akq
+                    A[k, q] = s * akp + c * akq
+                for k in range(n):
+                    apk, aqk = A[p, k], A[q, k]
+                    A[p, k] = c * apk - s * aqk
+                    A[q, k] = s * apk + c * aqk
+                A[p, q] = 0.0
+                A[q, p] = 0.0
+    for i in range(n):
+        out[i] = A[i, i]
+    for i in range(1, n):  # insertion sort: n ≤ 30
+        v = out[i]
+        j = i - 1
+        while j >= 0 and out[j] > v:
+            out[j + 1] = out[j]
+            j -= 1
+        out[j + 1] = v
+
+
+@_jit
+def _right_singular(U, rows, cols, V, sigma):
+    """One-sided Jacobi SVD of U[:rows, :cols] (destroyed).
+
+    V ← the right singular vectors (columns), sigma ← the singular values (unsorted, matching
+    V's columns). Accurate to rounding relative to each singular value, so ranks agree with
+    LAPACK's SVD.
+    """
+    for i in range(cols):
+        for j in range(cols):
+            V[i, j] = 1.0 if i == j else 0.0
+    for _ in range(60):
+        rotated = False
+        for p in range(cols - 1):
+            for q in range(p + 1, cols):
+                alpha, beta, gamma = 0.0, 0.0, 0.0
+                for i in range(rows):
+                    alpha += U[i, p] * U[i, p]
+                    beta += U[i, q] * U[i, q]
+                    gamma += U[i, p] * U[i, q]
+                if not abs(gamma) > 1e-16 * np.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                if abs(zeta) > 1e150:
+                    t = 0.5 / zeta
+                else:
+                    t = 1.0 / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                    if zeta < 0.0:
+                        t = -t
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(rows):
+                    up, uq = U[i, p], U[i, q]
+                    U[i, p] = c * up - s * uq
+                    U[i, q] = s * up + c * uq
+                for i in range(cols):
+                    vp, vq = V[i, p], V[i, q]
+                    V[i, p] = c * vp - s * vq
+                    V[i, q] = s * vp + c * vq
+        if not rotated:
+            break
+    for j in range(cols):
+        s = 0.0
+        for i in range(rows):
+            s += U[i, j] * U[i, j]
+        sigma[j] = np.sqrt(s)
+
+
+@_jit
+def _null_basis(A, r, p, Q, v):
+    """Q[:p, r:p] ← an orthonormal basis of the null space of A[:r, :p] (rows independent).
+
+    Householder QR of Aᵗ = Q R; A is destroyed (it holds Aᵗ's reduction in its transpose).
+    """
+    for i in range(p):
+        for j in range(p):
+            Q[i, j] = 1.0 if i == j else 0.0
+    for j in range(r):
+        norm = 0.0
+        for i in range(j, p):
+            norm += A[j, i] * A[j, i]
+        norm = np.sqrt(norm)
+        if norm == 0.0:
+            continue
+        alpha = -norm if A[j, j] >= 0.0 else norm
+        vv = 0.0
+        for i in range(j, p):
+            v[i] = A[j, i]
+        v[j] -= alpha
+        for i in range(j, p):
+            vv += v[i] * v[i]
+        if vv == 0.0:
+            continue
+        for row in range(j, r):  # the remaining columns of Aᵗ
+            d = 0.0
+            for i in range(j, p):
+                d += v[i] * A[row, i]
+            d *= 2.0 / vv
+            for i in range(j, p):
+                A[row, i] -= d * v[i]
+        for row in range(p):  # Q ← Q H_j
+            d = 0.0
+            for i in range(j, p):
+                d += Q[row, i] * v[i]
+            d *= 2.0 / vv
+            for i in range(j, p):
+                Q[row, i] -= d * v[i]
+
+
+# -- the stages of one grasp -----------------------------------------------------------------
+# (explicit loops rather than array expressions: those take Numba far longer to compile)
+@_jit
+def _fill(A, value):
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            A[i, j] = value
+
+
+@_jit
+def _copy(src, dst):
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@_jit
+def _cross(a0, a1, a2, b0, b1, b2):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@_jit
+def _frame(normal, tangent, has_tangent, R):
+    """R ← [l m n] as graspin.spatial.frame_from_normal builds it; False for a bad frame."""
+    nn = np.sqrt(normal[0] ** 2 + normal[1] ** 2 + normal[2] ** 2)
+    if not nn >= 1e-12:  # also NaN
+        return False
+    n0, n1, n2 = normal[0] / nn, normal[1] / nn, normal[2] / nn
+    if has_tangent:
+        t0, t1, t2 = tangent[0], tangent[1], tangent[2]
+    else:  # the world axis least aligned with n (np.argmin: the first of equal minima)
+        a0, a1, a2 = abs(n0), abs(n1), abs(n2)
+        t0, t1, t2 = 0.0, 0.0, 0.0
+        if a0 <= a1 and a0 <= a2:
+            t0 = 1.0
+        elif a1 <= a2:
+            t1 = 1.0
+        else:
+            t2 = 1.0
+    d = t0 * n0 + t1 * n1 + t2 * n2
+    l0, l1, l2 = t0 - d * n0, t1 - d * n1, t2 - d * n2
+    ln = np.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+    if not ln > 1e-9 * max(np.sqrt(t0 * t0 + t1 * t1 + t2 * t2), 1.0):
+        return False
+    l0, l1, l2 = l0 / ln, l1 / ln, l2 / ln
+    R[0, 0], R[1, 0], R[2, 0] = l0, l1, l2
+    R[0, 1], R[1, 1], R[2, 1] = _cross(n0, n1, n2, l0, l1, l2)
+    R[0, 2], R[1, 2], R[2, 2] = n0, n1, n2
+    return True
+
+
+@_jit
+def _place(H, local_p, local_R, P, R):
+    """P ← H·local_p, R ← H_R·local_R: contacts riding on their joints' frames (H (k, 4, 4))."""
+    for i in range(P.shape[0]):
+        for a in range(3):
+            s = H[i, a, 3]
+            for b in range(3):
+                s += H[i, a, b] * local_p[i, b]
+            P[i, a] = s
+            for c in range(3):
+                s = 0.0
+                for b in range(3):
+                    s += H[i, a, b] * local_R[i, b, c]
+                R[i, a, c] = s
+
+
+@_jit
+def _contact_rows(Jw, P, R, r, chain_ptr, chain_idx, comp_contact, comp_index, Jl, Ja, J, GT):
+    """The contact-frame Jacobians Jl, Ja (k, 3, nv), J (nc, nv) and Gᵗ (nc, 6)."""
+    nv = Jw.shape[1]
+    for i in range(P.shape[0]):
+        p0, p1, p2 = P[i, 0], P[i, 1], P[i, 2]
+        for e in range(chain_ptr[i], chain_ptr[i + 1]):
+            c = chain_idx[e]
+            w0, w1, w2 = Jw[3, c], Jw[4, c], Jw[5, c]
+            x0, x1, x2 = _cross(w0, w1, w2, p0, p1, p2)  # J_l = J_v + ω × p
+            Jl[i, 0, c], Jl[i, 1, c], Jl[i, 2, c] = Jw[0, c] + x0, Jw[1, c] + x1, Jw[2, c] + x2
+            Ja[i, 0, c], Ja[i, 1, c], Ja[i, 2, c] = w0, w1, w2
+    for row in range(comp_contact.shape[0]):
+        i, j = comp_contact[row], comp_index[row]
+        a = j % 3
+        src = Jl if j < 3 else Ja
+        for c in range(nv):
+            J[row, c] = 0.0
+        for e in range(chain_ptr[i], chain_ptr[i + 1]):
+            c = chain_idx[e]
+            J[row, c] = (R[i, 0, a] * src[i, 0, c] + R[i, 1, a] * src[i, 1, c]
+                         + R[i, 2, a] * src[i, 2, c])
+        u0, u1, u2 = R[i, 0, a], R[i, 1, a], R[i, 2, a]
+        if j < 3:  # a force component: [u; r × u]
+            GT[row, 0], GT[row, 1], GT[row, 2] = u0, u1, u2
+            GT[row, 3], GT[row, 4], GT[row, 5] = _cross(r[i, 0], r[i, 1], r[i, 2], u0, u1, u2)
+        else:  # a moment component: [0; u]
+            GT[row, 0], GT[row, 1], GT[row, 2] = 0.0, 0.0, 0.0
+            GT[row, 3], GT[row, 4], GT[row, 5] = u0, u1, u2
+
+
+@_jit
+def _balance(lam, wext, GT, comp_index, size, balance_tol, residual):
+    """The checks of Grasp.contact_forces: residual ← G f + W_ext; status bits."""
+    nc = lam.shape[0]
+    status = 0
+    scale_f, scale_m = 0.0, 0.0
+    for row in range(nc):
+        if not np.isfinite(lam[row]):
+            return FALLBACK  # the exact path names the bad value
+        scale_f += abs(lam[row])
+    for a in range(6):
+        if not np.isfinite(wext[a]):
+            return FALLBACK
+    for a in range(6):
+        s = wext[a]
+        for row in range(nc):
+            s += GT[row, a] * lam[row]
+        residual[a] = s
+    for a in range(3):
+        scale_f += abs(wext[a])
+        scale_m += abs(wext[3 + a])
+    scale_m += scale_f * size
+    res_f = np.sqrt(residual[0] ** 2 + residual[1] ** 2 + residual[2] ** 2)
+    res_m = np.sqrt(residual[3] ** 2 + residual[4] ** 2 + residual[5] ** 2)
+    if res_f > balance_tol * max(scale_f, 1e-300) or res_m > balance_tol * max(scale_m, 1e-300):
+        status |= UNBALANCED
+    for row in range(nc):  # f_n = −f·n < 0 beyond the tolerance: pulling
+        if comp_index[row] == 2 and lam[row] > balance_tol * max(scale_f, 1e-300):
+            status |= PULLING
+    return status
+
+
+@_jit
+def _rigid_rows_independent(J, rigid, grp_jptr, grp_j, grp_rptr, grp_r, W, v):
+    """Certify the rigid rows of J independent at the rank test of graspin.stiffness.
+
+    The groups act on disjoint joints, so the singular values of all rigid rows are those of
+    each group's block A; σ_min(A)² ≥ 1/trace((AAᵗ)⁻¹) and σ_max(A)² ≤ trace(AAᵗ). False
+    (the exact path decides) unless σ_min is 1e3 times above RANK_TOL · max(σ_max, 1).
+    """
+    lower, upper = np.inf, 0.0
+    for g in range(grp_jptr.shape[0] - 1):
+        rows = grp_r[grp_rptr[g]:grp_rptr[g + 1]]
+        joints = grp_j[grp_jptr[g]:grp_jptr[g + 1]]
+        nr = 0
+        for ra in rows:
+            if rigid[ra]:
+                nr += 1
+        if nr == 0:
+            continue
+        if nr > joints.shape[0]:
+            return False
+        a = 0
+        for ra in rows:
+            if not rigid[ra]:
+                continue
+            b = 0
+            for rb in rows:
+                if rigid[rb]:
+                    s = 0.0
+                    for x in joints:
+                        s += J[ra, x] * J[rb, x]
+                    W[a, b] = s
+                    b += 1
+            a += 1
+        trace = 0.0
+        for a in range(nr):
+            trace += W[a, a]
+        upper = max(upper, trace)
+        if not _cholesky(W, nr):
+            return False
+        inv_trace = 0.0  # trace((AAᵗ)⁻¹) = ‖L⁻¹‖², column by column of L⁻¹
+        for col in range(nr):
+            for a in range(col, nr):
+                x = 1.0 if a == col else 0.0
+                for b in range(col, a):
+                    x -= W[a, b] * v[b]
+                v[a] = x / W[a, a]
+                inv_trace += v[a] * v[a]
+        lower = min(lower, 1.0 / inv_trace)
+    if upper == 0.0:
+        return True  # no rigid rows
+    tol = RANK_TOL * max(np.sqrt(upper), 1.0)
+    return lower > (1e3 * tol) ** 2  # a factor 1e3 of margin for rounding
+
+
+@_jit
+def _structural(J, GT, C, Kq_inv, grp_jptr, grp_j, grp_rptr, grp_r, W, B, K):
+    """K ← Σ_g G_g S_g⁻¹ G_gᵗ, S_g = C_g + J_g Kq_g⁻¹ J_gᵗ; False if some S_g is not PD."""
+    _fill(K, 0.0)
+    for g in range(grp_jptr.shape[0] - 1):
+        rows = grp_r[grp_rptr[g]:grp_rptr[g + 1]]
+        joints = grp_j[grp_jptr[g]:grp_jptr[g + 1]]
+        s_g = rows.shape[0]
+        for a in range(s_g):
+            ra = rows[a]
+            for b in range(a + 1):
+                rb = rows[b]
+                s = C[ra, rb]
+                for x in joints:
+                    t = 0.0
+                    for y in joints:
+                        t += Kq_inv[x, y] * J[rb, y]
+                    s += J[ra, x] * t
+                W[a, b] = s
+                W[b, a] = s
+            for c in range(6):
+                B[a, c] = GT[ra, c]
+        if not _cholesky(W, s_g):
+            return False
+        _forward(W, s_g, B, 6)
+        for a in range(6):
+            for b in range(a, 6):
+                s = 0.0
+                for e in range(s_g):
+                    s += B[e, a] * B[e, b]
+                K[a, b] += s
+                if b > a:
+                    K[b, a] += s
+    return True
+
+
+@_jit
+def _geometric(lam, R, r, Jl, Ja, chain_ptr, chain_idx, comp_contact, comp_index, f, m, Lqq,
+               Lqx, Lxx):
+    """The geometric terms of graspin.geometric for fixed contacts.
+
+    Lqq (nv, nv) on and below the diagonal (joint b ≤ a carries a: the Lie-bracket Hessians),
+    Lqx (nv, 6), and Lxx (6, 6), the object side.
+    """
+    k = r.shape[0]
+    _fill(f, 0.0)
+    _fill(m, 0.0)
+    for row in range(comp_contact.shape[0]):  # forces and moments in base axes
+        i, j = comp_contact[row], comp_index[row]
+        if j < 3:
+            for a in range(3):
+                f[i, a] += R[i, a, j] * lam[row]
+        else:
+            for a in range(3):
+                m[i, a] += R[i, a, j - 3] * lam[row]
+    _fill(Lqq, 0.0)
+    _fill(Lqx, 0.0)
+    L00, L01, L02, L11, L12, L22 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # Σ (f·r) I − ½(f rᵗ + r fᵗ)
+    M0, M1, M2 = 0.0, 0.0, 0.0  # Σ r × f + m
+    for i in range(k):
+        f0, f1, f2 = f[i, 0], f[i, 1], f[i, 2]
+        m0, m1, m2 = m[i, 0], m[i, 1], m[i, 2]
+        r0, r1, r2 = r[i, 0], r[i, 1], r[i, 2]
+        fr = f0 * r0 + f1 * r1 + f2 * r2
+        L00 += fr - f0 * r0
+        L11 += fr - f1 * r1
+        L22 += fr - f2 * r2
+        L01 -= 0.5 * (f0 * r1 + r0 * f1)
+        L02 -= 0.5 * (f0 * r2 + r0 * f2)
+        L12 -= 0.5 * (f1 * r2 + r1 * f2)
+        x0, x1, x2 = _cross(r0, r1, r2, f0, f1, f2)
+        M0 += x0 + m0
+        M1 += x1 + m1
+        M2 += x2 + m2
+        for ea in range(chain_ptr[i], chain_ptr[i + 1]):
+            ca = chain_idx[ea]
+            w0, w1, w2 = Ja[i, 0, ca], Ja[i, 1, ca], Ja[i, 2, ca]
+            # L_qx[a] = [f × ω_a; r × (f × ω_a) + ½ m × ω_a]
+            y0, y1, y2 = _cross(f0, f1, f2, w0, w1, w2)
+            z0, z1, z2 = _cross(r0, r1, r2, y0, y1, y2)
+            h0, h1, h2 = _cross(m0, m1, m2, w0, w1, w2)
+            Lqx[ca, 0] += y0
+            Lqx[ca, 1] += y1
+            Lqx[ca, 2] += y2
+            Lqx[ca, 3] += z0 + 0.5 * h0
+            Lqx[ca, 4] += z1 + 0.5 * h1
+            Lqx[ca, 5] += z2 + 0.5 * h2
+            # L_qq[a, b] = X[a, b] + ½Y[a, b] = −(f × ω_a)·J_l[b] − ½(m × ω_a)·ω_b, b ≤ a
+            for eb in range(chain_ptr[i], ea + 1):
+                cb = chain_idx[eb]
+                Lqq[ca, cb] -= (
+                    y0 * Jl[i, 0, cb] + y1 * Jl[i, 1, cb] + y2 * Jl[i, 2, cb]
+                    + 0.5 * (h0 * Ja[i, 0, cb] + h1 * Ja[i, 1, cb] + h2 * Ja[i, 2, cb])
+                )
+    _fill(Lxx, 0.0)
+    Lxx[3, 3], Lxx[4, 4], Lxx[5, 5] = L00, L11, L22
+    Lxx[3, 4], Lxx[4, 3] = L01 - 0.5 * M2, L01 + 0.5 * M2  # + ½[M]×
+    Lxx[3, 5], Lxx[5, 3] = L02 + 0.5 * M1, L02 - 0.5 * M1
+    Lxx[4, 5], Lxx[5, 4] = L12 - 0.5 * M0, L12 + 0.5 * M0
+
+
+@_jit
+def _loaded(J, GT, Kq, C, Lqq, Lqx, grp_jptr, grp_j, grp_rptr, grp_r, W, B, B0, Y, K):
+    """K ← K − Σ_g B_gᵗ KKT_g⁻¹ B_g (K holds L_xx); False if some KKT_g is nearly singular.
+
+    KKT_g = [[M, Jᵗ], [J, −C]] with M = Kq + L_qq, B_g = [b; −Gᵗ] with b = L_qx. When M is
+    positive definite (servos stiffer than the forces' finger terms, the usual case) in two
+    Cholesky stages, joints then contact multipliers: Bᵗ KKT⁻¹ B = bᵗM⁻¹b − dᵗ S⁻¹ d with
+    S = C + J M⁻¹ Jᵗ and d = −Gᵗ − J M⁻¹ b; otherwise by LU with partial pivoting.
+    """
+    for g in range(grp_jptr.shape[0] - 1):
+        j0, p = grp_jptr[g], grp_jptr[g + 1] - grp_jptr[g]
+        r0, s_g = grp_rptr[g], grp_rptr[g + 1] - grp_rptr[g]
+        for a in range(p):
+            x = grp_j[j0 + a]
+            for b in range(p):
+                y = grp_j[j0 + b]
+                W[a, b] = Kq[x, y] + (Lqq[x, y] if x >= y else Lqq[y, x])
+        if _cholesky(W, p):
+            for a in range(p):  # B ← L⁻¹ b, Y ← L⁻¹ Jᵗ
+                x = grp_j[j0 + a]
+                for c in range(6):
+                    B[a, c] = Lqx[x, c]
+                for b in range(s_g):
+                    Y[a, b] = J[grp_r[r0 + b], x]
+            _forward(W, p, B, 6)
+            _forward(W, p, Y, s_g)
+            for a in range(6):
+                for b in range(6):
+                    total = 0.0
+                    for e in range(p):
+                        total += B[e, a] * B[e, b]
+                    K[a, b] -= total
+            for a in range(s_g):  # S = C + YᵗY, d = −Gᵗ − Yᵗ (L⁻¹ b)
+                ra = grp_r[r0 + a]
+                for b in range(a + 1):
+                    total = C[ra, grp_r[r0 + b]]
+                    for e in range(p):
+                        total += Y[e, a] * Y[e, b]
+                    W[a, b] = total
+                for c in range(6):
+                    total = -GT[ra, c]
+                    for e in range(p):
+                        total -= Y[e, a] * B[e, c]
+                    B0[a, c] = total
+            if _cholesky(W, s_g):
+                _forward(W, s_g, B0, 6)
+                for a in range(6):
+                    for b in range(6):
+                        total = 0.0
+                        for e in range(s_g):
+                            total += B0[e, a] * B0[e, b]
+                        K[a, b] += total
+                continue
+            return False  # S singular: dependent rigid rows (the exact path compresses them)
+        t = p + s_g
+        for a in range(p):  # [[Kq + L_qq, Jᵗ], [J, −C]] and [L_qx; −Gᵗ]
+            x = grp_j[j0 + a]
+            for b in range(p):
+                y = grp_j[j0 + b]
+                W[a, b] = Kq[x, y] + (Lqq[x, y] if x >= y else Lqq[y, x])
+            for b in range(s_g):
+                W[a, p + b] = J[grp_r[r0 + b], x]
+                W[p + b, a] = J[grp_r[r0 + b], x]
+            for c in range(6):
+                B[a, c] = Lqx[x, c]
+                B0[a, c] = Lqx[x, c]
+        for a in range(s_g):
+            ra = grp_r[r0 + a]
+            for b in range(s_g):
+                W[p + a, p + b] = -C[ra, grp_r[r0 + b]]
+            for c in range(6):
+                B[p + a, c] = -GT[ra, c]
+                B0[p + a, c] = -GT[ra, c]
+        if not _lu_solve(W, t, B, 6):
+            return False
+        for a in range(6):
+            for b in range(6):
+                total = 0.0
+                for e in range(t):
+                    total += B0[e, a] * B[e, b]
+                K[a, b] -= total
+    return True
+
+
+@_jit
+def _fingers_stable(Kq, Lqq, J, Kc, rigid, grp_jptr, grp_j, grp_rptr, grp_r, others_ev, A, H,
+                    Q, E, v, ev):
+    """graspin.stiffness._fingers_stable, group by group.
+
+    Kq + L_qq plus the compliant contacts' springs, positive definite on the finger motions the
+    rigid contacts allow. Its test, smallest eigenvalue > RANK_TOL · largest magnitude, runs
+    over all joints: those that carry no contact bring Kq's eigenvalues there (``others_ev``:
+    smallest, largest).
+    """
+    lo, hi = others_ev[0], max(others_ev[1], 0.0)
+    for g in range(grp_jptr.shape[0] - 1):
+        rows = grp_r[grp_rptr[g]:grp_rptr[g + 1]]
+        joints = grp_j[grp_jptr[g]:grp_jptr[g + 1]]
+        p = joints.shape[0]
+        nr = 0
+        for ra in rows:
+            if rigid[ra]:
+                for b in range(p):
+                    A[nr, b] = J[ra, joints[b]]
+                nr += 1
+        _null_basis(A, nr, p, Q, v)
+        z = p - nr
+        if z == 0:
+            continue
+        for a in range(p):
+            for b in range(p):
+                x, y = joints[a], joints[b]
+                H[a, b] = Kq[x, y] + (Lqq[x, y] if x >= y else Lqq[y, x])
+        for ra in rows:  # + Jᵗ Kc J over the compliant rows
+            if rigid[ra]:
+                continue
+            for b in range(p):
+                s = 0.0
+                for rb in rows:
+                    if not rigid[rb]:
+                        s += Kc[ra, rb] * J[rb, joints[b]]
+                v[b] = s
+            for a in range(p):
+                for b in range(p):
+                    H[a, b] += J[ra, joints[a]] * v[b]
+        for a in range(p):  # A ← H Z, Z = Q[:, nr:]
+            for b in range(z):
+                s = 0.0
+                for c in range(p):
+                    s += H[a, c] * Q[c, nr + b]
+                A[a, b] = s
+        for a in range(z):  # E = Zᵗ H Z
+            for b in range(a + 1):
+                s = 0.0
+                for c in range(p):
+                    s += Q[c, nr + a] * A[c, b]
+                E[a, b] = s
+                E[b, a] = s
+        _eigenvalues(E, z, ev)
+        lo = min(lo, ev[0])
+        hi = max(hi, max(abs(ev[0]), abs(ev[z - 1])))
+    if lo == np.inf:
+        return True  # no finger motion is free to buckle
+    return lo > RANK_TOL * max(hi, 1e-300)
+
+
+@_jit
+def _analyse(K, K_s, GT, U, V, sigma, E, ev, eigenvalues):
+    """eigenvalues[:rank] ← those of K's symmetric part on the motions that move a contact.
+
+    Those motions are the complement of the free ones, null(Gᵗ), ranked as in
+    graspin.stiffness._null_space. Returns (rank, the scale of stability's tolerance:
+    the largest |eigenvalue| of K_s).
+    """
+    nc = GT.shape[0]
+    for a in range(U.shape[0]):
+        for c in range(6):
+            U[a, c] = GT[a, c] if a < nc else 0.0
+    _right_singular(U, U.shape[0], 6, V, sigma)
+    smax = 0.0
+    for c in range(6):
+        smax = max(smax, sigma[c])
+    tol = RANK_TOL * max(smax, 1.0)
+    rank = 0
+    for c in range(6):
+        if sigma[c] > tol:
+            for a in range(6):
+                V[a, rank] = V[a, c]
+            rank += 1
+    for a in range(rank):
+        for b in range(a + 1):
+            s = 0.0
+            for x in range(6):
+                for y in range(6):
+                    s += V[x, a] * (K[x, y] + K[y, x]) * V[y, b]
+            E[a, b] = 0.5 * s
+            E[b, a] = 0.5 * s
+    _eigenvalues(E, rank, ev)
+    for a in range(rank):
+        eigenvalues[a] = ev[a]
+    for a in range(6):
+        for b in range(6):
+            E[a, b] = K_s[a, b]
+    _eigenvalues(E, 6, ev)
+    return rank, max(max(abs(ev[0]), abs(ev[5])), 1e-300)
+
+
+# -- the kernel --------------------------------------------------------------------------------
+@_jit
+def evaluate(
+    Jw, mode, P_in, N_in, H_in, O_in, centroid, lam, wext, balance_tol, analyse,
+    local_p, local_R, tangents, has_tangent, chain_ptr, chain_idx, comp_contact, comp_index,
+    grp_jptr, grp_j, grp_rptr, grp_r, Kq, Kq_inv, C, Kc, rigid, others_ev,
+    K_out, Ks_out, eig_out, nfree_out, stable_out, status, residual, P, R,
+):
+    """Stiffness of n grasps of one hand and contact layout (k contacts, nc components).
+
+    Each grasp's inputs, then the contact layout's constants, then the outputs, which are
+    written in place (so that a call for one grasp boxes no arrays).
+
+    Args:
+        Jw: world joint Jacobians (n, 6, nv) from ``computeJointJacobians``.
+        mode: POINTS_AND_NORMALS (P_in, N_in given) or JOINT_PLACEMENTS (H_in given).
+        P_in: contact points (n, k, 3), or shape (0, k, 3).
+        N_in: outward normals (n, k, 3), or shape (0, k, 3).
+        H_in: placements (n, k, 4, 4) of each contact's joint, or shape (0, k, 4, 4).
+        O_in: object origins (n, 3); ignored when ``centroid``.
+        centroid: the object origin is the centroid of the points.
+        lam: contact forces (n, nc), or shape (0, nc) for none.
+        wext: external wrenches (n, 6), or shape (0, 6) for none.
+        balance_tol: relative tolerance of the balance check (Grasp.contact_forces).
+        analyse: also the eigenvalues, free-motion counts and stability verdicts.
+        local_p: the contact points in their joints' frames (k, 3) (JOINT_PLACEMENTS).
+        local_R: the contact frames in their joints' frames (k, 3, 3) (JOINT_PLACEMENTS).
+        tangents: the contacts' tangent hints (k, 3).
+        has_tangent: whether each hint is given (k,).
+        chain_ptr: CSR offsets (k + 1,) into ``chain_idx``.
+        chain_idx: the velocity indices that carry each contact's link, ascending.
+        comp_contact: the contact (0..k−1) of each of the nc transmitted components.
+        comp_index: the component (0..5 of [f_l, f_m, f_n, m_l, m_m, m_n]) of each.
+        grp_jptr: CSR offsets (groups + 1,) into ``grp_j``.
+        grp_j: the joints of each group of contacts that share joints.
+        grp_rptr: CSR offsets (groups + 1,) into ``grp_r``.
+        grp_r: the component rows of each group.
+        Kq: the joint stiffness (nv, nv).
+        Kq_inv: its inverse.
+        C: the contact compliance (nc, nc).
+        Kc: C's inverse on the compliant components, zero elsewhere (nc, nc).
+        rigid: the components of rigid contacts (nc,).
+        others_ev: smallest and largest eigenvalue of Kq on the joints that carry no contact
+            (inf, −inf when there are none).
+        K_out: the full stiffness (n, 6, 6), written.
+        Ks_out: the structural stiffness (n, 6, 6), written.
+        eig_out: the eigenvalues (n, 6), NaN-padded, written when ``analyse``.
+        nfree_out: the free-motion counts (n,), −1 when not analysed.
+        stable_out: the stability verdicts (n,).
+        status: FALLBACK, UNBALANCED, PULLING and BAD_FRAME bits (n,).
+        residual: the net wrench G f + W_ext (n, 6).
+        P: the contact points used (n, k, 3).
+        R: the contact frames used (n, k, 3, 3).
+    """
+    n, nv = Jw.shape[0], Jw.shape[2]
+    k, nc = tangents.shape[0], comp_contact.shape[0]
+    # work arrays, reused grasp after grasp
+    t_max = 1
+    for g in range(grp_jptr.shape[0] - 1):
+        t_max = max(t_max, grp_jptr[g + 1] - grp_jptr[g] + grp_rptr[g + 1] - grp_rptr[g])
+    big = max(nv, nc, 6)
+    Jl, Ja = np.zeros((k, 3, nv)), np.zeros((k, 3, nv))
+    J, GT = np.zeros((nc, nv)), np.zeros((nc, 6))
+    r, f, m = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
+    Lqq, Lqx = np.empty((nv, nv)), np.empty((nv, 6))
+    W, B, B0 = np.empty((t_max, t_max)), np.empty((t_max, 6)), np.empty((t_max, 6))
+    Y = np.empty((t_max, t_max))
+    A, H = np.empty((big, big)), np.empty((big, big))
+    Q, E = np.empty((big, big)), np.empty((big, big))
+    v, ev = np.empty(big), np.empty(big)
+    U, V, sigma = np.empty((max(nc, 6), 6)), np.empty((6, 6)), np.empty(6)
+    Kg = np.empty((6, 6))
+    no_wrench = np.zeros(6)
+    origin = np.empty(3)
+
+    for grasp in range(n):
+        for a in range(6):
+            residual[grasp, a] = 0.0
+            eig_out[grasp, a] = np.nan
+            for b in range(6):
+                K_out[grasp, a, b] = 0.0
+                Ks_out[grasp, a, b] = 0.0
+        nfree_out[grasp] = -1
+        stable_out[grasp] = False
+        status[grasp] = 0
+        Pg, Rg = P[grasp], R[grasp]
+        if mode == POINTS_AND_NORMALS:
+            _copy(P_in[grasp], Pg)
+            for i in range(k):
+                if not _frame(N_in[grasp, i], tangents[i], has_tangent[i], Rg[i]):
+                    status[grasp] |= BAD_FRAME
+        else:
+            _place(H_in[grasp], local_p, local_R, Pg, Rg)
+        finite = True
+        for i in range(k):
+            for a in range(3):
+                finite &= np.isfinite(Pg[i, a])
+        if status[grasp] or not finite:
+            status[grasp] |= FALLBACK  # the exact path names the bad value
+            continue
+        for a in range(3):
+            origin[a] = O_in[grasp, a]
+            if centroid:
+                origin[a] = 0.0
+                for i in range(k):
+                    origin[a] += Pg[i, a] / k
+        size = 1e-3  # Grasp.link_size: the largest arm, at least 1 mm
+        for i in range(k):
+            for a in range(3):
+                r[i, a] = Pg[i, a] - origin[a]
+            size = max(size, np.sqrt(r[i, 0] ** 2 + r[i, 1] ** 2 + r[i, 2] ** 2))
+        _contact_rows(Jw[grasp], Pg, Rg, r, chain_ptr, chain_idx, comp_contact, comp_index,
+                      Jl, Ja, J, GT)
+
+        loaded = False
+        if lam.shape[0]:
+            status[grasp] |= _balance(lam[grasp], wext[grasp] if wext.shape[0] else no_wrench,
+                                      GT, comp_index, size, balance_tol, residual[grasp])
+            for row in range(nc):
+                loaded |= lam[grasp, row] != 0.0
+        if status[grasp] & FALLBACK or not _rigid_rows_independent(
+            J, rigid, grp_jptr, grp_j, grp_rptr, grp_r, W, v
+        ) or not _structural(J, GT, C, Kq_inv, grp_jptr, grp_j, grp_rptr, grp_r, W, B, Kg):
+            status[grasp] |= FALLBACK
+            continue
+        _copy(Kg, Ks_out[grasp])
+        fingers = True
+        if loaded:
+            _geometric(lam[grasp], Rg, r, Jl, Ja, chain_ptr, chain_idx, comp_contact,
+                       comp_index, f, m, Lqq, Lqx, Kg)
+            if not _loaded(J, GT, Kq, C, Lqq, Lqx, grp_jptr, grp_j, grp_rptr, grp_r, W, B, B0, Y,
+                           Kg):
+                status[grasp] |= FALLBACK
+                continue
+            if analyse:
+                fingers = _fingers_stable(Kq, Lqq, J, Kc, rigid, grp_jptr, grp_j, grp_rptr,
+                                          grp_r, others_ev, A, H, Q, E, v, ev)
+        _copy(Kg, K_out[grasp])
+        if analyse:
+            rank, scale = _analyse(K_out[grasp], Ks_out[grasp], GT, U, V, sigma, E, ev,
+                                   eig_out[grasp])
+            nfree_out[grasp] = 6 - rank
+            stable_out[grasp] = fingers and (rank == 0 or eig_out[grasp, 0] > RANK_TOL * scale)
