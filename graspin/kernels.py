@@ -181,6 +181,12 @@ def _right_singular(U, rows, cols, V, sigma):
     for i in range(cols):
         for j in range(cols):
             V[i, j] = 1.0 if i == j else 0.0
+    # a column below rounding of the whole is left alone: rotating noise never converges
+    tiny = 0.0
+    for i in range(rows):
+        for j in range(cols):
+            tiny += U[i, j] * U[i, j]
+    tiny *= 1e-32
     for _ in range(60):
         rotated = False
         for p in range(cols - 1):
@@ -190,7 +196,7 @@ def _right_singular(U, rows, cols, V, sigma):
                     alpha += U[i, p] * U[i, p]
                     beta += U[i, q] * U[i, q]
                     gamma += U[i, p] * U[i, q]
-                if not abs(gamma) > 1e-16 * np.sqrt(alpha * beta):
+                if not abs(gamma) > 1e-16 * np.sqrt(alpha * beta) or min(alpha, beta) <= tiny:
                     continue
                 rotated = True
                 zeta = (beta - alpha) / (2.0 * gamma)
