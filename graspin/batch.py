@@ -115,17 +115,13 @@ class StiffnessEvaluator:
         )
         model = hand.model
         # the velocities that move each contact's link: its frame Jacobian lives on these
-        chains, self._parent_joints, one_dof = [], [], True
+        # (one column per joint: Hand admits 1-dof joints only, as the Lie-bracket Hessians
+        # of the kernel need)
+        chains, self._parent_joints = [], []
         for c in contacts:
             joint = model.frames[hand.link_frame_id(c.link)].parentJoint
             self._parent_joints.append(joint)
-            columns = []
-            for j in model.supports[joint]:
-                if j != 0:
-                    one_dof &= model.joints[j].nv == 1
-                    columns.extend(range(model.joints[j].idx_v,
-                                         model.joints[j].idx_v + model.joints[j].nv))
-            chains.append(sorted(columns))
+            chains.append(sorted(model.joints[j].idx_v for j in model.supports[joint] if j != 0))
         sizes = [c.size for c in contacts]
         self.nc = nc = int(sum(sizes))
         C, Kc = np.zeros((nc, nc)), np.zeros((nc, nc))
@@ -151,9 +147,8 @@ class StiffnessEvaluator:
         if others.size:
             ev = np.linalg.eigvalsh(Kq[np.ix_(others, others)])
             others_ev = np.array([ev[0], ev[-1]])
-        # The kernel's Lie-bracket Hessians hold for 1-dof joints; rolling contacts move their
-        # contact points: both take the exact path.
-        self._exact_only = not one_dof or any(c.model.rolls for c in contacts)
+        # rolling contacts move their contact points on the links: the exact path
+        self._exact_only = any(c.model.rolls for c in contacts)
         tangents = np.array([np.zeros(3) if c.tangent is None else c.tangent for c in contacts])
 
         def csr(lists):

@@ -419,3 +419,24 @@ def test_only_grasps_with_dependent_rigid_rows_take_the_exact_path(monkeypatch):
         out = ev.batch(qs, points, normals, forces)
     assert calls == [0, 1, 2]
     check_batch(out, reference(grasps, forces))
+
+
+def test_rolling_contacts_take_the_exact_path(monkeypatch):
+    # Rolling fingertips move their contact points on the links: every grasp goes through
+    # Grasp, with given points and with contacts riding on their links alike.
+    from graspin.contact_models import RollingContact
+
+    calls = exact_calls(monkeypatch)
+    models = [RollingContact(0.5, finger_radius=0.012, object_radius=0.035)] * 4
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 2, seed=53)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        out = ev.batch(qs, points, normals, forces)
+        refs = reference(grasps, forces)
+        check_batch(out, refs)
+        assert calls == [0, 1]
+        assert_close(ev.stiffness(qs[1], points[1], normals[1], forces[1]), refs[1].K)
+        attached = StiffnessEvaluator.from_grasp(grasps[0])
+        assert_close(attached.stiffness(qs[0]), grasps[0].stiffness().K)
+        assert_close(attached.batch(qs[:1]).K[0], grasps[0].stiffness().K)
