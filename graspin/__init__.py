@@ -26,6 +26,7 @@ from graspin.exceptions import (
 )
 from graspin.friction import PlanarLimits, friction_used, linearized_cone
 from graspin.grasp import Grasp
+from graspin.grasp_file import default_grasp_path
 from graspin.hand import Finger, Hand
 from graspin.internal_forces import (
     InternalForceQP,
@@ -98,6 +99,7 @@ __all__ = [
     "active_slip",
     "batch_stiffness",
     "build_internal_force_qp",
+    "default_grasp_path",
     "example_hand_path",
     "example_hands",
     "find_contacts",

@@ -13,7 +13,6 @@ and one that runs it, registered in :data:`COMMANDS`.
 from __future__ import annotations
 
 import argparse
-import importlib.resources
 import json
 import logging
 import sys
@@ -27,6 +26,7 @@ import numpy as np
 
 from graspin.batch import DEFAULT_CHUNK_SIZE
 from graspin.exceptions import GraspinError, GraspinWarning
+from graspin.grasp_file import default_grasp_path
 
 logger = logging.getLogger("graspin.cli")
 
@@ -51,11 +51,6 @@ class Command:
     add_arguments: Callable[[argparse.ArgumentParser], None]
     run: Callable[[argparse.Namespace], int]
     aliases: tuple[str, ...] = ()
-
-
-def default_grasp_path() -> Path:
-    """The bundled default grasp file: the Allegro right hand holding a sphere."""
-    return Path(str(importlib.resources.files("graspin.data").joinpath("default_grasp.toml")))
 
 
 # -- graspin stiffness --------------------------------------------------------------------------

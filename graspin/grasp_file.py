@@ -40,6 +40,7 @@ key or section is one entry in that section's ``KEYS`` and a line that reads it.
 
 from __future__ import annotations
 
+import importlib.resources
 import math
 import tomllib
 from collections.abc import Callable, Mapping
@@ -67,6 +68,11 @@ from graspin.hand import Hand
 from graspin.internal_forces import OBJECTIVES, InternalForces, select_internal_forces
 from graspin.objects import Shape, shape_from_mapping
 from graspin.validation import readonly, spd_matrix
+
+
+def default_grasp_path() -> Path:
+    """The bundled default grasp file: the Allegro right hand holding a sphere."""
+    return Path(str(importlib.resources.files("graspin.data").joinpath("default_grasp.toml")))
 
 __all__ = ["GraspSpec", "grasp_from_dict", "load_grasp_file"]
 

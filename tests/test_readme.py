@@ -1,4 +1,4 @@
-"""The README's examples of the internal-force and contact-model sections print what it says."""
+"""The README's examples (internal forces, contact models, many grasps) print what it says."""
 
 import re
 from pathlib import Path
@@ -19,7 +19,9 @@ def numbers(text: str) -> np.ndarray:
     return np.array([float(x) for x in re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", text)])
 
 
-@pytest.mark.parametrize("section", ["## Internal forces and slip", "## Contact models"])
+@pytest.mark.parametrize(
+    "section", ["## Internal forces and slip", "## Contact models", "## Many grasps"]
+)
 def test_a_readme_example_prints_what_the_readme_shows(section, capsys):
     exec(compile(block("python", section), "README.md", "exec"), {"__name__": "readme"})
     printed = capsys.readouterr().out
