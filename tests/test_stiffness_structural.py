@@ -284,7 +284,7 @@ def test_one_finger_exactly_determined_follows_the_object_point():
 
 # -- under-determined: redundant fingers, minimum energy ------------------------------------------
 def minimum_energy_finger_motion(J, Kq, b):
-    """argmin ½ δqᵗKq δq subject to J δq = b (J of full row rank), by null-space elimination."""
+    """The δq minimising ½ δqᵗKq δq with J δq = b (J of full row rank), by null spaces."""
     particular = np.linalg.lstsq(J, b, rcond=None)[0]
     N = null_space(J)
     z = -np.linalg.solve(N.T @ Kq @ N, N.T @ Kq @ particular)

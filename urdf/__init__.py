@@ -1,1 +1,1 @@
-"""URDFs shipped with graspin (the seed's fingers and composite hands), installed as graspin.urdf."""
+"""URDFs shipped with graspin (the seed's fingers, composite hands), installed as graspin.urdf."""
