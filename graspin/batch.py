@@ -262,10 +262,8 @@ class StiffnessEvaluator:
         # Few Python-level calls: on this path they, not the arithmetic, are the cost; the
         # kernel writes into buffers kept for it.
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.hand.nq,):
-            raise InvalidInputError(
-                f"joint configuration q must have shape ({self.hand.nq},), got {q.shape}"
-            )
+        if q.shape != (self.hand.nq,) or not np.isfinite(q).all():
+            finite_array("joint configuration q", q, (self.hand.nq,))  # raises, naming it
         if (points is None) != (normals is None):
             raise InvalidInputError("give both points and normals, or neither")
         if forces is None:
@@ -315,17 +313,14 @@ class StiffnessEvaluator:
                          False, *self._constants, *out)
         status = int(out[5][0])
         if status:
+            _raise_unbalanced(out[5], out[6], balance_tol, True)
+            _warn_pulling(out[5], True, self.contacts, lam)
             if status & _EXACT:
-                return self._evaluate(
-                    q[None], None if points is None else P, None if points is None else N,
-                    None if forces is None else lam,
-                    None if object_origin is None else origin,
-                    None if external_wrench is None else wext, analyse=False,
-                    critical_load=False, balance_tol=balance_tol, single=True,
-                ).K[0]
-            fast = np.ones(1, dtype=bool)
-            _raise_unbalanced(out[5], out[6], fast, balance_tol, True)
-            _warn_pulling(out[5], fast, True, self.contacts, lam)
+                return self._exact(
+                    0, q[None], out[7] if points is None else P, N, out[8],
+                    None if forces is None else lam, origin, centroid,
+                    None if external_wrench is None else wext, balance_tol,
+                ).K
         return out[0][0].copy()
 
     def batch(
@@ -529,9 +524,8 @@ class StiffnessEvaluator:
                 result.n_rigid[result.n_free >= 0] = 0
             if mode == kernels.JOINT_PLACEMENTS:
                 points = points_used
-            fast = (status & _EXACT) == 0
-            _raise_unbalanced(status, residual, fast, balance_tol, single)
-            _warn_pulling(status, fast, single, self.contacts, forces)
+            _raise_unbalanced(status, residual, balance_tol, single)
+            _warn_pulling(status, single, self.contacts, forces)
         else:
             result.K[:] = result.K_structural[:] = result.eigenvalues[:] = np.nan
         exact = np.flatnonzero(status & _EXACT)
@@ -883,9 +877,12 @@ def _c(array) -> np.ndarray:
     return array
 
 
-def _raise_unbalanced(status, residual, fast, balance_tol, single):
-    """UnbalancedForcesError for the first grasp whose forces do not balance (as Grasp's)."""
-    bad = np.flatnonzero(fast & (status & kernels.UNBALANCED != 0))
+def _raise_unbalanced(status, residual, balance_tol, single):
+    """UnbalancedForcesError for the first grasp whose forces do not balance (as Grasp's).
+
+    The kernel sets UNBALANCED and PULLING only where it could check (finite input).
+    """
+    bad = np.flatnonzero(status & kernels.UNBALANCED)
     if not bad.size:
         return
     g = int(bad[0])
@@ -898,9 +895,9 @@ def _raise_unbalanced(status, residual, fast, balance_tol, single):
     )
 
 
-def _warn_pulling(status, fast, single, contacts, forces):
+def _warn_pulling(status, single, contacts, forces):
     """The GraspinWarning of Grasp.contact_forces for contacts that pull the object."""
-    pulling = np.flatnonzero(fast & (status & kernels.PULLING != 0))
+    pulling = np.flatnonzero(status & kernels.PULLING)
     if not pulling.size:
         return
     if single:
@@ -911,7 +908,8 @@ def _warn_pulling(status, fast, single, contacts, forces):
     else:
         message = (f"{pulling.size} of {status.size} grasps have a contact pulling the object "
                    f"(first: grasp {int(pulling[0])}); they are treated as bilateral")
-    warnings.warn(message, GraspinWarning, stacklevel=5)
+    # the caller's line: stiffness → here, or batch → _chunks → _evaluate → here
+    warnings.warn(message, GraspinWarning, stacklevel=3 if single else 5)
 
 
 _WORKER: StiffnessEvaluator | None = None

@@ -831,19 +831,19 @@ def evaluate(
                     status[grasp] |= BAD_FRAME
         else:
             _place(H_in[grasp], local_p, local_R, Pg, Rg)
-        finite = True
-        for i in range(k):
-            for a in range(3):
-                finite &= np.isfinite(Pg[i, a])
-        if status[grasp] or not finite:
-            status[grasp] |= FALLBACK  # the exact path names the bad value
-            continue
         for a in range(3):
             origin[a] = O_in[grasp, a]
             if centroid:
                 origin[a] = 0.0
                 for i in range(k):
                     origin[a] += Pg[i, a] / k
+        finite = np.isfinite(origin[0]) and np.isfinite(origin[1]) and np.isfinite(origin[2])
+        for i in range(k):
+            for a in range(3):
+                finite &= np.isfinite(Pg[i, a])
+        if status[grasp] or not finite:
+            status[grasp] |= FALLBACK  # the exact path names the bad value
+            continue
         size = 1e-3  # Grasp.link_size: the largest arm, at least 1 mm
         for i in range(k):
             for a in range(3):

@@ -440,3 +440,52 @@ def test_rolling_contacts_take_the_exact_path(monkeypatch):
         attached = StiffnessEvaluator.from_grasp(grasps[0])
         assert_close(attached.stiffness(qs[0]), grasps[0].stiffness().K)
         assert_close(attached.batch(qs[:1]).K[0], grasps[0].stiffness().K)
+
+
+def test_bad_input_to_one_re_evaluation_is_named():
+    # The kernel sends non-finite or degenerate values to the exact path, whose checks name
+    # them; shapes are checked before the kernel runs.
+    models = ALLEGRO_MODELS["compliant point"]
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 1, seed=59)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    q, p, n, f = qs[0], points[0], normals[0], forces[0]
+    cases = [
+        (dict(q=q[:3]), r"joint configuration q must have shape \(16,\)"),
+        (dict(q=np.where(np.arange(16) == 15, np.nan, q)), "q must be finite"),
+        (dict(points=p[:2]), r"contact points and normals must have shape \(4, 3\)"),
+        (dict(forces=f[:5]), r"contact forces must have shape \(12,\)"),
+        (dict(object_origin=[0.0, 1.0]), r"object_origin must have shape \(3,\)"),
+        (dict(points=np.where(np.arange(12).reshape(4, 3) == 4, np.nan, p)),
+         "contact point on 'link_7.0_tip' must be finite"),
+        (dict(normals=np.where(np.arange(12).reshape(4, 3) < 3, 0.0, n)),
+         "contact normal on 'link_3.0_tip' must be a non-zero 3-vector"),
+        (dict(forces=np.where(np.arange(12) == 7, np.inf, f)), "contact forces must be finite"),
+        (dict(object_origin=[0.0, np.nan, 0.0]), "object_origin must be finite"),
+        (dict(external_wrench=[np.nan] * 6), "external_wrench must be finite"),
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)  # random forces may pull
+        for change, message in cases:
+            args = dict(q=q, points=p, normals=n, forces=f) | change
+            origin = args.pop("object_origin", None)
+            wrench = args.pop("external_wrench", None)
+            with pytest.raises(InvalidInputError, match=message):
+                ev.stiffness(**args, object_origin=origin, external_wrench=wrench)
+        with pytest.raises(UnbalancedForcesError, match="do not balance the object"):
+            ev.stiffness(q, p, n, f + 0.5)
+    with pytest.raises(InvalidInputError, match="only an evaluator made by"):
+        ev.stiffness(q)
+
+
+def test_a_pulling_contact_warns_at_the_callers_line_on_either_path(monkeypatch):
+    # Compliant contacts take the kernel, rigid planar ones (dependent rows) the exact path:
+    # both warn once, naming the contact, from the line that asked.
+    for models in (ALLEGRO_MODELS["compliant point"], [PlanarContact(0.5)] * 4):
+        qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 1, seed=61)
+        ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+        f_n = -forces[0][np.concatenate([np.array(m.indices) == 2 for m in models])]
+        assert f_n.min() < 0  # this seed pulls somewhere
+        pulling = f"contact {int(np.argmin(f_n))} on .* pulls"
+        with pytest.warns(GraspinWarning, match=pulling) as rec:
+            ev.stiffness(qs[0], points[0], normals[0], forces[0])
+        assert len(rec) == 1 and rec[0].filename == __file__
