@@ -365,7 +365,7 @@ def test_cli_batch_subcommand_writes_the_same_results(tmp_path, capsys):
 
 @pytest.mark.parametrize("name", ["mixed", "soft finger"])
 def test_a_batch_of_twenty_equals_single_grasps(name):
-    # 20 grasps, mixed models (the general path) and soft fingers (the stacked fingers)
+    # 20 grasps, mixed models (fingers of different sizes) and soft fingers (with moments)
     models = ALLEGRO_MODELS[name]
     qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 20, seed=43)
     ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
