@@ -122,6 +122,28 @@ def _lu_solve(A, n, B, m):
 
 
 @_jit
+def _rotation(cot2):
+    """(c, s) of the Jacobi rotation that zeroes an off-diagonal entry, cot 2θ = ``cot2``."""
+    if abs(cot2) > 1e150:
+        t = 0.5 / cot2
+    else:
+        t = 1.0 / (abs(cot2) + np.sqrt(cot2 * cot2 + 1.0))
+        if cot2 < 0.0:
+            t = -t
+    c = 1.0 / np.sqrt(t * t + 1.0)
+    return c, t * c
+
+
+@_jit
+def _rotate_columns(A, n, p, q, c, s):
+    """Columns p, q of A[:n] ← (c·a_p − s·a_q, s·a_p + c·a_q)."""
+    for k in range(n):
+        akp, akq = A[k, p], A[k, q]
+        A[k, p] = c * akp - s * akq
+        A[k, q] = s * akp + c * akq
+
+
+@_jit
 def _eigenvalues(A, n, out):
     """out[:n] ← the eigenvalues of the symmetric A[:n, :n], ascending (cyclic Jacobi; A destroyed).
 
@@ -140,20 +162,9 @@ def _eigenvalues(A, n, out):
                 apq = A[p, q]
                 if apq == 0.0:
                     continue
-                theta = (A[q, q] - A[p, p]) / (2.0 * apq)
-                if abs(theta) > 1e150:
-                    t = 0.5 / theta
-                else:
-                    t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
-                    if theta < 0.0:
-                        t = -t
-                c = 1.0 / np.sqrt(t * t + 1.0)
-                s = t * c
-                for k in range(n):
-                    akp, akq = A[k, p], A[k, q]
-                    A[k, p] = c * akp - s * akq
-                    A[k, q] = s * akp + c * akq
-                for k in range(n):
+                c, s = _rotation((A[q, q] - A[p, p]) / (2.0 * apq))
+                _rotate_columns(A, n, p, q, c, s)
+                for k in range(n):  # and the rows: A ← Jᵗ A J
                     apk, aqk = A[p, k], A[q, k]
                     A[p, k] = c * apk - s * aqk
                     A[q, k] = s * apk + c * aqk
@@ -199,23 +210,9 @@ def _right_singular(U, rows, cols, V, sigma):
                 if not abs(gamma) > 1e-16 * np.sqrt(alpha * beta) or min(alpha, beta) <= tiny:
                     continue
                 rotated = True
-                zeta = (beta - alpha) / (2.0 * gamma)
-                if abs(zeta) > 1e150:
-                    t = 0.5 / zeta
-                else:
-                    t = 1.0 / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
-                    if zeta < 0.0:
-                        t = -t
-                c = 1.0 / np.sqrt(1.0 + t * t)
-                s = c * t
-                for i in range(rows):
-                    up, uq = U[i, p], U[i, q]
-                    U[i, p] = c * up - s * uq
-                    U[i, q] = s * up + c * uq
-                for i in range(cols):
-                    vp, vq = V[i, p], V[i, q]
-                    V[i, p] = c * vp - s * vq
-                    V[i, q] = s * vp + c * vq
+                c, s = _rotation((beta - alpha) / (2.0 * gamma))
+                _rotate_columns(U, rows, p, q, c, s)
+                _rotate_columns(V, cols, p, q, c, s)
         if not rotated:
             break
     for j in range(cols):

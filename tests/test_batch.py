@@ -124,8 +124,9 @@ def test_batch_equals_single_grasps_on_allegro(name, loaded):
         assert out.critical_load[g] == pytest.approx(ref.critical_load, rel=1e-9)
 
 
-def test_rigid_planar_contacts_block_motions_and_take_the_exact_path():
+def test_rigid_planar_contacts_block_motions_and_take_the_exact_path(monkeypatch):
     # four joints cannot follow six rigid components: rows are dependent, motions blocked
+    calls = exact_calls(monkeypatch)
     models = [PlanarContact(0.5)] * 4
     qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 3, seed=3)
     ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
@@ -137,6 +138,7 @@ def test_rigid_planar_contacts_block_motions_and_take_the_exact_path():
     assert all(ref.rigid.shape[1] > 0 for ref in refs)
     check_batch(out, refs)
     assert_close(single, refs[0].K)
+    assert calls == [0, 1, 2, 0]  # the batch's three grasps, then the single one
 
 
 @pytest.mark.parametrize("loaded", [True, False])
@@ -397,11 +399,9 @@ def test_run_batch_file_takes_points_normals_and_forces_from_npz(tmp_path):
         assert data["is_stable"][0] == spec.stiffness().is_stable
 
 
-def test_only_grasps_with_dependent_rigid_rows_take_the_exact_path(monkeypatch):
+def test_rigid_point_contacts_are_certified_in_the_kernel(monkeypatch):
     # Rigid point contacts: three independent rows per four-joint finger, certified in the
-    # kernel. Rigid planar contacts: six rows on four joints, dependent, so the exact path
-    # compresses them (and finds the blocked motions). Mixed in one batch, each grasp takes
-    # its own path and the results do not show which.
+    # kernel: no grasp needs the exact path (which compresses dependent rows).
     calls = exact_calls(monkeypatch)
     qs, points, normals, forces, grasps = random_grasps(ALLEGRO, ALLEGRO_MODELS["rigid point"],
                                                         5, seed=47)
@@ -410,15 +410,7 @@ def test_only_grasps_with_dependent_rigid_rows_take_the_exact_path(monkeypatch):
         warnings.simplefilter("ignore", GraspinWarning)
         out = ev.batch(qs, points, normals, forces)
     check_batch(out, reference(grasps, forces))
-    assert calls == []
-    models = [PlanarContact(0.5)] * 4
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 3, seed=3)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", GraspinWarning)
-        out = ev.batch(qs, points, normals, forces)
-    assert calls == [0, 1, 2]
-    check_batch(out, reference(grasps, forces))
+    assert calls == []  # dependent rows: test_rigid_planar_contacts_block_motions...
 
 
 def test_rolling_contacts_take_the_exact_path(monkeypatch):
