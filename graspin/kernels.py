@@ -394,6 +394,17 @@ def _balance(lam, wext, GT, comp_index, size, balance_tol, residual):
 
 
 @_jit
+def _add_product(K, sign, X, Y, n):
+    """K (6, 6) ← K + sign · X[:n]ᵗ Y[:n]."""
+    for a in range(6):
+        for b in range(6):
+            total = 0.0
+            for e in range(n):
+                total += X[e, a] * Y[e, b]
+            K[a, b] += sign * total
+
+
+@_jit
 def _rigid_rows_independent(J, rigid, grp_jptr, grp_j, grp_rptr, grp_r, W, v):
     """Certify the rigid rows of J independent at the rank test of graspin.stiffness.
 
@@ -472,14 +483,7 @@ def _structural(J, GT, C, Kq_inv, grp_jptr, grp_j, grp_rptr, grp_r, W, B, K):
         if not _cholesky(W, s_g):
             return False
         _forward(W, s_g, B, 6)
-        for a in range(6):
-            for b in range(a, 6):
-                s = 0.0
-                for e in range(s_g):
-                    s += B[e, a] * B[e, b]
-                K[a, b] += s
-                if b > a:
-                    K[b, a] += s
+        _add_product(K, 1.0, B, B, s_g)
     return True
 
 
@@ -574,12 +578,7 @@ def _loaded(J, GT, Kq, C, Lqq, Lqx, grp_jptr, grp_j, grp_rptr, grp_r, W, B, B0, 
                     Y[a, b] = J[grp_r[r0 + b], x]
             _forward(W, p, B, 6)
             _forward(W, p, Y, s_g)
-            for a in range(6):
-                for b in range(6):
-                    total = 0.0
-                    for e in range(p):
-                        total += B[e, a] * B[e, b]
-                    K[a, b] -= total
+            _add_product(K, -1.0, B, B, p)
             for a in range(s_g):  # S = C + YᵗY, d = −Gᵗ − Yᵗ (L⁻¹ b)
                 ra = grp_r[r0 + a]
                 for b in range(a + 1):
@@ -594,12 +593,7 @@ def _loaded(J, GT, Kq, C, Lqq, Lqx, grp_jptr, grp_j, grp_rptr, grp_r, W, B, B0, 
                     B0[a, c] = total
             if _cholesky(W, s_g):
                 _forward(W, s_g, B0, 6)
-                for a in range(6):
-                    for b in range(6):
-                        total = 0.0
-                        for e in range(s_g):
-                            total += B0[e, a] * B0[e, b]
-                        K[a, b] += total
+                _add_product(K, 1.0, B0, B0, s_g)
                 continue
             return False  # S singular: dependent rigid rows (the exact path compresses them)
         t = p + s_g
@@ -623,12 +617,7 @@ def _loaded(J, GT, Kq, C, Lqq, Lqx, grp_jptr, grp_j, grp_rptr, grp_r, W, B, B0, 
                 B0[p + a, c] = -GT[ra, c]
         if not _lu_solve(W, t, B, 6):
             return False
-        for a in range(6):
-            for b in range(6):
-                total = 0.0
-                for e in range(t):
-                    total += B0[e, a] * B[e, b]
-                K[a, b] -= total
+        _add_product(K, -1.0, B0, B, t)
     return True
 
 
