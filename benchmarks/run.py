@@ -104,15 +104,20 @@ def perturbed_grasps(grasp, forces, n, seed=0, spread=0.05):
     each grasp by the minimum-norm correction f − G⁺(G f).
     """
     rng = np.random.default_rng(seed)
-    ev = StiffnessEvaluator.from_grasp(grasp)
-    qs = grasp.q + spread * rng.uniform(-1, 1, (n, grasp.hand.nq))
-    model, data = grasp.hand.model, grasp.hand.model.createData()
+    hand = grasp.hand
+    qs = grasp.q + spread * rng.uniform(-1, 1, (n, hand.nq))
+    model, data = hand.model, hand.model.createData()
+    # each contact's placement in its link's joint frame, at the grasp's configuration
+    joints = [model.frames[hand.link_frame_id(c.link)].parentJoint for c in grasp.contacts]
+    pin.forwardKinematics(model, data, grasp.q)
+    local = [data.oMi[j].actInv(pin.SE3(c.rotation, c.point))
+             for j, c in zip(joints, grasp.contacts)]
     points, normals, F = [], [], []
-    joints = ev._parent_joints
     for q in qs:
         pin.forwardKinematics(model, data, q)
-        p = np.array([data.oMi[j].act(lp) for j, lp in zip(joints, ev._local[0])])
-        R = np.array([data.oMi[j].rotation @ lR for j, lR in zip(joints, ev._local[1])])
+        placed = [data.oMi[j] * lM for j, lM in zip(joints, local)]
+        p = np.array([M.translation for M in placed])
+        R = np.array([M.rotation for M in placed])
         # the evaluator keeps each contact's tangent hint, so the reference does too
         contacts = [Contact(c.link, pi, Ri[:, 2], c.model, tangent=c.tangent)
                     for c, pi, Ri in zip(grasp.contacts, p, R)]

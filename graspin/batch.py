@@ -149,31 +149,16 @@ class StiffnessEvaluator:
             others_ev = np.array([ev[0], ev[-1]])
         # rolling contacts move their contact points on the links: the exact path
         self._exact_only = any(c.model.rolls for c in contacts)
-        tangents = np.array([np.zeros(3) if c.tangent is None else c.tangent for c in contacts])
-
-        def csr(lists):
-            ptr = np.concatenate([[0], np.cumsum([len(x) for x in lists])]).astype(np.int64)
-            return ptr, np.concatenate([np.asarray(x, dtype=np.int64) for x in lists])
-
-        components = [(i, j) for i, c in enumerate(contacts) for j in c.model.indices]
-        # the constant arguments of kernels.evaluate, in its order
-        self._constants = (
-            *csr(chains),
-            np.array([i for i, _ in components], dtype=np.int64),
-            np.array([j for _, j in components], dtype=np.int64),
-            *csr([joints for joints, _ in groups]),
-            *csr([rows for _, rows in groups]),
-            np.ascontiguousarray(Kq),
-            np.ascontiguousarray(np.linalg.inv(Kq)),
-            C,
-            Kc,
-            rigid,
-            others_ev,
+        self._layout = dict(
+            chains=chains,
+            components=[(i, j) for i, c in enumerate(contacts) for j in c.model.indices],
+            groups=groups, rigid=rigid,
+            has_tangent=[c.tangent is not None for c in contacts],
+            Kq=Kq, Kq_inv=np.linalg.inv(Kq), C=C, Kc=Kc, others_ev=others_ev,
+            local_p=np.zeros((k, 3)), local_R=np.zeros((k, 3, 3)),  # set by from_grasp
+            tangents=[np.zeros(3) if c.tangent is None else c.tangent for c in contacts],
         )
-        self._tangents = np.ascontiguousarray(tangents)
-        self._has_tangent = np.array([c.tangent is not None for c in contacts])
-        self._local = (np.zeros((k, 3)), np.zeros((k, 3, 3)))  # set by from_grasp
-        self._constants = (*self._local, self._tangents, self._has_tangent, *self._constants)
+        self._packed = kernels.pack_layout(**self._layout)  # the kernel's two layout arrays
         self._no_forces = np.zeros((0, nc))
         self._no_wrench = np.zeros((0, 6))
         self._no_points = np.zeros((0, k, 3))
@@ -206,8 +191,8 @@ class StiffnessEvaluator:
             oMi = data.oMi[joint]
             local_p.append(oMi.rotation.T @ (c.point - oMi.translation))
             local_R.append(oMi.rotation.T @ c.rotation)
-        ev._local = (np.array(local_p), np.array(local_R))
-        ev._constants = (*ev._local, *ev._constants[2:])
+        ev._layout.update(local_p=np.array(local_p), local_R=np.array(local_R))
+        ev._packed = kernels.pack_layout(**ev._layout)
         ev._attached = True
         ev._origin = np.array(grasp.object_origin)
         ev._one_origin = ev._origin[None].copy()
@@ -310,7 +295,7 @@ class StiffnessEvaluator:
                 )
         out = self._one_out
         kernels.evaluate(Jw, mode, P, N, H, origin, centroid, lam, wext, float(balance_tol),
-                         False, *self._constants, *out)
+                         False, *self._packed, *out)
         status = int(out[5][0])
         if status:
             _raise_unbalanced(out[5], out[6], balance_tol, True)
@@ -516,7 +501,7 @@ class StiffnessEvaluator:
                 Jw, mode, _c(points), _c(normals), placements, _c(origins), centroid,
                 self._no_forces if forces is None else _c(forces),
                 self._no_wrench if wrenches is None else _c(wrenches),
-                float(balance_tol), bool(analyse), *self._constants,
+                float(balance_tol), bool(analyse), *self._packed,
                 result.K, result.K_structural, result.eigenvalues, result.n_free,
                 result.is_stable, status, residual, points_used, frames,
             )
@@ -571,7 +556,8 @@ class StiffnessEvaluator:
         data = self._data
         pin.forwardKinematics(self.hand.model, data, q)
         contacts = []
-        for c, j, p, R in zip(self.contacts, self._parent_joints, *self._local, strict=True):
+        local = self._layout["local_p"], self._layout["local_R"]
+        for c, j, p, R in zip(self.contacts, self._parent_joints, *local, strict=True):
             oMi = data.oMi[j]
             frame = oMi.rotation @ R
             contacts.append(Contact(c.link, oMi.rotation @ p + oMi.translation, frame[:, 2],
