@@ -467,6 +467,10 @@ def _run_examples(args: argparse.Namespace) -> int:
 
 
 def _batch_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.epilog = (
+        "The first run after installing compiles graspin's kernel (about half a minute on two "
+        "cores); later runs load it from the cache."
+    )
     parser.add_argument(
         "grasp_file",
         type=Path,
