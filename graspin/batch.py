@@ -511,8 +511,10 @@ class StiffnessEvaluator:
                 points = points_used
             _raise_unbalanced(status, residual, balance_tol, single)
             _warn_pulling(status, single, self.contacts, forces)
-        else:
+        else:  # as the kernel leaves a grasp it sends to the exact path
             result.K[:] = result.K_structural[:] = result.eigenvalues[:] = np.nan
+            result.n_free[:] = -1
+            result.is_stable[:] = False
         exact = np.flatnonzero(status & _EXACT)
         if critical_load:
             loaded = np.zeros(n, dtype=bool) if forces is None else np.any(forces != 0, axis=1)

@@ -429,6 +429,10 @@ def test_rolling_contacts_take_the_exact_path(monkeypatch):
         check_batch(out, refs)
         assert calls == [0, 1]
         assert_close(ev.stiffness(qs[1], points[1], normals[1], forces[1]), refs[1].K)
+        bare = ev.batch(qs, points, normals, forces, analyse=False)  # K only: nothing else
+        np.testing.assert_array_equal(bare.K, out.K)
+        assert np.isnan(bare.eigenvalues).all() and not bare.is_stable.any()
+        assert (bare.n_free == -1).all() and (bare.n_rigid == -1).all()
         attached = StiffnessEvaluator.from_grasp(grasps[0])
         assert_close(attached.stiffness(qs[0]), grasps[0].stiffness().K)
         assert_close(attached.batch(qs[:1]).K[0], grasps[0].stiffness().K)
