@@ -1,8 +1,8 @@
 """Contacts found from geometry: where each fingertip's collision shape touches the object.
 
 For a hand at a configuration q and an object shape (:mod:`graspin.objects`) placed in the
-hand's base frame, :func:`find_contacts` takes each chosen fingertip link's URDF collision
-primitives, computes their signed distance to the object with coal, and returns, for each
+hand's base frame, :func:`find_contacts` takes each chosen fingertip link's collision
+primitives (the hand's geometry model, whatever its source), computes their signed distance to the object with coal, and returns, for each
 fingertip that touches, the contact point on the object's surface, the object's outward normal
 and the curvatures of both surfaces there, so that contact points need not be computed by hand.
 """
@@ -27,7 +27,7 @@ from graspin.exceptions import (
     UnknownNameError,
 )
 from graspin.hand import Hand
-from graspin.objects import Shape, shape_from_urdf
+from graspin.objects import Box, Capsule, Cylinder, Shape, Sphere
 from graspin.validation import finite_array, positive, readonly
 
 logger = logging.getLogger(__name__)
@@ -73,8 +73,9 @@ def find_contacts(
 ) -> list[FoundContact]:
     """Find where the fingertips touch the object at configuration ``q``.
 
-    Each fingertip link's collision primitives (URDF spheres, boxes, cylinders; meshes are not
-    supported) are placed by forward kinematics; coal gives the signed distance of each to
+    Each fingertip link's collision primitives (spheres, boxes, cylinders, capsules of the hand's
+    geometry model, from URDF or MJCF; meshes are not supported) are placed by forward
+    kinematics; coal gives the signed distance of each to
     ``obj`` and the nearest points. The link's nearest primitive makes the contact: its point is
     the nearest point on the object's surface, its normal the object's outward normal there.
 
@@ -87,7 +88,7 @@ def find_contacts(
             of which those farther than ``tolerance`` from the object are left out (logged).
         tolerance: largest gap or penetration [m] still counted as touching.
         tip_shapes: optional fingertip shapes, link -> :class:`graspin.objects.Shape` posed in
-            the link's frame, used instead of the link's URDF collision geometry (for links
+            the link's frame, used instead of the link's collision geometry (for links
             with meshes or none, e.g. ``Sphere(0.01)`` at the link origin).
 
     Returns:
@@ -224,22 +225,35 @@ def _models(model, links) -> dict[str, ContactModel]:
 
 
 def _link_shapes(hand: Hand, link: str, oMl: np.ndarray) -> list[Shape]:
-    collisions = list(hand.urdf.link_map[link].collisions)
-    if not collisions:
+    geometry = hand.link_geometry(link)
+    if not geometry:
         raise InvalidInputError(
-            f"fingertip link {link!r} has no collision geometry in {hand.path.name}; "
-            "give its shape in tip_shapes, e.g. {link: Sphere(radius)}"
+            f"fingertip link {link!r} has no collision geometry in {hand.path.name} (meshes "
+            "are not read); give its shape in tip_shapes, e.g. {link: Sphere(radius)}"
         )
-    shapes = []
-    for collision in collisions:
-        try:
-            shape = shape_from_urdf(collision.geometry, collision.origin)
-        except InvalidInputError as exc:
-            raise InvalidInputError(
-                f"fingertip link {link!r}: {exc}; give its shape in tip_shapes instead"
-            ) from exc
-        shapes.append(shape.moved(oMl))
-    return shapes
+    return [shape_from_coal(name, g, pose, link).moved(oMl) for name, g, pose in geometry]
+
+
+def shape_from_coal(name: str, geometry, pose: np.ndarray, link: str = "?") -> Shape:
+    """The :class:`graspin.objects.Shape` of a coal primitive placed at ``pose`` (4×4).
+
+    Raises:
+        InvalidInputError: not a sphere, box, cylinder or capsule (e.g. a mesh).
+    """
+    # coal keeps half sizes; graspin's shapes (like URDF) take full lengths
+    if isinstance(geometry, coal.Sphere):
+        return Sphere(float(geometry.radius), pose=pose)
+    if isinstance(geometry, coal.Box):
+        return Box(tuple(2.0 * np.asarray(geometry.halfSide, dtype=float)), pose=pose)
+    if isinstance(geometry, coal.Cylinder):
+        return Cylinder(float(geometry.radius), 2.0 * float(geometry.halfLength), pose=pose)
+    if isinstance(geometry, coal.Capsule):
+        return Capsule(float(geometry.radius), 2.0 * float(geometry.halfLength), pose=pose)
+    raise InvalidInputError(
+        f"fingertip link {link!r}: collision geometry {name!r} is a {type(geometry).__name__}; "
+        "graspin finds contacts on spheres, boxes, cylinders and capsules only; give its "
+        "shape in tip_shapes instead"
+    )
 
 
 def _signed_distance(shape: Shape, obj_geometry, obj_transform):

@@ -1,23 +1,52 @@
-"""A multi-finger hand loaded from URDF: its Pinocchio model and its finger chains."""
+"""A multi-finger hand: its Pinocchio model, its collision geometry and its finger chains.
+
+A hand comes from a URDF (:meth:`Hand.from_urdf`, :meth:`Hand.from_xml`), an MJCF file of
+MuJoCo (:meth:`Hand.from_mjcf`) or a Pinocchio model built in code (:meth:`Hand.from_model`).
+Every source gives the same three things: a fixed-base ``pin.Model`` whose joints have one
+velocity each, a ``pin.GeometryModel`` of collision primitives (coal shapes; meshes are left
+out) and the fingers, the joint chains from the base to the fingertip links. Links are the
+model's body frames. Contacts found from geometry (:func:`graspin.find_contacts`) and the check
+that a contact point lies on its link (:meth:`Hand.geometry_distance`) both read the geometry
+model, whatever the source.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import io
 import logging
+import math
+import os
+import re
+import stat
+import tempfile
 import warnings
 import xml.etree.ElementTree as ElementTree
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import coal
 import numpy as np
 import pinocchio as pin
-import yourdfpy
 
-from graspin.catalog import example_hand_path
-from graspin.exceptions import GraspinWarning, UnknownNameError, URDFError
+from graspin.catalog import example_hand_path, example_hands
+from graspin.exceptions import GraspinWarning, InvalidInputError, UnknownNameError, URDFError
+from graspin.validation import finite_array
 
 logger = logging.getLogger(__name__)
+
+#: The largest hand file graspin reads [bytes]: real hand descriptions are kilobytes; a cap keeps
+#: a wrong path (a disk image, /dev/zero) from being read whole.
+MAX_HAND_FILE_BYTES = 50 * 2**20
+
+#: A continuous joint's (cos θ, sin θ) must have a norm within this of 1: Pinocchio uses the
+#: pair as given, so (3, 4) would scale the child link by 5.
+UNIT_CIRCLE_TOLERANCE = 1e-6
+
+#: Root elements of the hand file formats.
+_ROOTS = {"robot": "URDF", "mujoco": "MJCF"}
 
 
 @dataclass(frozen=True)
@@ -38,29 +67,49 @@ class Finger:
 
 
 class Hand:
-    """A hand: a fixed-base Pinocchio model (no meshes) and its fingers.
+    """A hand: a fixed-base Pinocchio model, its collision geometry and its fingers.
 
-    Build it with :meth:`from_urdf` or :meth:`from_example`.
+    Build it with :meth:`from_urdf`, :meth:`from_mjcf`, :meth:`from_model`, :meth:`from_file`
+    (URDF or MJCF by the file's root element), :meth:`from_example` or :meth:`load`.
 
     Attributes:
         model: the Pinocchio model; graspin copies it before adding contact frames.
-        urdf: the parsed URDF (yourdfpy), kept for link geometry.
+        geometry_model: the collision geometry (``pin.GeometryModel`` of coal primitives),
+            empty when the source has none.
+        urdf: the parsed URDF (yourdfpy) when loaded from URDF, else None; graspin itself does
+            not read it.
         fingers: the finger chains, a tuple of :class:`Finger`.
-        links: names of every link.
+        links: names of every link (the model's body frames).
         joint_names: names of the moving joints, in velocity order (one velocity each).
-        path: the URDF file.
+        path: the hand file, or a placeholder such as ``<urdf string>``.
+        format: "urdf", "mjcf" or "model".
     """
 
     def __init__(
-        self, model: pin.Model, urdf: yourdfpy.URDF, fingers: Sequence[Finger], path: Path
+        self,
+        model: pin.Model,
+        fingers: Sequence[Finger],
+        path: Path,
+        *,
+        geometry_model: pin.GeometryModel | None = None,
+        urdf=None,
+        format: str = "model",  # noqa: A002 (the attribute's name)
+        mesh_origins: Mapping[str, Sequence[np.ndarray]] | None = None,
     ):
         self.model = model
+        self.geometry_model = pin.GeometryModel() if geometry_model is None else geometry_model
         self.urdf = urdf
         self.fingers = tuple(fingers)
         self.path = path
-        self.links = tuple(urdf.link_map)
+        self.format = format
+        self.links = tuple(f.name for f in model.frames if f.type == pin.FrameType.BODY)
         self.joint_names = tuple(model.names[j] for j in range(1, model.njoints))
+        # origins (link frame) of collision meshes left out of the geometry model: the contact
+        # check still counts them as points of the link
+        self._mesh_origins = {k: tuple(v) for k, v in (mesh_origins or {}).items()}
+        self._link_geometry = _geometry_by_link(model, self.geometry_model)
 
+    # -- construction -------------------------------------------------------------------------
     @classmethod
     def from_urdf(
         cls, path: str | Path, *, tips: Sequence[str] | Mapping[str, str] | None = None
@@ -74,13 +123,15 @@ class Hand:
                 with no child) reached through at least one moving joint is a fingertip.
 
         Raises:
-            URDFError: the file is missing or does not parse, or has joints graspin cannot use.
+            URDFError: the file is missing, not a regular file, larger than
+                :data:`MAX_HAND_FILE_BYTES`, not UTF-8, declares a DTD, does not parse, is MJCF
+                (load it with :meth:`from_mjcf` or :meth:`from_file`), or has joints graspin
+                cannot use (several degrees of freedom, a zero axis, a lower limit above the
+                upper one).
             UnknownNameError: a tip is not a link of the URDF (the error lists the links).
         """
         path = Path(path)
-        if not path.is_file():
-            raise URDFError(f"URDF file {str(path)!r} does not exist")
-        return cls.from_xml(path.read_text(), tips=tips, path=path)
+        return cls.from_xml(read_hand_file(path, "URDF"), tips=tips, path=path)
 
     @classmethod
     def from_xml(
@@ -91,11 +142,15 @@ class Hand:
         path: Path | None = None,
     ) -> Hand:
         """Load a hand from URDF text (see :meth:`from_urdf`); ``path`` only names it."""
+        import yourdfpy  # only the URDF path needs it, for Hand.urdf
+
         path = Path(path) if path is not None else Path("<urdf string>")
+        if isinstance(xml, bytes):
+            xml = _decode(xml, path, "URDF")
+        root = _parse_xml(xml, path, "URDF")
+        if root.tag != "robot":
+            raise URDFError(_wrong_root_message(root.tag, path, "URDF"))
         try:
-            # A syntax error first, with its line and column: yourdfpy only logs it and then
-            # fails on a fallback parse with an unrelated message.
-            ElementTree.fromstring(xml.encode())
             urdf = yourdfpy.URDF.load(
                 io.BytesIO(xml.encode()),  # lxml reads bytes (StringIO gave a TypeError)
                 build_scene_graph=False,
@@ -106,27 +161,180 @@ class Hand:
             model = pin.buildModelFromXML(xml)
         except Exception as exc:  # both parsers raise assorted exception types
             raise URDFError(f"URDF {str(path)!r} does not parse: {exc}") from exc
-        _check_joints(model, urdf, path)
-        fingers = _find_fingers(model, urdf, tips)
+        _check_model(model, path)
+        mimic = [j.get("name") for j in root.iter("joint") if j.find("mimic") is not None]
+        if mimic:
+            warnings.warn(
+                f"{path.name}: mimic joints {mimic} are treated as independent joints",
+                GraspinWarning,
+                stacklevel=3,
+            )
+        geometry, mesh_origins = _urdf_geometry(model, root, path)
+        fingers = _find_fingers(model, tips)
         logger.debug("loaded %s: nq=%d nv=%d fingers=%s", path, model.nq, model.nv, fingers)
-        return cls(model, urdf, fingers, path)
+        return cls(
+            model,
+            fingers,
+            path,
+            geometry_model=geometry,
+            urdf=urdf,
+            format="urdf",
+            mesh_origins=mesh_origins,
+        )
+
+    @classmethod
+    def from_mjcf(
+        cls,
+        path_or_text: str | Path,
+        *,
+        tips: Sequence[str] | Mapping[str, str] | None = None,
+    ) -> Hand:
+        """Load a hand from a MuJoCo MJCF file (or MJCF text), through Pinocchio's MJCF parser.
+
+        Bodies are the links, hinge joints revolute and slide joints prismatic; the collision
+        primitives (sphere, box, capsule, cylinder geoms) become the geometry model. A free
+        joint of a body directly under ``<worldbody>`` (a floating base) is dropped with a
+        warning: graspin holds a hand's base fixed where the file places it. Fingers are found
+        as for URDF (leaf bodies moved by a joint, or ``tips``).
+
+        Args:
+            path_or_text: the MJCF file, or its text (a string that starts with ``<``); files
+                it includes or meshes it names are then looked up from the current directory.
+            tips: the fingertip bodies, as in :meth:`from_urdf`.
+
+        Raises:
+            URDFError: as :meth:`from_urdf` (the file is not MJCF, does not parse, has ball or
+                free joints below the base, a zero axis or a lower limit above the upper one).
+            UnknownNameError: a tip is not a body of the file.
+        """
+        if isinstance(path_or_text, str) and path_or_text.lstrip().startswith("<"):
+            text, path, directory = path_or_text, Path("<mjcf string>"), Path.cwd()
+        else:
+            path = Path(path_or_text)
+            text, directory = read_hand_file(path, "MJCF"), path.parent
+        root = _parse_xml(text, path, "MJCF")
+        if root.tag != "mujoco":
+            raise URDFError(_wrong_root_message(root.tag, path, "MJCF"))
+        dropped = _drop_free_joints(root)
+        if dropped:
+            warnings.warn(
+                f"{path.name}: free joints {dropped} of the base dropped: graspin holds the "
+                "hand's base fixed where the file places it",
+                GraspinWarning,
+                stacklevel=2,
+            )
+            text = ElementTree.tostring(root, encoding="unicode")
+        given = None if dropped or not path.is_file() else path
+        with _mjcf_file(text, directory, given) as file:
+            try:
+                model = pin.buildModelFromMJCF(str(file))
+            except Exception as exc:  # Pinocchio raises assorted exception types
+                raise URDFError(f"MJCF {str(path)!r} does not parse: {exc}") from exc
+            try:
+                geometry = pin.buildGeomFromMJCF(model, str(file), pin.GeometryType.COLLISION)
+            except Exception as exc:  # e.g. a mesh file that is missing
+                warnings.warn(
+                    f"{path.name}: collision geometry not loaded ({exc}); contacts cannot be "
+                    "found from geometry and contact points are checked against the links' "
+                    "joints only",
+                    GraspinWarning,
+                    stacklevel=2,
+                )
+                geometry = pin.GeometryModel()
+        if _angles_in_degrees(root) and _pinocchio_scales_slide_ranges():
+            _unscale_slide_limits(model)
+        _check_model(model, path)
+        fingers = _find_fingers(model, tips)
+        logger.debug("loaded %s: nq=%d nv=%d fingers=%s", path, model.nq, model.nv, fingers)
+        return cls(model, fingers, path, geometry_model=geometry, format="mjcf")
+
+    @classmethod
+    def from_model(
+        cls,
+        model: pin.Model,
+        geometry_model: pin.GeometryModel | None = None,
+        *,
+        tips: Sequence[str] | Mapping[str, str] | None = None,
+        name: str = "<pinocchio model>",
+    ) -> Hand:
+        """A hand from a Pinocchio model built or modified in code (both are copied).
+
+        The model must have a fixed base (no root joint), joints of one velocity each
+        (revolute, continuous, prismatic, their unaligned variants) and a body frame per
+        link (``model.addBodyFrame``): links, fingers and contacts are named after them.
+
+        Args:
+            model: the kinematic model.
+            geometry_model: its collision geometry (coal primitives on the model's joints and
+                body frames), or None for none (contacts cannot then be found from geometry).
+            tips: the fingertip bodies, as in :meth:`from_urdf`.
+            name: what :attr:`path` shows.
+
+        Raises:
+            InvalidInputError: ``model`` or ``geometry_model`` has the wrong type.
+            URDFError: a joint graspin cannot use, or no finger.
+            UnknownNameError: a tip is not a body frame of the model.
+        """
+        if not isinstance(model, pin.Model):
+            raise InvalidInputError(f"model must be a pinocchio.Model, got {model!r}")
+        if geometry_model is not None and not isinstance(geometry_model, pin.GeometryModel):
+            raise InvalidInputError(
+                f"geometry_model must be a pinocchio.GeometryModel or None, got {geometry_model!r}"
+            )
+        path = Path(name)
+        model = pin.Model(model)
+        geometry = pin.GeometryModel() if geometry_model is None else geometry_model.copy()
+        for obj in geometry.geometryObjects:
+            if not 0 <= obj.parentJoint < model.njoints:
+                raise InvalidInputError(
+                    f"geometry object {obj.name!r} is on joint {obj.parentJoint}, which the "
+                    f"model (njoints = {model.njoints}) does not have"
+                )
+        _check_model(model, path)
+        fingers = _find_fingers(model, tips)
+        return cls(model, fingers, path, geometry_model=geometry, format="model")
+
+    @classmethod
+    def from_file(
+        cls, path: str | Path, *, tips: Sequence[str] | Mapping[str, str] | None = None
+    ) -> Hand:
+        """Load a URDF or an MJCF file, told apart by its root element (<robot> or <mujoco>)."""
+        path = Path(path)
+        text = read_hand_file(path, "hand")
+        root = _parse_xml(text, path, "hand")
+        if root.tag == "mujoco":
+            return cls.from_mjcf(path, tips=tips)
+        if root.tag != "robot":
+            raise URDFError(_wrong_root_message(root.tag, path, "hand"))
+        return cls.from_xml(text, tips=tips, path=path)
 
     @classmethod
     def from_example(
         cls, name: str, *, tips: Sequence[str] | Mapping[str, str] | None = None
     ) -> Hand:
         """Load a hand by name: see :func:`graspin.example_hands` for the names."""
-        return cls.from_urdf(example_hand_path(name), tips=tips)
+        return cls.from_file(example_hand_path(name), tips=tips)
 
     @classmethod
     def load(cls, name_or_path: str | Path, **kwargs) -> Hand:
-        """Load an example hand by name, or else a URDF by path."""
+        """Load an example hand by name, or else a URDF or MJCF file by path.
+
+        Raises:
+            UnknownNameError: a name that is neither an example hand nor a file (the error
+                lists the example hands).
+        """
         from graspin.catalog import EXAMPLE_HANDS
 
         if isinstance(name_or_path, str) and name_or_path in EXAMPLE_HANDS:
             return cls.from_example(name_or_path, **kwargs)
-        return cls.from_urdf(name_or_path, **kwargs)
+        path = Path(name_or_path)
+        if not os.path.lexists(path) and len(path.parts) == 1 and not path.suffix:
+            raise UnknownNameError(
+                "example hand (and no such file)", str(name_or_path), example_hands()
+            )
+        return cls.from_file(path, **kwargs)
 
+    # -- sizes and names ----------------------------------------------------------------------
     @property
     def nq(self) -> int:
         """Size of the configuration vector."""
@@ -136,6 +344,14 @@ class Hand:
     def nv(self) -> int:
         """Size of the velocity vector (one per moving joint)."""
         return self.model.nv
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """Joint effort limits [N·m or N] (nv,) of the file (``model.effortLimit``), inf if none.
+
+        ``torque_limits = "urdf"`` in force selection uses them.
+        """
+        return np.array(self.model.effortLimit, dtype=float)
 
     def neutral(self) -> np.ndarray:
         """The neutral configuration (all joints at zero), of shape (nq,)."""
@@ -151,11 +367,71 @@ class Hand:
             q[joint.idx_q] = float(value)
         return q
 
+    def check_configuration(self, q, *, stacklevel: int = 2) -> np.ndarray:
+        """Check a configuration and return it as a float array of shape (nq,).
+
+        Raises for a wrong size, non-finite values, or a continuous joint whose (cos θ, sin θ)
+        is off the unit circle by more than :data:`UNIT_CIRCLE_TOLERANCE` (Pinocchio would
+        scale its link by the pair's norm). Warns when a joint is outside its limits.
+
+        Args:
+            q: the configuration (nq,), Pinocchio order.
+            stacklevel: of the warning, as in :func:`warnings.warn` (2: the caller's line).
+
+        Raises:
+            InvalidInputError: wrong size, NaN or inf, or a continuous joint off the unit circle.
+
+        Warns:
+            GraspinWarning: joints outside their limits, each named with its value and limits.
+        """
+        q = finite_array("joint configuration q", q, (self.nq,))
+        outside = []
+        for j in range(1, self.model.njoints):
+            joint, name = self.model.joints[j], self.model.names[j]
+            i = joint.idx_q
+            if joint.nq == 2 and joint.nv == 1:
+                norm = math.hypot(q[i], q[i + 1])
+                if abs(norm - 1.0) > UNIT_CIRCLE_TOLERANCE:
+                    raise InvalidInputError(
+                        f"continuous joint {name!r}: q[{i}:{i + 2}] = ({q[i]:.6g}, "
+                        f"{q[i + 1]:.6g}) must be (cos θ, sin θ), on the unit circle; its norm "
+                        f"is {norm:.6g}"
+                    )
+            elif joint.nq == 1:
+                lower = float(self.model.lowerPositionLimit[i])
+                upper = float(self.model.upperPositionLimit[i])
+                slack = 1e-9 * max(1.0, abs(lower) if math.isfinite(lower) else 1.0)
+                if q[i] < lower - slack or q[i] > upper + slack:
+                    outside.append(f"{name!r} = {q[i]:.6g} (limits [{lower:.6g}, {upper:.6g}])")
+        if outside:
+            warnings.warn(
+                f"joints outside their limits [rad or m]: {', '.join(outside)}",
+                GraspinWarning,
+                stacklevel=stacklevel + 1,
+            )
+        return q
+
     def joint_id(self, name: str) -> int:
         """Pinocchio joint index of the moving joint ``name``."""
         if name not in self.joint_names:
             raise UnknownNameError("joint", name, self.joint_names)
         return self.model.getJointId(name)
+
+    def joint_type(self, name: str) -> str:
+        """The kind of the moving joint ``name``: "revolute", "continuous" or "prismatic"."""
+        joint = self.model.joints[self.joint_id(name)]
+        kind = joint.shortname()
+        if kind.startswith("JointModelP"):
+            return "prismatic"
+        return "continuous" if joint.nq == 2 else "revolute"
+
+    def joint_axis(self, name: str) -> np.ndarray:
+        """Unit axis (3,) of the moving joint ``name`` in its own frame (URDF's ``axis``)."""
+        j = self.joint_id(name)
+        data = self.model.createData()
+        J = np.reshape(pin.computeJointJacobian(self.model, data, self.neutral(), j), (6, self.nv))
+        column = J[:, self.model.joints[j].idx_v]
+        return column[:3] if self.joint_type(name) == "prismatic" else column[3:]
 
     def link_frame_id(self, link: str) -> int:
         """Pinocchio frame index of the link ``name`` (an error lists the links)."""
@@ -172,27 +448,42 @@ class Hand:
                 return finger
         return None
 
-    def geometry_distance(self, link: str, point_in_link: np.ndarray) -> float:
+    # -- geometry -----------------------------------------------------------------------------
+    def link_geometry(self, link: str) -> list[tuple[str, object, np.ndarray]]:
+        """The collision geometry of ``link``: (name, coal geometry, 4×4 pose in the link frame).
+
+        Raises:
+            UnknownNameError: ``link`` is not a link of the hand.
+        """
+        self.link_frame_id(link)
+        return list(self._link_geometry.get(link, ()))
+
+    def geometry_distance(self, link: str, point_in_link: np.ndarray, *, tip_shape=None) -> float:
         """Distance [m] from a point in the link's frame to the link's geometry chain.
 
-        The chain is the link's collision (or visual) primitives, its origin and the segments
-        from its origin to its child joints; meshes count by their origin only. Used to warn
-        about contact points placed on the wrong link.
+        The chain is the link's collision primitives (exact distances by coal), its origin,
+        the origins of collision meshes left out and the segments from its origin to its child
+        joints. Used to warn about contact points placed on the wrong link.
+
+        Args:
+            link: the link.
+            point_in_link: the point (3,) [m] in the link's frame.
+            tip_shape: a :class:`graspin.objects.Shape` posed in the link's frame that replaces
+                the link's collision geometry (a fingertip shape given as ``tip_shapes``).
         """
-        centres, radii = [np.zeros(3)], [0.0]
-        element = self.urdf.link_map[link]
-        for shape in list(element.collisions) + list(element.visuals):
-            origin = np.eye(4) if shape.origin is None else shape.origin
-            centres.append(origin[:3, 3])
-            radii.append(_bounding_radius(shape.geometry))
-        distances = [
-            max(0.0, np.linalg.norm(point_in_link - c) - r) for c, r in zip(centres, radii)
-        ]
-        for joint in self.urdf.joint_map.values():
-            if joint.parent == link and joint.origin is not None:
-                end = joint.origin[:3, 3]
-                t = np.clip(point_in_link @ end / max(end @ end, 1e-300), 0.0, 1.0)
-                distances.append(float(np.linalg.norm(point_in_link - t * end)))
+        frame_id = self.link_frame_id(link)
+        point = np.asarray(point_in_link, dtype=float)
+        distances = [float(np.linalg.norm(point))]
+        distances += [float(np.linalg.norm(point - o)) for o in self._mesh_origins.get(link, ())]
+        if tip_shape is not None:
+            shapes = [(tip_shape.coal_geometry(), np.asarray(tip_shape.pose))]
+        else:
+            shapes = [(geometry, pose) for _, geometry, pose in self._link_geometry.get(link, ())]
+        for geometry, pose in shapes:
+            distances.append(max(0.0, _point_distance(geometry, pose, point)))
+        for end in _child_joint_origins(self.model, frame_id):
+            t = np.clip(point @ end / max(end @ end, 1e-300), 0.0, 1.0)
+            distances.append(float(np.linalg.norm(point - t * end)))
         return float(min(distances))
 
     def __repr__(self) -> str:
@@ -202,37 +493,278 @@ class Hand:
         )
 
 
-def _bounding_radius(geometry) -> float:
-    if geometry.sphere is not None:
-        return float(geometry.sphere.radius)
-    if geometry.box is not None:
-        return 0.5 * float(np.linalg.norm(geometry.box.size))
-    if geometry.cylinder is not None:
-        return float(np.hypot(geometry.cylinder.radius, 0.5 * geometry.cylinder.length))
-    return 0.0
+# -- reading hand files -----------------------------------------------------------------------
 
 
-def _check_joints(model: pin.Model, urdf: yourdfpy.URDF, path: Path) -> None:
-    for j in range(1, model.njoints):
-        if model.joints[j].nv != 1:
-            raise URDFError(
-                f"{path.name}: joint {model.names[j]!r} has {model.joints[j].nv} degrees of "
-                "freedom; graspin expects revolute, continuous or prismatic joints"
-            )
-    mimic = [j.name for j in urdf.joint_map.values() if j.mimic is not None]
-    if mimic:
-        warnings.warn(
-            f"{path.name}: mimic joints {mimic} are treated as independent joints",
-            GraspinWarning,
-            stacklevel=3,
+def read_hand_file(path: str | Path, what: str = "hand") -> str:
+    """The text of a hand file, read safely: at most :data:`MAX_HAND_FILE_BYTES`, UTF-8.
+
+    Args:
+        path: the file.
+        what: the format named in messages ("URDF", "MJCF" or "hand").
+
+    Raises:
+        URDFError: the path does not exist, is a directory or not a regular file (a FIFO, a
+            device: refused without opening it, so nothing blocks), cannot be read, is larger
+            than the cap, or is not UTF-8 text.
+    """
+    path = Path(path)
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise URDFError(f"{what} file {str(path)!r} does not exist") from None
+    except OSError as exc:
+        raise URDFError(f"{what} file {str(path)!r} cannot be read: {exc.strerror}") from exc
+    if stat.S_ISDIR(info.st_mode):
+        raise URDFError(f"{what} file {str(path)!r} is a directory; expected a {what} file")
+    if not stat.S_ISREG(info.st_mode):
+        raise URDFError(
+            f"{what} file {str(path)!r} is not a regular file (a pipe, device or socket); "
+            f"expected a {what} file"
         )
+    too_big = (
+        f"{what} file {str(path)!r} is larger than {MAX_HAND_FILE_BYTES // 2**20} MB; "
+        "graspin reads hand files up to that size (is it the right file?)"
+    )
+    if info.st_size > MAX_HAND_FILE_BYTES:
+        raise URDFError(too_big)
+    try:
+        with open(path, "rb") as stream:
+            data = stream.read(MAX_HAND_FILE_BYTES + 1)
+    except OSError as exc:
+        raise URDFError(f"{what} file {str(path)!r} cannot be read: {exc.strerror}") from exc
+    if len(data) > MAX_HAND_FILE_BYTES:
+        raise URDFError(too_big)
+    return _decode(data, path, what)
 
 
-def _find_fingers(model: pin.Model, urdf: yourdfpy.URDF, tips) -> list[Finger]:
-    links = tuple(urdf.link_map)
+def hand_file_format(path: str | Path) -> str:
+    """"urdf" or "mjcf": the format of a hand file, by its root element.
+
+    Raises:
+        URDFError: as :func:`read_hand_file`, or the root element is neither <robot> nor
+            <mujoco>.
+    """
+    path = Path(path)
+    root = _parse_xml(read_hand_file(path), path, "hand")
+    if root.tag not in _ROOTS:
+        raise URDFError(_wrong_root_message(root.tag, path, "hand"))
+    return _ROOTS[root.tag].lower()
+
+
+def _decode(data: bytes, path: Path, what: str) -> str:
+    if b"\x00" in data[:65536]:
+        raise URDFError(f"{what} file {str(path)!r} is binary, not XML text")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise URDFError(
+            f"{what} file {str(path)!r} is not UTF-8 text (byte {data[exc.start]:#04x} at "
+            f"offset {exc.start}); save it as UTF-8"
+        ) from None
+    return text.removeprefix("\ufeff")
+
+
+_DTD = re.compile(r"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
+
+
+def _parse_xml(text: str, path: Path, what: str) -> ElementTree.Element:
+    if _DTD.search(text):
+        # yourdfpy (lxml) expands internal entities and Pinocchio does not: the two parsers
+        # would see different link names. Hand files need no DTD.
+        raise URDFError(
+            f"{what} {str(path)!r} declares a DTD or an entity (<!DOCTYPE> or <!ENTITY>); "
+            "graspin reads hand files without them"
+        )
+    try:
+        # A syntax error first, with its line and column: yourdfpy only logs it and then
+        # fails on a fallback parse with an unrelated message.
+        return ElementTree.fromstring(text.encode())
+    except ElementTree.ParseError as exc:
+        raise URDFError(f"{what} {str(path)!r} does not parse: {exc}") from exc
+
+
+def _wrong_root_message(tag: str, path: Path, what: str) -> str:
+    if what == "URDF" and tag == "mujoco":
+        return (
+            f"{str(path)!r} is MJCF (root element <mujoco>), not URDF: load it with "
+            "Hand.from_mjcf or Hand.from_file (grasp files and the CLI tell them apart)"
+        )
+    if what == "MJCF" and tag == "robot":
+        return (
+            f"{str(path)!r} is URDF (root element <robot>), not MJCF: load it with "
+            "Hand.from_urdf or Hand.from_file"
+        )
+    expected = {"URDF": "<robot>", "MJCF": "<mujoco>"}.get(what, "<robot> (URDF) or <mujoco> (MJCF)")
+    return f"{what} {str(path)!r} does not parse: the root element is <{tag}>, expected {expected}"
+
+
+# -- MJCF ---------------------------------------------------------------------------------------
+
+
+def _drop_free_joints(root: ElementTree.Element) -> list[str]:
+    """Remove the free joints of the bodies under <worldbody>; their names (or types)."""
+    dropped = []
+    for worldbody in root.iter("worldbody"):
+        for body in worldbody.findall("body"):
+            for element in list(body):
+                free = element.tag == "freejoint" or (
+                    element.tag == "joint" and element.get("type") == "free"
+                )
+                if free:
+                    dropped.append(element.get("name", element.tag))
+                    body.remove(element)
+    return dropped
+
+
+@contextlib.contextmanager
+def _mjcf_file(text: str, directory: Path, given: Path | None) -> Iterator[Path]:
+    """A file holding ``text`` for Pinocchio's MJCF parser, which reads files only.
+
+    The given file when unchanged; otherwise a temporary file in ``directory`` (so that
+    relative includes and mesh paths still resolve) or, if that is not writable, in the
+    system's temporary folder.
+    """
+    if given is not None:
+        yield given
+        return
+    for folder in (directory, None):
+        try:
+            handle = tempfile.NamedTemporaryFile(
+                "w", suffix=".xml", prefix=".graspin_", dir=folder, delete=False, encoding="utf-8"
+            )
+        except OSError:
+            continue
+        try:
+            with handle:
+                handle.write(text)
+            yield Path(handle.name)
+        finally:
+            with contextlib.suppress(OSError):
+                os.unlink(handle.name)
+        return
+    raise URDFError("cannot write a temporary file for the MJCF parser")  # pragma: no cover
+
+
+def _angles_in_degrees(root: ElementTree.Element) -> bool:
+    angle = "degree"  # MuJoCo's default
+    for compiler in root.iter("compiler"):
+        angle = compiler.get("angle", angle)
+    return angle == "degree"
+
+
+@functools.cache
+def _pinocchio_scales_slide_ranges() -> bool:
+    """Whether Pinocchio's MJCF parser converts slide-joint ranges [m] as if degrees.
+
+    pin 4.1 does (a range of ±1 m becomes ±π/180 m under MuJoCo's default angle="degree");
+    checked on a one-joint file so that a fixed Pinocchio needs no change here.
+    """
+    text = (
+        '<mujoco><worldbody><body name="b"><joint name="s" type="slide" axis="1 0 0" '
+        'range="-1 1"/><geom type="sphere" size="0.1"/></body></worldbody></mujoco>'
+    )
+    with _mjcf_file(text, Path(tempfile.gettempdir()), None) as file:
+        model = pin.buildModelFromMJCF(str(file))
+    return abs(float(model.upperPositionLimit[0]) - math.pi / 180) < 1e-12
+
+
+def _unscale_slide_limits(model: pin.Model) -> None:
+    lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.shortname().startswith("JointModelP") and joint.nq == 1:
+            lower[joint.idx_q] *= 180 / math.pi
+            upper[joint.idx_q] *= 180 / math.pi
+    model.lowerPositionLimit, model.upperPositionLimit = lower, upper
+
+
+# -- URDF geometry ------------------------------------------------------------------------------
+
+
+def _urdf_geometry(model: pin.Model, root: ElementTree.Element, path: Path):
+    """The URDF's collision primitives as a GeometryModel, and the origins of its meshes.
+
+    Meshes are left out (graspin needs no mesh file); their origins, in their link's frame,
+    are kept for the contact-to-geometry check.
+    """
+    mesh_origins: dict[str, list[np.ndarray]] = {}
+    for link in root.iter("link"):
+        for collision in link.findall("collision"):
+            geometry = collision.find("geometry")
+            if geometry is not None and geometry.find("mesh") is not None:
+                origin = collision.find("origin")
+                xyz = [0.0, 0.0, 0.0] if origin is None else origin.get("xyz", "0 0 0").split()
+                with contextlib.suppress(ValueError):
+                    mesh_origins.setdefault(link.get("name"), []).append(
+                        np.array([float(x) for x in xyz])
+                    )
+                link.remove(collision)
+    try:
+        geometry = pin.buildGeomFromUrdfString(
+            model, ElementTree.tostring(root, encoding="unicode"), pin.GeometryType.COLLISION
+        )
+    except Exception as exc:  # Pinocchio raises assorted exception types
+        raise URDFError(f"URDF {str(path)!r}: its collision geometry does not parse: {exc}") from exc
+    return geometry, mesh_origins
+
+
+# -- checks and fingers -------------------------------------------------------------------------
+
+
+def _check_model(model: pin.Model, path: Path) -> None:
+    """Joints of one velocity, with a unit axis and ordered limits."""
+    data = model.createData()
+    q0 = pin.neutral(model)
+    for j in range(1, model.njoints):
+        joint, name = model.joints[j], model.names[j]
+        if joint.nv != 1:
+            floating = " (a floating base: a hand's base must be fixed)" if j == 1 else ""
+            raise URDFError(
+                f"{path.name}: joint {name!r} has {joint.nv} degrees of freedom{floating}; "
+                "graspin expects revolute, continuous or prismatic joints"
+            )
+        # reshaped: for nv == 1 Pinocchio hands back a vector of shape (6,)
+        J = np.reshape(pin.computeJointJacobian(model, data, q0, j), (6, model.nv))
+        column = J[:, joint.idx_v]
+        length = float(np.linalg.norm(column))
+        if not abs(length - 1.0) < 1e-9:
+            raise URDFError(
+                f"{path.name}: joint {name!r} has an axis of length {length:.6g} (axis "
+                '"0 0 0"?); expected a non-zero axis'
+            )
+        if joint.nq == 1:
+            lower = float(model.lowerPositionLimit[joint.idx_q])
+            upper = float(model.upperPositionLimit[joint.idx_q])
+            if lower > upper:
+                raise URDFError(
+                    f"{path.name}: joint {name!r} has its lower limit {lower:.6g} above its "
+                    f"upper limit {upper:.6g}"
+                )
+
+
+def _parent_body(model: pin.Model, frame_id: int) -> int | None:
+    """The body frame above ``frame_id`` (through joint frames), or None at the root."""
+    seen = set()
+    fid = model.frames[frame_id].parentFrame
+    while fid not in seen and 0 < fid < model.nframes:
+        if model.frames[fid].type == pin.FrameType.BODY:
+            return fid
+        seen.add(fid)
+        fid = model.frames[fid].parentFrame
+    return None
+
+
+def _find_fingers(model: pin.Model, tips) -> list[Finger]:
+    bodies = [i for i, f in enumerate(model.frames) if f.type == pin.FrameType.BODY]
+    links = tuple(model.frames[i].name for i in bodies)
+    if not bodies:
+        raise URDFError(
+            "the model has no body frames (links); add one per link with model.addBodyFrame"
+        )
     if tips is None:
-        parents = {joint.parent for joint in urdf.joint_map.values()}
-        named = {link: link for link in links if link not in parents}
+        parents = {_parent_body(model, b) for b in bodies}
+        named = {model.frames[b].name: model.frames[b].name for b in bodies if b not in parents}
     elif isinstance(tips, Mapping):
         named = dict(tips)
     else:
@@ -256,5 +788,67 @@ def _find_fingers(model: pin.Model, urdf: yourdfpy.URDF, tips) -> list[Finger]:
             )
         )
     if not fingers:
-        raise URDFError("the URDF has no link moved by a joint: no finger found")
+        raise URDFError("the hand has no link moved by a joint: no finger found")
     return fingers
+
+
+def _geometry_by_link(model: pin.Model, geometry: pin.GeometryModel):
+    """Link name -> [(object name, coal geometry, pose (4, 4) in the link frame)]."""
+    by_link: dict[str, list] = {}
+    for obj in geometry.geometryObjects:
+        frame = obj.parentFrame
+        valid = (
+            0 <= frame < model.nframes
+            and model.frames[frame].type == pin.FrameType.BODY
+            and model.frames[frame].parentJoint == obj.parentJoint
+        )
+        if not valid:  # e.g. a geometry model built in code: the joint's first body
+            frame = next(
+                (
+                    i
+                    for i, f in enumerate(model.frames)
+                    if f.type == pin.FrameType.BODY and f.parentJoint == obj.parentJoint
+                ),
+                None,
+            )
+            if frame is None:
+                continue
+        # obj.placement is relative to its joint, as is the body frame's placement
+        lMg = model.frames[frame].placement.actInv(obj.placement)
+        by_link.setdefault(model.frames[frame].name, []).append(
+            (obj.name, obj.geometry, np.array(lMg.homogeneous))
+        )
+    return by_link
+
+
+def _child_joint_origins(model: pin.Model, frame_id: int) -> list[np.ndarray]:
+    """Origins (link frame) of the joints and fixed frames attached below link ``frame_id``."""
+    link = model.frames[frame_id]
+    ends = []
+    for f in model.frames:
+        if f.parentFrame != frame_id or f.type not in (
+            pin.FrameType.JOINT,
+            pin.FrameType.FIXED_JOINT,
+        ):
+            continue
+        if f.type == pin.FrameType.JOINT:
+            placement = model.jointPlacements[f.parentJoint]  # in the parent joint's frame
+        else:
+            placement = f.placement
+        ends.append(np.array(link.placement.actInv(placement).translation))
+    return ends
+
+
+def _point_distance(geometry, pose: np.ndarray, point: np.ndarray) -> float:
+    """Signed distance [m] from ``point`` to ``geometry`` placed at ``pose`` (same frame)."""
+    result = coal.DistanceResult()
+    return float(
+        coal.distance(
+            coal.Sphere(0.0),
+            coal.Transform3s(np.eye(3), np.asarray(point, dtype=float)),
+            geometry,
+            coal.Transform3s(np.array(pose[:3, :3]), np.array(pose[:3, 3])),
+            coal.DistanceRequest(),
+            result,
+        )
+    )
