@@ -13,14 +13,15 @@ contact frames) solve
                 f_n,i ≥ min_normal     (pressing force f_n = −(n component), n outward)
                 |Jᵗf| ≤ τ_max          (joint torque limits, optional)
 
-with proxsuite (:mod:`graspin.qp`). The equalities are first reduced to an independent set
-(G can be rank deficient: two point contacts do not resist rotation about their line), and a
-wrench outside G's range is reported as infeasible before any solve. After the solve the
-solution is checked, not trusted: equilibrium residual ≤ 1e-9 relative, every inequality
-within 1e-9 of its bound relative to the force scale. An infeasible problem raises
-:class:`~graspin.exceptions.InfeasibleError` naming the constraint family that makes it so,
-found by re-solving with the families added one at a time (friction cones, then the minimum
-normal force, then the torque limits, then the task-wrench rows).
+with proxsuite (:mod:`graspin.qp`) for the QP and HiGHS (:mod:`graspin.lp`) for the LP. The
+equalities are first reduced to an independent set (G can be rank deficient: two point contacts
+do not resist rotation about their line), and a wrench outside G's range is reported as
+infeasible before any solve. After the solve the solution is checked, not trusted: equilibrium
+residual ≤ 1e-9 relative, every inequality within 1e-9 of its bound relative to the force
+scale. An infeasible problem raises :class:`~graspin.exceptions.InfeasibleError` naming the
+constraint family that makes it so, found by elastic LPs (HiGHS) with the families added one at
+a time (friction cones, then the minimum normal force, then the torque limits, then the
+task-wrench rows).
 
 The task-wrench variant (:func:`select_internal_forces_for_wrenches`) keeps a passive hand
 inside its cones for every wrench of a set: under a task wrench W_k the contact forces become
@@ -42,6 +43,7 @@ import numpy as np
 
 from graspin.exceptions import ConvergenceError, InfeasibleError, InvalidInputError
 from graspin.friction import PlanarLimits, friction_used, linearized_cone
+from graspin.lp import LPSolution, solve_lp
 from graspin.qp import QPSolution, solve_qp
 from graspin.validation import finite_array, nonnegative, readonly
 
@@ -91,8 +93,14 @@ class InternalForceQP:
     scale: float
     objective: str
 
-    def solve(self, *, warm_start: QPSolution | None = None) -> QPSolution:
-        """Solve this QP with proxsuite (no checks: see :func:`solve_internal_force_qp`)."""
+    def solve(self, *, warm_start: QPSolution | None = None) -> QPSolution | LPSolution:
+        """Solve this problem (no checks: see :func:`solve_internal_force_qp`).
+
+        The QP (``min_squeeze``) with proxsuite (:mod:`graspin.qp`); the LP (``sum_normal``,
+        H = 0) with HiGHS (:mod:`graspin.lp`), which ignores ``warm_start``.
+        """
+        if self.objective == "sum_normal":
+            return solve_lp(g=self.g, A=self.A, b=self.b, C=self.C, l=self.l, u=self.u)
         return solve_qp(
             H=self.H,
             g=self.g,
@@ -147,7 +155,9 @@ class InternalForces:
 def torque_limit_vector(grasp, torque_limits) -> np.ndarray | None:
     """τ_max (nv,) from None, "urdf" (``hand.model.effortLimit``) or a scalar/array.
 
-    Entries that are not positive and finite (a URDF without an effort) mean "no limit".
+    Given limits must be > 0, +inf meaning "no limit" for that joint (a limit of 0 or below
+    would otherwise pass unseen as no limit). Only the URDF's entries that are not positive
+    and finite (a URDF joint without an effort) mean "no limit".
     """
     if torque_limits is None:
         return None
@@ -158,13 +168,17 @@ def torque_limit_vector(grasp, torque_limits) -> np.ndarray | None:
                 f"torque_limits must be None, 'urdf' or an array of {nv}, got {torque_limits!r}"
             )
         tau = np.array(grasp.hand.model.effortLimit, dtype=float)
-    else:
-        tau = np.array(torque_limits, dtype=float)
-        if tau.ndim == 0:
-            tau = np.full(nv, float(tau))
-    if tau.shape != (nv,) or np.any(np.isnan(tau)):
+        return np.where((tau > 0) & np.isfinite(tau), tau, np.inf)
+    tau = finite_array("torque_limits", torque_limits, posinf=True)
+    if tau.ndim == 0:
+        tau = np.full(nv, float(tau))
+    if tau.shape != (nv,):
         raise InvalidInputError(f"torque_limits must have {nv} entries, got shape {tau.shape}")
-    return np.where((tau > 0) & np.isfinite(tau), tau, np.inf)
+    if np.any(~(tau > 0)):
+        raise InvalidInputError(
+            f"torque_limits must be > 0 [N·m, N] (inf: no limit), got {tau.tolist()}"
+        )
+    return tau
 
 
 def build_internal_force_qp(
@@ -579,14 +593,14 @@ def _worst_violation(problem: InternalForceQP, f) -> float:
     return float(max(np.max(Cf - problem.u, initial=0.0), np.max(problem.l - Cf, initial=0.0)))
 
 
-def _raise_infeasible(problem: InternalForceQP, sol: QPSolution):
+def _raise_infeasible(problem: InternalForceQP, sol: QPSolution | LPSolution):
     """Find the constraint family that makes ``problem`` infeasible, and raise saying so.
 
-    proxsuite's own verdict is not proof (with tight infeasibility tolerances it runs to
-    max_iter instead), so each family is tested by an elastic problem that is feasible by
+    A solver's verdict is not proof (proxsuite, with tight infeasibility tolerances, runs to
+    max_iter instead), so each family is tested by an elastic LP that is feasible by
     construction: the families before it hold exactly, its own rows (or, for the first, the
-    equilibrium) get slacks s ≥ 0, and ½‖s‖² is minimised. A positive optimum certifies that
-    the family cannot be met together with the earlier ones.
+    equilibrium) get slacks s ≥ 0, and Σ s is minimised by HiGHS. A positive optimum certifies
+    that the family cannot be met together with the earlier ones.
     """
     fam = np.array(problem.row_family)
     task = np.array(problem.row_task)
@@ -644,42 +658,49 @@ def _raise_infeasible(problem: InternalForceQP, sol: QPSolution):
 
 
 def _elastic_gap(problem: InternalForceQP, hard, lo, soft) -> float:
-    """Min ‖s‖ (relative to the force scale) with slacks on ``soft`` rows, or on A f = b."""
+    """Min Σ s (relative to the force scale) with slacks s ≥ 0 on ``soft`` rows, or on A f = b.
+
+    An LP solved by HiGHS (:func:`graspin.lp.solve_lp`): feasible (large slacks) and bounded
+    below (by 0) by construction, so its optimum measures the violation, not a solver's verdict.
+    """
     nc = problem.H.shape[0]
     r = problem.A.shape[0]
-    if soft is None:  # slacks on the equilibrium
-        n = nc + r
-        A = np.hstack([problem.A, -np.eye(r)])
-        C = np.hstack([problem.C[hard], np.zeros((int(hard.sum()), r))])
-        lower, upper = lo[hard], problem.u[hard]
+    n_hard = int(hard.sum())
+    if soft is None:  # slacks on the equilibrium: A f − p + q = b, p, q ≥ 0
+        k = 2 * r
+        A = np.hstack([problem.A, -np.eye(r), np.eye(r)])
+        C = np.vstack(
+            [
+                np.hstack([problem.C[hard], np.zeros((n_hard, k))]),
+                np.hstack([np.zeros((k, nc)), np.eye(k)]),  # p, q ≥ 0
+            ]
+        )
+        lower = np.concatenate([lo[hard], np.zeros(k)])
+        upper = np.concatenate([problem.u[hard], np.full(k, np.inf)])
     else:
         k = int(soft.sum())
-        n = nc + k
         A = np.hstack([problem.A, np.zeros((r, k))])
         Cs = problem.C[soft]
         C = np.vstack(
             [
-                np.hstack([problem.C[hard], np.zeros((int(hard.sum()), k))]),
+                np.hstack([problem.C[hard], np.zeros((n_hard, k))]),
                 np.hstack([Cs, -np.eye(k)]),  # C f − s ≤ u
                 np.hstack([Cs, np.eye(k)]),  # C f + s ≥ l
                 np.hstack([np.zeros((k, nc)), np.eye(k)]),  # s ≥ 0
             ]
         )
-        from graspin.qp import INFINITY
-
-        lower = np.concatenate([lo[hard], np.full(k, -INFINITY), problem.l[soft], np.zeros(k)])
+        lower = np.concatenate([lo[hard], np.full(k, -np.inf), problem.l[soft], np.zeros(k)])
         upper = np.concatenate(
-            [problem.u[hard], problem.u[soft], np.full(k, INFINITY), np.full(k, INFINITY)]
+            [problem.u[hard], problem.u[soft], np.full(k, np.inf), np.full(k, np.inf)]
         )
-    H = np.eye(n)
-    H[:nc, :nc] *= 1e-12  # a trace of ‖f‖² keeps the problem strictly convex
-    sol = solve_qp(H=H, g=np.zeros(n), A=A, b=problem.b, C=C, l=lower, u=upper)
+    g = np.concatenate([np.zeros(nc), np.ones(k)])
+    sol = solve_lp(g=g, A=A, b=problem.b, C=C, l=lower, u=upper)
     if not sol.solved:
         raise ConvergenceError(
-            f"the elastic feasibility problem ended with status {sol.status!r}; cannot tell "
-            "which constraint makes the force selection infeasible"
+            f"the elastic feasibility LP ended with status {sol.status!r} ({sol.message}); "
+            "cannot tell which constraint makes the force selection infeasible"
         )
-    return float(np.linalg.norm(sol.x[nc:]) / problem.scale)
+    return float(max(sol.objective, 0.0) / problem.scale)
 
 
 # -- the most stable internal forces -----------------------------------------------------------

@@ -35,7 +35,8 @@ With λ_t,0 = 0, δf_n = 0 at the worst contact this is the seed's m_e,max = k_�
 
 **Re-optimising** (:func:`active_slip`): the hand chooses new forces for each load; the largest
 load is the LP  max s  s.t.  G f + W₀ + s d = 0, f in the linearised cones, f_n ≥ min_normal,
-|Jᵗf| ≤ τ_max (the internal-force QP of :mod:`graspin.internal_forces` with the wrench scaled).
+|Jᵗf| ≤ τ_max (the internal-force QP of :mod:`graspin.internal_forces` with the wrench scaled),
+solved by HiGHS (:mod:`graspin.lp`).
 
 The external wrench is fixed in world axes and acts at O (it moves with the object).
 """
@@ -47,11 +48,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from graspin.contact_models import PlanarContact, SoftFinger
-from graspin.exceptions import InfeasibleError, InvalidInputError, SingularGraspError
+from graspin.exceptions import (
+    ConvergenceError,
+    InvalidInputError,
+    SingularGraspError,
+)
 from graspin.friction import PlanarLimits, friction_used, linearized_cone
 from graspin.validation import finite_array, readonly, unit_vector
 
 RANK_TOL = 1e-10
+#: Relative tolerance within which two contacts' limit loads count as tied (passive hand).
+TIE_TOL = 1e-9
+#: Relative size of a row multiplier that counts as binding (re-optimising hand).
+BINDING_TOL = 1e-6
 
 
 def force_along(direction) -> np.ndarray:
@@ -240,6 +249,16 @@ class SlipResult:
         alpha_now: the same at s = 0 (k,).
         forces: the contact forces at the limit (nc,) (at s = 0 when ``load`` is inf).
         displacement: the object twist at the limit (6,) [m; rad] (passive; None otherwise).
+        tied_contacts: every contact that reaches a limit at ``load``, ascending. Passive: the
+            contacts whose first limit lies within a relative :data:`TIE_TOL` of ``load`` (a
+            symmetric grasp often has several, and rounding alone would pick one); ``contact``
+            is the lowest of them, ``event`` and ``limit`` its first limit in the order
+            separation, slip, torsion, tilt (pyramid: facets, then separation).
+            Re-optimising: the contacts with a binding row (a multiplier above
+            :data:`BINDING_TOL` of the largest); ``contact`` is the contact of the largest
+            multiplier's row (the first row among those within :data:`BINDING_TOL` of it). At
+            a degenerate optimum the multipliers are not unique, so neither is that choice.
+            Empty when ``load`` is inf.
     """
 
     load: float
@@ -251,6 +270,7 @@ class SlipResult:
     alpha_now: np.ndarray
     forces: np.ndarray
     displacement: np.ndarray | None
+    tied_contacts: tuple[int, ...] = ()
 
 
 def passive_slip(
@@ -292,7 +312,7 @@ def passive_slip(
     )
     lam0 = np.array(grasp.contact_forces(forces, external_wrench=external_wrench))
     dlam = response.forces[:, 0]
-    best = (np.inf, None, "none", "")
+    found = []  # (load, contact, event, label), contact by contact, each in its fixed order
     for i, (c, s) in enumerate(zip(grasp.contacts, grasp.slices)):
         if cone == "exact":
             candidates = _exact_limits(c.model, lam0[s], dlam[s], planar)
@@ -309,10 +329,15 @@ def passive_slip(
                     "f_n = 0",
                 )
             )
-        for load, event, label in candidates:
-            if load < best[0]:
-                best = (load, i, event, label)
-    load, contact, event, label = best
+        found += [(load, i, event, label) for load, event, label in candidates]
+    load = min((x[0] for x in found), default=np.inf)
+    contact, event, label, tied = None, "none", "", ()
+    if np.isfinite(load):
+        # ties are physics (a symmetric grip reaches several limits at once), not rounding:
+        # every limit within TIE_TOL counts, and the first of them in a fixed order is reported
+        within = [x for x in found if x[0] <= load * (1 + TIE_TOL)]
+        _, contact, event, label = within[0]
+        tied = tuple(sorted({x[1] for x in within}))
     at = lam0 + (0.0 if np.isinf(load) else load) * dlam
     return SlipResult(
         load=float(load),
@@ -324,6 +349,7 @@ def passive_slip(
         alpha_now=readonly(_alphas(grasp, lam0, planar)),
         forces=readonly(at),
         displacement=readonly((0.0 if np.isinf(load) else load) * response.displacement[:, 0]),
+        tied_contacts=tied,
     )
 
 
@@ -360,9 +386,11 @@ def active_slip(
 
     Raises:
         InfeasibleError: not even the load W₀ (s = 0) can be held.
+        ConvergenceError: HiGHS gave no checked optimum of the LP (W₀ being feasible, it is
+            never infeasible).
     """
     from graspin.internal_forces import select_internal_forces
-    from graspin.qp import solve_qp
+    from graspin.lp import solve_lp
 
     d = finite_array("direction", direction, (6,))
     if not np.any(d):
@@ -380,18 +408,19 @@ def active_slip(
     nc = grasp.nc
     G = np.asarray(grasp.G)
     w0 = problem.external_wrench
+    unlimited = SlipResult(
+        load=np.inf,
+        contact=None,
+        event="none",
+        limit="",
+        direction=readonly(d),
+        alpha=readonly(np.array(base.alpha)),
+        alpha_now=readonly(np.array(base.alpha)),
+        forces=readonly(np.array(base.forces)),
+        displacement=None,
+    )
     if _unbounded(problem, d):
-        return SlipResult(
-            load=np.inf,
-            contact=None,
-            event="none",
-            limit="",
-            direction=readonly(d),
-            alpha=readonly(np.array(base.alpha)),
-            alpha_now=readonly(np.array(base.alpha)),
-            forces=readonly(np.array(base.forces)),
-            displacement=None,
-        )
+        return unlimited
     # variables (f, s): G f + s d = −W₀, the problem's rows on f, 0 ≤ s ≤ max_load
     A = np.hstack([G, d[:, None]])
     C = np.zeros((problem.C.shape[0] + 1, nc + 1))
@@ -401,29 +430,28 @@ def active_slip(
     hi = np.concatenate([problem.u, [max_load]])
     g = np.zeros(nc + 1)
     g[-1] = -1.0
-    sol = solve_qp(H=np.zeros((nc + 1, nc + 1)), g=g, A=A, b=-w0, C=C, l=lo, u=hi)
+    sol = solve_lp(g=g, A=A, b=-w0, C=C, l=lo, u=hi)
     if not sol.solved:
-        raise InfeasibleError(
-            f"the re-optimising slip LP ended with status {sol.status!r} although the load "
-            "W₀ is feasible"
+        # (base.forces, s = 0) meets every row, so no failure here means "infeasible"
+        raise ConvergenceError(
+            f"the re-optimising slip LP along {d.tolist()} ended with status {sol.status!r} "
+            f"({sol.message}), although the load W₀ alone is held (s = 0 is feasible)"
         )
     f, s = np.array(sol.x[:nc]), float(sol.x[-1])
     if s >= max_load * (1 - 1e-9):
-        return SlipResult(
-            load=np.inf,
-            contact=None,
-            event="none",
-            limit="",
-            direction=readonly(d),
-            alpha=readonly(_alphas(grasp, base.forces, planar)),
-            alpha_now=readonly(np.array(base.alpha)),
-            forces=readonly(np.array(base.forces)),
-            displacement=None,
-        )
-    # the binding contact: the one whose rows carry the largest multiplier
+        return unlimited
+    # the binding contacts: rows with a multiplier; the largest names the limiting one
     z = np.abs(np.asarray(sol.z[:-1]))
-    k = int(np.argmax(z))
+    top = float(z.max(initial=0.0))
+    if top <= 0.0:
+        raise ConvergenceError(
+            f"the re-optimising slip LP along {d.tolist()} stopped at s = {s:.6g} with no "
+            "binding limit"
+        )
+    binding = np.flatnonzero(z > BINDING_TOL * top)
+    k = int(np.flatnonzero(z >= top * (1 - BINDING_TOL))[0])
     family, who = problem.row_family[k], problem.row_contact[k]
+    tied = sorted({problem.row_contact[j] for j in binding if problem.row_family[j] != "torque"})
     return SlipResult(
         load=s,
         contact=who if family != "torque" else None,
@@ -434,6 +462,7 @@ def active_slip(
         alpha_now=readonly(np.array(base.alpha)),
         forces=readonly(f),
         displacement=None,
+        tied_contacts=tuple(tied),
     )
 
 
@@ -441,9 +470,10 @@ def _unbounded(problem, d) -> bool:
     """True when some f_r with G f_r + d = 0 lies in the cones with Jᵗf_r = 0 on limited joints.
 
     Adding any multiple of such an f_r to a feasible solution stays feasible (the cone rows are
-    homogeneous, f_n only grows, the torques do not change), so the load is unbounded.
+    homogeneous, f_n only grows, the torques do not change), so the load is unbounded. A
+    feasibility LP; HiGHS's "infeasible" is certified by :func:`graspin.lp.solve_lp`.
     """
-    from graspin.qp import solve_qp
+    from graspin.lp import solve_lp
 
     keep = np.array([fam != "torque" for fam in problem.row_family])
     torque = ~keep
@@ -453,7 +483,7 @@ def _unbounded(problem, d) -> bool:
     A = np.vstack([problem.G, problem.C[torque]])
     b = np.concatenate([-d, np.zeros(int(torque.sum()))])
     n = problem.G.shape[1]
-    sol = solve_qp(H=np.eye(n), g=np.zeros(n), A=A, b=b, C=C, l=lo, u=hi)
+    sol = solve_lp(g=np.zeros(n), A=A, b=b, C=C, l=lo, u=hi)
     if not sol.solved:
         return False
     x = np.asarray(sol.x)

@@ -99,6 +99,7 @@ def test_a_moment_slips_the_square_at_the_seeds_m_e_max():
     assert np.isclose(result.load, k_theta * mu * fn / (KL * R0), rtol=1e-10)
     assert result.event == "slip"
     np.testing.assert_allclose(result.alpha, 1.0, rtol=1e-10)  # all four fingers at once
+    assert result.tied_contacts == (0, 1, 2, 3) and result.contact == 0
     np.testing.assert_allclose(
         result.displacement, [0, 0, 0, 0, 0, result.load / k_theta], atol=1e-12
     )
@@ -139,11 +140,17 @@ def test_a_force_slips_the_square_at_the_seeds_f_e_max_extended_by_the_normal_ch
             KL * np.abs(dl) - mu * KN * dn > 0, mu * fn / (KL * np.abs(dl) - mu * KN * dn), np.inf
         )
         separation = np.where(dn < 0, fn / (-KN * dn), np.inf)
-    assert np.isclose(result.load, min(slip.min(), separation.min()), rtol=1e-10)
+    first = np.minimum(slip, separation)  # each contact's first limit
+    assert np.isclose(result.load, first.min(), rtol=1e-10)
+    # symmetric fingers reach their limits together: the result names every one of them (a
+    # choice among them would be rounding's), and the lowest index as its contact
+    tied = tuple(int(i) for i in np.flatnonzero(np.isclose(first, first.min(), rtol=1e-6)))
+    assert result.tied_contacts == tied and result.contact == tied[0]
     if theta_q == 0:
-        # the fingers on y = ±R0 have φ = 90° and no normal change: the seed's formula is exact
+        # the fingers on y = ±R0 (contacts 1 and 3) have φ = 90° and no normal change: the
+        # seed's formula is exact, and both slip at once
         assert np.isclose(result.load, k_q * mu * fn / KL, rtol=1e-10)
-        assert result.contact in (2, 3) and result.event == "slip"
+        assert tied == (1, 3) and result.event == "slip"
     at = result.forces
     for i, s in enumerate(grasp.slices):
         fl = at[s][:2]
