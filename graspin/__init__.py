@@ -15,6 +15,7 @@ from graspin.contact_models import (
 from graspin.exceptions import (
     ContactGapError,
     ConvergenceError,
+    GraspFileError,
     GraspinError,
     GraspinWarning,
     InfeasibleError,
@@ -69,6 +70,7 @@ __all__ = [
     "Finger",
     "FoundContact",
     "Grasp",
+    "GraspFileError",
     "GraspStiffness",
     "GraspinError",
     "GraspinWarning",

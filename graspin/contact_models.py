@@ -13,7 +13,7 @@ from typing import ClassVar
 import numpy as np
 
 from graspin.exceptions import InvalidInputError
-from graspin.validation import finite_array, nonnegative, readonly, spd_matrix
+from graspin.validation import finite_array, nonnegative, readonly, real_number, spd_matrix
 
 COMPONENTS = ("f_l", "f_m", "f_n", "m_l", "m_m", "m_n")
 
@@ -144,8 +144,8 @@ class RollingContact(ContactModel):
                 f"RollingContact finger_radius must be > 0 [m], got {float(r_f)}; use "
                 "PointContact for a pointed fingertip"
             )
-        r_o = float(object_radius)
-        if np.isnan(r_o) or r_o == 0 or r_o == -np.inf:
+        r_o = real_number("RollingContact object_radius", object_radius, infinite=True)
+        if r_o == 0 or r_o == -np.inf:
             raise InvalidInputError(
                 f"RollingContact object_radius must be non-zero (inf for a flat face) [m], "
                 f"got {object_radius}"

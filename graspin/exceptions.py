@@ -35,6 +35,27 @@ class ContactGapError(InvalidInputError):
         return (type(self), (self.args[0], self.gaps, self.tolerance))
 
 
+class GraspFileError(GraspinError, OSError):
+    """A grasp file cannot be read: missing, a folder, a pipe or device, too large, unreadable.
+
+    Also an :class:`OSError`, so ``except OSError`` still catches a missing file.
+
+    Attributes:
+        path: the file, as given.
+    """
+
+    def __init__(self, message: str, path=None):
+        # OSError's own constructor reads two arguments as (errno, strerror): pass one
+        super().__init__(message)
+        self.path = path
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+    def __reduce__(self):
+        return (type(self), (self.args[0], self.path))
+
+
 class URDFError(GraspinError):
     """A URDF file does not exist, does not parse, or describes a hand graspin cannot use."""
 

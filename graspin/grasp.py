@@ -19,12 +19,20 @@ from graspin.contact import Contact
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
 from graspin.hand import Hand
 from graspin.spatial import wrench_transform
-from graspin.validation import finite_array, readonly, spd_matrix
+from graspin.friction import friction_used
+from graspin.validation import finite_array, positive, readonly, spd_matrix
 
 logger = logging.getLogger(__name__)
 
 #: A contact point farther than this from its link's geometry chain draws a warning [m].
 GEOMETRY_TOLERANCE = 0.02
+#: Default relative tolerance of the force-balance check (see Grasp.contact_forces).
+DEFAULT_BALANCE_TOL = 1e-6
+#: Used friction α above 1 + this draws the outside-the-cone warning (rounding of QP forces on
+#: the cone's boundary stays far below it).
+FRICTION_TOL = 1e-6
+#: Two contacts on the same link closer than this are the same contact [m].
+DUPLICATE_TOLERANCE = 1e-9
 
 
 class Grasp:
@@ -66,6 +74,7 @@ class Grasp:
         for c in contacts:
             if not isinstance(c, Contact):
                 raise InvalidInputError(f"contacts must be graspin.Contact objects, got {c!r}")
+        _check_duplicates(contacts)
         self.contacts = contacts
         self.joint_stiffness = readonly(
             spd_matrix("joint_stiffness", joint_stiffness, hand.nv, "N·m/rad, N/m")
@@ -98,6 +107,7 @@ class Grasp:
         )
         self.G = readonly(self._grasp_matrix())
         self.J = readonly(self._hand_jacobian())
+        _check_normals(contacts)
 
     # -- construction -----------------------------------------------------------------------
     def _add_contact_frames(self):
@@ -188,23 +198,47 @@ class Grasp:
         return max(float(np.max(np.linalg.norm(self.arms, axis=1))), 1e-3)
 
     # -- forces -----------------------------------------------------------------------------
-    def contact_forces(self, forces, *, external_wrench=None, balance_tol: float = 1e-6):
+    def contact_forces(
+        self,
+        forces,
+        *,
+        external_wrench=None,
+        balance_tol: float = DEFAULT_BALANCE_TOL,
+        project: bool = False,
+    ):
         """Check contact forces (shape (nc,)) against the grasp: length, balance and pressing.
 
         The forces with ``external_wrench`` (applied to the object by the world, [N; N·m] about
         O) must sum to zero: ‖G f + W_ext‖ ≤ balance_tol · scale, with scale the sum of the
-        force magnitudes (times the grasp size for moments). The n component of a pressing
-        force is negative (n is the object's outward normal; f_n = −f·n ≥ 0). A contact pulling
-        instead of pressing (f_n < 0) draws a GraspinWarning: the linearisation treats it as
-        bilateral.
+        force magnitudes (times the grasp size for moments). Forces rounded by hand (points and
+        normals typed to a few digits) may miss that by more than the default 1e-6: raise
+        ``balance_tol``, or pass ``project=True`` to replace f by the nearest balanced forces,
+        f − G⁺(G f + W_ext) (the least-norm change, in the mixed units of f), which draws a
+        GraspinWarning giving the size of the change.
+
+        The n component of a pressing force is negative (n is the object's outward normal;
+        f_n = −f·n ≥ 0). A contact pulling instead of pressing (f_n < 0) draws a GraspinWarning:
+        the linearisation treats it as bilateral. Forces outside a contact's friction cone
+        (used friction α > 1, Cutkosky & Wright, Section 2.1) draw a GraspinWarning naming the
+        contacts and their α: such a contact slips, while the stiffness assumes it sticks.
+
+        Args:
+            forces: the contact forces (nc,) [N, N·m], columns of :attr:`G`.
+            external_wrench: the wrench the world applies to the object [N; N·m about O].
+            balance_tol: relative tolerance of the balance check, finite and > 0.
+            project: project the forces onto the balanced set first.
 
         Returns:
-            The forces as a read-only array of shape (nc,).
+            The forces (projected with ``project``) as a read-only array of shape (nc,).
 
         Raises:
-            InvalidInputError: wrong length or NaN.
-            UnbalancedForcesError: the net wrench is not zero; it gives the residual.
+            InvalidInputError: wrong length, NaN, or a bad ``balance_tol``.
+            UnbalancedForcesError: the net wrench is not zero; it gives the residual. With
+                ``project`` only when no change of the forces balances the wrench.
         """
+        balance_tol = positive("balance_tol", balance_tol)
+        if not isinstance(project, (bool, np.bool_)):
+            raise InvalidInputError(f"project must be True or False, got {project!r}")
         f = finite_array("contact forces", forces)
         if f.shape != (self.nc,):
             raise InvalidInputError(
@@ -216,28 +250,64 @@ class Grasp:
             if external_wrench is None
             else finite_array("external_wrench", external_wrench, (6,))
         )
+        if project:
+            f = self._project_balanced(f, w_ext)
         residual = self.G @ f + w_ext
         scale_f = float(np.abs(f).sum() + np.abs(w_ext[:3]).sum())
         scale_m = scale_f * self.link_size + float(np.abs(w_ext[3:]).sum())
         if np.linalg.norm(residual[:3]) > balance_tol * max(scale_f, 1e-300) or np.linalg.norm(
             residual[3:]
         ) > balance_tol * max(scale_m, 1e-300):
+            hint = (
+                "no change of the contact forces removes it (the grasp cannot resist it)"
+                if project
+                else "raise balance_tol or project the forces onto the balanced set"
+            )
             raise UnbalancedForcesError(
                 "contact forces do not balance the object: net wrench G f + W_ext = "
                 f"{np.array2string(residual, precision=4)} [N; N·m], expected zero within "
-                f"{balance_tol:g} relative",
+                f"{balance_tol:g} relative; {hint}",
                 residual,
             )
+        outside = []
         for i, (c, s) in enumerate(zip(self.contacts, self.slices)):
             normal_force = -f[s][2]  # f_n = −f·n: the frame's n is the object's outward normal
             if normal_force < -balance_tol * max(scale_f, 1e-300):
                 warnings.warn(
                     f"contact {i} on {c.link!r} pulls the object (f_n = {normal_force:.6g} N "
-                    "< 0); it is treated as a bilateral contact",
+                    "< 0); it is treated as a bilateral contact (is its normal the object's "
+                    "outward normal?)",
                     GraspinWarning,
                     stacklevel=3,
                 )
+                continue
+            alpha = friction_used(c.model, f[s])
+            if alpha > 1 + FRICTION_TOL:
+                outside.append(f"contact {i} on {c.link!r} (alpha = {alpha:.4g})")
+        if outside:
+            warnings.warn(
+                "contact forces lie outside the friction cone (used friction alpha > 1) at "
+                f"{', '.join(outside)}: those contacts would slip, while the stiffness and "
+                "is_stable assume that they stick",
+                GraspinWarning,
+                stacklevel=3,
+            )
         return readonly(f)
+
+    def _project_balanced(self, f: np.ndarray, w_ext: np.ndarray) -> np.ndarray:
+        """f − G⁺(G f + W_ext): the balanced forces nearest f; warns with the change [N, N·m]."""
+        change = -np.linalg.lstsq(self.G, self.G @ f + w_ext, rcond=None)[0]
+        size = float(np.linalg.norm(change))
+        if size > 1e-12 * max(float(np.linalg.norm(f)), float(np.linalg.norm(w_ext)), 1e-300):
+            j = int(np.argmax(np.abs(change)))
+            warnings.warn(
+                f"contact forces projected onto the balanced set: changed by {size:.3g} "
+                f"(norm of the change [N, N·m]; largest {change[j]:+.3g} at "
+                f"{self.component_labels()[j]})",
+                GraspinWarning,
+                stacklevel=4,
+            )
+        return f + change
 
     def wrench(self, forces) -> np.ndarray:
         """W = G f [N; N·m], the wrench the contact forces apply to the object about O."""
@@ -265,14 +335,23 @@ class Grasp:
         return select_internal_forces(self, external_wrench, **options)
 
     # -- stiffness ---------------------------------------------------------------------------
-    def stiffness(self, forces=None, *, external_wrench=None, balance_tol: float = 1e-6):
+    def stiffness(
+        self,
+        forces=None,
+        *,
+        external_wrench=None,
+        balance_tol: float = DEFAULT_BALANCE_TOL,
+        project: bool = False,
+    ):
         """The grasp stiffness K = −∂W/∂δx at the given contact forces.
 
         Args:
             forces: contact forces of shape (nc,) (see :attr:`G`), or None for none.
             external_wrench: the wrench the world applies to the object [N; N·m about O];
                 the forces must balance it.
-            balance_tol: relative tolerance of the balance check.
+            balance_tol: relative tolerance of the balance check (see :meth:`contact_forces`).
+            project: replace the forces by the nearest balanced ones, with a warning giving
+                the change (see :meth:`contact_forces`).
 
         Returns:
             A :class:`graspin.GraspStiffness`.
@@ -282,7 +361,7 @@ class Grasp:
         f = None
         if forces is not None:
             f = self.contact_forces(
-                forces, external_wrench=external_wrench, balance_tol=balance_tol
+                forces, external_wrench=external_wrench, balance_tol=balance_tol, project=project
             )
         elif external_wrench is not None:
             raise InvalidInputError("an external_wrench needs contact forces that balance it")
@@ -291,3 +370,50 @@ class Grasp:
     def __repr__(self) -> str:
         links = [c.link for c in self.contacts]
         return f"Grasp({self.hand!r}, contacts={links}, nc={self.nc})"
+
+
+def _check_duplicates(contacts: Sequence[Contact]) -> None:
+    """Refuse two contacts on the same link at the same point: their springs would add up."""
+    for j, b in enumerate(contacts):
+        for i, a in enumerate(contacts[:j]):
+            if a.link == b.link and np.linalg.norm(a.point - b.point) <= DUPLICATE_TOLERANCE:
+                raise InvalidInputError(
+                    f"contacts {i} and {j} are both on link {a.link!r} at {a.point.tolist()} "
+                    "[m]: a duplicate contact (its stiffness would count twice); give each "
+                    "contact once"
+                )
+
+
+def _check_normals(contacts: Sequence[Contact]) -> None:
+    """Warn about normals that point into the object rather than out of it.
+
+    The centroid c of the contact points lies in the convex hull of the object's surface, so
+    on a convex object every outward normal satisfies n·(p − c) ≥ 0. A normal with
+    n·(p − c) < 0 points toward the other contacts, into the object: most likely flipped (the
+    finger would pull where it should press). A concave contact site can also do that, hence a
+    warning rather than an error.
+    """
+    if len(contacts) < 2:
+        return
+    points = np.array([c.point for c in contacts])
+    centroid = points.mean(axis=0)
+    size = max(float(np.max(np.linalg.norm(points - centroid, axis=1))), 1e-300)
+    inward = [
+        f"contact {i} on {c.link!r} (n·(p − c) = {float(c.normal @ (c.point - centroid)):.3g} m)"
+        for i, c in enumerate(contacts)
+        if c.normal @ (c.point - centroid) < -NORMAL_TOLERANCE * size
+    ]
+    if inward:
+        warnings.warn(
+            f"contact normals point toward the centroid c of the contact points at "
+            f"{', '.join(inward)}: expected the object's outward normals (the finger presses "
+            "along -normal); flipped normals make pressing forces pull. Ignore this only for "
+            "a concave contact site",
+            GraspinWarning,
+            stacklevel=3,
+        )
+
+
+#: A normal with n·(p − c) below −this × the grasp's size is taken to point inward.
+NORMAL_TOLERANCE = 1e-6
+

@@ -30,6 +30,8 @@ A grasp file names everything :class:`graspin.Grasp` needs (README, "Grasp files
     # or method = "qp", min_normal = 1.0 [N], optional facets, friction_scale, objective,
     # torque_limits = "urdf" or nv numbers: forces by graspin.select_internal_forces
     external_wrench = [0, 0, -1, 0, 0, 0]  # optional [N; N·m about O], applied by the world
+    balance_tol = 1e-3                # optional: relative tolerance of the balance check
+    project = true                    # optional, with values: use the nearest balanced forces
 
 Every mistake raises a graspin error whose message starts with the file and the key
 (``grasp.toml: contacts[1].model.mu: ...``); unknown keys are errors that list the known ones.
@@ -42,6 +44,8 @@ from __future__ import annotations
 
 import importlib.resources
 import math
+import os
+import stat
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -62,8 +66,8 @@ from graspin.contact_models import (
     SoftCurvedContact,
     SoftFinger,
 )
-from graspin.exceptions import GraspinError, InvalidInputError, UnknownNameError
-from graspin.grasp import Grasp
+from graspin.exceptions import GraspFileError, GraspinError, InvalidInputError, UnknownNameError
+from graspin.grasp import DEFAULT_BALANCE_TOL, Grasp
 from graspin.hand import Hand
 from graspin.internal_forces import OBJECTIVES, InternalForces, select_internal_forces
 from graspin.objects import Shape, shape_from_mapping
@@ -96,6 +100,10 @@ class GraspSpec:
         force_options: the keyword arguments of that selection (min_normal, facets,
             friction_scale, torque_limits, objective), for re-optimising analyses such as
             :func:`graspin.active_slip`; None without QP.
+        balance_tol: the relative tolerance of the balance check (``[forces] balance_tol``,
+            default 1e-6); analyses of ``forces`` should check them with it.
+        force_change: with ``[forces] project = true``, the change made to the values to
+            balance them (nc,) [N, N·m] (``forces`` − values); else None.
     """
 
     grasp: Grasp
@@ -106,10 +114,14 @@ class GraspSpec:
     found_contacts: tuple[FoundContact, ...] | None = None
     internal_forces: InternalForces | None = None
     force_options: Mapping[str, Any] | None = None
+    balance_tol: float = DEFAULT_BALANCE_TOL
+    force_change: np.ndarray | None = None
 
     def stiffness(self):
         """``grasp.stiffness(forces, external_wrench=...)``: a :class:`graspin.GraspStiffness`."""
-        return self.grasp.stiffness(self.forces, external_wrench=self.external_wrench)
+        return self.grasp.stiffness(
+            self.forces, external_wrench=self.external_wrench, balance_tol=self.balance_tol
+        )
 
 
 def load_grasp_file(path: str | Path) -> GraspSpec:
@@ -119,9 +131,12 @@ def load_grasp_file(path: str | Path) -> GraspSpec:
         path: the file; a relative URDF path in it is taken relative to the file's folder.
 
     Raises:
-        OSError: the file cannot be read.
-        InvalidInputError: the file is not TOML, or a key is unknown, missing or has a bad value;
-            the message names the file, the key and what was expected.
+        GraspFileError: the file is missing, a folder, a pipe or a device (refused before it
+            is opened, so that a pipe without a writer cannot block), larger than
+            :data:`MAX_FILE_BYTES`, or cannot be read; an :class:`OSError` too.
+        InvalidInputError: the file is not UTF-8 TOML (binary content, nesting deeper than
+            Python's parser can follow), or a key is unknown, missing or has a bad value; the
+            message names the file, the key and what was expected.
         UnknownNameError: a link, joint or example hand that does not exist (the known ones
             are listed).
         URDFError: the URDF named by ``hand`` is missing or does not parse.
@@ -131,14 +146,94 @@ def load_grasp_file(path: str | Path) -> GraspSpec:
         InfeasibleError: ``[forces] method = "qp"`` finds no forces within the limits.
     """
     path = Path(path)
-    with path.open("rb") as stream:
-        try:
-            data = tomllib.load(stream)
-        except tomllib.TOMLDecodeError as exc:
-            raise InvalidInputError(f"{path}: not a valid TOML file: {exc}") from exc
-        except UnicodeDecodeError as exc:
-            raise InvalidInputError(f"{path}: not a UTF-8 text file: {exc}") from exc
+    text = _read_text(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidInputError(f"{path}: not a valid TOML file: {exc}") from exc
+    except RecursionError as exc:
+        raise InvalidInputError(
+            f"{path}: not a grasp file: its arrays or tables are nested too deeply to parse"
+        ) from exc
+    except MemoryError as exc:
+        raise InvalidInputError(f"{path}: not a grasp file: too large to parse") from exc
     return grasp_from_dict(data, source=str(path), base_dir=path.parent, path=path)
+
+
+#: The largest grasp file read [bytes]; real ones are a few kB.
+MAX_FILE_BYTES = 10_000_000
+
+
+def _read_text(path: Path) -> str:
+    """The text of the grasp file ``path``: a regular UTF-8 file of at most MAX_FILE_BYTES."""
+    try:
+        info = os.stat(path)
+    except FileNotFoundError as exc:
+        raise GraspFileError(
+            f"{path}: no such grasp file (expected a TOML file; `graspin stiffness` without "
+            "a file uses the bundled example)",
+            path,
+        ) from exc
+    except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
+        raise GraspFileError(f"{path}: cannot read the grasp file: {_reason(exc)}", path) from exc
+    if stat.S_ISDIR(info.st_mode):
+        raise GraspFileError(f"{path}: is a folder, expected a grasp file (TOML)", path)
+    if not stat.S_ISREG(info.st_mode):
+        # a pipe without a writer would block open() forever, a device read() forever
+        raise GraspFileError(
+            f"{path}: not a regular file ({_file_kind(info.st_mode)}), expected a grasp file "
+            "(TOML)",
+            path,
+        )
+    if info.st_size > MAX_FILE_BYTES:
+        raise GraspFileError(
+            f"{path}: {info.st_size} bytes, larger than a grasp file can be "
+            f"({MAX_FILE_BYTES} bytes at most)",
+            path,
+        )
+    try:
+        # O_NONBLOCK: should a pipe have replaced the file since stat, open() does not wait
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as stream:
+            if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):
+                raise GraspFileError(f"{path}: not a regular file, expected a grasp file", path)
+            content = stream.read(MAX_FILE_BYTES + 1)  # bounded, whatever the file claims
+    except GraspFileError:
+        raise
+    except (OSError, MemoryError) as exc:
+        raise GraspFileError(f"{path}: cannot read the grasp file: {_reason(exc)}", path) from exc
+    if len(content) > MAX_FILE_BYTES:
+        raise GraspFileError(
+            f"{path}: larger than a grasp file can be ({MAX_FILE_BYTES} bytes at most)", path
+        )
+    if b"\0" in content:
+        raise InvalidInputError(f"{path}: not a grasp file: binary content (NUL bytes)")
+    try:
+        return content.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InvalidInputError(
+            f"{path}: not a UTF-8 text file: byte {exc.start} is {content[exc.start]:#04x}"
+        ) from exc
+
+
+def _reason(exc: BaseException) -> str:
+    if isinstance(exc, MemoryError):
+        return "out of memory"
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror  # the text without "[Errno n]" and the file name we already give
+    return str(exc) or type(exc).__name__
+
+
+def _file_kind(mode: int) -> str:
+    for test, kind in (
+        (stat.S_ISFIFO, "a named pipe"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
+        if test(mode):
+            return kind
+    return "not a plain file"
 
 
 def grasp_from_dict(
@@ -183,8 +278,9 @@ def grasp_from_dict(
     with _context(source, ""):
         grasp = Grasp(hand, q, contacts, joint_stiffness=joint_stiffness, object_origin=origin)
     forces, wrench, selection, options = None, None, None, None
+    balance_tol, change = DEFAULT_BALANCE_TOL, None
     if "forces" in data:
-        forces, wrench, selection, options = _forces(
+        forces, wrench, selection, options, balance_tol, change = _forces(
             _Table(data["forces"], source, "forces", FORCES_KEYS), grasp
         )
     return GraspSpec(
@@ -196,6 +292,8 @@ def grasp_from_dict(
         found_contacts=found,
         internal_forces=selection,
         force_options=options,
+        balance_tol=balance_tol,
+        force_change=change,
     )
 
 
@@ -300,6 +398,10 @@ FORCES_KEYS = {
     "torque_limits": 'joint torque limits: "urdf" or nv numbers [N·m, N] (qp; default none)',
     "objective": "the objective: " + " or ".join(map(repr, OBJECTIVES)) + " (qp)",
     "external_wrench": "the wrench the world applies to the object [N; N·m about O], 6 numbers",
+    "balance_tol": "the relative tolerance of the force-balance check, a number > 0 (default "
+    "1e-6; raise it for hand-typed points, normals and forces)",
+    "project": "true: replace values by the nearest balanced forces (least-norm change, "
+    "reported in a warning); default false",
 }
 #: The keys of ``[forces]`` that only ``method = "qp"`` reads.
 QP_KEYS = ("min_normal", "facets", "friction_scale", "torque_limits", "objective")
@@ -530,13 +632,20 @@ def _number_of(what: str, *, infinite: bool = False):
 def _stiffness_value(value, at: str):
     if isinstance(value, list):
         if value and all(isinstance(row, list) for row in value):
-            return np.array([_vector(row, f"{at}[{i}]", len(row)) for i, row in enumerate(value)])
+            n = len(value)
+            # a square matrix: a ragged or non-square one is refused here, naming the row
+            what = f"{n} numbers (a row of an {n}x{n} matrix)"
+            rows = [_vector(row, f"{at}[{i}]", n, what=what) for i, row in enumerate(value)]
+            return np.array(rows)
+        if not value:
+            raise InvalidInputError(f"{at}: expected {MODEL_KEYS['stiffness']}, got []")
         return _vector(value, at, len(value))
     return _number(value, at, MODEL_KEYS["stiffness"])
 
 
 def _forces(table: _Table, grasp: Grasp):
-    """(forces, external wrench, InternalForces or None, QP options or None) of [forces]."""
+    """(forces, external wrench, InternalForces or None, QP options or None, balance_tol,
+    change by the projection or None) of [forces]."""
     method = table.take("method", lambda v, at: _string(v, at, FORCES_KEYS["method"]), default=None)
     if method is not None and method != "qp":
         raise InvalidInputError(
@@ -544,6 +653,9 @@ def _forces(table: _Table, grasp: Grasp):
             f"got {method!r}"
         )
     wrench = table.take("external_wrench", lambda v, at: _vector(v, at, 6), default=None)
+    balance_tol = table.take("balance_tol", _positive_of(FORCES_KEYS["balance_tol"]), default=None)
+    balance_tol = DEFAULT_BALANCE_TOL if balance_tol is None else balance_tol
+    balance = {"balance_tol": balance_tol}
     if method is None:
         for name in QP_KEYS:
             if name in table.data:
@@ -553,12 +665,21 @@ def _forces(table: _Table, grasp: Grasp):
         values = table.take(
             "values", lambda v, at: _vector(v, at, grasp.nc, what=_forces_shape(grasp))
         )
+        project = table.take("project", _boolean_of(FORCES_KEYS["project"]), default=False)
         with _context(table.source, "forces"):
-            forces = grasp.contact_forces(values, external_wrench=wrench)
-        return forces, None if wrench is None else readonly(wrench), None, None
+            forces = grasp.contact_forces(
+                values, external_wrench=wrench, project=project, **balance
+            )
+        change = readonly(forces - values) if project else None
+        return forces, None if wrench is None else readonly(wrench), None, None, balance_tol, change
     if "values" in table.data:
         raise InvalidInputError(
             f'{table.at("values")}: give either values or method = "qp", not both'
+        )
+    if "project" in table.data:
+        raise InvalidInputError(
+            f'{table.at("project")}: only read with values (the forces of method = "qp" '
+            "balance already)"
         )
     options = {
         "min_normal": table.take("min_normal", _nonnegative_of(FORCES_KEYS["min_normal"])),
@@ -571,12 +692,14 @@ def _forces(table: _Table, grasp: Grasp):
     }
     with _context(table.source, "forces"):
         selection = select_internal_forces(grasp, wrench, **options)
-        forces = grasp.contact_forces(selection.forces, external_wrench=wrench)
+        forces = grasp.contact_forces(selection.forces, external_wrench=wrench, **balance)
     return (
         forces,
         None if wrench is None else readonly(wrench),
         selection,
         MappingProxyType(options),
+        balance_tol,
+        None,
     )
 
 
@@ -586,6 +709,25 @@ def _nonnegative_of(what: str):
         if x < 0:
             raise InvalidInputError(f"{at}: expected {what}, got {value!r}")
         return x
+
+    return parse
+
+
+def _positive_of(what: str):
+    def parse(value, at):
+        x = _number(value, at, what)
+        if not x > 0:
+            raise InvalidInputError(f"{at}: expected {what}, got {value!r}")
+        return x
+
+    return parse
+
+
+def _boolean_of(what: str):
+    def parse(value, at):
+        if not isinstance(value, bool):
+            raise InvalidInputError(f"{at}: expected {what} (true or false), got {value!r}")
+        return value
 
     return parse
 

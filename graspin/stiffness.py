@@ -22,13 +22,22 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 
+import warnings
+
 import numpy as np
 
-from graspin.exceptions import SingularGraspError
+from graspin.exceptions import GraspinWarning, SingularGraspError
 from graspin.validation import readonly
 
 #: Relative tolerance for ranks and for zero eigenvalues.
 RANK_TOL = 1e-9
+#: A finger whose rigid contacts' Jacobian has a singular value σ with
+#: STRUCTURAL_ZERO < σ/σ_max ≤ ILL_CONDITIONED is near a singular configuration: K grows like
+#: 1/σ² along the motion it nearly blocks (1e12 times its joint stiffness at the threshold), and
+#: a slightly different q crosses RANK_TOL and turns that motion rigid. Exact zeros (a planar
+#: finger's out-of-plane direction, σ/σ_max at rounding level) are structural, not warned about.
+ILL_CONDITIONED = 1e-6
+STRUCTURAL_ZERO = 1e-12
 
 
 @dataclass(frozen=True)
@@ -127,14 +136,24 @@ class GraspStiffness:
         """K's inverse on ``modes``, zero on ``rigid`` and ``free`` (6, 6) [m/N, rad/(N·m)].
 
         Raises:
-            SingularGraspError: K is singular on ``modes`` (the grasp is at a stability limit).
+            SingularGraspError: K is singular on ``modes`` to working precision (the grasp is
+                at a stability limit): its smallest singular value there is at most
+                :data:`RANK_TOL` times the largest, the tolerance within which the stability
+                analysis counts an eigenvalue as zero. The message gives that motion.
         """
         Kmm = self.modes.T @ self.K @ self.modes
-        try:
-            inner = np.linalg.solve(Kmm, self.modes.T)
-        except np.linalg.LinAlgError as exc:
-            raise SingularGraspError("K is singular on the resisted motions") from exc
-        return self.modes @ inner
+        if Kmm.size == 0:
+            return np.zeros((6, 6))
+        _, s, Vt = np.linalg.svd(Kmm)
+        if not s[-1] > RANK_TOL * s[0]:
+            motion = self.modes @ Vt[-1]
+            raise SingularGraspError(
+                "K is singular on the resisted motions, so it has no compliance: its "
+                f"stiffness along the motion {np.array2string(motion, precision=3)} [m; rad] "
+                f"is {s[-1]:.3g}, {s[-1] / s[0]:.2g} of the largest (at most {RANK_TOL:g}); "
+                "the grasp is at a stability limit (see critical_load)"
+            )
+        return self.modes @ np.linalg.solve(Kmm, self.modes.T)
 
 
 @dataclass(frozen=True)
@@ -152,6 +171,7 @@ def grasp_stiffness(grasp, forces: np.ndarray | None) -> GraspStiffness:
     """Assemble and analyse the stiffness of ``grasp`` at contact ``forces`` (nc,) or None."""
     from graspin.geometric import geometric_terms
 
+    _warn_ill_conditioned(grasp)
     cons = _constraints(grasp.J, -grasp.G.T, grasp.compliance, grasp.rigid_components)
     Kq = grasp.joint_stiffness
     nv = Kq.shape[0]
@@ -189,6 +209,60 @@ def grasp_stiffness(grasp, forces: np.ndarray | None) -> GraspStiffness:
         forces=None if forces is None else readonly(np.array(forces)),
         _analysis=analysis,
     )
+
+
+def ill_conditioning(singular_values) -> float | None:
+    """The ratio σ/σ_max that makes a finger's rigid-contact Jacobian ill-conditioned, or None.
+
+    ``singular_values`` are those of the rows of a finger's rigid contacts (transmitted
+    components, see ``Grasp.J``) and the columns of its joints. The smallest ratio in
+    (:data:`STRUCTURAL_ZERO`, :data:`ILL_CONDITIONED`] is returned; None when there is none.
+    The single test of the exact path (:class:`graspin.Grasp`) and the batch evaluator.
+    """
+    s = np.asarray(singular_values, dtype=float)
+    if s.size == 0 or not s.max() > 0:
+        return None
+    ratios = s / s.max()
+    near = ratios[(ratios > STRUCTURAL_ZERO) & (ratios <= ILL_CONDITIONED)]
+    return float(near.min()) if near.size else None
+
+
+def finger_conditioning(grasp) -> dict[str, float]:
+    """The ill-conditioned fingers of ``grasp``: finger name -> σ/σ_max (see ill_conditioning).
+
+    Only rigid contacts count: a compliant contact's spring bounds the stiffness however
+    singular the finger is.
+    """
+    rows_of: dict[str, tuple] = {}
+    rigid = grasp.rigid_components
+    for c, s in zip(grasp.contacts, grasp.slices):
+        finger = grasp.hand.finger_of(c.link)
+        if finger is not None and c.model.is_rigid:
+            rows_of.setdefault(finger.name, (finger, []))[1].extend(range(s.start, s.stop))
+    found = {}
+    for name, (finger, rows) in rows_of.items():
+        rows = [r for r in rows if rigid[r]]
+        block = grasp.J[np.ix_(rows, list(finger.velocity_indices))]
+        ratio = ill_conditioning(np.linalg.svd(block, compute_uv=False))
+        if ratio is not None:
+            found[name] = ratio
+    return found
+
+
+def _warn_ill_conditioned(grasp) -> None:
+    found = finger_conditioning(grasp)
+    if found:
+        fingers = ", ".join(
+            f"finger {name!r} (sigma_min/sigma_max = {r:.2g})" for name, r in found.items()
+        )
+        warnings.warn(
+            f"the linearised grasp equations are ill-conditioned: {fingers} near a singular "
+            "configuration (e.g. a straight finger); K along the motion it nearly blocks is "
+            "huge and changes by orders of magnitude with q, and a slightly different q "
+            "reports it as rigid",
+            GraspinWarning,
+            stacklevel=4,
+        )
 
 
 def _constraints(Aq, Ax, C, rigid_mask) -> _Constraints:

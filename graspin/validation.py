@@ -5,9 +5,15 @@ Validate at construction; never ``assert`` on user input (it vanishes under ``py
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 from graspin.exceptions import InvalidInputError
+
+#: The smallest eigenvalue a stiffness matrix may have [N/m, N·m/rad]: 1/1e-150 and its
+#: products with Jacobians stay far from overflow.
+SMALLEST_STIFFNESS = 1e-150
 
 
 def readonly(array: np.ndarray) -> np.ndarray:
@@ -16,19 +22,60 @@ def readonly(array: np.ndarray) -> np.ndarray:
     return array
 
 
-def finite_array(name: str, value, shape: tuple[int, ...] | None = None) -> np.ndarray:
-    """``value`` as a float array, checked finite and (optionally) of ``shape``."""
+def finite_array(
+    name: str, value, shape: tuple[int, ...] | None = None, *, posinf: bool = False
+) -> np.ndarray:
+    """``value`` as a float array, checked finite (or +inf, with ``posinf``) and of ``shape``.
+
+    Strings and booleans are not numbers: ``"0.5"`` or ``True`` is refused rather than read as
+    0.5 or 1 (a quoted number in a file is a typo that would otherwise pass unseen).
+    """
     try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be numeric, got {value!r}") from exc
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nesting
+        raise InvalidInputError(
+            f"{name} must be numeric (a number or a regular array of numbers), got "
+            f"{_short(value)}"
+        ) from exc
+    if isinstance(value, (list, tuple)) and _holds_non_number(value):
+        # NumPy reads [True, 1] as integers and ["1", 2] as strings: look at the items
+        raise InvalidInputError(f"{name} must be numeric, got {_short(value)}")
+    if raw.dtype.kind == "O":
+        # objects such as Fraction or Decimal are numbers; None, str or bool inside are not
+        if not all(_is_number(x) for x in raw.reshape(-1)):
+            raise InvalidInputError(f"{name} must be numeric, got {_short(value)}")
+    elif raw.dtype.kind not in "fiu":
+        kind = {"b": "booleans", "U": "strings", "S": "bytes", "c": "complex numbers"}
+        raise InvalidInputError(
+            f"{name} must be numeric, got {kind.get(raw.dtype.kind, raw.dtype.name)}: "
+            f"{_short(value)}"
+        )
+    try:
+        array = np.array(raw, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InvalidInputError(f"{name} must be numeric, got {_short(value)}") from exc
     if shape is not None and array.shape != shape:
         raise InvalidInputError(
             f"{name} must have shape {shape}, got shape {array.shape}: {_short(value)}"
         )
-    if not np.all(np.isfinite(array)):
+    if posinf and not np.all(np.isfinite(array) | np.isposinf(array)):
+        raise InvalidInputError(f"{name} must be finite or +inf (no NaN), got {_short(value)}")
+    if not posinf and not np.all(np.isfinite(array)):
         raise InvalidInputError(f"{name} must be finite (no NaN or inf), got {_short(value)}")
     return array
+
+
+def real_number(name: str, value, *, infinite: bool = False) -> float:
+    """``value`` as a float: a real number, not a string or a boolean; ±inf only if allowed."""
+    if not _is_number(value) and not (
+        isinstance(value, np.ndarray) and value.shape == () and _is_number(value.item())
+    ):
+        raise InvalidInputError(f"{name} must be a number, got {_short(value)}")
+    x = float(value)
+    if np.isnan(x) or (np.isinf(x) and not infinite):
+        expected = "a number or inf" if infinite else "a finite number"
+        raise InvalidInputError(f"{name} must be {expected}, got {x}")
+    return x
 
 
 def unit_vector(name: str, value) -> np.ndarray:
@@ -80,7 +127,27 @@ def spd_matrix(name: str, value, n: int, unit: str) -> np.ndarray:
             f"{name} must be positive definite [{unit}], its smallest eigenvalue is "
             f"{eigenvalues[0]:.6g}"
         )
+    if eigenvalues[0] < SMALLEST_STIFFNESS:
+        # its inverse (a compliance) would overflow or lose every digit
+        raise InvalidInputError(
+            f"{name} must have eigenvalues >= {SMALLEST_STIFFNESS:g} [{unit}], its smallest is "
+            f"{eigenvalues[0]:.6g} (a subnormal or underflowed number?)"
+        )
     return array
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
+def _holds_non_number(items) -> bool:
+    for x in items:
+        if isinstance(x, (list, tuple)):
+            if _holds_non_number(x):
+                return True
+        elif isinstance(x, (bool, np.bool_, str, bytes)):
+            return True
+    return False
 
 
 def _short(value, limit: int = 120) -> str:

@@ -24,6 +24,7 @@ from graspin.contact_models import (
 )
 from graspin.exceptions import (
     ContactGapError,
+    GraspFileError,
     GraspinWarning,
     InfeasibleError,
     InvalidInputError,
@@ -422,9 +423,12 @@ def test_every_mistake_names_the_file_and_the_key(tmp_path, old, new, error, pat
         load_grasp_file(path)
 
 
-def test_a_missing_file_is_an_os_error(tmp_path):
-    with pytest.raises(FileNotFoundError):
-        load_grasp_file(tmp_path / "nothing.toml")
+def test_a_missing_file_is_one_clear_error_naming_it_and_still_an_os_error(tmp_path):
+    path = tmp_path / "nothing.toml"
+    with pytest.raises(GraspFileError, match="^" + re.escape(str(path)) + ": no such grasp file"):
+        load_grasp_file(path)
+    with pytest.raises(OSError, match="no such grasp file"):
+        load_grasp_file(path)
 
 
 def test_a_contact_far_from_its_link_warns(tmp_path):
