@@ -6,16 +6,23 @@
     graspin batch GRASP.toml CONFIGS -o OUT.npz    K, eigenvalues, verdicts of many configurations
 
 Errors print one line ``graspin: error: ...`` on stderr and exit with status 2 (``-v`` adds the
-traceback); warnings print one line each. A subcommand is a function that adds its arguments
+traceback); warnings print one line each. ``graspin stiffness`` fails (status 2) only when K
+itself cannot be computed: an analysis after K that fails (a slip margin, the contact loads) is
+marked in the report with its reason (``"error"`` in its JSON entry, and the report's
+``"errors"`` list), named on stderr by one ``graspin: warning: ... failed: ...`` line, and the
+status stays 0. A subcommand is a function that adds its arguments
 and one that runs it, registered in :data:`COMMANDS`.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
+import signal
 import sys
+import threading
 import traceback
 import warnings
 from collections.abc import Callable, Sequence
@@ -65,6 +72,11 @@ def _stiffness_arguments(parser: argparse.ArgumentParser) -> None:
         help="grasp file (default: the bundled Allegro hand holding a sphere)",
     )
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
+    parser.epilog = (
+        "Exit status: 0 when K was computed, even if a later analysis (a slip margin, the "
+        "contact loads) failed: the report marks it with its reason and stderr names it in a "
+        "'graspin: warning: ... failed: ...' line; 2 when K itself (or the grasp file) fails."
+    )
 
 
 def _run_stiffness(args: argparse.Namespace) -> int:
@@ -73,14 +85,29 @@ def _run_stiffness(args: argparse.Namespace) -> int:
     path = args.grasp_file if args.grasp_file is not None else default_grasp_path()
     logger.info("reading grasp file %s", path)
     spec = load_grasp_file(path)
-    result = spec.stiffness()
+    result = spec.stiffness()  # K failing is the command failing (status 2)
     margins = slip_margins(spec, result) if spec.forces is not None else None
     if args.json:
-        print(json.dumps(stiffness_report(spec, result, margins), indent=2))
+        report = stiffness_report(spec, result, margins)
+        print(json.dumps(report, indent=2))
+        failed = [(e["analysis"], e["error"]) for e in report["errors"]]
     else:
         label = str(path) if args.grasp_file is not None else f"the bundled default ({path.name})"
         print(_stiffness_text(spec, result, label, margins))
+        failed = failed_analyses(spec, margins)
+    for analysis, reason in failed:
+        print(f"graspin: warning: {analysis} failed: {reason}", file=sys.stderr)
     return 0
+
+
+#: What an analysis of the report may raise and still leave the rest of the report standing.
+ANALYSIS_ERRORS = (GraspinError, ArithmeticError, ValueError)
+
+
+def _reason(exc: BaseException) -> str:
+    """One line: the exception's message, with its type unless it is a graspin error."""
+    message = " ".join(str(exc).split())
+    return message if isinstance(exc, GraspinError) else f"{type(exc).__name__}: {message}"
 
 
 #: The load directions of the slip margins: (label, wrench direction [N; N·m about O]).
@@ -109,6 +136,8 @@ class SlipMargin:
         active: the same for a hand that re-optimises its forces within the QP's limits, None
             when the forces were given (no limits to re-optimise within) or d is not resisted.
         active_resisted: False when the re-optimising analysis found d not resisted.
+        passive_error: why the passive analysis failed (one line), None when it did not.
+        active_error: the same for the re-optimising one.
     """
 
     label: str
@@ -116,6 +145,8 @@ class SlipMargin:
     passive: object | None
     active: object | None
     active_resisted: bool = True
+    passive_error: str | None = None
+    active_error: str | None = None
 
 
 def slip_margins(spec, result=None) -> list[SlipMargin]:
@@ -123,7 +154,9 @@ def slip_margins(spec, result=None) -> list[SlipMargin]:
 
     The passive hand keeps its servo set points (:func:`graspin.passive_slip` at the file's
     forces and external wrench); the re-optimising one (:func:`graspin.active_slip`, only for
-    ``method = "qp"``) chooses new forces within the same limits as the file's QP.
+    ``method = "qp"``) chooses new forces within the same limits as the file's QP. An analysis
+    that fails leaves its result None and its reason in ``passive_error`` or ``active_error``;
+    the other directions and hands are still computed.
     """
     from graspin.exceptions import SingularGraspError
     from graspin.slip import active_slip, passive_slip
@@ -131,30 +164,54 @@ def slip_margins(spec, result=None) -> list[SlipMargin]:
     margins = []
     for label, d in SLIP_DIRECTIONS:
         d = np.array(d, dtype=float)
+        passive, passive_error = None, None
         try:
             passive = passive_slip(spec.grasp, spec.forces, d, external_wrench=spec.external_wrench)
         except SingularGraspError:
-            passive = None
-        active, resisted = None, True
+            pass  # "not resisted" is a result, not a failure
+        except ANALYSIS_ERRORS as exc:
+            passive_error = _reason(exc)
+        active, resisted, active_error = None, True, None
         if spec.force_options is not None:
             try:
                 limits = {k: v for k, v in spec.force_options.items() if k != "objective"}
                 active = active_slip(spec.grasp, d, external_wrench=spec.external_wrench, **limits)
             except SingularGraspError:
                 resisted = False
-        margins.append(SlipMargin(label, d, passive, active, resisted))
+            except ANALYSIS_ERRORS as exc:
+                active_error = _reason(exc)
+        margins.append(SlipMargin(label, d, passive, active, resisted, passive_error, active_error))
     return margins
+
+
+def failed_analyses(spec, margins) -> list[tuple[str, str]]:
+    """(analysis, reason) of each analysis of the report that failed, in report order."""
+    out = []
+    if spec.forces is not None:
+        try:
+            contact_loads(spec)
+        except ANALYSIS_ERRORS as exc:
+            out.append(("contact loads", _reason(exc)))
+    for m in margins or ():
+        if m.passive_error is not None:
+            out.append((f"slip margin {m.label} (passive hand)", m.passive_error))
+        if m.active_error is not None:
+            out.append((f"slip margin {m.label} (re-optimising hand)", m.active_error))
+    return out
 
 
 def _directions(B: np.ndarray) -> np.ndarray:
     """The columns of a basis B (6, k) as rows, each signed so its largest component is > 0.
 
     An eigenvector's sign is arbitrary (it varies with the LAPACK build); fixing it keeps the
-    output the same everywhere.
+    output the same everywhere. Components equal in magnitude up to rounding (1e-9 relative,
+    e.g. ±1/√2) are a tie, and the first of them decides, not the rounding.
     """
     rows = np.array(B.T, dtype=float).reshape(-1, 6)
-    signs = np.sign(rows[np.arange(len(rows)), np.argmax(np.abs(rows), axis=1)])
-    return rows * signs[:, None]
+    size = np.abs(rows)
+    largest = np.argmax(size >= (1 - 1e-9) * size.max(axis=1, initial=0.0)[:, None], axis=1)
+    signs = np.sign(rows[np.arange(len(rows)), largest])
+    return rows * np.where(signs == 0, 1.0, signs)[:, None]
 
 
 def _finite_or_string(x: float):
@@ -209,6 +266,7 @@ def _slip_json(slip) -> dict:
         "link": None,
         "event": slip.event,
         "limit": slip.limit,
+        "tied_contacts": list(slip.tied_contacts),
     }
 
 
@@ -217,11 +275,16 @@ def _margins_json(spec, margins) -> list[dict] | None:
         return None
     out = []
     for m in margins:
-        passive = "not resisted" if m.passive is None else _slip_json(m.passive)
+        if m.passive_error is not None:
+            passive = {"error": m.passive_error}
+        else:
+            passive = "not resisted" if m.passive is None else _slip_json(m.passive)
         if m.passive is not None and m.passive.contact is not None:
             passive["link"] = spec.grasp.contacts[m.passive.contact].link
         if spec.force_options is None:
             active = None
+        elif m.active_error is not None:
+            active = {"error": m.active_error}
         elif not m.active_resisted:
             active = "not resisted"
         else:
@@ -245,12 +308,20 @@ def stiffness_report(spec, result, margins=None) -> dict:
     iterations), ``contact_loads`` gives each contact's normal force and α, and
     ``slip_margins`` (from :func:`slip_margins`) the extra load along each direction before a
     contact slips: ``{"load", "contact", "link", "event", "limit"}`` for the passive hand and
-    the re-optimising one (null when the forces were given), or "not resisted".
+    the re-optimising one (null when the forces were given), or "not resisted";
+    ``tied_contacts`` lists every contact at its limit at that load (the first is ``contact``).
+    An analysis that failed is ``{"error": "..."}`` in its place, and ``errors`` lists every
+    failed analysis as ``{"analysis", "error"}`` (empty when none failed).
     """
     grasp = spec.grasp
     if margins is None and spec.forces is not None:
         margins = slip_margins(spec, result)
-    loads = None if spec.forces is None else contact_loads(spec)
+    loads, loads_error = None, None
+    if spec.forces is not None:
+        try:
+            loads = contact_loads(spec)
+        except ANALYSIS_ERRORS as exc:
+            loads_error = _reason(exc)
     return {
         "file": str(spec.path) if spec.path is not None else None,
         "hand": str(grasp.hand.path),
@@ -280,7 +351,9 @@ def stiffness_report(spec, result, margins=None) -> dict:
         "object": None if spec.object is None else _object_json(spec.object),
         "force_origin": _force_origin(spec),
         "contact_loads": (
-            None
+            {"error": loads_error}
+            if loads_error is not None
+            else None
             if loads is None
             else [
                 {"link": c.link, "normal_force": f_n, "alpha": _finite_or_string(alpha)}
@@ -288,6 +361,10 @@ def stiffness_report(spec, result, margins=None) -> dict:
             ]
         ),
         "slip_margins": _margins_json(spec, margins),
+        "errors": [
+            {"analysis": analysis, "error": reason}
+            for analysis, reason in failed_analyses(spec, margins)
+        ],
     }
 
 
@@ -334,7 +411,11 @@ def _forces_text(spec) -> list[str]:
             "  external wrench (applied by the world) "
             f"{_vector_text(spec.external_wrench, '.4g')} N, N·m"
         )
-    for i, (c, (f_n, alpha)) in enumerate(zip(spec.grasp.contacts, contact_loads(spec))):
+    try:
+        loads = contact_loads(spec)
+    except ANALYSIS_ERRORS as exc:
+        return [*out, f"  contact loads: failed: {_reason(exc)}"]
+    for i, (c, (f_n, alpha)) in enumerate(zip(spec.grasp.contacts, loads)):
         out.append(f"  contact {i} {c.link:<16} f_n {f_n:7.3f} N   used friction α {alpha:.3f}")
     return out
 
@@ -347,8 +428,12 @@ def _margins_text(spec, margins) -> list[str]:
         "  load        passive hand (contact, event)"
         + ("      re-optimising hand" if active else ""),
     ]
+    failures = []
     for m in margins:
-        if m.passive is None:
+        if m.passive_error is not None:
+            passive = "failed (below)"
+            failures.append(f"  {m.label}, passive hand: {m.passive_error}")
+        elif m.passive is None:
             passive = "not resisted"
         elif m.passive.contact is None:
             passive = "inf"
@@ -356,13 +441,18 @@ def _margins_text(spec, margins) -> list[str]:
             passive = f"{m.passive.load:<8.4g} ({m.passive.contact}, {m.passive.event})"
         line = f"  {m.label:<10}  {passive:<32}"
         if active:
-            if not m.active_resisted:
+            if m.active_error is not None:
+                line += "  failed (below)"
+                failures.append(f"  {m.label}, re-optimising hand: {m.active_error}")
+            elif not m.active_resisted:
                 line += "  not resisted"
             elif m.active.contact is None:
                 line += f"  {m.active.load:<8.4g} ({m.active.limit or 'no limit'})"
             else:
                 line += f"  {m.active.load:<8.4g} ({m.active.contact}, {m.active.event})"
         out.append(line.rstrip())
+    if failures:
+        out += ["slip margins that failed (the others above are unaffected):", *failures]
     return out
 
 
@@ -497,20 +587,43 @@ def _batch_arguments(parser: argparse.ArgumentParser) -> None:
         "--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, help="grasps per chunk"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    parser.add_argument(
+        "--structural",
+        action="store_true",
+        help="the structural stiffness (zero contact force) although the grasp file has "
+        "[forces] (which hold at its own q only); without it such a file is refused unless "
+        "CONFIGS gives forces",
+    )
+    parser.add_argument(
+        "-f", "--force", action="store_true", help="replace OUT.npz if it exists"
+    )
 
 
 def _run_batch(args: argparse.Namespace) -> int:
-    from graspin.batch import run_batch_file
+    from graspin.batch import batch_output_path, run_batch_file
 
-    n = run_batch_file(
-        args.grasp_file,
-        args.configs,
-        args.output,
-        chunk_size=args.chunk_size,
-        n_jobs=args.jobs,
-        progress=not args.no_progress,
-    )
-    print(f"{n} grasps: stiffness written to {args.output}")
+    # the kernel's first-use compile is announced on stderr before it starts (-v logs it too)
+    announce = logging.StreamHandler(sys.stderr)
+    announce.setFormatter(logging.Formatter("graspin: %(message)s"))
+    kernel_log = logging.getLogger("graspin.kernels")
+    if not args.verbose:
+        kernel_log.addHandler(announce)
+        kernel_log.setLevel(logging.INFO)
+    try:
+        n = run_batch_file(
+            args.grasp_file,
+            args.configs,
+            args.output,
+            chunk_size=args.chunk_size,
+            n_jobs=args.jobs,
+            progress=not args.no_progress,
+            structural=args.structural,
+            overwrite=args.force,
+        )
+    finally:
+        kernel_log.removeHandler(announce)
+        kernel_log.setLevel(logging.NOTSET)
+    print(f"{n} grasps: stiffness written to {batch_output_path(args.output)}")
     return 0
 
 
@@ -637,7 +750,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     verbose = args.verbose
     _configure_logging(verbose)
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _terminate_as_exit():
         warnings.simplefilter("always", GraspinWarning)
         warnings.showwarning = _WarningPrinter()
         try:
@@ -648,8 +761,35 @@ def main(argv: Sequence[str] | None = None) -> int:
             message = " ".join(str(exc).split())  # one line, whatever the message holds
             print(f"graspin: error: {message}", file=sys.stderr)
             return 2
+        except KeyboardInterrupt:
+            # the commands clean up on the way out (worker processes, partial files)
+            if verbose:
+                traceback.print_exc(file=sys.stderr)
+            print("graspin: interrupted", file=sys.stderr)
+            return 130
         finally:
             _configure_logging(None)
+
+
+@contextlib.contextmanager
+def _terminate_as_exit():
+    """SIGTERM ends the command as SystemExit(143), so that its cleanup code runs.
+
+    Only in the main thread, where Python runs signal handlers; the previous handler is
+    restored afterwards.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum, frame):
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

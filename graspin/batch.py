@@ -22,8 +22,13 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import sys
+import threading
+import time
 import warnings
+import zipfile
+import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +39,7 @@ import pinocchio as pin
 from graspin import kernels
 from graspin.contact import Contact
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
-from graspin.hand import Hand
+from graspin.hand import UNIT_CIRCLE_TOLERANCE, Hand
 from graspin.spatial import skew_stack
 from graspin.validation import finite_array, readonly, spd_matrix
 
@@ -164,15 +169,12 @@ class StiffnessEvaluator:
         self._no_points = np.zeros((0, k, 3))
         self._no_placements = np.zeros((0, k, 4, 4))
         self._attached = False
-        # buffers of the single-grasp path (kernels.evaluate's outputs, n = 1)
-        self._one_out = (np.empty((1, 6, 6)), np.empty((1, 6, 6)), np.empty((1, 6)),
-                         np.empty(1, dtype=np.int64), np.empty(1, dtype=bool),
-                         np.empty(1, dtype=np.int64), np.empty((1, 6)), np.empty((1, k, 3)),
-                         np.empty((1, k, 3, 3)))
-        self._one_placements = np.empty((1, k, 4, 4))
         self._one_origin = np.zeros((1, 3))
         self._origin = None  # the default object origin (from_grasp), else the centroid
-        self._data = model.createData()
+        # Pinocchio data and the single-grasp path's buffers are written by every evaluation:
+        # each thread gets its own (_thread_state), so one evaluator can be shared by threads.
+        self._local = threading.local()
+        self._joint_checks = None  # built by _check_configurations at first use
 
     @classmethod
     def from_grasp(cls, grasp) -> StiffnessEvaluator:
@@ -184,7 +186,8 @@ class StiffnessEvaluator:
         unless an evaluation gives another.
         """
         ev = cls(grasp.hand, grasp.contacts, joint_stiffness=grasp.joint_stiffness)
-        model, data = grasp.hand.model, ev._data
+        model = grasp.hand.model
+        data = model.createData()
         pin.forwardKinematics(model, data, grasp.q)
         local_p, local_R = [], []
         for c, joint in zip(grasp.contacts, ev._parent_joints, strict=True):
@@ -200,12 +203,26 @@ class StiffnessEvaluator:
 
     def __getstate__(self):
         state = dict(self.__dict__)
-        del state["_data"]  # Pinocchio data is rebuilt, not pickled
+        del state["_local"]  # per-thread Pinocchio data and buffers are rebuilt, not pickled
         return state
 
     def __setstate__(self, state):
         self.__dict__.update(state)
-        self._data = self.hand.model.createData()
+        self._local = threading.local()
+
+    def _thread_state(self):
+        """This thread's (Pinocchio data, kernel outputs for n = 1, joint placements (1, k))."""
+        try:
+            return self._local.state
+        except AttributeError:
+            k = self.k
+            out = (np.empty((1, 6, 6)), np.empty((1, 6, 6)), np.empty((1, 6)),
+                   np.empty(1, dtype=np.int64), np.empty(1, dtype=bool),
+                   np.empty(1, dtype=np.int64), np.empty((1, 6)), np.empty((1, k, 3)),
+                   np.empty((1, k, 3, 3)))
+            state = self._local.state = (self.hand.model.createData(), out,
+                                         np.empty((1, k, 4, 4)))
+            return state
 
     # -- public API ------------------------------------------------------------------------
     def stiffness(
@@ -277,11 +294,14 @@ class StiffnessEvaluator:
                 None if external_wrench is None else wext, analyse=False,
                 critical_load=False, balance_tol=balance_tol, single=True,
             ).K[0]
-        model, data = self.hand.model, self._data
-        Jw = pin.computeJointJacobians(model, data, q)[None]
+        try:  # inlined _thread_state: this path's cost is its Python-level calls
+            data, out, placements = self._local.state
+        except AttributeError:
+            data, out, placements = self._thread_state()
+        Jw = pin.computeJointJacobians(self.hand.model, data, q)[None]
         if points is None:
             mode, P, N = kernels.JOINT_PLACEMENTS, self._no_points, self._no_points
-            H = self._one_placements
+            H = placements
             for i, j in enumerate(self._parent_joints):
                 H[0, i] = data.oMi[j].homogeneous
         else:
@@ -293,7 +313,6 @@ class StiffnessEvaluator:
                     f"contact points and normals must have shape ({self.k}, 3), got "
                     f"{np.shape(points)} and {np.shape(normals)}"
                 )
-        out = self._one_out
         kernels.evaluate(Jw, mode, P, N, H, origin, centroid, lam, wext, float(balance_tol),
                          False, *self._packed, *out)
         status = int(out[5][0])
@@ -340,10 +359,14 @@ class StiffnessEvaluator:
         )
         options = dict(analyse=analyse, critical_load=critical_load, balance_tol=balance_tol)
         arrays = (qs, points, normals, forces, origins, wrenches)
-        for start, part in self._chunks(arrays, options, chunk_size, n_jobs, progress):
-            stop = start + len(part)
-            for name in BatchStiffness.__dataclass_fields__:
-                getattr(out, name)[start:stop] = getattr(part, name)
+        chunks = self._chunks(arrays, options, chunk_size, n_jobs, progress)
+        try:
+            for start, part in chunks:
+                stop = start + len(part)
+                for name in BatchStiffness.__dataclass_fields__:
+                    getattr(out, name)[start:stop] = getattr(part, name)
+        finally:
+            chunks.close()  # an interrupt here ends the worker processes at once
         for name in BatchStiffness.__dataclass_fields__:
             readonly(getattr(out, name))
         return out
@@ -376,6 +399,7 @@ class StiffnessEvaluator:
     def _check(self, qs, points, normals, forces, origins, wrenches):
         nq = self.hand.nq
         qs = _stack("configurations qs", qs, (nq,))
+        self._check_configurations(qs)
         n = qs.shape[0]
         if (points is None) != (normals is None):
             raise InvalidInputError("give both points and normals, or neither")
@@ -398,13 +422,55 @@ class StiffnessEvaluator:
             wrenches = _stack("external wrenches", wrenches, (6,), n)
         return qs, points, normals, forces, origins, wrenches
 
+    def _check_configurations(self, qs):
+        """Hand.check_configuration for N rows at once, with one warning for the batch.
+
+        Raises for a continuous joint off the unit circle; warns once, counting the rows, for
+        joints outside their limits.
+        """
+        if self._joint_checks is None:
+            model, circle, single = self.hand.model, [], []
+            for j in range(1, model.njoints):
+                joint = model.joints[j]
+                if joint.nq == 2 and joint.nv == 1:
+                    circle.append((joint.idx_q, model.names[j]))
+                elif joint.nq == 1:
+                    single.append((joint.idx_q, model.names[j]))
+            idx = np.array([i for i, _ in single], dtype=int)
+            lower, upper = model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
+            slack = 1e-9 * np.where(np.isfinite(lower), np.maximum(1.0, np.abs(lower)), 1.0)
+            self._joint_checks = (circle, single, idx, lower - slack, upper + slack)
+        circle, single, idx, lower, upper = self._joint_checks
+        for i, name in circle:
+            norm = np.hypot(qs[:, i], qs[:, i + 1])
+            bad = np.flatnonzero(np.abs(norm - 1.0) > UNIT_CIRCLE_TOLERANCE)
+            if bad.size:
+                g = int(bad[0])
+                raise InvalidInputError(
+                    f"continuous joint {name!r}: q[{i}:{i + 2}] must be (cos θ, sin θ), on the "
+                    f"unit circle; configuration {g} has ({qs[g, i]:.6g}, {qs[g, i + 1]:.6g}) "
+                    f"of norm {norm[g]:.6g} (and {bad.size - 1} more)"
+                )
+        if idx.size:
+            outside = (qs[:, idx] < lower) | (qs[:, idx] > upper)
+            rows = np.flatnonzero(outside.any(axis=1))
+            if rows.size:
+                g = int(rows[0])
+                a = int(np.flatnonzero(outside[g])[0])
+                name, lo, hi = single[a][1], self.hand.model.lowerPositionLimit[idx[a]], \
+                    self.hand.model.upperPositionLimit[idx[a]]
+                warnings.warn(
+                    f"{rows.size} of {qs.shape[0]} configurations have joints outside their "
+                    f"limits [rad or m] (first: configuration {g}, {name!r} = "
+                    f"{qs[g, idx[a]]:.6g}, limits [{lo:.6g}, {hi:.6g}])",
+                    GraspinWarning,
+                    stacklevel=4,
+                )
+
     # -- chunking, processes, progress ------------------------------------------------------
     def _chunks(self, arrays, options, chunk_size, n_jobs, progress):
-        chunk_size = int(chunk_size)
-        if chunk_size < 1:
-            raise InvalidInputError(f"chunk_size must be >= 1, got {chunk_size}")
-        if n_jobs not in (1, 2) and not (isinstance(n_jobs, int) and n_jobs > 2):
-            raise InvalidInputError(f"n_jobs must be a positive integer, got {n_jobs!r}")
+        chunk_size = _positive_int("chunk_size", chunk_size)
+        n_jobs = _positive_int("n_jobs", n_jobs)
         n = arrays[0].shape[0]
         starts = list(range(0, n, chunk_size))
         bar = _ProgressBar(n) if progress else None
@@ -425,12 +491,13 @@ class StiffnessEvaluator:
             # compile (or load) the kernel here once, not in every worker
             self._evaluate(*(None if a is None else a[:0] for a in arrays), **options)
             context = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-            with concurrent.futures.ProcessPoolExecutor(
+            pool = concurrent.futures.ProcessPoolExecutor(
                 max_workers=n_jobs,
                 mp_context=context,
                 initializer=_worker_init,
-                initargs=(self,),
-            ) as pool:
+                initargs=(self, os.getpid()),
+            )
+            try:
                 # keep at most 2 chunks per worker in flight: memory stays bounded
                 pending, next_index = {}, 0
                 for index, start in enumerate(starts):
@@ -447,6 +514,14 @@ class StiffnessEvaluator:
                     if bar:
                         bar.update(len(part))
                     yield start, part
+            except BaseException:
+                # an error, an interrupt (KeyboardInterrupt, SystemExit from the CLI's SIGTERM
+                # handler) or a consumer that stops early (GeneratorExit): waiting for the
+                # queued chunks could take hours, and a worker blocked on its queue hangs the
+                # interpreter's exit; so the workers are ended, not awaited
+                _terminate(pool)
+                raise
+            pool.shutdown()
         if bar:
             bar.close()
 
@@ -456,7 +531,7 @@ class StiffnessEvaluator:
         balance_tol, single=False,
     ) -> BatchStiffness:
         n, k, nv = qs.shape[0], self.k, self.hand.nv
-        model, data = self.hand.model, self._data
+        model, data = self.hand.model, self._thread_state()[0]
         if points is None and not self._attached:
             raise InvalidInputError(
                 "points and normals are needed (shape (k, 3)); only an evaluator made by "
@@ -555,7 +630,7 @@ class StiffnessEvaluator:
 
     def _attached_contacts(self, q):
         """The contacts riding on their links at q (for an evaluator made by from_grasp)."""
-        data = self._data
+        data = self._thread_state()[0]
         pin.forwardKinematics(self.hand.model, data, q)
         contacts = []
         local = self._layout["local_p"], self._layout["local_R"]
@@ -681,44 +756,148 @@ def read_configurations(path, hand: Hand) -> dict[str, np.ndarray]:
 
     ``.npz``: array ``q`` (N, nq) [rad, m], optional ``points`` and ``normals`` (N, k, 3)
     [m], ``forces`` (N, nc) [N, N·m], ``object_origins`` (N, 3) [m], ``external_wrenches``
-    (N, 6). CSV: one configuration per row; a first row of joint names (any order, all of
-    the hand's joints) names the columns, otherwise the columns are q in the hand's order.
+    (N, 6); numeric arrays only (no pickled objects are ever loaded). CSV: one configuration
+    per row; a first row of joint names (any order, all of the hand's joints) names the
+    columns, otherwise the columns are q in the hand's order.
 
     Returns:
-        The arrays by name (those present).
+        The arrays by name (those present), as float arrays.
 
     Raises:
-        InvalidInputError: unknown suffix, unknown keys or columns, or wrong shapes.
+        InvalidInputError: an unknown suffix, a file that is not what its suffix says
+            (binary CSV, random bytes, a truncated archive), unknown keys or columns,
+            non-numeric or non-finite values, ragged rows or wrong shapes; the message names
+            the file and the key, or the row and column.
     """
     path = Path(path)
-    known = ("q", "points", "normals", "forces", "object_origins", "external_wrenches")
-    if path.suffix == ".npz":
-        with np.load(path) as data:
-            unknown = sorted(set(data.files) - set(known))
-            if unknown or "q" not in data.files:
-                raise InvalidInputError(
-                    f"{path}: expected arrays {list(known)} (q required), got {data.files}"
-                )
-            return {name: np.asarray(data[name], dtype=float) for name in data.files}
-    if path.suffix != ".csv":
+    if path.suffix not in (".npz", ".csv"):
         raise InvalidInputError(f"{path}: configurations must be a .npz or .csv file")
-    with path.open() as stream:
-        first = stream.readline().strip().split(",")
+    if not path.is_file():  # a directory, a pipe that may never be written, a missing file
+        what = "does not exist" if not path.exists() else "is not a regular file"
+        raise InvalidInputError(f"{path}: the configurations file {what}")
+    configs = _read_npz(path) if path.suffix == ".npz" else _read_csv(path, hand)
+    q = configs["q"]
+    if q.ndim != 2 or q.shape[1] != hand.nq:
+        raise InvalidInputError(
+            f"{path}: q must have shape (N, {hand.nq}) (one configuration of the hand's "
+            f"{hand.nq} coordinates per row), got {q.shape}"
+        )
+    for name, array in configs.items():
+        if array.ndim == 0 or array.shape[0] != q.shape[0]:
+            raise InvalidInputError(
+                f"{path}: {name} must have {q.shape[0]} rows (one per configuration of q), got "
+                f"shape {array.shape}"
+            )
+        finite = np.isfinite(array.reshape(array.shape[0], -1)).all(axis=1)
+        if not finite.all():
+            row = int(np.flatnonzero(~finite)[0])
+            raise InvalidInputError(
+                f"{path}: {name} must be finite; row {row} is {finite_repr(array[row])}"
+            )
+    return configs
+
+
+_CONFIG_KEYS = ("q", "points", "normals", "forces", "object_origins", "external_wrenches")
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    """The numeric arrays of an .npz archive, each error naming the file (and key)."""
     try:
-        [float(x) for x in first]
-        header = None
-    except ValueError:
-        header = [name.strip() for name in first]
-    q = np.loadtxt(path, delimiter=",", skiprows=0 if header is None else 1, ndmin=2)
-    if header is not None:
+        archive = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise InvalidInputError(f"{path}: not a readable .npz archive ({exc})") from exc
+    if not isinstance(archive, np.lib.npyio.NpzFile):  # an .npy file named .npz
+        raise InvalidInputError(f"{path}: expected an .npz archive of arrays, got one array")
+    with archive:
+        unknown = sorted(set(archive.files) - set(_CONFIG_KEYS))
+        if unknown or "q" not in archive.files:
+            raise InvalidInputError(
+                f"{path}: expected arrays {list(_CONFIG_KEYS)} (q required), got {archive.files}"
+            )
+        configs = {}
+        for name in archive.files:
+            try:
+                array = archive[name]
+            except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+                # a truncated or corrupt member, or an object array (never unpickled)
+                raise InvalidInputError(f"{path}: array {name!r} cannot be read ({exc})") from exc
+            if array.dtype.kind not in "iuf":
+                raise InvalidInputError(
+                    f"{path}: array {name!r} must hold numbers, got dtype {array.dtype}"
+                )
+            configs[name] = np.asarray(array, dtype=float)
+    return configs
+
+
+def _read_csv(path: Path, hand: Hand) -> dict[str, np.ndarray]:
+    """The configurations q of a CSV file; errors name the file, and the row and column."""
+    try:
+        with path.open(encoding="utf-8") as stream:
+            first = stream.readline()
+    except UnicodeDecodeError as exc:
+        raise InvalidInputError(f"{path}: not a text CSV file (not UTF-8: {exc})") from exc
+    if "\0" in first:
+        raise InvalidInputError(f"{path}: not a text CSV file (it holds NUL bytes)")
+    cells = [cell.strip() for cell in first.strip().split(",")]
+    header = None
+    if not all(_is_number(cell) for cell in cells):
+        header = cells
         if sorted(header) != sorted(hand.joint_names):
             raise InvalidInputError(
-                f"{path}: the header must name each joint of the hand once; expected "
-                f"{list(hand.joint_names)}, got {header}"
+                f"{path}: row 1 must be numbers or a header naming each joint of the hand once; "
+                f"expected {list(hand.joint_names)}, got {header}"
             )
-        order = [header.index(name) for name in hand.joint_names]
-        q = q[:, order]
+    try:
+        q = np.loadtxt(path, delimiter=",", skiprows=0 if header is None else 1, ndmin=2,
+                       encoding="utf-8")
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise InvalidInputError(_csv_problem(path, exc)) from exc
+    if q.size == 0:
+        raise InvalidInputError(f"{path}: no configurations (expected one q per row)")
+    if header is not None:
+        q = q[:, [header.index(name) for name in hand.joint_names]]
     return {"q": q}
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _csv_problem(path: Path, exc: Exception) -> str:
+    """The first bad row and column of a CSV file that np.loadtxt refused, as a message."""
+    try:
+        with path.open(encoding="utf-8") as stream:
+            width = None
+            for number, line in enumerate(stream, start=1):
+                text = line.split("#", 1)[0].strip()
+                if not text:
+                    continue
+                cells = [cell.strip() for cell in text.split(",")]
+                if number == 1 and not all(_is_number(cell) for cell in cells):
+                    continue  # the header
+                for column, cell in enumerate(cells, start=1):
+                    if not _is_number(cell):
+                        return (f"{path}: row {number}, column {column}: expected a number, "
+                                f"got {cell[:40]!r}")
+                if width is None:
+                    width = len(cells)
+                elif len(cells) != width:
+                    return (f"{path}: row {number} has {len(cells)} columns, the rows before it "
+                            f"{width} (every row must hold one q)")
+    except UnicodeDecodeError as inner:
+        return f"{path}: not a text CSV file (not UTF-8: {inner})"
+    return f"{path}: cannot be read as CSV ({exc})"
+
+
+def batch_output_path(out_path) -> Path:
+    """The file :func:`run_batch_file` writes for ``out_path``: ``.npz`` is added if missing."""
+    out_path = Path(out_path)
+    return out_path if out_path.name.endswith(".npz") else out_path.with_name(
+        out_path.name + ".npz")
 
 
 def run_batch_file(
@@ -729,31 +908,80 @@ def run_batch_file(
     chunk_size: int = DEFAULT_CHUNK_SIZE,
     n_jobs: int = 1,
     progress: bool = False,
+    structural: bool = False,
+    overwrite: bool = False,
 ) -> int:
     """Stiffness of many configurations of the grasp of a grasp file, written to ``.npz``.
 
     The grasp file gives the hand, the contacts (links, models, tangents) and Kq. Each row of
     the configurations file (:func:`read_configurations`) gives q and, optionally, contact
     points and normals (otherwise the contacts move with their links as at the file's q),
-    forces (otherwise the structural stiffness is computed) and origins.
+    forces and origins.
+
+    Contact forces come from the configurations file only: forces selected or balanced at the
+    grasp file's q do not balance another configuration. A grasp file with ``[forces]`` and a
+    configurations file without them is refused unless ``structural`` is True, which computes
+    the structural stiffness (zero contact force) knowingly.
 
     The output holds ``K``, ``K_structural`` (N, 6, 6), ``eigenvalues`` (N, 6, NaN-padded),
     ``n_rigid``, ``n_free``, ``is_stable`` (N,) and ``q``. Results are computed chunk by chunk
-    into memory-mapped files beside the output, so memory stays bounded for 10⁶ grasps.
+    into memory-mapped files in a folder ``.<output name>.graspin-<pid>.partial`` beside the
+    output (memory stays bounded for 10⁶ grasps), then written to a temporary file there and
+    moved onto the output in one step (``os.replace``): the output is either the complete
+    result or untouched, whatever interrupts the run; the folder is removed on return, error
+    and interrupt, and a folder left by a killed run is removed by the next run for the same
+    output. A symbolic link as output is replaced by the file, never written through.
+
+    Args:
+        grasp_file: the grasp file (TOML).
+        configs_path: the configurations (.npz or .csv).
+        out_path: the output; ``.npz`` is added if the name lacks it
+            (:func:`batch_output_path`).
+        chunk_size: grasps per chunk, an integer >= 1.
+        n_jobs: worker processes, an integer >= 1.
+        progress: draw a progress bar on stderr.
+        structural: compute the structural stiffness although the grasp file has forces.
+        overwrite: replace an existing output (otherwise refused).
 
     Returns:
         The number of grasps evaluated.
+
+    Raises:
+        InvalidInputError: a bad configurations file (named), forces of the grasp file that
+            the batch would drop, an output that exists (without ``overwrite``) or is one of
+            the inputs.
     """
-    import tempfile
+    import shutil
 
     from graspin.grasp_file import load_grasp_file
 
+    out_path = batch_output_path(out_path)
+    _check_output(out_path, (grasp_file, configs_path), overwrite)
     spec = load_grasp_file(grasp_file)
-    evaluator = StiffnessEvaluator.from_grasp(spec.grasp)
     configs = read_configurations(configs_path, spec.grasp.hand)
+    if "forces" in configs and structural:
+        raise InvalidInputError(
+            f"{configs_path}: holds forces, but the structural stiffness (zero force) was asked "
+            "for; drop one of them"
+        )
+    if spec.forces is not None and "forces" not in configs and not structural:
+        method = "selected by QP" if spec.internal_forces is not None else "given"
+        raise InvalidInputError(
+            f"{grasp_file}: [forces] ({method} at the file's q) cannot be used for other "
+            "configurations (they balance the object only there), and a batch never drops "
+            "them silently: give forces per configuration (array 'forces' (N, "
+            f"{spec.grasp.nc}) of an .npz) or ask for the structural stiffness at zero force "
+            "(structural=True; graspin batch --structural)"
+        )
+    evaluator = StiffnessEvaluator.from_grasp(spec.grasp)
     q = configs.pop("q")
+    try:
+        arrays = evaluator._check(q, configs.get("points"), configs.get("normals"),
+                                  configs.get("forces"), configs.get("object_origins"),
+                                  configs.get("external_wrenches"))
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"{configs_path}: {exc}") from exc
     n = q.shape[0]
-    out_path = Path(out_path)
     shapes = {
         "K": ((n, 6, 6), float),
         "K_structural": ((n, 6, 6), float),
@@ -762,31 +990,92 @@ def run_batch_file(
         "n_free": ((n,), int),
         "is_stable": ((n,), bool),
     }
-    with tempfile.TemporaryDirectory(dir=out_path.parent or None) as tmp:
-        arrays = {
+    _remove_stale_partials(out_path)
+    partial = _partial_dir(out_path, os.getpid())
+    partial.mkdir()
+    chunks = None
+    try:
+        arrays_out = {
             name: np.lib.format.open_memmap(
-                Path(tmp) / f"{name}.npy", mode="w+", dtype=dtype, shape=shape
+                partial / f"{name}.npy", mode="w+", dtype=dtype, shape=shape
             )
             for name, (shape, dtype) in shapes.items()
         }
-        for start, part in evaluator.iter_batch(
-            q,
-            configs.get("points"),
-            configs.get("normals"),
-            configs.get("forces"),
-            object_origins=configs.get("object_origins"),
-            external_wrenches=configs.get("external_wrenches"),
-            chunk_size=chunk_size,
-            n_jobs=n_jobs,
-            progress=progress,
-        ):
+        options = dict(analyse=True, critical_load=False, balance_tol=1e-6)
+        chunks = evaluator._chunks(arrays, options, chunk_size, n_jobs, progress)
+        for start, part in chunks:
             stop = start + len(part)
-            for name, array in arrays.items():
+            for name, array in arrays_out.items():
                 array[start:stop] = getattr(part, name)
-        for array in arrays.values():
+        for array in arrays_out.values():
             array.flush()
-        np.savez(out_path, q=q, **arrays)  # streams the memory-mapped arrays into the zip
+        written = partial / "result.npz"
+        with open(written, "wb") as stream:
+            np.savez(stream, q=q, **arrays_out)  # streams the memory-mapped arrays into the zip
+            stream.flush()
+            os.fsync(stream.fileno())
+        del arrays_out
+        os.replace(written, out_path)  # atomic; a symlink at out_path is replaced, not followed
+    finally:
+        if chunks is not None:
+            chunks.close()  # ends worker processes at once if the loop did not finish
+        shutil.rmtree(partial, ignore_errors=True)
     return n
+
+
+def _check_output(out_path: Path, inputs, overwrite: bool) -> None:
+    """Refuse an output that is a directory, one of the inputs, or exists (unless overwrite)."""
+    if out_path.is_dir():
+        raise InvalidInputError(f"{out_path}: the output is a directory; name a file")
+    if not out_path.parent.is_dir():
+        raise InvalidInputError(f"{out_path}: the output's folder {out_path.parent} does not exist")
+    for path in inputs:
+        path = Path(path)
+        same = out_path.resolve() == path.resolve()
+        if not same and out_path.exists() and path.exists():
+            same = os.path.samefile(out_path, path)
+        if same:
+            raise InvalidInputError(f"{out_path}: the output would overwrite the input {path}")
+    if os.path.lexists(out_path) and not overwrite:
+        raise InvalidInputError(
+            f"{out_path}: the output exists; remove it or allow replacing it (overwrite=True; "
+            "graspin batch --force)"
+        )
+
+
+_PARTIAL = ".{name}.graspin-{pid}.partial"
+
+
+def _partial_dir(out_path: Path, pid: int) -> Path:
+    """The working folder of a run for ``out_path`` by process ``pid`` (beside the output)."""
+    return out_path.with_name(_PARTIAL.format(name=out_path.name, pid=pid))
+
+
+def _remove_stale_partials(out_path: Path) -> None:
+    """Remove working folders that killed runs for ``out_path`` left (their process is gone)."""
+    import shutil
+
+    prefix, suffix = _PARTIAL.split("{pid}")
+    prefix = prefix.format(name=out_path.name)
+    for path in out_path.parent.iterdir():
+        name = path.name
+        if not (name.startswith(prefix) and name.endswith(suffix)):
+            continue
+        pid = name[len(prefix):-len(suffix)]
+        if not pid.isdigit() or _alive(int(pid)):
+            continue
+        logger.info("removing %s, left by an interrupted run", path)
+        shutil.rmtree(path, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
 
 
 # -- helpers -------------------------------------------------------------------------------
@@ -846,6 +1135,13 @@ def _contact_groups(mask, sizes, Kq):
     return groups
 
 
+def _positive_int(name: str, value) -> int:
+    """``value`` as an int >= 1; a bool, a float (2.7) or a string is refused, not truncated."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise InvalidInputError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
 def _row(name: str, value, size: int) -> np.ndarray:
     """``value`` (size,) as a (1, size) float array."""
     array = np.array(value, dtype=float, ndmin=2)
@@ -903,9 +1199,52 @@ def _warn_pulling(status, single, contacts, forces):
 _WORKER: StiffnessEvaluator | None = None
 
 
-def _worker_init(evaluator):
+def _worker_init(evaluator, parent: int):
+    """A worker process's start: its evaluator, its signals, and a watch on its parent.
+
+    Ctrl-C reaches the whole process group: the workers ignore SIGINT and leave the interrupt
+    to the parent, which ends them (a worker interrupted inside the pool's machinery can hang
+    it). A forked worker inherits the CLI's SIGTERM handler; it gets the default action back.
+    A worker whose parent dies (SIGKILL) ends too instead of lingering as an orphan.
+    """
     global _WORKER
     _WORKER = evaluator
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent(parent)
+
+
+def _die_with_parent(parent: int) -> None:
+    """End this process when the process ``parent`` ends (it was forked from it)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:  # the kernel sends SIGKILL when the parent exits: PR_SET_PDEATHSIG = 1
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before the watch was set up
+        os._exit(1)
+
+    def watch():  # elsewhere (and as a second line of defence): poll the parent
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="graspin-parent-watch", daemon=True).start()
+
+
+def _terminate(pool) -> None:
+    """End a ProcessPoolExecutor's workers now: queued chunks are dropped, running ones killed."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(5.0)
+        if process.is_alive():
+            process.kill()
+            process.join(5.0)
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _worker_evaluate(arrays, options):
@@ -948,6 +1287,7 @@ __all__ = [
     "DEFAULT_CHUNK_SIZE",
     "BatchStiffness",
     "StiffnessEvaluator",
+    "batch_output_path",
     "batch_stiffness",
     "read_configurations",
     "run_batch_file",

@@ -48,7 +48,7 @@ TRIFINGER_RANGE = (np.tile([-0.4, 0.3, -2.0], 3), np.tile([0.4, 0.9, -1.0], 3))
 
 
 def random_grasps(hand, models, n, seed, *, loaded=True, box=None):
-    """Random grasps: configurations, tip contacts with random normals, balanced forces.
+    """Random grasps: configurations, tip contacts with random outward normals, balanced forces.
 
     Configurations are uniform in the middle half of the joint ranges (or in ``box``); forces
     f = N z come from the null space N of each G (or None).
@@ -64,6 +64,8 @@ def random_grasps(hand, models, n, seed, *, loaded=True, box=None):
         p = tip_points(hand, q)
         nrm = rng.normal(size=p.shape)
         nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        # outward normals: none points toward the centroid of the contacts (Grasp warns so)
+        nrm[np.einsum("ij,ij->i", nrm, p - p.mean(axis=0)) < 0] *= -1
         contacts = [Contact(f.tip, pi, ni, m) for f, pi, ni, m in zip(hand.fingers, p, nrm, models)]
         grasp = Grasp(hand, q, contacts, joint_stiffness=KQ[: hand.nv])
         null = np.linalg.svd(grasp.G)[2][np.linalg.matrix_rank(grasp.G) :].T
@@ -284,7 +286,11 @@ def test_run_batch_file_writes_stiffness_of_every_configuration(tmp_path):
     np.savetxt(csv, qs[:, ::-1], delimiter=",", header=header, comments="")
     np.testing.assert_array_equal(read_configurations(csv, ALLEGRO)["q"], qs)
     out = tmp_path / "out.npz"
-    assert run_batch_file(default_grasp_path(), csv, out, chunk_size=2) == 3
+    # the file's QP forces hold at its own q only: dropping them must be asked for
+    with pytest.raises(InvalidInputError, match=r"\[forces\].*--structural"):
+        run_batch_file(default_grasp_path(), csv, out, chunk_size=2)
+    assert not out.exists()
+    assert run_batch_file(default_grasp_path(), csv, out, chunk_size=2, structural=True) == 3
     ref = StiffnessEvaluator.from_grasp(grasp).batch(qs)
     with np.load(out) as data:
         assert_close(data["K"], ref.K)
@@ -295,7 +301,7 @@ def test_run_batch_file_writes_stiffness_of_every_configuration(tmp_path):
     npz = tmp_path / "q.npz"
     np.savez(npz, q=qs, extra=qs)
     with pytest.raises(InvalidInputError, match="expected arrays"):
-        run_batch_file(default_grasp_path(), npz, out)
+        run_batch_file(default_grasp_path(), npz, out, structural=True, overwrite=True)
 
 
 def exact_calls(monkeypatch):
@@ -355,9 +361,12 @@ def test_cli_batch_subcommand_writes_the_same_results(tmp_path, capsys):
     npz = tmp_path / "q.npz"
     np.savez(npz, q=qs)
     out = tmp_path / "out.npz"
-    assert main(["batch", str(default_grasp_path()), str(npz), "-o", str(out)]) == 0
+    assert main(["batch", str(default_grasp_path()), str(npz), "-o", str(out)]) == 2
+    assert "--structural" in capsys.readouterr().err  # the file's forces are not dropped
+    assert main(["batch", str(default_grasp_path()), str(npz), "-o", str(out),
+                 "--structural"]) == 0
     captured = capsys.readouterr()
-    assert "4 grasps" in captured.out
+    assert f"4 grasps: stiffness written to {out}\n" == captured.out
     assert "4/4" in captured.err  # the progress bar is on in the CLI
     ref = StiffnessEvaluator.from_grasp(grasp).batch(qs)
     with np.load(out) as data:
@@ -452,9 +461,9 @@ def test_bad_input_to_one_re_evaluation_is_named():
         (dict(forces=f[:5]), r"contact forces must have shape \(12,\)"),
         (dict(object_origin=[0.0, 1.0]), r"object_origin must have shape \(3,\)"),
         (dict(points=np.where(np.arange(12).reshape(4, 3) == 4, np.nan, p)),
-         "contact point on 'link_7.0_tip' must be finite"),
+         f"contact point on '{ev.contacts[1].link}' must be finite"),
         (dict(normals=np.where(np.arange(12).reshape(4, 3) < 3, 0.0, n)),
-         "contact normal on 'link_3.0_tip' must be a non-zero 3-vector"),
+         f"contact normal on '{ev.contacts[0].link}' must be a non-zero 3-vector"),
         (dict(forces=np.where(np.arange(12) == 7, np.inf, f)), "contact forces must be finite"),
         (dict(object_origin=[0.0, np.nan, 0.0]), "object_origin must be finite"),
         (dict(external_wrench=[np.nan] * 6), "external_wrench must be finite"),
