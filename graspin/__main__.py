@@ -512,7 +512,9 @@ def _stiffness_text(spec, result, label: str, margins=None) -> str:
 
 
 def _hand_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("hand", metavar="NAME_OR_PATH", help="an example hand name or a URDF")
+    parser.add_argument(
+        "hand", metavar="NAME_OR_PATH", help="an example hand name, or a URDF or MJCF file"
+    )
 
 
 def _run_hand(args: argparse.Namespace) -> int:
@@ -528,13 +530,20 @@ def _run_hand(args: argparse.Namespace) -> int:
     print(f"fingers ({len(hand.fingers)}):")
     for finger in hand.fingers:
         print(f"  {finger.name}: tip {finger.tip}, joints {', '.join(finger.joints)}")
-    print("joints (name, type, axis in its parent link, q index, limits [rad or m]):")
+    print("joints (name, type, axis in the joint's frame, q index, limits [rad or m]):")
     for name in hand.joint_names:
-        idx = model.joints[hand.joint_id(name)].idx_q
-        urdf_joint = hand.urdf.joint_map[name]
-        axis = " ".join(f"{x:g}" for x in urdf_joint.axis)
-        lower, upper = model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
-        print(f"  {name:<16} {urdf_joint.type:<10} [{axis}]  q[{idx}]  [{lower:.4g}, {upper:.4g}]")
+        joint = model.joints[hand.joint_id(name)]
+        idx, kind = joint.idx_q, hand.joint_type(name)
+        axis = " ".join(f"{x:g}" for x in np.round(hand.joint_axis(name), 12) + 0.0)
+        if joint.nq == 1:
+            lower, upper = model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
+            limits = f"[{lower:.4g}, {upper:.4g}]"
+        else:  # a continuous joint: q holds (cos θ, sin θ)
+            limits = "(cos, sin), unlimited"
+        print(f"  {name:<16} {kind:<10} [{axis}]  q[{idx}]  {limits}")
+    print('effort limits (torque_limits = "urdf") [N·m or N]:')
+    for name, effort in zip(hand.joint_names, hand.effort_limits):
+        print(f"  {name:<16} {effort:.4g}")
     return 0
 
 

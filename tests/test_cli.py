@@ -420,3 +420,164 @@ def test_readme_object_and_qp_blocks_use_the_files_keys(tmp_path, capsys):
     from graspin.grasp_file import grasp_from_dict
 
     assert grasp_from_dict(default).stiffness().is_stable
+
+
+# -- a hand nobody picked, and analyses that fail -----------------------------------------------
+
+
+def gripper_file(tmp_path) -> Path:
+    """A grasp file of the three-finger gripper (3 revolute joints a finger, sphere tips).
+
+    Contacts listed, forces by QP within the URDF's effort limits (2 N·m): proxsuite called 3
+    of its 9 slip LPs infeasible, so ``graspin stiffness`` exited 2 and printed no K.
+    """
+    from test_slip import GRIPPER_Q, three_finger_contacts, three_finger_gripper_urdf
+
+    from graspin.hand import Hand
+
+    urdf = three_finger_gripper_urdf()
+    (tmp_path / "gripper.urdf").write_text(urdf)
+    found, ball = three_finger_contacts(Hand.from_xml(urdf), GRIPPER_Q)
+    lines = [
+        'hand = "gripper.urdf"',
+        "joint_stiffness = 5.0",
+        f"q = {GRIPPER_Q.tolist()}",
+        f"object_origin = {ball.tolist()}",
+    ]
+    for link, point, normal in found:
+        lines += [
+            "[[contacts]]",
+            f'link = "{link}"',
+            f"point = {point.tolist()}",
+            f"normal = {normal.tolist()}",
+            'model = { type = "point", mu = 0.5 }',
+        ]
+    lines += [
+        "[forces]",
+        'method = "qp"',
+        "min_normal = 1.0",
+        'torque_limits = "urdf"',
+        "external_wrench = [0, 0, -0.5, 0, 0, 0]",
+    ]
+    return write(tmp_path, "\n".join(lines) + "\n")
+
+
+def test_the_three_finger_grippers_nine_slip_lps_solve(tmp_path, capsys):
+    import graspin
+
+    path = gripper_file(tmp_path)
+    status, out, err = run(capsys, "stiffness", str(path))
+    assert status == 0 and err == "", err
+    assert "grasp stiffness K" in out and "failed" not in out
+    status, out, err = run(capsys, "stiffness", str(path), "--json")
+    assert status == 0 and err == ""
+    report = json.loads(out)
+    assert report["errors"] == []
+    spec = load_grasp_file(path)
+    limits = {k: v for k, v in spec.force_options.items() if k != "objective"}
+    for m in report["slip_margins"]:
+        active = graspin.active_slip(
+            spec.grasp, np.array(m["wrench"]), external_wrench=spec.external_wrench, **limits
+        )
+        assert isinstance(m["active"]["load"], float) and m["active"]["load"] > 0
+        assert m["active"]["load"] == pytest.approx(active.load, rel=1e-9)
+        assert m["active"]["tied_contacts"] == list(active.tied_contacts)
+    # the three the user's proxsuite run called infeasible are among them
+    loads = {m["direction"]: m["active"]["load"] for m in report["slip_margins"]}
+    assert {"force -x", "moment x", "moment z"} <= set(loads)
+
+
+def _failing(real, bad_direction, exc):
+    """``real`` (a slip analysis), raising ``exc`` for ``bad_direction`` only."""
+
+    def analysis(grasp, *args, **kwargs):
+        direction = args[1] if real.__name__ == "passive_slip" else args[0]
+        if np.array_equal(direction, bad_direction):
+            raise exc
+        return real(grasp, *args, **kwargs)
+
+    analysis.__name__ = real.__name__
+    return analysis
+
+
+def test_a_failing_analysis_is_marked_and_the_rest_of_the_report_stands(
+    tmp_path, capsys, monkeypatch
+):
+    import graspin.slip
+    from graspin.exceptions import ConvergenceError, InfeasibleError
+
+    path = gripper_file(tmp_path)
+    _, reference, _ = run(capsys, "stiffness", str(path), "--json")
+    reference = json.loads(reference)
+    moment_y, force_z = np.eye(6)[4], np.eye(6)[2]
+    monkeypatch.setattr(
+        graspin.slip,
+        "active_slip",
+        _failing(graspin.slip.active_slip, moment_y, InfeasibleError("the LP gave up")),
+    )
+    monkeypatch.setattr(
+        graspin.slip,
+        "passive_slip",
+        _failing(graspin.slip.passive_slip, force_z, ConvergenceError("no\nway")),
+    )
+    status, out, err = run(capsys, "stiffness", str(path))
+    assert status == 0
+    assert err.splitlines() == [
+        "graspin: warning: slip margin force +z (passive hand) failed: no way",
+        "graspin: warning: slip margin moment y (re-optimising hand) failed: the LP gave up",
+    ]
+    assert "grasp stiffness K" in out and "critical load factor" in out
+    lines = out.splitlines()
+    row = next(x for x in lines if x.startswith("  moment y "))
+    assert row.endswith("  failed (below)") and "(1, slip)" in row  # the passive half stands
+    assert next(x for x in lines if x.startswith("  force +z ")).split()[2:4] == [
+        "failed",
+        "(below)",
+    ]
+    assert lines[-3:] == [
+        "slip margins that failed (the others above are unaffected):",
+        "  force +z, passive hand: no way",
+        "  moment y, re-optimising hand: the LP gave up",
+    ]
+    status, out, err = run(capsys, "stiffness", str(path), "--json")
+    assert status == 0 and len(err.splitlines()) == 2
+    report = json.loads(out)
+    assert report["K"] == reference["K"]
+    assert report["errors"] == [
+        {"analysis": "slip margin force +z (passive hand)", "error": "no way"},
+        {"analysis": "slip margin moment y (re-optimising hand)", "error": "the LP gave up"},
+    ]
+    for m, ref in zip(report["slip_margins"], reference["slip_margins"], strict=True):
+        expected = dict(ref)
+        if m["direction"] == "force +z":
+            expected["passive"] = {"error": "no way"}
+        if m["direction"] == "moment y":
+            expected["active"] = {"error": "the LP gave up"}
+        assert m == expected
+
+
+def test_an_error_that_is_no_graspin_error_is_marked_with_its_type(tmp_path, capsys, monkeypatch):
+    import graspin.slip
+
+    path = gripper_file(tmp_path)
+    monkeypatch.setattr(
+        graspin.slip,
+        "active_slip",
+        _failing(graspin.slip.active_slip, np.eye(6)[0], np.linalg.LinAlgError("Singular matrix")),
+    )
+    status, out, err = run(capsys, "stiffness", str(path), "--json")
+    assert status == 0 and "Traceback" not in err
+    assert json.loads(out)["slip_margins"][0]["active"] == {"error": "LinAlgError: Singular matrix"}
+
+
+def test_k_failing_is_still_an_error_with_status_2(tmp_path, capsys, monkeypatch):
+    from graspin.exceptions import SingularGraspError
+    from graspin.grasp_file import GraspSpec
+
+    def fails(self):
+        raise SingularGraspError("the KKT matrix is singular")
+
+    monkeypatch.setattr(GraspSpec, "stiffness", fails)
+    status, out, err = run(capsys, "stiffness", str(gripper_file(tmp_path)))
+    assert status == 2 and out == ""
+    assert err == "graspin: error: the KKT matrix is singular\n"

@@ -295,6 +295,119 @@ def test_the_re_optimising_hand_agrees_with_highs():
     assert result.load >= passive.load
 
 
+def three_finger_gripper_urdf(effort=2.0, tip_radius=0.01, lengths=(0.05, 0.04, 0.03)):
+    """Three planar fingers at 120° on a palm, 3 revolute joints each, sphere fingertips."""
+    parts = ['<robot name="three_finger_gripper">', '<link name="palm"/>']
+    inertial = (
+        '<inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" '
+        'ixz="0" iyz="0"/></inertial>'
+    )
+    for i in range(3):
+        phi = 2 * np.pi * i / 3
+        parent, xyz, rpy = "palm", f"{0.04 * np.cos(phi):.9f} {0.04 * np.sin(phi):.9f} 0", phi
+        for j in range(3):
+            link = f"f{i}_l{j}" if j < 2 else f"f{i}_tip"
+            parts.append(
+                f'<joint name="f{i}_j{j}" type="revolute"><parent link="{parent}"/>'
+                f'<child link="{link}"/><origin xyz="{xyz}" rpy="0 0 {rpy:.12f}"/>'
+                f'<axis xyz="0 1 0"/><limit lower="-1.6" upper="1.6" effort="{effort}" '
+                'velocity="1"/></joint>'
+            )
+            tip = (
+                f'<collision><origin xyz="0 0 {lengths[2]}"/><geometry><sphere '
+                f'radius="{tip_radius}"/></geometry></collision>'
+            )
+            parts.append(f'<link name="{link}">{inertial}{tip if j == 2 else ""}</link>')
+            parent, xyz, rpy = link, f"0 0 {lengths[j]}", 0.0
+    return "\n".join(parts + ["</robot>"])
+
+
+def three_finger_contacts(hand, q, tip_radius=0.01, tip_offset=0.03):
+    """(link, point, normal) where each sphere tip touches the ball through the three tips."""
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q)
+    centres = np.array(
+        [
+            data.oMf[hand.model.getFrameId(f.tip, pin.BODY)].act(np.array([0, 0, tip_offset]))
+            for f in hand.fingers
+        ]
+    )
+    ball = centres.mean(axis=0)
+    normals = (centres - ball) / np.linalg.norm(centres - ball, axis=1)[:, None]
+    points = centres - tip_radius * normals
+    return [(f.tip, p, n) for f, p, n in zip(hand.fingers, points, normals)], ball
+
+
+GRIPPER_Q = np.tile([-0.3, -0.5, -0.4], 3)  # each finger curled inwards [rad]
+
+
+def gripper_grasp(mu=0.5):
+    hand = Hand.from_xml(three_finger_gripper_urdf())
+    found, ball = three_finger_contacts(hand, GRIPPER_Q)
+    contacts = [Contact(link, p, n, PointContact(mu)) for link, p, n in found]
+    return Grasp(hand, GRIPPER_Q, contacts, joint_stiffness=5.0, object_origin=ball)
+
+
+UNIT_WRENCHES = [sign * e for e in np.eye(6)[:3] for sign in (1.0, -1.0)] + list(np.eye(6)[3:])
+
+
+def highs_ipm_load(grasp, d, w0, limits, cap=1e6):
+    """Largest s with G f + W₀ + s d = 0 within the force selection rows (HiGHS interior point)."""
+    problem = build_internal_force_qp(grasp, w0, **limits)
+    nc, big = grasp.nc, 1e19
+    lower, upper = problem.l > -big, problem.u < big
+    C = np.hstack([problem.C, np.zeros((problem.C.shape[0], 1))])
+    ref = linprog(
+        np.r_[np.zeros(nc), -1.0],
+        A_ub=np.vstack([C[upper], -C[lower]]),
+        b_ub=np.r_[problem.u[upper], -problem.l[lower]],
+        A_eq=np.hstack([grasp.G, d[:, None]]),
+        b_eq=-w0,
+        bounds=[(None, None)] * nc + [(0, cap)],
+        method="highs-ipm",
+    )
+    assert ref.status == 0, ref.message
+    return -ref.fun, problem
+
+
+SLIP_GRASPS = {
+    # the gripper whose slip LPs proxsuite called infeasible (3 of 9)
+    "three-finger gripper": (
+        gripper_grasp,
+        np.array([0, 0, -0.5, 0, 0, 0]),
+        dict(min_normal=1.0, torque_limits="urdf"),
+    ),
+    "pinwheel": (lambda: pinwheel(0.01), np.zeros(6), dict(min_normal=1.0, torque_limits=40.0)),
+    "allegro": (
+        allegro_grasp,
+        np.array([0, 0, -0.3, 0, 0, 0]),
+        dict(min_normal=0.5, friction_scale=0.8, torque_limits="urdf"),
+    ),
+}
+
+
+@pytest.mark.parametrize("name", SLIP_GRASPS)
+def test_every_slip_lp_optimum_is_feasible_and_matches_an_interior_point_solve(name):
+    make, w0, limits = SLIP_GRASPS[name]
+    grasp = make()
+    for d in UNIT_WRENCHES:
+        result = active_slip(grasp, d, external_wrench=w0, **limits)
+        reference, problem = highs_ipm_load(grasp, d, w0, limits)
+        if np.isinf(result.load):
+            assert reference >= 1e6 * (1 - 1e-9)  # the cap: no limit along d
+            continue
+        assert result.load == pytest.approx(reference, rel=1e-7)
+        # a primal certificate: the returned forces hold W₀ + s d within every limit
+        f = result.forces
+        scale = problem.scale + result.load
+        np.testing.assert_allclose(grasp.G @ f + w0 + result.load * d, 0, atol=1e-9 * scale)
+        Cf = problem.C @ f
+        assert np.all(Cf <= problem.u + 1e-9 * scale) and np.all(Cf >= problem.l - 1e-9 * scale)
+        # the named contact is one of those whose limits bind
+        if result.contact is not None:
+            assert result.contact in result.tied_contacts
+
+
 def test_a_re_optimising_hand_without_torque_limits_holds_any_moment():
     grasp = pinwheel(0.0)
     assert active_slip(grasp, moment_about(Z), min_normal=1.0).load == np.inf
