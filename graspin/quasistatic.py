@@ -21,7 +21,7 @@ import pinocchio as pin
 
 from graspin.exceptions import ConvergenceError, InvalidInputError
 from graspin.spatial import skew, so3_exp
-from graspin.validation import finite_array, readonly
+from graspin.validation import finite_array, positive, readonly
 
 
 @dataclass(frozen=True)
@@ -131,7 +131,10 @@ class QuasiStaticSolver:
         D = np.eye(6) if directions is None else finite_array("directions", directions)
         if D.ndim != 2 or D.shape[0] != 6:
             raise InvalidInputError(f"directions must have shape (6, k), got {D.shape}")
-        h = 1e-6 * self._length_scale if step is None else float(step)
+        if D.shape[1] == 0:
+            # e.g. every motion rigidly blocked: nothing to differentiate along
+            return np.zeros((6, 0))
+        h = 1e-6 * self._length_scale if step is None else positive("step", step)
         # ‖d·scale‖ is about how far a unit twist d moves the contacts [m]
         scale = np.concatenate([np.ones(3), np.full(3, self._length_scale)])
         columns = []

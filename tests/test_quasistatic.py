@@ -175,3 +175,16 @@ def test_a_twist_of_the_wrong_shape_is_an_error():
         solver.solve(np.zeros(3))
     with pytest.raises(InvalidInputError, match=r"directions must have shape \(6, k\)"):
         solver.wrench_jacobian(np.zeros((3, 2)))
+
+
+def test_no_directions_give_an_empty_jacobian():
+    # a grasp that blocks every motion rigidly leaves no direction to differentiate along
+    solver = QuasiStaticSolver(planar_grasp(), squeeze(5.0))
+    assert solver.wrench_jacobian(np.zeros((6, 0))).shape == (6, 0)
+
+
+@pytest.mark.parametrize("step", [0.0, -1e-6, np.nan, "1e-6"])
+def test_a_bad_step_is_an_error(step):
+    solver = QuasiStaticSolver(planar_grasp(), squeeze(5.0))
+    with pytest.raises(InvalidInputError, match="step"):
+        solver.wrench_jacobian(np.eye(6)[:, :1], step=step)
