@@ -140,6 +140,29 @@ def test_the_sum_of_normal_forces_agrees_with_highs():
     assert np.isclose(result.objective, result.normal_forces.sum())
 
 
+def test_the_sum_of_normal_forces_is_an_lp_solved_by_highs_at_a_vertex():
+    from graspin.lp import LPSolution
+
+    grasp = square_grip(mu=0.5)
+    w_ext = np.array([0, 0, -1.0, 0, 0, 0])  # a quarter on each face, well inside the pyramids
+    result = select_internal_forces(grasp, w_ext, min_normal=1.0, objective="sum_normal")
+    assert isinstance(result.qp, LPSolution) and result.status == "solved"
+    assert_feasible(grasp, result, w_ext, 1.0)
+    # every contact at the minimum: a vertex of the LP, exact up to rounding
+    np.testing.assert_allclose(result.normal_forces, 1.0, rtol=1e-12)
+    assert result.qp.dual_residual < 1e-12
+
+
+def test_an_infeasible_sum_of_normal_forces_names_the_family():
+    grasp = square_grip(mu=0.0)
+    with pytest.raises(InfeasibleError, match="friction cones"):
+        select_internal_forces(grasp, [0, 0, -1.0, 0, 0, 0], min_normal=1.0, objective="sum_normal")
+    with pytest.raises(InfeasibleError, match="joint torque limits"):
+        select_internal_forces(
+            square_grip(), min_normal=150.0, torque_limits="urdf", objective="sum_normal"
+        )
+
+
 def test_soft_finger_and_planar_limits_hold_and_torque_limits_bind():
     grasp = allegro_grasp(2)
     w_ext = np.array([0.0, 0.0, -2.0, 0.0, 0.02, 0.0])
