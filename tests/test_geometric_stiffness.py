@@ -97,6 +97,7 @@ ALLEGRO_MODELS = {
 }
 
 
+@pytest.mark.filterwarnings("ignore:contact forces lie outside the friction cone")  # random forces
 @pytest.mark.parametrize("name", ALLEGRO_MODELS)
 def test_allegro_stiffness_with_internal_forces_matches_the_solver(allegro, name):
     hand, q = allegro
@@ -109,6 +110,7 @@ def test_allegro_stiffness_with_internal_forces_matches_the_solver(allegro, name
     assert fd_error(grasp, forces) < TOL
 
 
+@pytest.mark.filterwarnings("ignore:contact forces lie outside the friction cone")  # random forces
 @pytest.mark.parametrize("name", ["point rigid", "soft-finger compliant"])
 def test_allegro_stiffness_with_external_wrench_matches_the_solver(allegro, name):
     hand, q = allegro
@@ -204,6 +206,7 @@ def random_grasp(seed, joints_per_finger, model, n_fingers=3):
     return grasp, rng
 
 
+@pytest.mark.filterwarnings("ignore:contact forces lie outside the friction cone")  # random forces
 @pytest.mark.parametrize("seed", [0, 1, 2])
 @pytest.mark.parametrize("joints, model", RANDOM_CASES)
 def test_random_hands_match_the_solver(seed, joints, model):
@@ -283,6 +286,7 @@ def test_critical_load_on_allegro_is_a_sign_change():
     assert smallest_mode_eigenvalue(grasp, forces * alpha * (1 + 1e-3)) < 0
 
 
+@pytest.mark.filterwarnings("ignore:contact normals point toward")  # inner faces: concave
 def test_fingers_pulling_on_a_frames_inner_faces_never_destabilise():
     """Tips hooked on the inner faces of a frame (normals facing the centre) pull outward.
 

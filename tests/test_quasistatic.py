@@ -61,6 +61,7 @@ def allegro_grasp(model):
     return grasp, f - np.linalg.pinv(grasp.G) @ grasp.G @ f
 
 
+@pytest.mark.filterwarnings("ignore:contact forces lie outside the friction cone")  # random forces
 @pytest.mark.parametrize("which", ["planar", "allegro"])
 def test_zero_twist_returns_the_reference_state(which):
     if which == "planar":

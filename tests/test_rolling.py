@@ -69,6 +69,8 @@ def test_planar_rolling_matches_the_solver_exactly(model):
     assert relative_error(IN_PLANE.T @ K_fd, IN_PLANE.T @ K @ IN_PLANE) < 1e-8
 
 
+@pytest.mark.filterwarnings("ignore:contact forces lie outside the friction cone")  # random forces
+@pytest.mark.filterwarnings("ignore:contact normals point toward")  # random normals
 @pytest.mark.filterwarnings("ignore:contact .* pulls the object")
 @pytest.mark.parametrize(
     "model",
@@ -97,6 +99,7 @@ def test_rolling_in_3d_matches_the_solver(allegro, model):
     assert relative_error(K_fd, S.K) < 1e-6
 
 
+@pytest.mark.filterwarnings("ignore:contact normals point toward")  # random normals
 @pytest.mark.filterwarnings("ignore:contact .* pulls the object")
 def test_a_vanishing_finger_radius_recovers_the_pointed_contact(allegro):
     hand, q, points, normals = allegro
@@ -208,6 +211,8 @@ def test_soft_curved_with_a_large_tip_and_pad_tends_to_the_planar_contact():
     assert errors[0] > errors[1] > errors[2] and errors[2] < 1e-3
 
 
+@pytest.mark.filterwarnings("ignore:contact forces lie outside the friction cone")  # random forces
+@pytest.mark.filterwarnings("ignore:contact normals point toward")  # random normals
 @pytest.mark.filterwarnings("ignore:contact .* pulls the object")
 def test_anisotropic_curvatures_turn_with_the_contact_frame(allegro):
     hand, q, points, normals = allegro
