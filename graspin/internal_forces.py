@@ -122,7 +122,7 @@ class InternalForces:
         alpha: used fraction of friction α of each contact (k,), with the exact (circular)
             cone: α = ‖t‖/(μ f_n) (and the torsion and tilt ratios where the model has
             them, the largest counts); α ≤ 1 always holds here since the pyramids are
-            inscribed. The seed's α_i of Section 2.1.
+            inscribed. Cutkosky & Wright's α_i (Section 2.1).
         friction_margin: 1 − α of each contact (k,): 0 at the onset of slip.
         normal_forces: pressing normal force f_n of each contact (k,) [N].
         torques: joint torques Jᵗf (nv,) [N·m or N] that hold the forces.
@@ -333,7 +333,7 @@ def solve_internal_force_qp(
     start = time.perf_counter()
     sol = problem.solve(warm_start=warm_start)
     if warm_start is not None and not sol.solved:
-        # warm starts after a change of geometry were seen to stall (NOTES §4): go cold
+        # warm starts after a change of geometry were seen to stall to max_iter: go cold
         logger.debug("warm start ended with %s; re-solving cold", sol.status)
         sol = problem.solve()
     if not sol.solved:
@@ -772,8 +772,8 @@ def select_stable_internal_forces(
 ) -> StableInternalForces:
     """Contact forces within the limits that maximise :func:`stability_margin`.
 
-    The seed's rule of thumb (Sections 2.4.2 and 7: squeezing harder can destabilise a grasp)
-    made quantitative: among the forces that balance the load inside the friction pyramids,
+    Cutkosky & Wright's rule of thumb (Sections 2.4.2 and 7: squeezing harder can destabilise a
+    grasp) made quantitative: among the forces that balance the load inside the friction pyramids,
     with min_normal ≤ f_n ≤ max_normal and |Jᵗf| ≤ τ_max, find those whose smallest stiffness
     over the resisted motions is largest. A proximal cutting-plane (bundle) method: at each
     iterate the eigenvalues near the smallest are linearised in the internal forces (central
@@ -782,8 +782,9 @@ def select_stable_internal_forces(
         max t − (ρ/2)‖Δf‖²   s.t.   t ≤ λ_i + ∇λ_iᵗ Δf,   f + Δf within the limits
 
     gives the step; ρ grows when a step does not improve the margin. When K is affine in the
-    forces (fingers whose Jacobian does not change, such as the seed's Cartesian fingers) the
-    margin is concave and this converges to the global optimum; otherwise to a local one.
+    forces (fingers whose Jacobian does not change, such as Cutkosky & Wright's Cartesian
+    fingers) the margin is concave and this converges to the global optimum; otherwise to a local
+    one.
 
     Args:
         grasp: the grasp.

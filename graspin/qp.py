@@ -7,7 +7,11 @@ It solves
 with keyword arguments only (the order of l and u changed once in proxsuite's API), infinite
 bounds clipped to ±:data:`INFINITY`, and the infeasibility detection tightened: with proxsuite's
 defaults feasible grasp-force problems were reported as PRIMAL_INFEASIBLE (always for the LP
-Σ f_n, about 1 in 200 for ½‖f‖²), cured by ``eps_primal_inf = 1e-12`` (NOTES §4).
+Σ f_n, about 1 in 200 for ½‖f‖²), cured by ``eps_primal_inf = 1e-12``.
+
+Only QPs (H ≠ 0) come here. proxsuite 0.8 was seen to call feasible LPs (H = 0) infeasible (the
+re-optimising slip LP of a three-finger gripper) and never to flag truly infeasible problems (it
+runs to ``max_iter``), so every LP of graspin goes to HiGHS through :mod:`graspin.lp`.
 """
 
 from __future__ import annotations
@@ -127,7 +131,7 @@ def solve_qp(
     qp.settings.eps_rel = eps_rel
     qp.settings.max_iter = max_iter
     qp.settings.max_iter_in = max_iter_in
-    # proxsuite's default (1e-4) reported feasible grasp-force problems as infeasible (NOTES §4)
+    # proxsuite's default (1e-4) reported feasible grasp-force problems as infeasible
     qp.settings.eps_primal_inf = 1e-12
     qp.settings.eps_dual_inf = 1e-12
     qp.settings.compute_timings = True

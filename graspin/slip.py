@@ -1,7 +1,7 @@
 """Resistance to slipping: the largest external wrench along a direction before a contact slips.
 
-The seed's Section 2.4 in 3D. The world applies W_ext(s) = W₀ + s·d to the object (d a wrench
-direction [N; N·m about O], s ≥ 0 the load). Two hands:
+Cutkosky & Wright's Section 2.4 in 3D. The world applies W_ext(s) = W₀ + s·d to the object (d a
+wrench direction [N; N·m about O], s ≥ 0 the load). Two hands:
 
 **Passive** (:func:`passive_slip`): the hand keeps its servo set points; the contact forces change
 by the grasp's stiffness. The linearised equations in the finger motion δq, the contact-force
@@ -13,14 +13,14 @@ wrench on the right) are
     [L_xq  −G    L_xx] [δx]   [δW_ext]
 
 whose solution for δW_ext = d gives δx = K⁻¹ d on the resisted motions and the force change
-per unit load (:func:`passive_response`). At zero force (``geometric=False``, the seed's
-first-order model) it is δλ = −(C + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ δx. Where rigid contacts make the internal
-forces indeterminate (an over-constrained finger), the system is singular and δλ is its
+per unit load (:func:`passive_response`). At zero force (``geometric=False``, Cutkosky
+& Wright's first-order model) it is δλ = −(C + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ δx. Where rigid contacts make
+the internal forces indeterminate (an over-constrained finger), the system is singular and δλ is its
 least-squares (minimum-norm) solution; a load along a motion that no contact resists (e.g. a
 rotation about the line through two point contacts) cannot be carried passively and is
 reported. With ``geometric=True`` (default) the terms of the preload enter, and with
 ``frame="object"`` (default) the forces are taken in the object's contact frames (the friction
-cone lies on the object's surface, as for the seed's pointed fingertips); the object turning
+cone lies on the object's surface, as for Cutkosky & Wright's pointed fingers); the object turning
 relative to the finger then tilts the force by δf_obj = δλ_f + ρ × f, ρ = R_cᵗ(ω_finger − δθ),
 and the moment by δm_obj = δλ_m + ½ ρ × m (the moment is Jlogᵗλ_m, see
 :mod:`graspin.quasistatic`). ``frame="finger"`` gives the multipliers λ themselves, as
@@ -30,7 +30,7 @@ the frame correction (their force axes follow the rolling point).
 The contact forces along the load are λ(s) = λ₀ + s δλ; the first limit reached ends it:
 slip (‖t‖ = μ f_n with the exact cone, or a pyramid facet with ``cone="pyramid"``),
 torsional slip (|m_n| = torsion_mu f_n), tilt of a planar contact, or separation (f_n = 0).
-With λ_t,0 = 0, δf_n = 0 at the worst contact this is the seed's m_e,max = k_θ μ f_n/(k_l r
+With λ_t,0 = 0, δf_n = 0 at the worst contact this is Cutkosky & Wright's m_e,max = k_θ μ f_n/(k_l r
 |cos β|) for a moment and f_e,max = k_q μ f_n/(k_l |sin φ|) for a force (Section 2.4).
 
 **Re-optimising** (:func:`active_slip`): the hand chooses new forces for each load; the largest
