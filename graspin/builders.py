@@ -142,7 +142,7 @@ def random_hand_urdf(rng: np.random.Generator, n_fingers: int, joints_per_finger
     radius 0.05 m; each joint has a random origin offset (0.02–0.05 m, random direction and
     rotation) and a random unit axis, and is prismatic with probability 1/4 (revolute
     otherwise). The tip link ``finger<i>_tip`` sits 0.02–0.04 m beyond the last joint, at the
-    chain's end. Joint limits are wide (±π rad, ±0.1 m) so that any test configuration fits.
+    chain's end. Joint limits are wide (±π rad, ±1 m) so that any test configuration fits.
 
     Args:
         rng: the random generator (``numpy.random.default_rng(seed)``).
@@ -168,7 +168,7 @@ def random_hand_urdf(rng: np.random.Generator, n_fingers: int, joints_per_finger
             child = f"finger{i}_link{j}"
             prismatic = rng.uniform() < 0.25
             axis = _random_unit(rng)
-            limit = 'lower="-0.1" upper="0.1"' if prismatic else 'lower="-3.14" upper="3.14"'
+            limit = 'lower="-1" upper="1"' if prismatic else 'lower="-3.14" upper="3.14"'
             body.append(
                 f"""
   <joint name="finger{i}_joint{j}" type="{"prismatic" if prismatic else "revolute"}">

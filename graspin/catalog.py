@@ -1,4 +1,6 @@
-"""Hands that graspin can open by name, offline: example-robot-data's and the URDFs it ships.
+"""Hands that graspin can open by name, offline: example-robot-data's and the files it ships.
+
+graspin ships URDF and MJCF hands (urdf/ in the repository, installed as graspin.urdf).
 
 example-robot-data 6.x is data only; its URDFs are found among the installed package's files.
 """
@@ -18,7 +20,9 @@ EXAMPLE_HANDS: dict[str, tuple[str, str]] = {
     "allegro_right": ("erd", "allegro_hand_description/urdf/allegro_right_hand.urdf"),
     "finger_edu": ("erd", "finger_edu_description/robots/finger_edu.urdf"),
     "seed_two_finger": ("graspin", "seed_two_finger.urdf"),
+    "three_finger_mjcf": ("graspin", "three_finger.xml"),
     "trifinger_edu": ("graspin", "trifinger_edu.urdf"),
+    "two_finger_slide_mjcf": ("graspin", "two_finger_slide.xml"),
 }
 
 
@@ -28,13 +32,13 @@ def example_hands() -> list[str]:
 
 
 def example_hand_path(name: str) -> Path:
-    """Path of the URDF of the example hand ``name`` (see :func:`example_hands`)."""
+    """Path of the hand file (URDF or MJCF) of the example hand ``name`` (see example_hands)."""
     if name not in EXAMPLE_HANDS:
         raise UnknownNameError("example hand", name, example_hands())
     source, relative = EXAMPLE_HANDS[name]
     path = _erd_robots() / relative if source == "erd" else _bundled(relative)
     if not path.is_file():
-        raise URDFError(f"example hand {name!r}: expected its URDF at {path}, which is missing")
+        raise URDFError(f"example hand {name!r}: expected its file at {path}, which is missing")
     return path
 
 

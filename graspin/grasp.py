@@ -46,6 +46,9 @@ class Grasp:
             symmetric positive-definite matrix [N·m/rad for revolute, N/m for prismatic joints].
         object_origin: origin O of the object frame [m], shape (3,); default: the centroid of
             the contact points.
+        tip_shapes: fingertip shapes, link -> :class:`graspin.objects.Shape` posed in the
+            link's frame, as given to :func:`graspin.find_contacts`: the check that each contact
+            lies on its link's geometry uses them instead of the link's collision geometry.
 
     Attributes:
         G: grasp matrix of shape (6, nc): W = G @ f for contact forces f (finger on object,
@@ -63,11 +66,14 @@ class Grasp:
         *,
         joint_stiffness,
         object_origin=None,
+        tip_shapes=None,
     ):
         if not isinstance(hand, Hand):
             raise InvalidInputError(f"hand must be a graspin.Hand, got {hand!r}")
         self.hand = hand
-        self.q = readonly(finite_array("joint configuration q", q, (hand.nq,)))
+        # size, finite, continuous joints on the unit circle; warns outside the joint limits
+        self.q = readonly(hand.check_configuration(q, stacklevel=3))
+        self.tip_shapes = _tip_shapes(hand, tip_shapes)
         contacts = tuple(contacts)
         if not contacts:
             raise InvalidInputError("a grasp needs at least one contact, got none")
@@ -121,7 +127,9 @@ class Grasp:
             oMl = data.oMf[link_id]
             oMc = pin.SE3(np.asarray(c.rotation), np.asarray(c.point))
             lMc = oMl.actInv(oMc)
-            distance = self.hand.geometry_distance(c.link, lMc.translation)
+            distance = self.hand.geometry_distance(
+                c.link, lMc.translation, tip_shape=self.tip_shapes.get(c.link)
+            )
             if distance > GEOMETRY_TOLERANCE:
                 warnings.warn(
                     f"contact {i} at {c.point.tolist()} is {distance:.3g} m from the geometry "
@@ -417,3 +425,26 @@ def _check_normals(contacts: Sequence[Contact]) -> None:
 #: A normal with n·(p − c) below −this × the grasp's size is taken to point inward.
 NORMAL_TOLERANCE = 1e-6
 
+
+def _tip_shapes(hand: Hand, tip_shapes) -> dict:
+    """``tip_shapes`` checked: a mapping link of ``hand`` -> graspin shape (or None: none)."""
+    from collections.abc import Mapping
+
+    from graspin.exceptions import UnknownNameError
+    from graspin.objects import Shape
+
+    if tip_shapes is None:
+        return {}
+    if not isinstance(tip_shapes, Mapping):
+        raise InvalidInputError(
+            f"tip_shapes must be a mapping link -> shape (e.g. {{'tip': Sphere(0.01)}}), "
+            f"got {tip_shapes!r}"
+        )
+    for link, shape in tip_shapes.items():
+        if link not in hand.links:
+            raise UnknownNameError("link", link, hand.links)
+        if not isinstance(shape, Shape):
+            raise InvalidInputError(
+                f"tip_shapes[{link!r}] must be a graspin object shape, got {shape!r}"
+            )
+    return dict(tip_shapes)

@@ -95,6 +95,7 @@ class Hand:
         urdf=None,
         format: str = "model",  # noqa: A002 (the attribute's name)
         mesh_origins: Mapping[str, Sequence[np.ndarray]] | None = None,
+        link_order: Sequence[str] | None = None,
     ):
         self.model = model
         self.geometry_model = pin.GeometryModel() if geometry_model is None else geometry_model
@@ -102,7 +103,9 @@ class Hand:
         self.fingers = tuple(fingers)
         self.path = path
         self.format = format
-        self.links = tuple(f.name for f in model.frames if f.type == pin.FrameType.BODY)
+        self.links = _ordered(
+            [f.name for f in model.frames if f.type == pin.FrameType.BODY], link_order
+        )
         self.joint_names = tuple(model.names[j] for j in range(1, model.njoints))
         # origins (link frame) of collision meshes left out of the geometry model: the contact
         # check still counts them as points of the link
@@ -169,8 +172,10 @@ class Hand:
                 GraspinWarning,
                 stacklevel=3,
             )
+        # links and default fingers in the file's order (Pinocchio's depth-first order differs)
+        order = [link.get("name") for link in root.iter("link")]
         geometry, mesh_origins = _urdf_geometry(model, root, path)
-        fingers = _find_fingers(model, tips)
+        fingers = _find_fingers(model, tips, order)
         logger.debug("loaded %s: nq=%d nv=%d fingers=%s", path, model.nq, model.nv, fingers)
         return cls(
             model,
@@ -180,6 +185,7 @@ class Hand:
             urdf=urdf,
             format="urdf",
             mesh_origins=mesh_origins,
+            link_order=order,
         )
 
     @classmethod
@@ -329,9 +335,8 @@ class Hand:
             return cls.from_example(name_or_path, **kwargs)
         path = Path(name_or_path)
         if not os.path.lexists(path) and len(path.parts) == 1 and not path.suffix:
-            raise UnknownNameError(
-                "example hand (and no such file)", str(name_or_path), example_hands()
-            )
+            # a bare name that is no file: most likely a misspelt example hand
+            raise UnknownNameError("example hand", str(name_or_path), example_hands())
         return cls.from_file(path, **kwargs)
 
     # -- sizes and names ----------------------------------------------------------------------
@@ -407,7 +412,7 @@ class Hand:
             warnings.warn(
                 f"joints outside their limits [rad or m]: {', '.join(outside)}",
                 GraspinWarning,
-                stacklevel=stacklevel + 1,
+                stacklevel=stacklevel,
             )
         return q
 
@@ -755,8 +760,18 @@ def _parent_body(model: pin.Model, frame_id: int) -> int | None:
     return None
 
 
-def _find_fingers(model: pin.Model, tips) -> list[Finger]:
+def _ordered(names: Sequence[str], order: Sequence[str] | None) -> tuple[str, ...]:
+    """``names`` sorted by their position in ``order`` (names not in it last, as they come)."""
+    if order is None:
+        return tuple(names)
+    rank = {name: i for i, name in reversed(list(enumerate(order)))}
+    return tuple(sorted(names, key=lambda name: rank.get(name, len(rank))))
+
+
+def _find_fingers(model: pin.Model, tips, order: Sequence[str] | None = None) -> list[Finger]:
     bodies = [i for i, f in enumerate(model.frames) if f.type == pin.FrameType.BODY]
+    rank = {name: i for i, name in enumerate(_ordered([model.frames[b].name for b in bodies], order))}
+    bodies.sort(key=lambda b: rank[model.frames[b].name])
     links = tuple(model.frames[i].name for i in bodies)
     if not bodies:
         raise URDFError(

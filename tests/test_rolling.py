@@ -37,8 +37,8 @@ def relative_error(A, B):
 @pytest.fixture(scope="module")
 def allegro():
     hand = Hand.from_example("allegro_right")
-    q = np.full(hand.nq, 0.3)
-    q[12], q[13] = 1.0, 0.5
+    # the thumb more curled (by name: q[12] is joint_8.0, whose limit is 0.47 rad)
+    q = hand.configuration({"joint_12.0": 1.0, "joint_13.0": 0.5}, base=np.full(hand.nq, 0.3))
     data = hand.model.createData()
     pin.framesForwardKinematics(hand.model, data, q)
     rng = np.random.default_rng(1)

@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import block_diag, null_space
 
-from graspin import Contact, Grasp, Hand, PlanarContact, PointContact, SoftFinger
+from graspin import Contact, Grasp, GraspinWarning, Hand, PlanarContact, PointContact, SoftFinger
 from graspin.builders import cartesian_fingers_urdf
 
 ALLEGRO = Hand.from_example("allegro_right")
@@ -374,7 +374,9 @@ def test_straight_fingers_are_singular_and_over_determine_their_contacts():
         for f, p in zip(ALLEGRO.fingers, tips, strict=True)
     ]
     Kq = random_spd(16, 11, 2.0)
-    grasp = Grasp(ALLEGRO, q, contacts, joint_stiffness=Kq)
+    # the thumb's base joint cannot reach 0 on the real hand (lower limit 0.263 rad)
+    with pytest.warns(GraspinWarning, match=r"'joint_12\.0' = 0 \(limits \[0\.263"):
+        grasp = Grasp(ALLEGRO, q, contacts, joint_stiffness=Kq)
     J, G = grasp.J, grasp.G
     ranks = [np.linalg.matrix_rank(J[s], tol=1e-10) for s in grasp.slices]
     assert sorted(ranks) == [1, 1, 1, 2]

@@ -1,1 +1,4 @@
-"""URDFs shipped with graspin (the seed's fingers, composite hands), installed as graspin.urdf."""
+"""Hands shipped with graspin (URDF: the seed's fingers, composite hands; MJCF: small grippers).
+
+Installed as graspin.urdf.
+"""
