@@ -17,6 +17,7 @@ from graspin import (
     InvalidInputError,
     PlanarContact,
     PointContact,
+    SingularGraspError,
     SoftFinger,
     UnbalancedForcesError,
     UnknownNameError,
@@ -363,3 +364,140 @@ def test_results_are_read_only():
         grasp.object_origin,
     ):
         assert not array.flags.writeable
+
+
+# -- silent wrong answers turned into warnings and errors (issue 12) ------------------------------
+TRIFINGER = Hand.from_example("trifinger_edu")
+
+
+def trifinger_grasp(q_value):
+    """Point contacts at the TriFinger's tips with every joint at ``q_value`` (0: straight)."""
+    q = np.full(TRIFINGER.nq, q_value)
+    tips = np.array([link_placement(TRIFINGER, q, f.tip).translation for f in TRIFINGER.fingers])
+    centre = tips.mean(axis=0)
+    contacts = [
+        Contact(f.tip, p, (p - centre) / np.linalg.norm(p - centre), PointContact(0.5))
+        for f, p in zip(TRIFINGER.fingers, tips)
+    ]
+    return Grasp(TRIFINGER, q, contacts, joint_stiffness=2.0)
+
+
+def test_flipped_normals_warn_naming_the_contacts():
+    model = PointContact(0.5)
+    flipped = [
+        Contact("left_tip", [-W / 2, 0, 0], [1, 0, 0], model),  # into the object
+        Contact("right_tip", [W / 2, 0, 0], [1, 0, 0], model),
+    ]
+    with pytest.warns(GraspinWarning, match=r"toward the centroid .* contact 0 on 'left_tip'"):
+        Grasp(SEED, SEED.neutral(), flipped, joint_stiffness=1.0)
+    both = [Contact(c.link, c.point, -c.normal, model) for c in seed_grasp().contacts]
+    with pytest.warns(GraspinWarning, match=r"contact 0 on 'left_tip' .*contact 1 on 'right_tip'"):
+        Grasp(SEED, SEED.neutral(), both, joint_stiffness=1.0)
+
+
+def test_outward_normals_do_not_warn():
+    seed_grasp()  # an unexpected GraspinWarning is an error in this suite
+    allegro_grasp(3)
+
+
+@pytest.mark.parametrize("tol", [np.nan, np.inf, 0.0, -1e-6, "1e-3", True, None])
+def test_a_bad_balance_tolerance_is_refused(tol):
+    grasp = seed_grasp()
+    with pytest.raises(InvalidInputError, match="balance_tol"):
+        grasp.contact_forces([0, 0, -4.0, 0, 0, 0], balance_tol=tol)  # 4 N unbalanced
+    with pytest.raises(InvalidInputError, match="balance_tol"):
+        grasp.stiffness([0, 0, -5.0, 0, 0, -5.0], balance_tol=tol)
+
+
+def test_a_raised_balance_tolerance_accepts_rounded_forces():
+    grasp = seed_grasp()
+    rounded = [0, 0, -5.0, 0, 0, -5.001]
+    with pytest.raises(UnbalancedForcesError, match="raise balance_tol or project"):
+        grasp.stiffness(rounded)
+    grasp.stiffness(rounded, balance_tol=1e-3)
+
+
+def test_projection_balances_the_forces_with_the_least_norm_change_and_reports_it():
+    grasp = seed_grasp()
+    rounded = np.array([0, 0, -5.0, 0, 0, -5.001])
+    with pytest.warns(GraspinWarning, match=r"projected onto the balanced set: changed by 0.0007"):
+        f = grasp.contact_forces(rounded, project=True)
+    np.testing.assert_allclose(f, [0, 0, -5.0005, 0, 0, -5.0005], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(grasp.G @ f, 0, atol=1e-12)
+    with pytest.warns(GraspinWarning, match="projected"):
+        projected = grasp.stiffness(rounded, project=True)
+    np.testing.assert_allclose(projected.forces, f)
+    grasp.contact_forces(f, project=True)  # already balanced: no change, no warning
+
+
+def test_projection_cannot_balance_a_wrench_the_grasp_cannot_resist():
+    grasp = seed_grasp()  # contacts on the x axis: no contact force has a moment about x
+    with pytest.raises(UnbalancedForcesError, match="no change of the contact forces removes it"):
+        grasp.contact_forces(np.zeros(6), external_wrench=[0, 0, 0, 1.0, 0, 0], project=True)
+    with pytest.raises(InvalidInputError, match="project must be True or False"):
+        grasp.contact_forces(np.zeros(6), project="yes")
+
+
+def test_duplicate_contacts_are_refused_naming_both():
+    contacts = list(seed_grasp().contacts)
+    with pytest.raises(InvalidInputError, match=r"contacts 0 and 2 are both on link 'left_tip'"):
+        Grasp(SEED, SEED.neutral(), contacts + [contacts[0]], joint_stiffness=1.0)
+
+
+def test_forces_outside_the_friction_cone_warn_with_alpha():
+    grasp = seed_grasp()  # mu = 0.5; 10 N tangential on 1 N pressing: alpha = 20
+    f = [0, -10.0, -1.0, 0, 10.0, -1.0]
+    wrench = [0, 0, -20.0, 0, 0, 0]
+    with pytest.warns(GraspinWarning, match=r"outside the friction cone .*'left_tip' \(alpha = 20"):
+        grasp.stiffness(f, external_wrench=wrench)
+    grasp.stiffness([0, -0.2, -1.0, 0, 0.2, -1.0], external_wrench=[0, 0, -0.4, 0, 0, 0])
+
+
+def test_torque_limits_of_zero_or_less_are_refused_not_read_as_no_limit():
+    from graspin.internal_forces import torque_limit_vector
+
+    grasp = seed_grasp()
+    for bad in ([0.0] * 6, [-1.0] + [5.0] * 5, [np.nan] * 6, -np.inf, ["5"] * 6, [True] * 6):
+        with pytest.raises(InvalidInputError, match="torque_limits"):
+            torque_limit_vector(grasp, bad)
+    with pytest.raises(InvalidInputError, match="torque_limits must be > 0"):
+        grasp.internal_forces(min_normal=1.0, torque_limits=[5.0] * 5 + [0.0])
+    np.testing.assert_array_equal(
+        torque_limit_vector(grasp, [np.inf] + [5.0] * 5), [np.inf] + [5.0] * 5
+    )
+
+
+def test_compliance_at_the_critical_load_raises_instead_of_a_huge_number():
+    grasp = seed_grasp()
+    f = np.array([0, 0, -5.0, 0, 0, -5.0])
+    alpha = grasp.stiffness(f).critical_load
+    assert 0 < alpha < np.inf
+    at_limit = grasp.stiffness(alpha * f)
+    with pytest.raises(SingularGraspError, match=r"singular on the resisted motions.*motion"):
+        at_limit.compliance
+    # below it the compliance inverts K on the resisted motions
+    below = grasp.stiffness(0.5 * alpha * f)
+    np.testing.assert_allclose(below.compliance @ below.K, below.modes @ below.modes.T, atol=1e-9)
+
+
+@pytest.mark.parametrize("q_value", [1e-6, 1e-7, 1e-8])
+def test_nearly_straight_fingers_warn_that_the_equations_are_ill_conditioned(q_value):
+    grasp = trifinger_grasp(q_value)
+    with pytest.warns(GraspinWarning, match=r"ill-conditioned: finger 'finger_tip_link_0'"):
+        grasp.stiffness()
+
+
+@pytest.mark.parametrize("q_value", [0.3, 0.0])
+def test_bent_or_exactly_straight_fingers_do_not_warn(q_value):
+    # exactly straight: the blocked motions are reported as rigid, a structural answer
+    trifinger_grasp(q_value).stiffness()
+    seed_grasp().stiffness()  # the planar fingers' out-of-plane zero is structural
+
+
+def test_the_conditioning_test_is_a_function_of_singular_values():
+    from graspin.stiffness import ill_conditioning
+
+    assert ill_conditioning([1.0, 0.5, 1e-7]) == pytest.approx(1e-7)
+    assert ill_conditioning([1.0, 0.5, 1e-3]) is None
+    assert ill_conditioning([1.0, 0.5, 1e-17]) is None  # rounding level: structural
+    assert ill_conditioning([]) is None
