@@ -1,0 +1,524 @@
+"""Random hands for property tests: kinematics nobody picked, written as URDF and as MJCF text.
+
+A :class:`HandSpec` is a palm with 2–5 serial fingers of 2–7 one-degree-of-freedom joints each
+(revolute or prismatic, random unit axes, random joint offsets of 2–8 cm, random mounting on the
+palm), and a sphere (collision) fingertip at the end of each finger. :func:`urdf_text` and
+:func:`mjcf_text` write the same kinematics in both formats (URDF: the joint frame is the child
+link frame, the axis in it; MJCF: the body frame, the joint at its origin, the axis in it).
+
+:func:`random_case` draws a configuration inside the joint limits and makes the fingertip
+contacts consistent with it: each contact point lies on its tip sphere, on the side facing the
+object's centre (the centroid of the tip centres), and its normal is the object's outward
+normal there, pointing from the object's centre toward the tip centre, so a finger pressing
+along −n pushes its sphere into the object (Cutkosky & Wright, Section 2: the contact frame's
+n is the object's outward normal). Everything is seeded (numpy Generators from fixed seeds).
+
+Run ``python tests/random_hands.py [N]`` for a survey of N hands: how many grasps each check
+meets and which graspin errors the others raise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from graspin import (
+    Contact,
+    Grasp,
+    Hand,
+    PlanarContact,
+    PointContact,
+    RollingContact,
+    SoftFinger,
+)
+from graspin.friction import friction_used
+
+#: Ranges of the generator (inclusive).
+FINGERS = (2, 5)
+JOINTS = (2, 7)
+LINK_LENGTH = (0.02, 0.08)  # [m]
+TIP_RADIUS = (0.006, 0.015)  # [m]
+PRISMATIC_FRACTION = 0.3
+REVOLUTE_LIMIT = 3.0  # [rad], |q| <= limit
+PRISMATIC_LIMIT = 0.05  # [m]
+#: Configurations are drawn in this fraction of the joint ranges.
+Q_FRACTION = (0.4, 0.4)  # (revolute, prismatic)
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One joint: its kind, its frame relative to the parent link, its axis and limits."""
+
+    name: str
+    child: str
+    kind: str  # "revolute" or "prismatic"
+    xyz: tuple[float, float, float]  # [m], child frame origin in the parent frame
+    rpy: tuple[float, float, float]  # [rad], URDF convention Rz(y) Ry(p) Rx(r)
+    axis: tuple[float, float, float]  # unit, in the child frame
+    lower: float
+    upper: float
+    effort: float  # [N·m or N]
+
+
+@dataclass(frozen=True)
+class FingerSpec:
+    """One finger: its joints from the palm outward, and its tip sphere."""
+
+    joints: tuple[JointSpec, ...]
+    tip: str
+    tip_xyz: tuple[float, float, float]  # [m], tip centre in the last moving link's frame
+    tip_radius: float  # [m]
+
+
+@dataclass(frozen=True)
+class HandSpec:
+    """A random hand: its seed and its fingers."""
+
+    seed: int
+    fingers: tuple[FingerSpec, ...]
+
+    @property
+    def name(self) -> str:
+        """A name that says what the hand is, e.g. ``random3_f4x5``."""
+        return f"random{self.seed}_f{len(self.fingers)}x{len(self.fingers[0].joints)}"
+
+    @property
+    def joints(self) -> tuple[JointSpec, ...]:
+        """Every joint, finger after finger."""
+        return tuple(j for f in self.fingers for j in f.joints)
+
+    @property
+    def tips(self) -> tuple[str, ...]:
+        """The tip links, one per finger."""
+        return tuple(f.tip for f in self.fingers)
+
+    def tip_radius(self, tip: str) -> float:
+        """The radius of the sphere on tip link ``tip`` [m]."""
+        return next(f.tip_radius for f in self.fingers if f.tip == tip)
+
+
+def _unit(rng: np.random.Generator) -> np.ndarray:
+    v = rng.normal(size=3)
+    return v / np.linalg.norm(v)
+
+
+def _floats(v) -> tuple[float, ...]:
+    return tuple(float(x) for x in v)
+
+
+def random_hand_spec(
+    seed: int, *, n_fingers: int | None = None, joints_per_finger: int | None = None
+) -> HandSpec:
+    """A random hand from ``seed``; the counts are drawn from :data:`FINGERS`, :data:`JOINTS`."""
+    rng = np.random.default_rng([11, seed])
+    n_f = int(rng.integers(FINGERS[0], FINGERS[1] + 1)) if n_fingers is None else n_fingers
+    n_j = joints_per_finger
+    if n_j is None:
+        n_j = int(rng.integers(JOINTS[0], JOINTS[1] + 1))
+    fingers = []
+    for i in range(n_f):
+        # fingers around the palm's rim, each turned at random
+        angle = 2 * np.pi * i / n_f + rng.uniform(-0.3, 0.3)
+        xyz = 0.04 * np.array([np.cos(angle), np.sin(angle), 0.0]) + rng.uniform(-0.01, 0.01, 3)
+        rpy = rng.uniform(-np.pi, np.pi, 3)
+        joints = []
+        for j in range(n_j):
+            prismatic = rng.uniform() < PRISMATIC_FRACTION
+            limit = PRISMATIC_LIMIT if prismatic else REVOLUTE_LIMIT
+            effort = rng.uniform(20.0, 80.0) if prismatic else rng.uniform(1.0, 5.0)
+            joints.append(
+                JointSpec(
+                    name=f"f{i}_j{j}",
+                    child=f"f{i}_l{j}",
+                    kind="prismatic" if prismatic else "revolute",
+                    xyz=_floats(xyz),
+                    rpy=_floats(rpy),
+                    axis=_floats(_unit(rng)),
+                    lower=-limit,
+                    upper=limit,
+                    effort=float(effort),
+                )
+            )
+            # the next joint sits one link length away, in a random direction
+            xyz = rng.uniform(*LINK_LENGTH) * _unit(rng)
+            rpy = rng.uniform(-0.5, 0.5, 3)
+        fingers.append(
+            FingerSpec(
+                joints=tuple(joints),
+                tip=f"f{i}_tip",
+                tip_xyz=_floats(rng.uniform(*LINK_LENGTH) * _unit(rng)),
+                tip_radius=float(rng.uniform(*TIP_RADIUS)),
+            )
+        )
+    return HandSpec(seed=seed, fingers=tuple(fingers))
+
+
+def _xyz(v) -> str:
+    return " ".join(repr(float(x)) for x in v)
+
+
+def urdf_text(spec: HandSpec) -> str:
+    """The hand as URDF: links ``palm``, ``f<i>_l<j>``, tips ``f<i>_tip`` (fixed, with a sphere)."""
+    body = ['<?xml version="1.0"?>', f'<robot name="{spec.name}">', '  <link name="palm"/>']
+    for finger in spec.fingers:
+        parent = "palm"
+        for j in finger.joints:
+            body += [
+                f'  <joint name="{j.name}" type="{j.kind}">',
+                f'    <parent link="{parent}"/><child link="{j.child}"/>',
+                f'    <origin xyz="{_xyz(j.xyz)}" rpy="{_xyz(j.rpy)}"/>',
+                f'    <axis xyz="{_xyz(j.axis)}"/>',
+                f'    <limit lower="{j.lower!r}" upper="{j.upper!r}" effort="{j.effort!r}" '
+                'velocity="1"/>',
+                "  </joint>",
+                f'  <link name="{j.child}"/>',
+            ]
+            parent = j.child
+        body += [
+            f'  <joint name="{finger.tip}_joint" type="fixed">',
+            f'    <parent link="{parent}"/><child link="{finger.tip}"/>',
+            f'    <origin xyz="{_xyz(finger.tip_xyz)}"/>',
+            "  </joint>",
+            f'  <link name="{finger.tip}">',
+            f'    <collision><geometry><sphere radius="{finger.tip_radius!r}"/></geometry>'
+            "</collision>",
+            "  </link>",
+        ]
+    body.append("</robot>")
+    return "\n".join(body) + "\n"
+
+
+def _quaternion_wxyz(rpy) -> tuple[float, ...]:
+    q = pin.Quaternion(pin.rpy.rpyToMatrix(np.array(rpy, dtype=float)))
+    return (q.w, q.x, q.y, q.z)
+
+
+def mjcf_text(spec: HandSpec) -> str:
+    """The same hand as MJCF (angles in radians): nested bodies, hinge and slide joints.
+
+    Bodies keep the URDF's link names and joints its joint names; each tip is a body without a
+    joint holding a sphere geom. Effort limits are the joints' ``actuatorfrcrange``.
+    """
+    inertial = '<inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>'
+    lines = [
+        f'<mujoco model="{spec.name}">',
+        '  <compiler angle="radian"/>',
+        "  <worldbody>",
+        '    <body name="palm">',
+    ]
+    for finger in spec.fingers:
+        depth = 3
+        for j in finger.joints:
+            pad = "  " * depth
+            kind = "hinge" if j.kind == "revolute" else "slide"
+            lines += [
+                f'{pad}<body name="{j.child}" pos="{_xyz(j.xyz)}" '
+                f'quat="{_xyz(_quaternion_wxyz(j.rpy))}">',
+                f"{pad}  {inertial}",
+                f'{pad}  <joint name="{j.name}" type="{kind}" axis="{_xyz(j.axis)}" '
+                f'range="{j.lower!r} {j.upper!r}" limited="true" '
+                f'actuatorfrcrange="{-j.effort!r} {j.effort!r}"/>',
+            ]
+            depth += 1
+        pad = "  " * depth
+        lines += [
+            f'{pad}<body name="{finger.tip}" pos="{_xyz(finger.tip_xyz)}">',
+            f'{pad}  <geom type="sphere" size="{finger.tip_radius!r}"/>',
+            f"{pad}</body>",
+        ]
+        for level in range(depth - 1, 2, -1):
+            lines.append("  " * level + "</body>")
+    lines += ["    </body>", "  </worldbody>", "</mujoco>"]
+    return "\n".join(lines) + "\n"
+
+
+# -- grasps ---------------------------------------------------------------------------------------
+
+#: Contact models, by name: (model builder from the tip radius and the object radius, rigid?).
+MODEL_NAMES = (
+    "point rigid",
+    "point compliant",
+    "soft-finger rigid",
+    "soft-finger compliant",
+    "planar compliant",
+    "rolling",
+    "rolling compliant",
+)
+
+
+def contact_model(name: str, rng: np.random.Generator, tip_radius: float, object_radius: float):
+    """A contact model of kind ``name`` (one of :data:`MODEL_NAMES`) with random parameters."""
+    mu = float(rng.uniform(0.3, 1.0))
+    k_t, k_n = rng.uniform(300.0, 1000.0, 2)  # [N/m]
+    k_torsion = float(rng.uniform(0.02, 0.1))  # [N·m/rad]
+    if name == "point rigid":
+        return PointContact(mu)
+    if name == "point compliant":
+        return PointContact(mu, stiffness=[k_t, k_t, k_n])
+    if name == "soft-finger rigid":
+        return SoftFinger(mu, 0.01)
+    if name == "soft-finger compliant":
+        return SoftFinger(mu, 0.01, stiffness=[k_t, k_t, k_n, k_torsion])
+    if name == "planar compliant":
+        return PlanarContact(mu, stiffness=[k_t, k_t, k_n, k_torsion, k_torsion, k_torsion])
+    if name == "rolling":
+        return RollingContact(mu, tip_radius, object_radius)
+    if name == "rolling compliant":
+        return RollingContact(mu, tip_radius, object_radius, stiffness=[k_t, k_t, k_n])
+    raise ValueError(f"unknown model {name!r}")
+
+
+@dataclass(repr=False)
+class Case:
+    """A random hand holding a random object at a random configuration.
+
+    Attributes:
+        spec: the hand's description; hand: the hand loaded from ``spec``'s URDF.
+        q: the configuration (nq,); joints: the same by joint name.
+        model_name: the contact model's name (:data:`MODEL_NAMES`).
+        contacts: one fingertip contact per finger.
+        centre: the object's centre [m] (the centroid of the tip centres).
+        joint_stiffness: Kq's diagonal (nv,) [N·m/rad, N/m].
+        grasp: the :class:`graspin.Grasp` (None when building it raised; see ``error``).
+        forces, external_wrench: pressing forces (nc,) and the wrench they balance (None:
+            internal forces, the squeeze).
+        error: the exception Grasp(...) raised, or None.
+    """
+
+    spec: HandSpec
+    hand: Hand
+    q: np.ndarray
+    joints: dict[str, float]
+    model_name: str
+    contacts: list[Contact]
+    centre: np.ndarray
+    joint_stiffness: np.ndarray
+    rng: np.random.Generator = field(repr=False)
+    grasp: Grasp | None = None
+    forces: np.ndarray | None = None
+    external_wrench: np.ndarray | None = None
+    error: Exception | None = None
+
+    def __repr__(self) -> str:
+        return f"Case({self.spec.name}, {self.model_name!r}, error={self.error!r})"
+
+
+def random_configuration(spec: HandSpec, rng: np.random.Generator) -> dict[str, float]:
+    """Joint values by name, inside :data:`Q_FRACTION` of each joint's range."""
+    out = {}
+    for j in spec.joints:
+        fraction = Q_FRACTION[0] if j.kind == "revolute" else Q_FRACTION[1]
+        out[j.name] = float(rng.uniform(fraction * j.lower, fraction * j.upper))
+    return out
+
+
+def tip_centres(hand: Hand, q, tips) -> np.ndarray:
+    """The tip links' origins (the sphere centres) at ``q`` [m], shape (k, 3)."""
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q)
+    return np.array([data.oMf[hand.link_frame_id(t)].translation for t in tips])
+
+
+def _well_spread(spec: HandSpec, centres: np.ndarray) -> bool:
+    """Tips apart from each other (no two spheres overlap) and from the object's centre."""
+    radii = np.array([f.tip_radius for f in spec.fingers])
+    centre = centres.mean(axis=0)
+    if np.min(np.linalg.norm(centres - centre, axis=1) - radii) < 0.01:
+        return False
+    for a in range(len(centres)):
+        for b in range(a):
+            if np.linalg.norm(centres[a] - centres[b]) < radii[a] + radii[b] + 0.005:
+                return False
+    return True
+
+
+#: The ways a hand reaches graspin: URDF text, MJCF text, a Pinocchio model built in code.
+FORMATS = ("urdf", "mjcf", "model")
+
+
+def load_hand(spec: HandSpec, fmt: str = "urdf") -> Hand:
+    """The hand of ``spec`` from URDF text, MJCF text or a Pinocchio model.
+
+    Through :meth:`Hand.from_xml`, :meth:`Hand.from_mjcf` or :meth:`Hand.from_model` (a model
+    and collision geometry that Pinocchio builds from the URDF).
+    """
+    if fmt == "urdf":
+        return Hand.from_xml(urdf_text(spec))
+    if fmt == "mjcf":
+        return Hand.from_mjcf(mjcf_text(spec))
+    if fmt == "model":
+        text = urdf_text(spec)
+        model = pin.buildModelFromXML(text)
+        geometry = pin.buildGeomFromUrdfString(model, text, pin.COLLISION)
+        return Hand.from_model(model, geometry, name=f"{spec.name} (pinocchio model)")
+    raise ValueError(f"unknown format {fmt!r}, expected one of {FORMATS}")
+
+
+def random_case(seed: int, model_name: str | None = None, *, fmt: str = "urdf") -> Case:
+    """Hand ``seed`` at a random configuration with fingertip contacts and pressing forces.
+
+    The hand is loaded from ``fmt`` (:data:`FORMATS`); the draws do not depend on it, so the
+    three formats give the same grasp. The model cycles through :data:`MODEL_NAMES` with the
+    seed unless given. The forces press
+    every tip with 5 N ± 10 % toward the object; their net wrench is removed (an internal
+    squeeze) when every tip still presses with at least 2.5 N after that, else the forces are
+    kept and balance an external wrench ``external_wrench = −G f``.
+    """
+    spec = random_hand_spec(seed)
+    hand = load_hand(spec, fmt)
+    rng = np.random.default_rng([23, seed])
+    model_name = MODEL_NAMES[seed % len(MODEL_NAMES)] if model_name is None else model_name
+    for _ in range(50):
+        joints = random_configuration(spec, rng)
+        q = hand.configuration(joints)
+        centres = tip_centres(hand, q, spec.tips)
+        if _well_spread(spec, centres):
+            break
+    centre = centres.mean(axis=0)
+    contacts = []
+    for tip, c in zip(spec.tips, centres, strict=True):
+        r = spec.tip_radius(tip)
+        n = (c - centre) / np.linalg.norm(c - centre)  # object's outward normal at the contact
+        point = c - r * n  # on the tip sphere, facing the object
+        object_radius = float(np.linalg.norm(point - centre))
+        model = contact_model(model_name, rng, r, object_radius)
+        contacts.append(Contact(tip, point, n, model))
+    stiffness = np.array(
+        [
+            rng.uniform(0.5, 3.0) if j.kind == "revolute" else rng.uniform(200.0, 1000.0)
+            for j in spec.joints
+        ]
+    )
+    # Kq in hand.joint_names order (Pinocchio's), from the spec's by-name values
+    by_name = dict(zip((j.name for j in spec.joints), stiffness, strict=True))
+    stiffness = np.array([by_name[name] for name in hand.joint_names])
+    case = Case(spec, hand, q, joints, model_name, contacts, centre, stiffness, rng)
+    try:
+        case.grasp = Grasp(hand, q, contacts, joint_stiffness=stiffness, object_origin=centre)
+    except Exception as exc:  # noqa: BLE001 - the caller decides what is acceptable
+        case.error = exc
+        return case
+    case.forces, case.external_wrench = pressing_forces(case.grasp, 5.0, rng)
+    return case
+
+
+def pressing_forces(grasp: Grasp, magnitude: float, rng: np.random.Generator):
+    """(forces, external_wrench): see :func:`random_case`.
+
+    Each contact presses with ``magnitude`` [N] ± 10 %, a tangential force of at most 0.3 of
+    its friction limit and, where it transmits moments, at most 0.3 of the torsion limit (or
+    0.3 mN·m): well inside every friction cone. The squeeze (the net wrench removed) is used
+    when it stays inside the cones (α ≤ 0.9) and pressing with at least half ``magnitude``.
+    """
+    f = np.zeros(grasp.nc)
+    normal = []
+    for c, s in zip(grasp.contacts, grasp.slices):
+        full = np.zeros(6)
+        f_n = magnitude * rng.uniform(0.9, 1.1)
+        full[2] = -f_n
+        angle = rng.uniform(0, 2 * np.pi)
+        full[:2] = 0.3 * c.model.mu * f_n * rng.uniform() * np.array([np.cos(angle), np.sin(angle)])
+        torsion = getattr(c.model, "torsion_mu", 0.0) * f_n or 1e-3
+        full[3:] = 0.3 * torsion * rng.uniform(-1, 1, 3)
+        f[s] = full[list(c.model.indices)]
+        normal.append(s.start + c.model.indices.index(2))
+    squeeze = f - np.linalg.pinv(grasp.G) @ (grasp.G @ f)
+    alpha = [friction_used(c.model, squeeze[s]) for c, s in zip(grasp.contacts, grasp.slices)]
+    if np.all(-squeeze[normal] > 0.5 * magnitude) and max(alpha) <= 0.9:
+        return squeeze, None
+    return f, -grasp.G @ f
+
+
+# -- grasp files --------------------------------------------------------------------------------
+
+
+def _toml_float(x: float) -> str:
+    x = float(x)
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return repr(x)
+
+
+def _toml_list(v) -> str:
+    return "[" + ", ".join(_toml_float(x) for x in np.ravel(v)) + "]"
+
+
+def _toml_model(model) -> str:
+    items = [f"mu = {_toml_float(model.mu)}"]
+    if isinstance(model, RollingContact):
+        kind = "rolling"
+        items += [
+            f"finger_radius = {_toml_float(model.finger_radius)}",
+            f"object_radius = {_toml_float(model.object_radius)}",
+        ]
+    elif isinstance(model, SoftFinger):
+        kind = "soft_finger"
+        items.append(f"torsion_mu = {_toml_float(model.torsion_mu)}")
+    elif isinstance(model, PlanarContact):
+        kind = "planar"
+    else:
+        kind = "point"
+    if model.stiffness_matrix is not None:
+        items.append(f"stiffness = {_toml_list(np.diag(model.stiffness_matrix))}")
+    return "{ " + ", ".join([f'type = "{kind}"'] + items) + " }"
+
+
+def grasp_toml(case: Case, hand_file: str, *, forces: str = "qp") -> str:
+    """A grasp file for ``case`` with its contacts listed.
+
+    Args:
+        case: the case.
+        hand_file: the ``hand`` value (a path relative to the grasp file).
+        forces: "qp" (``method = "qp"``, min_normal 1 N, the hand's effort limits, the
+            object's weight of 50 g), "values" (the case's forces) or "none".
+    """
+    lines = [
+        f"# {case.spec.name}: {case.model_name} fingertip contacts (tests/random_hands.py)",
+        f'hand = "{hand_file}"',
+        f"joint_stiffness = {_toml_list(case.joint_stiffness)}",
+        f"object_origin = {_toml_list(case.centre)}",
+        "",
+        "[q]",
+    ]
+    lines += [f'"{name}" = {_toml_float(v)}' for name, v in case.joints.items()]
+    for c in case.contacts:
+        lines += [
+            "",
+            "[[contacts]]",
+            f'link = "{c.link}"',
+            f"point = {_toml_list(c.point)}",
+            f"normal = {_toml_list(c.normal)}",
+            f"model = {_toml_model(c.model)}",
+        ]
+    if forces == "qp":
+        lines += [
+            "",
+            "[forces]",
+            'method = "qp"',
+            "min_normal = 1.0",
+            'torque_limits = "urdf"',
+            "external_wrench = [0.0, 0.0, -0.4905, 0.0, 0.0, 0.0]",
+        ]
+    elif forces == "values":
+        lines += ["", "[forces]", f"values = {_toml_list(case.forces)}"]
+        if case.external_wrench is not None:
+            lines.append(f"external_wrench = {_toml_list(case.external_wrench)}")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":  # pragma: no cover - a survey for the closing note
+    import sys
+
+    n = int(sys.argv[1]) if len(sys.argv) > 1 else 40
+    for seed in range(n):
+        case = random_case(seed)
+        print(
+            seed,
+            case.spec.name,
+            case.model_name,
+            type(case.error).__name__ if case.error else "ok",
+            "squeeze" if case.external_wrench is None else "external",
+        )

@@ -1,0 +1,371 @@
+"""Property suite on random hands nobody picked (tests/random_hands.py): URDF and MJCF.
+
+For each seeded hand (2–5 fingers, 2–7 revolute or prismatic joints each, sphere fingertips) at
+a random configuration, with fingertip contacts on the tip spheres and the object's outward
+normals (see random_hands.py):
+
+(a) ``graspin stiffness`` on a grasp file of it prints K, or exits 2 with one clear error line,
+    never a traceback; when the Python API computes K at the file's forces, the command prints it
+    (no later analysis may take the report down);
+(b) K at squeezing forces equals the quasi-static solver's central differences (the method and
+    tolerance of tests/test_geometric_stiffness.py), and the structural K equals
+    G (Kc⁻¹ + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ where the contacts are compliant (Cutkosky & Kao);
+(c) the internal-force QP agrees with quadprog, and its feasibility with HiGHS;
+(d) every re-optimising slip LP (the nine directions of the CLI) agrees with HiGHS on the same LP
+    written here, with the dual simplex and the interior-point method.
+
+Grasps that are genuinely singular or infeasible must raise a graspin error, never give a number.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import warnings
+
+import numpy as np
+import pytest
+import quadprog
+from random_hands import (
+    FINGERS,
+    FORMATS,
+    JOINTS,
+    MODEL_NAMES,
+    grasp_toml,
+    mjcf_text,
+    random_case,
+    random_hand_spec,
+    tip_centres,
+    urdf_text,
+)
+from scipy.optimize import linprog
+
+from graspin import (
+    GraspinError,
+    InfeasibleError,
+    QuasiStaticSolver,
+    SingularGraspError,
+    active_slip,
+    build_internal_force_qp,
+    select_internal_forces,
+)
+from graspin.__main__ import SLIP_DIRECTIONS, main
+from graspin.qp import INFINITY
+
+N_HANDS = 30  # seeds 0..29; the whole file runs in well under a minute on one core
+SEEDS = range(N_HANDS)
+FD_STEP = 1e-6  # times the grasp size [m], as in tests/test_geometric_stiffness.py
+TOL = 1e-6
+#: The QP and LP settings of the grasp files written here: every tip presses with ≥ 1 N, the
+#: joints stay within the URDF's effort limits, the object weighs 50 g.
+MIN_NORMAL = 1.0  # [N]
+WEIGHT = np.array([0.0, 0.0, -0.4905, 0.0, 0.0, 0.0])  # [N; N·m about O]
+MAX_LOAD = 1e6  # active_slip's default cap on s
+
+
+@functools.cache
+def case(seed: int):
+    """The grasp of ``seed``, its hand loaded from URDF, MJCF or a Pinocchio model in turn."""
+    return random_case(seed, fmt=FORMATS[seed % len(FORMATS)])
+
+
+def built(seed: int):
+    """The case of ``seed``, whose Grasp must have been built (or raised a graspin error)."""
+    c = case(seed)
+    if c.error is not None:
+        assert isinstance(c.error, GraspinError), f"seed {seed}: {c.error!r}"
+        pytest.skip(f"seed {seed}: the grasp is refused: {c.error}")
+    return c
+
+
+def allowed_motions(stiffness) -> np.ndarray:
+    """An orthonormal basis (6, 6 − r) of the motions that the rigid contacts allow."""
+    R = stiffness.rigid
+    if R.shape[1] == 0:
+        return np.eye(6)
+    return np.linalg.svd(np.eye(6) - R @ R.T)[0][:, : 6 - R.shape[1]]
+
+
+# -- the generator itself ---------------------------------------------------------------------
+def test_the_hands_cover_the_ranges_asked_for():
+    specs = [random_hand_spec(seed) for seed in SEEDS]
+    assert {len(s.fingers) for s in specs} == set(range(FINGERS[0], FINGERS[1] + 1))
+    assert {len(s.fingers[0].joints) for s in specs} == set(range(JOINTS[0], JOINTS[1] + 1))
+    kinds = {j.kind for s in specs for j in s.joints}
+    assert kinds == {"revolute", "prismatic"}
+    assert {case(seed).model_name for seed in SEEDS} == set(MODEL_NAMES)
+
+
+def test_the_contacts_lie_on_the_tip_spheres_with_the_objects_outward_normal():
+    for seed in SEEDS[:5]:
+        c = case(seed)
+        centres = tip_centres(c.hand, c.q, c.spec.tips)
+        for contact, centre in zip(c.contacts, centres, strict=True):
+            r = c.spec.tip_radius(contact.link)
+            # the tip centre is r along the outward normal: the finger presses along −n
+            np.testing.assert_allclose(contact.point + r * contact.normal, centre, atol=1e-15)
+            assert (contact.point - c.centre) @ contact.normal > 0
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_urdf_the_mjcf_and_the_pinocchio_model_give_the_same_grasp(seed):
+    cases = [random_case(seed, fmt=fmt) for fmt in FORMATS]
+    for c in cases:
+        assert c.error is None or isinstance(c.error, GraspinError), (c, c.error)
+    reference = cases[0]
+    if reference.error is not None:
+        assert all(type(c.error) is type(reference.error) for c in cases)
+        return
+    K = reference.grasp.stiffness(reference.forces, external_wrench=reference.external_wrench).K
+    for c in cases[1:]:
+        assert c.hand.joint_names == reference.hand.joint_names
+        np.testing.assert_allclose(c.q, reference.q)
+        np.testing.assert_allclose(c.grasp.J, reference.grasp.J, atol=1e-12)
+        np.testing.assert_allclose(c.grasp.G, reference.grasp.G, atol=1e-12)
+        K_c = c.grasp.stiffness(c.forces, external_wrench=c.external_wrench).K
+        np.testing.assert_allclose(K_c, K, atol=1e-12 * np.abs(K).max())
+
+
+# -- (a) the command line -----------------------------------------------------------------------
+def run_cli(argv, capsys):
+    """(status, stdout, error lines): a traceback escaping main() fails the test by itself."""
+    status = main(argv)
+    out, err = capsys.readouterr()
+    lines = [line for line in err.splitlines() if not line.startswith("graspin: warning: ")]
+    return status, out, lines
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_graspin_stiffness_prints_K_or_one_clear_error(seed, tmp_path, capsys):
+    """Text from the URDF's grasp file and JSON from the MJCF's (or the other way round)."""
+    c = case(seed)
+    (tmp_path / "hand.urdf").write_text(urdf_text(c.spec))
+    (tmp_path / "hand.xml").write_text(mjcf_text(c.spec))
+    files = []
+    for hand_file in ("hand.urdf", "hand.xml"):
+        files.append(tmp_path / f"grasp_{hand_file.replace('.', '_')}.toml")
+        files[-1].write_text(grasp_toml(c, hand_file))
+    text_file, json_file = files if seed % 2 == 0 else files[::-1]
+
+    status, out, errors = run_cli(["stiffness", str(text_file)], capsys)
+    assert status in (0, 2)
+    if status == 2:
+        assert out == ""
+        assert len(errors) == 1 and errors[0].startswith("graspin: error: "), errors
+    else:
+        assert errors == []
+        assert "grasp stiffness K" in out and "slip margins" in out
+
+    # what the Python API computes, the command must print: one analysis that fails (a slip LP)
+    # may be marked in the report but must not take K down with it
+    from graspin.grasp_file import load_grasp_file
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the command prints them; not judged here
+            K_api = load_grasp_file(text_file).stiffness().K
+    except GraspinError:
+        K_api = None
+    if K_api is not None:
+        assert status == 0, f"seed {seed}: K exists but the command said {errors}"
+
+    status_json, out_json, errors_json = run_cli(["stiffness", "--json", str(json_file)], capsys)
+    assert status_json == status
+    if status == 0:
+        report = json.loads(out_json)
+        K = np.array(report["K"])
+        assert K.shape == (6, 6) and np.all(np.isfinite(K))
+        if K_api is not None:  # the other format's file: the same hand, the same K
+            np.testing.assert_allclose(K, K_api, atol=1e-9 * np.abs(K_api).max())
+        assert len(report["slip_margins"]) == len(SLIP_DIRECTIONS)
+    else:
+        assert errors_json[0].split(":")[:3] == errors[0].split(":")[:3]
+
+
+# -- (b) stiffness against the nonlinear solver ---------------------------------------------------
+@pytest.mark.parametrize("seed", SEEDS)
+def test_stiffness_with_squeezing_forces_matches_the_solver(seed):
+    c = built(seed)
+    grasp, forces, external = c.grasp, c.forces, c.external_wrench
+    try:
+        stiffness = grasp.stiffness(forces, external_wrench=external)
+        K = stiffness.K
+    except SingularGraspError:
+        # a finger that buckles under its load: no stiffness exists, and graspin says so
+        return
+    assert np.all(np.isfinite(K))
+    np.testing.assert_allclose(K, stiffness.K_structural + stiffness.K_geometric)
+    D = allowed_motions(stiffness)
+    if D.shape[1] == 0:
+        # the rigid contacts block every motion (over-determined fingers): nothing to compare
+        np.testing.assert_array_equal(K, 0.0)
+        return
+    solver = QuasiStaticSolver(grasp, forces, external_wrench=external)
+    fd = solver.wrench_jacobian(D, step=FD_STEP * grasp.link_size)
+    # compared on the allowed motions: along the rigid ones the reaction of over-determined
+    # rigid contacts is statically indeterminate, and K is zero there by definition
+    error = np.abs(D.T @ (fd - K @ D)).max() / np.abs(K).max()
+    assert error < TOL, f"seed {seed} ({c.spec.name}, {c.model_name}): |K_fd − K| {error:.3g}"
+
+
+@pytest.mark.parametrize("seed", [s for s in SEEDS if "compliant" in MODEL_NAMES[s % 7]])
+def test_structural_stiffness_is_the_classical_formula_for_compliant_contacts(seed):
+    c = built(seed)
+    grasp = c.grasp
+    assert not grasp.rigid_components.any()
+    inner = grasp.compliance + grasp.J @ np.linalg.solve(grasp.joint_stiffness, grasp.J.T)
+    expected = grasp.G @ np.linalg.solve(inner, grasp.G.T)
+    atol = 1e-9 * np.abs(expected).max()
+    np.testing.assert_allclose(grasp.stiffness().K, expected, atol=atol)
+    try:
+        stiffness = grasp.stiffness(c.forces, external_wrench=c.external_wrench)
+    except SingularGraspError:
+        return
+    np.testing.assert_allclose(stiffness.K_structural, expected, atol=atol)
+
+
+# -- (c) the internal-force QP against quadprog and HiGHS -----------------------------------------
+def feasible_by_highs(problem) -> bool:
+    """Whether A f = b, l ≤ C f ≤ u has a solution (HiGHS, zero objective)."""
+    A_ub, b_ub = _finite_rows(problem)
+    result = linprog(
+        np.zeros(problem.A.shape[1]), A_ub=A_ub, b_ub=b_ub, A_eq=problem.A, b_eq=problem.b,
+        bounds=(None, None), method="highs-ds",
+    )  # fmt: skip
+    assert result.status in (0, 2), result.message  # solved or infeasible, nothing else
+    return result.status == 0
+
+
+def _finite_rows(problem):
+    """C f ≤ u and −C f ≤ −l as one A_ub f ≤ b_ub, without the rows of infinite bounds."""
+    upper = problem.u < INFINITY
+    lower = problem.l > -INFINITY
+    A_ub = np.vstack([problem.C[upper], -problem.C[lower]])
+    b_ub = np.concatenate([problem.u[upper], -problem.l[lower]])
+    return A_ub, b_ub
+
+
+def quadprog_optimum(problem):
+    """(f, objective) of the QP by quadprog, or None when quadprog finds it inconsistent."""
+    A_ub, b_ub = _finite_rows(problem)
+    M = np.vstack([problem.A, -A_ub]).T  # quadprog: Mᵗx ≥ c, the first meq rows equalities
+    rhs = np.concatenate([problem.b, -b_ub])
+    H, a = np.array(problem.H), -np.array(problem.g)  # quadprog refuses read-only arrays
+    try:
+        f = quadprog.solve_qp(H, a, M, rhs, meq=problem.A.shape[0])[0]
+    except ValueError as exc:
+        if "inconsistent" not in str(exc):
+            raise
+        return None
+    return f, float(0.5 * f @ problem.H @ f + problem.g @ f)
+
+
+def violation(problem, f) -> float:
+    """Worst violation of A f = b and l ≤ C f ≤ u [N]."""
+    Cf = problem.C @ f
+    return float(
+        max(
+            np.abs(problem.A @ f - problem.b).max(initial=0.0),
+            np.max(problem.l - Cf, initial=0.0),
+            np.max(Cf - problem.u, initial=0.0),
+        )
+    )
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_internal_force_qp_agrees_with_quadprog(seed):
+    grasp = built(seed).grasp
+    options = dict(min_normal=MIN_NORMAL, torque_limits="urdf")
+    problem = build_internal_force_qp(grasp, WEIGHT, **options)
+    feasible = feasible_by_highs(problem)
+    try:
+        selection = select_internal_forces(grasp, WEIGHT, **options)
+    except InfeasibleError:
+        assert not feasible, f"seed {seed}: graspin says infeasible, HiGHS finds a solution"
+        assert quadprog_optimum(problem) is None
+        return
+    assert feasible, f"seed {seed}: graspin returned forces for a problem HiGHS proves infeasible"
+    assert violation(problem, selection.forces) <= 1e-8 * problem.scale
+    reference = quadprog_optimum(problem)
+    assert reference is not None, f"seed {seed}: quadprog calls a feasible problem inconsistent"
+    f_ref, objective_ref = reference
+    assert violation(problem, f_ref) <= 1e-8 * problem.scale
+    # the same strictly convex problem: the same optimum, in value and in place
+    assert selection.objective == pytest.approx(objective_ref, rel=1e-6, abs=1e-9)
+    np.testing.assert_allclose(selection.forces, f_ref, atol=1e-5 * np.abs(f_ref).max())
+
+
+# -- (d) the re-optimising slip LPs against HiGHS -------------------------------------------------
+def slip_lp_by_highs(problem, d, method: str) -> float | None:
+    """Max s s.t. G f + W₀ + s d = 0, l ≤ C f ≤ u, 0 ≤ s ≤ MAX_LOAD, by HiGHS; None: infeasible.
+
+    Written from the internal-force problem's rows (the limits of active_slip), with the full
+    six equilibrium rows: HiGHS copes with the dependent ones.
+    """
+    nc = problem.G.shape[1]
+    A_ub, b_ub = _finite_rows(problem)
+    A_ub = np.hstack([A_ub, np.zeros((A_ub.shape[0], 1))])
+    A_eq = np.hstack([problem.G, d[:, None]])
+    cost = np.zeros(nc + 1)
+    cost[-1] = -1.0
+    result = linprog(
+        cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=-problem.external_wrench,
+        bounds=[(None, None)] * nc + [(0.0, MAX_LOAD)], method=method,
+    )  # fmt: skip
+    assert result.status in (0, 2), f"{method}: {result.message}"
+    return float(result.x[-1]) if result.status == 0 else None
+
+
+def load_of(s: float) -> float:
+    return np.inf if s >= MAX_LOAD * (1 - 1e-9) else s
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_every_slip_lp_agrees_with_highs(seed):
+    grasp = built(seed).grasp
+    options = dict(min_normal=MIN_NORMAL, torque_limits="urdf")
+    problem = build_internal_force_qp(grasp, WEIGHT, **options)
+    disagreements = []
+    for label, d in SLIP_DIRECTIONS:
+        d = np.array(d, dtype=float)
+        by_ds = slip_lp_by_highs(problem, d, "highs-ds")
+        by_ipm = slip_lp_by_highs(problem, d, "highs-ipm")
+        # the two HiGHS methods agree with each other: the reference is sound
+        assert (by_ds is None) == (by_ipm is None), label
+        if by_ds is not None:
+            assert load_of(by_ipm) == pytest.approx(load_of(by_ds), rel=1e-6, abs=1e-6)
+        try:
+            result = active_slip(grasp, d, external_wrench=WEIGHT, **options)
+        except InfeasibleError as exc:
+            if by_ds is not None:
+                disagreements.append(f"{label}: graspin {exc}; HiGHS s = {by_ds:.6g}")
+            continue
+        except SingularGraspError as exc:
+            # "not resisted": d has a part no contact force can balance, so s = 0 is all
+            if by_ds is None or by_ds > 1e-9:
+                disagreements.append(f"{label}: graspin {exc}; HiGHS s = {by_ds}")
+            continue
+        if by_ds is None:
+            disagreements.append(f"{label}: graspin s = {result.load:.6g}; HiGHS infeasible")
+        elif result.load != pytest.approx(load_of(by_ds), rel=1e-6, abs=1e-6):
+            disagreements.append(f"{label}: graspin s = {result.load:.6g}, HiGHS {by_ds:.6g}")
+    assert not disagreements, f"seed {seed}: " + "; ".join(disagreements)
+
+
+# -- the grasps graspin refuses ---------------------------------------------------------------
+def test_every_refused_grasp_is_a_graspin_error_and_most_are_not_refused():
+    outcomes = {}
+    for seed in SEEDS:
+        c = case(seed)
+        try:
+            if c.error is not None:
+                raise c.error
+            c.grasp.stiffness(c.forces, external_wrench=c.external_wrench)
+            select_internal_forces(c.grasp, WEIGHT, min_normal=MIN_NORMAL, torque_limits="urdf")
+        except GraspinError as exc:
+            outcomes[seed] = type(exc).__name__
+        else:
+            outcomes[seed] = "ok"
+    refused = {seed: kind for seed, kind in outcomes.items() if kind != "ok"}
+    # a random hand is not a hard case by design: most grasps hold
+    assert len(refused) <= N_HANDS // 3, refused
