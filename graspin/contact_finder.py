@@ -2,9 +2,10 @@
 
 For a hand at a configuration q and an object shape (:mod:`graspin.objects`) placed in the
 hand's base frame, :func:`find_contacts` takes each chosen fingertip link's collision
-primitives (the hand's geometry model, whatever its source), computes their signed distance to the object with coal, and returns, for each
-fingertip that touches, the contact point on the object's surface, the object's outward normal
-and the curvatures of both surfaces there, so that contact points need not be computed by hand.
+primitives (the hand's geometry model, whatever its source), computes their signed distance to
+the object with coal, and returns, for each fingertip that touches, the contact point on the
+object's surface, the object's outward normal and the curvatures of both surfaces there, so
+that contact points need not be computed by hand.
 """
 
 from __future__ import annotations

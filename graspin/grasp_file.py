@@ -2,7 +2,8 @@
 
 A grasp file names everything :class:`graspin.Grasp` needs (README, "Grasp files")::
 
-    hand = "allegro_right"            # an example hand, or a URDF path (relative to this file)
+    hand = "allegro_right"            # an example hand, or a URDF or MJCF path (relative to
+                                      # this file; told apart by the root element)
     tips = ["link_3.0_tip", ...]      # optional fingertip links (default: every leaf link)
     joint_stiffness = 3.0             # [N·m/rad, N/m]: number, nv numbers or table by joint
     object_origin = [0.09, 0.0, 0.02] # optional [m]; default: the centroid of the contacts
@@ -266,17 +267,26 @@ def grasp_from_dict(
             f"{source}: expected either [[contacts]] tables or an [object] table (whose "
             f"contacts are found from geometry), got {'both' if 'contacts' in data else 'neither'}"
         )
-    shape, found = None, None
+    shape, found, tip_shapes = None, None, None
     if "contacts" in data:
         contacts = top.take("contacts", lambda v, at: _contacts(v, at, hand))
     else:
-        shape, found = _object(_Table(data["object"], source, "object", OBJECT_KEYS), hand, q)
+        shape, found, tip_shapes = _object(
+            _Table(data["object"], source, "object", OBJECT_KEYS), hand, q
+        )
         contacts = [f.contact for f in found]
     origin = top.take("object_origin", lambda v, at: _vector(v, at, 3), default=None)
     if origin is None and shape is not None:
         origin = np.array(shape.position)  # the object's frame origin (a primitive's centre)
     with _context(source, ""):
-        grasp = Grasp(hand, q, contacts, joint_stiffness=joint_stiffness, object_origin=origin)
+        grasp = Grasp(
+            hand,
+            q,
+            contacts,
+            joint_stiffness=joint_stiffness,
+            object_origin=origin,
+            tip_shapes=tip_shapes,
+        )
     forces, wrench, selection, options = None, None, None, None
     balance_tol, change = DEFAULT_BALANCE_TOL, None
     if "forces" in data:
@@ -301,7 +311,7 @@ def grasp_from_dict(
 
 #: Top-level keys and what each holds (shown when a key is unknown or missing).
 TOP_LEVEL_KEYS = {
-    "hand": "a bundled example hand name or a URDF path",
+    "hand": "a bundled example hand name or the path of a URDF or MJCF file",
     "tips": "fingertip links: a list of link names or a table finger -> link",
     "q": "the joint configuration: nq numbers, or a table joint name -> value [rad, m]",
     "joint_stiffness": "servo stiffness [N·m/rad, N/m]: a number, nv numbers or a table by joint",
@@ -334,6 +344,9 @@ OBJECT_KEYS = {
     "model": "the contact model of every contact found, a table as in [[contacts]]",
     "tips": "the fingertip links that must touch (default: every fingertip that does)",
     "tolerance": "the largest gap or penetration [m] that counts as touching, a number > 0",
+    "tip_shapes": "fingertip shapes for links without collision geometry: a table link -> "
+    '{ shape = "sphere", radius = ..., position = [...] } (keys as the object\'s, posed in '
+    "the link's frame)",
 }
 _SHAPE_KEYS = ("shape", "radius", "size", "length", "position", "rpy", "quaternion")
 
@@ -413,15 +426,16 @@ def _hand(value, at: str, base_dir, tips) -> Hand:
     tips_value = None if tips is None else _tips(tips, f"{source}: tips")
     if name in EXAMPLE_HANDS:
         return _load_hand(Hand.from_example, name, tips_value, source)
-    urdf = Path(name)
-    if not urdf.is_absolute() and base_dir is not None:
-        urdf = Path(base_dir) / urdf
-    if not urdf.is_file():
+    file = Path(name)
+    if not file.is_absolute() and base_dir is not None:
+        file = Path(base_dir) / file
+    if not file.exists():
         raise InvalidInputError(
             f"{at}: expected a bundled example hand ({', '.join(example_hands())}) or the path "
-            f"of a URDF file, got {name!r} (no file {str(urdf)!r})"
+            f"of a URDF file or MJCF file, got {name!r} (no file {str(file)!r})"
         )
-    return _load_hand(Hand.from_urdf, urdf, tips_value, source)
+    # URDF or MJCF by the root element; a folder, a pipe or a huge file is a URDFError
+    return _load_hand(Hand.from_file, file, tips_value, source)
 
 
 def _load_hand(loader, name, tips, source: str) -> Hand:
@@ -566,7 +580,7 @@ class _RollingFromGeometry:
 
 
 def _object(table: _Table, hand: Hand, q: np.ndarray):
-    """The ``[object]`` shape and the contacts found on it (tuple of FoundContact)."""
+    """The ``[object]`` shape, the contacts found on it (tuple of FoundContact), tip shapes."""
     source = table.source
     shape_table = {k: v for k, v in table.data.items() if k in _SHAPE_KEYS}
     if "shape" not in shape_table:
@@ -578,9 +592,12 @@ def _object(table: _Table, hand: Hand, q: np.ndarray):
     tolerance = table.take(
         "tolerance", _number_of(OBJECT_KEYS["tolerance"]), default=_DEFAULT_TOLERANCE
     )
+    tip_shapes = table.take("tip_shapes", lambda v, at: _tip_shapes(v, at, hand), default=None)
     first = PointContact(model.kwargs["mu"]) if isinstance(model, _RollingFromGeometry) else model
     with _context(source, "object"):
-        found = find_contacts(hand, q, shape, model=first, tips=tips, tolerance=tolerance)
+        found = find_contacts(
+            hand, q, shape, model=first, tips=tips, tolerance=tolerance, tip_shapes=tip_shapes
+        )
     if isinstance(model, _RollingFromGeometry):
         rebuilt = []
         for fc in found:
@@ -608,11 +625,28 @@ def _object(table: _Table, hand: Hand, q: np.ndarray):
                 )
             )
         found = rebuilt
-    return shape, tuple(found)
+    return shape, tuple(found), tip_shapes
 
 
 #: find_contacts' default tolerance [m].
 _DEFAULT_TOLERANCE = 1e-3
+
+
+def _tip_shapes(value, at: str, hand: Hand) -> dict[str, Shape]:
+    """``[object].tip_shapes``: link -> shape table (keys of an object), in the link's frame."""
+    if not isinstance(value, dict) or not value:
+        raise InvalidInputError(f"{at}: expected {OBJECT_KEYS['tip_shapes']}, got {_short(value)}")
+    shapes = {}
+    for link, table in value.items():
+        _link(link, f"{at}.{link}", hand)
+        if not isinstance(table, dict):
+            raise InvalidInputError(
+                f"{at}.{link}: expected a table such as {{ shape = \"sphere\", radius = 0.01 }}, "
+                f"got {_short(table)}"
+            )
+        with _context(*_split(f"{at}.{link}")):
+            shapes[link] = shape_from_mapping(table)
+    return shapes
 
 
 def _tip_links(value, at: str, hand: Hand) -> list[str]:

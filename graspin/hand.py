@@ -306,8 +306,9 @@ class Hand:
     ) -> Hand:
         """Load a URDF or an MJCF file, told apart by its root element (<robot> or <mujoco>)."""
         path = Path(path)
-        text = read_hand_file(path, "hand")
-        root = _parse_xml(text, path, "hand")
+        what = "URDF" if path.suffix.lower() == ".urdf" else "hand"  # for messages only
+        text = read_hand_file(path, what)
+        root = _parse_xml(text, path, what)
         if root.tag == "mujoco":
             return cls.from_mjcf(path, tips=tips)
         if root.tag != "robot":
@@ -544,7 +545,7 @@ def read_hand_file(path: str | Path, what: str = "hand") -> str:
 
 
 def hand_file_format(path: str | Path) -> str:
-    """"urdf" or "mjcf": the format of a hand file, by its root element.
+    """The format of a hand file, "urdf" or "mjcf", by its root element.
 
     Raises:
         URDFError: as :func:`read_hand_file`, or the root element is neither <robot> nor
@@ -600,7 +601,9 @@ def _wrong_root_message(tag: str, path: Path, what: str) -> str:
             f"{str(path)!r} is URDF (root element <robot>), not MJCF: load it with "
             "Hand.from_urdf or Hand.from_file"
         )
-    expected = {"URDF": "<robot>", "MJCF": "<mujoco>"}.get(what, "<robot> (URDF) or <mujoco> (MJCF)")
+    expected = {"URDF": "<robot>", "MJCF": "<mujoco>"}.get(
+        what, "<robot> (URDF) or <mujoco> (MJCF)"
+    )
     return f"{what} {str(path)!r} does not parse: the root element is <{tag}>, expected {expected}"
 
 
@@ -710,7 +713,9 @@ def _urdf_geometry(model: pin.Model, root: ElementTree.Element, path: Path):
             model, ElementTree.tostring(root, encoding="unicode"), pin.GeometryType.COLLISION
         )
     except Exception as exc:  # Pinocchio raises assorted exception types
-        raise URDFError(f"URDF {str(path)!r}: its collision geometry does not parse: {exc}") from exc
+        raise URDFError(
+            f"URDF {str(path)!r}: its collision geometry does not parse: {exc}"
+        ) from exc
     return geometry, mesh_origins
 
 
@@ -770,7 +775,9 @@ def _ordered(names: Sequence[str], order: Sequence[str] | None) -> tuple[str, ..
 
 def _find_fingers(model: pin.Model, tips, order: Sequence[str] | None = None) -> list[Finger]:
     bodies = [i for i, f in enumerate(model.frames) if f.type == pin.FrameType.BODY]
-    rank = {name: i for i, name in enumerate(_ordered([model.frames[b].name for b in bodies], order))}
+    rank = {
+        name: i for i, name in enumerate(_ordered([model.frames[b].name for b in bodies], order))
+    }
     bodies.sort(key=lambda b: rank[model.frames[b].name])
     links = tuple(model.frames[i].name for i in bodies)
     if not bodies:
