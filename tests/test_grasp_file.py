@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import os
 import re
 import shutil
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -421,6 +424,126 @@ def test_every_mistake_names_the_file_and_the_key(tmp_path, old, new, error, pat
     path = bad_file(tmp_path, old, new)
     with pytest.raises(error, match="^" + re.escape(str(path)) + ": " + pattern):
         load_grasp_file(path)
+
+
+BAD_FORCE_OPTIONS = [
+    (
+        "values = [0, 0, -5, 0, 0, -5]",
+        "values = [0, 0, -5, 0, 0, -5]\nbalance_tol = nan",
+        InvalidInputError,
+        r"forces.balance_tol: expected a finite number",
+    ),
+    (
+        "values = [0, 0, -5, 0, 0, -5]",
+        "values = [0, 0, -5, 0, 0, -5]\nbalance_tol = 0",
+        InvalidInputError,
+        r"forces.balance_tol: expected the relative tolerance .* > 0",
+    ),
+    (
+        "values = [0, 0, -5, 0, 0, -5]",
+        'values = [0, 0, -5, 0, 0, -5]\nbalance_tol = "1e-3"',
+        InvalidInputError,
+        r"forces.balance_tol: expected .*, got '1e-3'",
+    ),
+    (
+        "values = [0, 0, -5, 0, 0, -5]",
+        "values = [0, 0, -5, 0, 0, -5]\nproject = 1",
+        InvalidInputError,
+        r"forces.project: expected .* \(true or false\), got 1",
+    ),
+    (
+        "values = [0, 0, -5, 0, 0, -5]",
+        'method = "qp"\nmin_normal = 1.0\nproject = true',
+        InvalidInputError,
+        r"forces.project: only read with values",
+    ),
+    (
+        'model = { type = "point", mu = 0.5 }',
+        'model = { type = "point", mu = "0.5" }',
+        InvalidInputError,
+        r"contacts\[0\].model.mu: expected .*, got '0.5'",
+    ),
+    (
+        'model = { type = "point", mu = 0.5 }',
+        'model = { type = "point", mu = true }',
+        InvalidInputError,
+        r"contacts\[0\].model.mu: expected .*, got True",
+    ),
+    (
+        'model = { type = "point", mu = 0.5 }',
+        'model = { type = "point", mu = 0.5, stiffness = [[1, 0, 0], [0, 1], [0, 0, 1]] }',
+        InvalidInputError,
+        r"contacts\[0\].model.stiffness\[1\]: expected a list of 3 numbers \(a row of a",
+    ),
+    (
+        'model = { type = "point", mu = 0.5 }',
+        'model = { type = "point", mu = 0.5, stiffness = 1e-310 }',
+        InvalidInputError,
+        r"contacts\[0\].model: PointContact stiffness must have eigenvalues >= 1e-150",
+    ),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "error", "pattern"), BAD_FORCE_OPTIONS)
+def test_bad_balance_options_and_quoted_numbers_name_the_file_and_the_key(
+    tmp_path, old, new, error, pattern
+):
+    path = bad_file(tmp_path, old, new)
+    with pytest.raises(error, match="^" + re.escape(str(path)) + ": " + pattern):
+        load_grasp_file(path)
+
+
+ROUNDED_FORCES = SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5.001]\n"
+
+
+def test_a_balance_tol_key_accepts_hand_typed_forces(tmp_path):
+    with pytest.raises(UnbalancedForcesError, match="raise balance_tol or project"):
+        load_grasp_file(write(tmp_path, ROUNDED_FORCES))
+    spec = load_grasp_file(write(tmp_path, ROUNDED_FORCES + "balance_tol = 1e-3\n"))
+    assert spec.balance_tol == 1e-3 and spec.force_change is None
+    np.testing.assert_array_equal(spec.forces, [0, 0, -5, 0, 0, -5.001])
+    spec.stiffness()  # checked again with the file's tolerance
+
+
+def test_project_replaces_hand_typed_forces_by_balanced_ones_and_reports_the_change(tmp_path):
+    with pytest.warns(GraspinWarning, match="projected onto the balanced set: changed by 0.0007"):
+        spec = load_grasp_file(write(tmp_path, ROUNDED_FORCES + "project = true\n"))
+    np.testing.assert_allclose(spec.forces, [0, 0, -5.0005, 0, 0, -5.0005], atol=1e-12)
+    np.testing.assert_allclose(spec.force_change, [0, 0, -0.0005, 0, 0, 0.0005], atol=1e-12)
+    spec.stiffness()
+
+
+def test_what_is_not_a_grasp_file_is_one_error_naming_it(tmp_path):
+    cases = {
+        "folder": (tmp_path, GraspFileError, "is a folder"),
+        "binary": (tmp_path / "binary.toml", InvalidInputError, "not a grasp file: binary"),
+        "latin-1": (tmp_path / "latin.toml", InvalidInputError, "not a UTF-8 text file: byte 11"),
+        "huge": (tmp_path / "huge.toml", GraspFileError, "10000001 bytes, larger than a grasp"),
+        "nested": (tmp_path / "nested.toml", InvalidInputError, "not a grasp file: its arrays"),
+        "device": (Path("/dev/null"), GraspFileError, "not a regular file \\(a character device"),
+    }
+    (tmp_path / "binary.toml").write_bytes(bytes(range(256)) * 4)
+    (tmp_path / "latin.toml").write_bytes('hand = "caf\xe9"\n'.encode("latin-1"))
+    with open(tmp_path / "huge.toml", "wb") as stream:
+        stream.truncate(10_000_001)  # sparse: no disk used
+    (tmp_path / "nested.toml").write_text("a = " + "[" * 100_000 + "]" * 100_000)
+    for name, (path, error, pattern) in cases.items():
+        with pytest.raises(error, match="^" + re.escape(str(path)) + ": " + pattern):
+            load_grasp_file(path)
+
+
+def test_a_named_pipe_without_a_writer_is_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "grasp.toml"
+    os.mkfifo(fifo)
+    # in a child process, so that a regression blocks only it (killed by the timeout)
+    code = (
+        "import sys; from graspin.grasp_file import load_grasp_file\n"
+        "try:\n    load_grasp_file(sys.argv[1])\nexcept OSError as e:\n    print(e)\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code, str(fifo)], capture_output=True, text=True, timeout=60
+    )
+    assert result.stdout.startswith(f"{fifo}: not a regular file (a named pipe)"), result
 
 
 def test_a_missing_file_is_one_clear_error_naming_it_and_still_an_os_error(tmp_path):
