@@ -198,9 +198,12 @@ class Hand:
         """Load a hand from a MuJoCo MJCF file (or MJCF text), through Pinocchio's MJCF parser.
 
         Bodies are the links, hinge joints revolute and slide joints prismatic; the collision
-        primitives (sphere, box, capsule, cylinder geoms) become the geometry model. A free
-        joint of a body directly under ``<worldbody>`` (a floating base) is dropped with a
-        warning: graspin holds a hand's base fixed where the file places it. Fingers are found
+        primitives (sphere, box, capsule, cylinder geoms) become the geometry model. The hand's
+        base frame is MuJoCo's world frame: several bodies under ``<worldbody>``, or one with
+        a pose, are held by one body named "world" (Pinocchio's parser reads only the first
+        body and ignores its pose). A free joint of a body directly under ``<worldbody>`` (a
+        floating base) is dropped with a warning: graspin holds a hand's base fixed where the
+        file places it. Fingers are found
         as for URDF (leaf bodies moved by a joint, or ``tips``).
 
         Args:
@@ -229,8 +232,10 @@ class Hand:
                 GraspinWarning,
                 stacklevel=2,
             )
+        changed = _wrap_root_bodies(root) or bool(dropped)
+        if changed:
             text = ElementTree.tostring(root, encoding="unicode")
-        given = None if dropped or not path.is_file() else path
+        given = None if changed or not path.is_file() else path
         with _mjcf_file(text, directory, given) as file:
             try:
                 model = pin.buildModelFromMJCF(str(file))
@@ -623,6 +628,35 @@ def _drop_free_joints(root: ElementTree.Element) -> list[str]:
                     dropped.append(element.get("name", element.tag))
                     body.remove(element)
     return dropped
+
+
+_POSE_ATTRIBUTES = ("pos", "quat", "euler", "axisangle", "xyaxes", "zaxis")
+
+
+def _wrap_root_bodies(root: ElementTree.Element) -> bool:
+    """Put the bodies under <worldbody> into one body at the world origin; whether it did.
+
+    Pinocchio's MJCF parser builds the model from the first body under <worldbody> only and
+    puts that body at the origin whatever its pose: a wrapper keeps every body where MuJoCo
+    puts it. Files with one body at the origin are left as they are.
+    """
+    changed = False
+    for worldbody in root.iter("worldbody"):
+        bodies = worldbody.findall("body")
+        if not bodies or (
+            len(bodies) == 1 and not any(a in bodies[0].attrib for a in _POSE_ATTRIBUTES)
+        ):
+            continue
+        names = {body.get("name") for body in root.iter("body")}
+        wrapper = ElementTree.Element(
+            "body", name="world" if "world" not in names else "graspin_world"
+        )
+        worldbody.insert(list(worldbody).index(bodies[0]), wrapper)
+        for body in bodies:
+            worldbody.remove(body)
+            wrapper.append(body)
+        changed = True
+    return changed
 
 
 @contextlib.contextmanager
