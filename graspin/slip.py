@@ -386,6 +386,7 @@ def active_slip(
 
     Raises:
         InfeasibleError: not even the load W₀ (s = 0) can be held.
+        SingularGraspError: the contacts transmit no wrench along (part of) d.
         ConvergenceError: HiGHS gave no checked optimum of the LP (W₀ being feasible, it is
             never infeasible).
     """
@@ -419,6 +420,16 @@ def active_slip(
         forces=readonly(np.array(base.forces)),
         displacement=None,
     )
+    # s d must lie in G's range (G f = −W₀ − s d): a part outside it pins s to 0, and that is
+    # "not resisted" (as for the passive hand), not a load of 0 limited by some contact
+    U, sv, _ = np.linalg.svd(G)
+    rank = int(np.sum(sv > 1e-10 * max(sv.max(initial=0.0), 1e-300)))
+    outside = U[:, rank:] @ (U[:, rank:].T @ d)
+    if np.linalg.norm(outside) > 1e-9 * np.linalg.norm(d):
+        raise SingularGraspError(
+            f"no contact force balances a load along {d.tolist()}: its component "
+            f"{np.array2string(outside, precision=4)} is a wrench the contacts do not transmit"
+        )
     if _unbounded(problem, d):
         return unlimited
     # variables (f, s): G f + s d = −W₀, the problem's rows on f, 0 ≤ s ≤ max_load
@@ -444,9 +455,11 @@ def active_slip(
     z = np.abs(np.asarray(sol.z[:-1]))
     top = float(z.max(initial=0.0))
     if top <= 0.0:
-        raise ConvergenceError(
-            f"the re-optimising slip LP along {d.tolist()} stopped at s = {s:.6g} with no "
-            "binding limit"
+        # no limit binds, so only the equilibrium holds s (at 0): d is not transmitted, to
+        # within the rank tolerance above
+        raise SingularGraspError(
+            f"no contact force balances a load along {d.tolist()}: the equilibrium alone "
+            f"stops it at s = {s:.3g} (no friction, normal-force or torque limit binds)"
         )
     binding = np.flatnonzero(z > BINDING_TOL * top)
     k = int(np.flatnonzero(z >= top * (1 - BINDING_TOL))[0])

@@ -408,6 +408,18 @@ def test_every_slip_lp_optimum_is_feasible_and_matches_an_interior_point_solve(n
             assert result.contact in result.tied_contacts
 
 
+def test_a_re_optimising_hand_cannot_hold_a_wrench_no_contact_transmits():
+    # two opposed point contacts transmit no moment about their line: s stays 0 by equilibrium
+    # alone, which is "not resisted" (as for the passive hand), not a load limited by a contact
+    grasp = cartesian_grip([[R0, 0, 0], [-R0, 0, 0]], [[1, 0, 0], [-1, 0, 0]], 0.5)
+    with pytest.raises(SingularGraspError, match="do not transmit"):
+        active_slip(grasp, moment_about([1, 0, 0]), min_normal=1.0, torque_limits=40.0)
+    with pytest.raises(SingularGraspError, match="do not transmit"):
+        active_slip(grasp, [0, 0, 0, 1.0, 0, 1e-3], min_normal=1.0, torque_limits=40.0)
+    held = active_slip(grasp, force_along([0, 1, 0]), min_normal=1.0, torque_limits=40.0)
+    assert 0 < held.load < np.inf and held.tied_contacts
+
+
 def test_a_re_optimising_hand_without_torque_limits_holds_any_moment():
     grasp = pinwheel(0.0)
     assert active_slip(grasp, moment_about(Z), min_normal=1.0).load == np.inf
