@@ -272,20 +272,42 @@ def violation(problem, f) -> float:
     )
 
 
+def lp_optimum_by_highs(problem) -> float:
+    """The optimum of the LP min gᵗf (objective "sum_normal") by HiGHS's dual simplex."""
+    A_ub, b_ub = _finite_rows(problem)
+    result = linprog(
+        problem.g, A_ub=A_ub, b_ub=b_ub, A_eq=problem.A, b_eq=problem.b,
+        bounds=(None, None), method="highs-ds",
+    )  # fmt: skip
+    assert result.status == 0, result.message
+    return float(result.fun)
+
+
+#: (objective, min_normal [N]): at 30 N some grasps exceed their joints' effort limits.
+QP_SETTINGS = [("min_squeeze", MIN_NORMAL), ("min_squeeze", 30.0), ("sum_normal", MIN_NORMAL)]
+
+
+@pytest.mark.parametrize("objective, min_normal", QP_SETTINGS)
 @pytest.mark.parametrize("seed", SEEDS)
-def test_the_internal_force_qp_agrees_with_quadprog(seed):
+def test_the_internal_force_qp_agrees_with_quadprog_and_highs(seed, objective, min_normal):
     grasp = built(seed).grasp
-    options = dict(min_normal=MIN_NORMAL, torque_limits="urdf")
+    options = dict(min_normal=min_normal, torque_limits="urdf", objective=objective)
     problem = build_internal_force_qp(grasp, WEIGHT, **options)
     feasible = feasible_by_highs(problem)
     try:
         selection = select_internal_forces(grasp, WEIGHT, **options)
     except InfeasibleError:
         assert not feasible, f"seed {seed}: graspin says infeasible, HiGHS finds a solution"
-        assert quadprog_optimum(problem) is None
+        if objective == "min_squeeze":
+            assert quadprog_optimum(problem) is None
         return
     assert feasible, f"seed {seed}: graspin returned forces for a problem HiGHS proves infeasible"
     assert violation(problem, selection.forces) <= 1e-8 * problem.scale
+    if objective == "sum_normal":
+        # an LP: its optimum value is unique, its place need not be
+        optimum = lp_optimum_by_highs(problem)
+        assert selection.objective == pytest.approx(optimum, rel=1e-6, abs=1e-9)
+        return
     reference = quadprog_optimum(problem)
     assert reference is not None, f"seed {seed}: quadprog calls a feasible problem inconsistent"
     f_ref, objective_ref = reference
@@ -320,6 +342,13 @@ def load_of(s: float) -> float:
     return np.inf if s >= MAX_LOAD * (1 - 1e-9) else s
 
 
+def outside_range_of_G(G, d) -> bool:
+    """Whether the wrench d has a part that no contact force balances (outside G's range)."""
+    U, sv, _ = np.linalg.svd(G)
+    rank = int(np.sum(sv > 1e-10 * sv.max()))
+    return bool(np.linalg.norm(U[:, rank:].T @ d) > 1e-9 * np.linalg.norm(d))
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_every_slip_lp_agrees_with_highs(seed):
     grasp = built(seed).grasp
@@ -334,6 +363,9 @@ def test_every_slip_lp_agrees_with_highs(seed):
         assert (by_ds is None) == (by_ipm is None), label
         if by_ds is not None:
             assert load_of(by_ipm) == pytest.approx(load_of(by_ds), rel=1e-6, abs=1e-6)
+        unresisted = outside_range_of_G(grasp.G, d)
+        if unresisted and by_ds is not None:
+            assert by_ds == pytest.approx(0.0, abs=1e-9), label  # nothing balances d: s = 0
         try:
             result = active_slip(grasp, d, external_wrench=WEIGHT, **options)
         except InfeasibleError as exc:
@@ -341,15 +373,32 @@ def test_every_slip_lp_agrees_with_highs(seed):
                 disagreements.append(f"{label}: graspin {exc}; HiGHS s = {by_ds:.6g}")
             continue
         except SingularGraspError as exc:
-            # "not resisted": d has a part no contact force can balance, so s = 0 is all
-            if by_ds is None or by_ds > 1e-9:
+            # "not resisted" is right when d has a part no contact force can balance
+            if not unresisted or by_ds is None:
                 disagreements.append(f"{label}: graspin {exc}; HiGHS s = {by_ds}")
+            continue
+        except GraspinError as exc:  # e.g. ConvergenceError on a problem HiGHS solves
+            disagreements.append(f"{label}: graspin {type(exc).__name__}: {exc}; HiGHS {by_ds}")
             continue
         if by_ds is None:
             disagreements.append(f"{label}: graspin s = {result.load:.6g}; HiGHS infeasible")
         elif result.load != pytest.approx(load_of(by_ds), rel=1e-6, abs=1e-6):
             disagreements.append(f"{label}: graspin s = {result.load:.6g}, HiGHS {by_ds:.6g}")
     assert not disagreements, f"seed {seed}: " + "; ".join(disagreements)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_a_slip_lp_whose_load_cannot_be_held_at_all_is_infeasible(seed):
+    """At 30 N per tip some hands exceed their effort limits before any load is added."""
+    grasp = built(seed).grasp
+    options = dict(min_normal=30.0, torque_limits="urdf")
+    problem = build_internal_force_qp(grasp, WEIGHT, **options)
+    d = np.array(SLIP_DIRECTIONS[5][1], dtype=float)  # force -z: the weight's direction
+    if feasible_by_highs(problem):
+        return  # (the feasible ones are the test above's business)
+    assert slip_lp_by_highs(problem, d, "highs-ds") is None
+    with pytest.raises(InfeasibleError):
+        active_slip(grasp, d, external_wrench=WEIGHT, **options)
 
 
 # -- the grasps graspin refuses ---------------------------------------------------------------
@@ -369,3 +418,35 @@ def test_every_refused_grasp_is_a_graspin_error_and_most_are_not_refused():
     refused = {seed: kind for seed, kind in outcomes.items() if kind != "ok"}
     # a random hand is not a hard case by design: most grasps hold
     assert len(refused) <= N_HANDS // 3, refused
+
+
+# -- stability at the critical load -----------------------------------------------------------
+@pytest.mark.parametrize("seed", SEEDS)
+def test_at_the_critical_load_K_is_singular_and_the_verdict_changes(seed):
+    """Scaling a squeeze by critical_load makes K singular on the resisted motions.
+
+    There the compliance does not exist (a graspin error, not a huge number), and the stability
+    verdict turns from stable just below it to unstable just above.
+    """
+    c = built(seed)
+    if c.external_wrench is not None:
+        return  # the critical load scales the contact forces of a squeeze
+    grasp, forces = c.grasp, c.forces
+    try:
+        stiffness = grasp.stiffness(forces)
+    except SingularGraspError:
+        return
+    alpha = stiffness.critical_load
+    if not np.isfinite(alpha) or not stiffness.is_stable:
+        return
+    try:
+        at = grasp.stiffness(alpha * forces)
+    except SingularGraspError:
+        return  # a finger buckles there: no K at all, and graspin says so
+    K_modes = at.modes.T @ at.K @ at.modes
+    smallest = np.linalg.svd(K_modes, compute_uv=False)[-1]
+    assert smallest <= 1e-9 * np.abs(at.K_structural).max()
+    with pytest.raises(SingularGraspError):
+        at.compliance  # noqa: B018 - the property raises
+    assert grasp.stiffness((1 - 1e-3) * alpha * forces).is_stable
+    assert not grasp.stiffness((1 + 1e-3) * alpha * forces).is_stable
