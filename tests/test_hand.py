@@ -1,11 +1,15 @@
 """Hands from URDF: loading by name and by path, automatic fingers, configurations, errors."""
 
+import os
+import threading
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import graspin
-from graspin import GraspinWarning, Hand, UnknownNameError, URDFError
+from graspin import GraspinWarning, Hand, InvalidInputError, UnknownNameError, URDFError
+from graspin.hand import MAX_HAND_FILE_BYTES
 
 ALLEGRO_TIPS = {"link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip"}
 
@@ -227,3 +231,183 @@ def test_mimic_joints_warn():
     with pytest.warns(GraspinWarning, match=r"mimic joints \['j1'\]"):
         hand = Hand.from_xml(urdf)
     assert hand.nv == 2
+
+
+# -- hand files that are not what they should be (each a URDFError naming the file) ------------
+
+
+def write_bytes(tmp_path, data: bytes, name="hand.urdf"):
+    path = tmp_path / name
+    path.write_bytes(data)
+    return path
+
+
+def test_a_latin_1_or_binary_urdf_is_a_urdf_error(tmp_path):
+    latin = two_link_urdf().replace('name="tip"', 'name="tïp"').encode("latin-1")
+    with pytest.raises(URDFError, match=r"hand\.urdf' is not UTF-8 text \(byte 0xef"):
+        Hand.from_urdf(write_bytes(tmp_path, latin))
+    with pytest.raises(URDFError, match=r"hand\.urdf' is binary"):
+        Hand.from_urdf(write_bytes(tmp_path, b"\x7fELF\x02\x01\x00\x00" * 10))
+
+
+def test_a_urdf_with_a_dtd_or_an_entity_is_refused(tmp_path):
+    # yourdfpy expanded the entity and Pinocchio did not: an IndexError in the finger search
+    dtd = '<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY t "tip">]>\n'
+    text = dtd + two_link_urdf().split("\n", 1)[1].replace('link="tip"', 'link="&t;"')
+    with pytest.raises(URDFError, match=r"hand\.urdf' declares a DTD or an entity"):
+        Hand.from_urdf(write_bytes(tmp_path, text.encode()))
+    with pytest.raises(URDFError, match="declares a DTD"):
+        Hand.from_xml(text)
+
+
+def test_a_directory_a_pipe_or_a_device_is_not_read(tmp_path):
+    with pytest.raises(URDFError, match=r"is a directory; expected a URDF file"):
+        Hand.from_urdf(tmp_path)
+    with pytest.raises(URDFError, match=r"'/dev/zero' is not a regular file"):
+        Hand.from_urdf("/dev/zero")
+    fifo = tmp_path / "hand.urdf"
+    os.mkfifo(fifo)  # no writer: opening it would block forever
+    errors = []
+    reader = threading.Thread(
+        target=lambda: errors.append(pytest.raises(URDFError, Hand.from_file, fifo)), daemon=True
+    )
+    reader.start()
+    reader.join(timeout=10)
+    assert not reader.is_alive(), "reading a named pipe blocked"
+    assert "is not a regular file (a pipe, device or socket)" in str(errors[0].value)
+
+
+def test_a_hand_file_over_the_size_cap_is_refused_unread(tmp_path):
+    path = tmp_path / "huge.urdf"
+    with path.open("wb") as stream:  # sparse: no disk space used
+        stream.truncate(MAX_HAND_FILE_BYTES + 1)
+    with pytest.raises(URDFError, match=r"huge\.urdf' is larger than 50 MB"):
+        Hand.from_urdf(path)
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("<html/>", r"does not parse: the root element is <html>, expected <robot>"),
+        ("<sdf version='1.6'><model name='m'/></sdf>", "the root element is <sdf>"),
+        ("<mujoco/>", r"is MJCF \(root element <mujoco>\), not URDF: load it with Hand.from_mjcf"),
+    ],
+)
+def test_xml_that_is_not_urdf_says_which_root_element_it_found(tmp_path, text, match):
+    # it said "does not parse: 'name'" (yourdfpy's KeyError)
+    with pytest.raises(URDFError, match=match):
+        Hand.from_urdf(write_bytes(tmp_path, text.encode()))
+
+
+def test_a_zero_joint_axis_is_a_urdf_error():
+    # Pinocchio built a joint with a zero Jacobian column, and graspin a K from it
+    with pytest.raises(URDFError, match=r"joint 'j0' has an axis of length 0 \(axis \"0 0 0\"\?\)"):
+        Hand.from_xml(two_link_urdf().replace('xyz="0 0 1"', 'xyz="0 0 0"'))
+    hand = Hand.from_xml(two_link_urdf().replace('xyz="0 0 1"', 'xyz="0 0 2"'))
+    np.testing.assert_array_equal(hand.joint_axis("j0"), [0.0, 0.0, 1.0])  # normalised
+
+
+def test_a_lower_limit_above_the_upper_limit_is_a_urdf_error():
+    urdf = two_link_urdf().replace('lower="-1" upper="1"', 'lower="1" upper="-1"')
+    with pytest.raises(URDFError, match="'j0' has its lower limit 1 above its upper limit -1"):
+        Hand.from_xml(urdf)
+
+
+def test_a_name_that_is_neither_an_example_nor_a_file_lists_the_example_hands():
+    with pytest.raises(UnknownNameError, match="unknown example hand 'leap_hand'") as info:
+        Hand.load("leap_hand")
+    assert set(info.value.known) == set(graspin.example_hands())
+    with pytest.raises(URDFError, match=r"file 'no/such\.urdf' does not exist"):
+        Hand.load("no/such.urdf")
+
+
+def test_graspin_hand_of_an_unknown_name_lists_the_example_hands(capsys):
+    from graspin.__main__ import main
+
+    assert main(["hand", "leap_hand"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "leap_hand" in err
+    assert all(name in err for name in graspin.example_hands())
+
+
+def test_graspin_hand_shows_the_effort_limits_that_torque_limits_urdf_uses(capsys):
+    from graspin.__main__ import main
+
+    assert main(["hand", "seed_two_finger"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    start = lines.index('effort limits (torque_limits = "urdf") [N·m or N]:')
+    hand = Hand.from_example("seed_two_finger")
+    assert lines[start + 1 :] == [
+        f"  {name:<16} {effort:.4g}" for name, effort in zip(hand.joint_names, hand.effort_limits)
+    ]
+    np.testing.assert_array_equal(hand.effort_limits, hand.model.effortLimit)
+
+
+# -- configurations -----------------------------------------------------------------------------
+
+
+def test_check_configuration_refuses_a_wrong_size_or_non_finite_values():
+    hand = Hand.from_xml(two_link_urdf())
+    with pytest.raises(InvalidInputError, match="joint configuration q"):
+        hand.check_configuration([0.0, 0.0])
+    with pytest.raises(InvalidInputError, match="joint configuration q"):
+        hand.check_configuration([np.nan])
+    np.testing.assert_array_equal(hand.check_configuration([0.5]), [0.5])
+
+
+def test_a_continuous_joint_off_the_unit_circle_is_refused():
+    # (3, 4) scaled the link by 5 and gave a K
+    hand = Hand.from_xml(two_link_urdf("continuous"))
+    with pytest.raises(InvalidInputError, match=r"'j0': q\[0:2\] = \(3, 4\) must be \(cos θ"):
+        hand.check_configuration([3.0, 4.0])
+    contact = graspin.Contact("tip", [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], graspin.PointContact(0.5))
+    with pytest.raises(InvalidInputError, match="unit circle; its norm is 5"):
+        graspin.Grasp(hand, [3.0, 4.0], [contact], joint_stiffness=1.0)
+    hand.check_configuration([np.cos(0.3), np.sin(0.3)])  # on the circle: fine
+
+
+def test_joints_outside_their_limits_warn_with_name_value_and_limits():
+    hand = Hand.from_example("allegro_right")
+    q = hand.configuration({"joint_1.0": 40.0, "joint_14.0": -1.0}, base=np.full(16, 0.3))
+    with pytest.warns(
+        GraspinWarning, match=r"'joint_1\.0' = 40 \(limits \[-0\.196, 1\.61\]\)"
+    ) as w:
+        hand.check_configuration(q)
+    assert "'joint_14.0' = -1 (limits [-0.189, 1.644])" in str(w[0].message)
+    assert w[0].filename == __file__  # the caller's line
+
+
+def test_a_grasp_outside_the_joint_limits_warns_at_the_callers_line():
+    hand = Hand.from_example("seed_two_finger")
+    q = hand.configuration({"left_a": 0.051})  # 1 mm beyond the slide's travel
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q)
+    tip = data.oMf[hand.link_frame_id("left_tip")].translation
+    contact = graspin.Contact("left_tip", tip, [-1.0, 0.0, 0.0], graspin.PointContact(0.5))
+    with pytest.warns(GraspinWarning, match=r"'left_a' = 0\.051 \(limits \[-0\.05, 0\.05\]") as w:
+        graspin.Grasp(hand, q, [contact], joint_stiffness=1.0)
+    assert any(r.filename == __file__ for r in w)
+
+
+# -- one geometry path --------------------------------------------------------------------------
+
+
+def test_geometry_distance_is_exact_on_a_box_and_counts_the_links_joints():
+    hand = Hand.from_example("allegro_right")
+    (name, box, pose), *_ = hand.link_geometry("link_1.0")
+    assert name.startswith("link_1.0") and type(box).__name__ == "Box"
+    # a point 1 cm beyond the box's +x face, level with its centre
+    point = pose[:3, 3] + pose[:3, :3] @ [box.halfSide[0] + 0.01, 0.0, 0.0]
+    assert hand.geometry_distance("link_1.0", point) == pytest.approx(0.01, abs=1e-9)
+
+
+def test_hand_urdf_is_kept_but_the_geometry_comes_from_pinocchio():
+    hand = Hand.from_example("seed_two_finger")
+    assert hand.format == "urdf" and "left_c" in hand.urdf.joint_map
+    assert isinstance(hand.geometry_model, pin.GeometryModel)
+    assert hand.geometry_model.ngeoms == len(
+        [c for link in hand.urdf.link_map.values() for c in link.collisions]
+    )
+    # meshes are left out, their origins kept for the contact check (finger_edu's are meshes)
+    edu = Hand.from_example("finger_edu")
+    assert edu.geometry_model.ngeoms == 0
