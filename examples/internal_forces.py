@@ -56,8 +56,8 @@ def seed_square() -> None:
     k_q = 2 * KN + 2 * KL
     print(
         f"   f_e,max = {force.load:.6f} N     (k_q μ f_n / k_l = {k_q * MU * FN / KL:.6f}), "
-        f"contact {force.contact} slips first"
-    )
+        f"contacts {' and '.join(map(str, force.tied_contacts))} slip together"
+    )  # the fingers on y = ±R, by symmetry
     loaded = passive_slip(grasp, squeeze, moment_about([0, 0, 1]))
     print(
         f"   with the preload's geometric terms: m_e,max = {loaded.load:.6f} N·m (the same: "
