@@ -13,7 +13,7 @@ from graspin.builders import cartesian_fingers_urdf
 from graspin.contact import Contact
 from graspin.contact_finder import ContactGapError, FoundContact, find_contacts
 from graspin.contact_models import PointContact, SoftFinger
-from graspin.exceptions import GraspinWarning, InvalidInputError, UnknownNameError
+from graspin.exceptions import GraspinError, GraspinWarning, InvalidInputError, UnknownNameError
 from graspin.grasp import Grasp
 from graspin.hand import Hand
 from graspin.objects import Box, Capsule, Cylinder, Sphere, shape_from_mapping
@@ -311,3 +311,60 @@ def test_bad_find_contacts_input():
         find_contacts(ALLEGRO, q[:3], sphere, model=MODEL)
     with pytest.raises(InvalidInputError, match="tolerance"):
         find_contacts(ALLEGRO, q, sphere, model=MODEL, tolerance=0.0)
+
+
+# -- tip_shapes reach the contact-to-geometry check ---------------------------------------------
+
+
+def finger_edu_on_a_box(radius=0.03):
+    """finger_edu's tip (no collision primitive) given a sphere of ``radius``, a box under it."""
+    hand = Hand.from_example("finger_edu")
+    tip, q = hand.fingers[0].tip, hand.neutral()
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q)
+    centre = data.oMf[hand.link_frame_id(tip)].translation
+    box = Box((0.1, 0.1, 0.1), pose=centre - [0, 0, radius + 0.05])  # top face touches it
+    return hand, tip, q, box
+
+
+def test_a_grasp_given_the_tip_shapes_does_not_warn_about_their_contacts():
+    hand, tip, q, box = finger_edu_on_a_box()
+    shapes = {tip: Sphere(0.03)}
+    (fc,) = find_contacts(hand, q, box, model=MODEL, tip_shapes=shapes)
+    # 3 cm from the link's origin: beyond the check's 2 cm without the shape (it warned)
+    with pytest.warns(GraspinWarning, match="0.03 m from the geometry of link 'finger_tip_link'"):
+        Grasp(hand, q, [fc.contact], joint_stiffness=1.0)
+    Grasp(hand, q, [fc.contact], joint_stiffness=1.0, tip_shapes=shapes)  # no warning
+    with pytest.raises(UnknownNameError, match="unknown link 'nail'"):
+        Grasp(hand, q, [fc.contact], joint_stiffness=1.0, tip_shapes={"nail": Sphere(0.01)})
+    with pytest.raises(InvalidInputError, match=r"tip_shapes\['finger_tip_link'\] must be"):
+        Grasp(hand, q, [fc.contact], joint_stiffness=1.0, tip_shapes={tip: 0.03})
+
+
+def test_tip_shapes_in_a_grasp_files_object_find_the_contacts_without_a_warning(tmp_path):
+    from graspin.grasp_file import load_grasp_file
+
+    hand, tip, q, box = finger_edu_on_a_box()
+    path = tmp_path / "edu.toml"
+    path.write_text(
+        'hand = "finger_edu"\njoint_stiffness = 1.0\n[object]\nshape = "box"\n'
+        f"size = [0.1, 0.1, 0.1]\nposition = {box.position.tolist()}\n"
+        'model = { type = "point", mu = 0.5 }\n'
+        f'tip_shapes."{tip}" = {{ shape = "sphere", radius = 0.03, position = [0.0, 0.0, 0.0] }}\n'
+    )
+    spec = load_grasp_file(path)  # warnings are errors here: none
+    (fc,) = spec.found_contacts
+    np.testing.assert_allclose(fc.contact.point, box.position + [0, 0, 0.05], atol=1e-9)
+    assert spec.grasp.tip_shapes[tip] == Sphere(0.03)
+    for bad, match in [
+        ("tip_shapes = 0.03", r"object\.tip_shapes: expected fingertip shapes"),
+        ('tip_shapes.nail = { shape = "sphere", radius = 0.01 }', r"unknown link 'nail'"),
+        (
+            f'tip_shapes."{tip}" = {{ shape = "cone" }}',
+            r"object\.tip_shapes\.finger_tip_link: object shape must be one of",
+        ),
+    ]:
+        text = path.read_text().rsplit("tip_shapes", 1)[0] + bad + "\n"
+        path.write_text(text)
+        with pytest.raises(GraspinError, match=match):
+            load_grasp_file(path)
