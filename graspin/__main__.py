@@ -7,10 +7,10 @@
 
 Errors print one line ``graspin: error: ...`` on stderr and exit with status 2 (``-v`` adds the
 traceback); warnings print one line each. ``graspin stiffness`` fails (status 2) only when K
-itself cannot be computed: an analysis after K that fails (a slip margin, the contact loads) is
-marked in the report with its reason (``"error"`` in its JSON entry, and the report's
-``"errors"`` list), named on stderr by one ``graspin: warning: ... failed: ...`` line, and the
-status stays 0. A subcommand is a function that adds its arguments
+itself cannot be computed: an analysis after K that fails (a slip margin, the contact loads, the
+critical load factor) is marked in the report with its reason (``"error"`` in its JSON entry,
+and the report's ``"errors"`` list), named on stderr by one ``graspin: warning: ... failed:
+...`` line, and the status stays 0. A subcommand is a function that adds its arguments
 and one that runs it, registered in :data:`COMMANDS`.
 """
 
@@ -74,7 +74,8 @@ def _stiffness_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
     parser.epilog = (
         "Exit status: 0 when K was computed, even if a later analysis (a slip margin, the "
-        "contact loads) failed: the report marks it with its reason and stderr names it in a "
+        "contact loads, the critical load factor) failed: the report marks it with its reason "
+        "and stderr names it in a "
         "'graspin: warning: ... failed: ...' line; 2 when K itself (or the grasp file) fails."
     )
 
@@ -94,7 +95,7 @@ def _run_stiffness(args: argparse.Namespace) -> int:
     else:
         label = str(path) if args.grasp_file is not None else f"the bundled default ({path.name})"
         print(_stiffness_text(spec, result, label, margins))
-        failed = failed_analyses(spec, margins)
+        failed = failed_analyses(spec, margins, result)
     for analysis, reason in failed:
         print(f"graspin: warning: {analysis} failed: {reason}", file=sys.stderr)
     return 0
@@ -184,7 +185,18 @@ def slip_margins(spec, result=None) -> list[SlipMargin]:
     return margins
 
 
-def failed_analyses(spec, margins) -> list[tuple[str, str]]:
+def critical_load(result) -> tuple[float | None, str | None]:
+    """(the critical load factor, None), or (None, why it failed)."""
+    try:
+        value = float(result.critical_load)
+    except ANALYSIS_ERRORS as exc:
+        return None, _reason(exc)
+    if np.isnan(value):
+        return None, "the critical-load eigenproblem has no solution (singular pencil)"
+    return value, None
+
+
+def failed_analyses(spec, margins, result=None) -> list[tuple[str, str]]:
     """(analysis, reason) of each analysis of the report that failed, in report order."""
     out = []
     if spec.forces is not None:
@@ -192,6 +204,8 @@ def failed_analyses(spec, margins) -> list[tuple[str, str]]:
             contact_loads(spec)
         except ANALYSIS_ERRORS as exc:
             out.append(("contact loads", _reason(exc)))
+        if result is not None and critical_load(result)[1] is not None:
+            out.append(("critical load factor", critical_load(result)[1]))
     for m in margins or ():
         if m.passive_error is not None:
             out.append((f"slip margin {m.label} (passive hand)", m.passive_error))
@@ -303,7 +317,8 @@ def stiffness_report(spec, result, margins=None) -> dict:
 
     Matrices are nested lists by rows; bases (``modes``, ``rigid``, ``free``) are lists of
     6-vectors, one per direction, each signed so that its largest component is positive;
-    ``critical_load`` is a number, "inf", or null without forces. With forces,
+    ``critical_load`` is a number, "inf", or null without forces (``{"error": ...}`` when it
+    failed). With forces,
     ``force_origin`` says where they come from (given, or the QP's objective, status and
     iterations), ``contact_loads`` gives each contact's normal force and α, and
     ``slip_margins`` (from :func:`slip_margins`) the extra load along each direction before a
@@ -347,7 +362,13 @@ def stiffness_report(spec, result, margins=None) -> dict:
         ),
         "is_stable": result.is_stable,
         "unstable_modes": _directions(result.unstable_modes).tolist(),
-        "critical_load": (None if spec.forces is None else _finite_or_string(result.critical_load)),
+        "critical_load": (
+            None
+            if spec.forces is None
+            else {"error": critical_load(result)[1]}
+            if critical_load(result)[1] is not None
+            else _finite_or_string(critical_load(result)[0])
+        ),
         "object": None if spec.object is None else _object_json(spec.object),
         "force_origin": _force_origin(spec),
         "contact_loads": (
@@ -363,7 +384,7 @@ def stiffness_report(spec, result, margins=None) -> dict:
         "slip_margins": _margins_json(spec, margins),
         "errors": [
             {"analysis": analysis, "error": reason}
-            for analysis, reason in failed_analyses(spec, margins)
+            for analysis, reason in failed_analyses(spec, margins, result)
         ],
     }
 
@@ -500,8 +521,11 @@ def _stiffness_text(spec, result, label: str, margins=None) -> str:
     )
     out.append(f"stability: {verdict} ({detail})")
     if spec.forces is not None:
+        value, error = critical_load(result)
         out.append(
-            f"critical load factor: {result.critical_load:.5g} (scaling the contact forces "
+            f"critical load factor: failed: {error}"
+            if error is not None
+            else f"critical load factor: {value:.5g} (scaling the contact forces "
             "by this makes the grasp lose stability)"
         )
         out += _margins_text(spec, margins if margins is not None else slip_margins(spec))

@@ -581,3 +581,24 @@ def test_k_failing_is_still_an_error_with_status_2(tmp_path, capsys, monkeypatch
     status, out, err = run(capsys, "stiffness", str(gripper_file(tmp_path)))
     assert status == 2 and out == ""
     assert err == "graspin: error: the KKT matrix is singular\n"
+
+
+def test_a_failing_critical_load_is_marked_and_k_still_printed(tmp_path, capsys, monkeypatch):
+    from graspin.exceptions import ConvergenceError
+    from graspin.stiffness import GraspStiffness
+
+    def fails(self):
+        raise ConvergenceError("the pencil did not converge")
+
+    monkeypatch.setattr(GraspStiffness, "critical_load", property(fails))
+    path = gripper_file(tmp_path)
+    status, out, err = run(capsys, "stiffness", str(path))
+    assert status == 0 and "grasp stiffness K" in out and "slip margins" in out
+    assert "critical load factor: failed: the pencil did not converge" in out.splitlines()
+    assert err == "graspin: warning: critical load factor failed: the pencil did not converge\n"
+    status, out, _ = run(capsys, "stiffness", str(path), "--json")
+    report = json.loads(out)
+    assert status == 0 and report["critical_load"] == {"error": "the pencil did not converge"}
+    assert report["errors"] == [
+        {"analysis": "critical load factor", "error": "the pencil did not converge"}
+    ]
