@@ -20,6 +20,7 @@ in the contact frame (l, m, n), n the object's outward normal (a pressing f_n is
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
@@ -38,7 +39,12 @@ import pinocchio as pin
 
 from graspin import kernels
 from graspin.contact import Contact
-from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
+from graspin.exceptions import (
+    GraspinError,
+    GraspinWarning,
+    InvalidInputError,
+    UnbalancedForcesError,
+)
 from graspin.hand import UNIT_CIRCLE_TOLERANCE, Hand
 from graspin.spatial import skew_stack
 from graspin.validation import finite_array, readonly, spd_matrix
@@ -478,52 +484,27 @@ class StiffnessEvaluator:
         def piece(start):
             return tuple(None if a is None else a[start : start + chunk_size] for a in arrays)
 
-        if n_jobs == 1 or len(starts) < 2:
-            for start in starts:
-                part = self._evaluate(*piece(start), **options)
-                if bar:
-                    bar.update(len(part))
-                yield start, part
-        else:
-            import concurrent.futures
-            import multiprocessing
-
-            # compile (or load) the kernel here once, not in every worker
-            self._evaluate(*(None if a is None else a[:0] for a in arrays), **options)
-            context = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-            pool = concurrent.futures.ProcessPoolExecutor(
-                max_workers=n_jobs,
-                mp_context=context,
-                initializer=_worker_init,
-                initargs=(self, os.getpid()),
-            )
-            try:
-                # keep at most 2 chunks per worker in flight: memory stays bounded
-                pending, next_index = {}, 0
-                for index, start in enumerate(starts):
-                    while len(pending) < 2 * n_jobs and next_index < len(starts):
-                        s = starts[next_index]
-                        pending[next_index] = pool.submit(
-                            _worker_evaluate, tuple(
-                                None if a is None else np.ascontiguousarray(a)
-                                for a in piece(s)
-                            ), options
-                        )
-                        next_index += 1
-                    part = pending.pop(index).result()
+        try:
+            if n_jobs == 1 or len(starts) < 2:
+                for start in starts:
+                    part = self._evaluate(*piece(start), **options)
                     if bar:
                         bar.update(len(part))
                     yield start, part
-            except BaseException:
-                # an error, an interrupt (KeyboardInterrupt, SystemExit from the CLI's SIGTERM
-                # handler) or a consumer that stops early (GeneratorExit): waiting for the
-                # queued chunks could take hours, and a worker blocked on its queue hangs the
-                # interpreter's exit; so the workers are ended, not awaited
-                _terminate(pool)
-                raise
-            pool.shutdown()
-        if bar:
-            bar.close()
+            else:
+                # compile (or load) the kernel here once, not in every worker
+                self._evaluate(*(None if a is None else a[:0] for a in arrays), **options)
+                with _Workers(self, min(n_jobs, len(starts))) as workers:
+                    tasks = ((tuple(None if a is None else np.ascontiguousarray(a)
+                                    for a in piece(s)), options) for s in starts)
+                    for start, part in zip(starts, workers.map(tasks, len(starts)),
+                                           strict=True):
+                        if bar:
+                            bar.update(len(part))
+                        yield start, part
+        finally:
+            if bar:
+                bar.close()  # also on an error or interrupt: its message starts a new line
 
     # -- the evaluation ----------------------------------------------------------------------
     def _evaluate(
@@ -1016,6 +997,9 @@ def run_batch_file(
             os.fsync(stream.fileno())
         del arrays_out
         os.replace(written, out_path)  # atomic; a symlink at out_path is replaced, not followed
+    except OSError as exc:  # a full disk, a file-size limit: name the output
+        raise OSError(exc.errno, f"writing {out_path} failed: {exc.strerror or exc}; the "
+                      "output is left as it was") from exc
     finally:
         if chunks is not None:
             chunks.close()  # ends worker processes at once if the loop did not finish
@@ -1196,19 +1180,124 @@ def _warn_pulling(status, single, contacts, forces):
     warnings.warn(message, GraspinWarning, stacklevel=3 if single else 5)
 
 
-_WORKER: StiffnessEvaluator | None = None
+class _Workers:
+    """Worker processes that evaluate chunks, in order, with at most 2 chunks per worker out.
+
+    A plain pipe per worker and one chunk in each at a time (a worker reads its next chunk
+    only after sending its result, so neither side can block the other on a full pipe), and
+    no helper threads: ending the workers is ``terminate`` and ``join``, whatever state they
+    are in. On leaving the ``with`` block by an error, an interrupt (KeyboardInterrupt, the
+    CLI's SystemExit on SIGTERM) or a consumer that stops early (GeneratorExit), the workers
+    are ended at once, not awaited: queued chunks could take hours.
+    """
+
+    def __init__(self, evaluator, n: int):
+        import multiprocessing
+
+        context = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+        self.processes, self.connections = [], []
+        try:
+            for _ in range(n):
+                ours, theirs = context.Pipe()
+                process = context.Process(
+                    target=_worker_main, args=(theirs, evaluator, os.getpid()),
+                    name="graspin-batch-worker", daemon=True,
+                )
+                process.start()
+                theirs.close()
+                self.processes.append(process)
+                self.connections.append(ours)
+        except BaseException:
+            self.terminate()
+            raise
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, traceback):
+        if kind is None:
+            for connection in self.connections:
+                with contextlib.suppress(OSError):
+                    connection.send(None)  # finish
+            for process in self.processes:
+                process.join(5.0)
+        self.terminate()
+        return False
+
+    def map(self, tasks, count: int):
+        """The results of ``tasks`` ((arrays, options) per chunk), in order."""
+        from multiprocessing.connection import wait
+
+        tasks = iter(tasks)
+        idle = list(range(len(self.processes)))
+        busy, done = {}, {}  # connection → (worker, chunk); chunk → result
+        sent = given = 0
+        while given < count:
+            while idle and sent < count and sent - given < 2 * len(self.processes):
+                worker = idle.pop()
+                self.connections[worker].send(next(tasks))
+                busy[self.connections[worker]] = (worker, sent)
+                sent += 1
+            if given in done:
+                yield done.pop(given)
+                given += 1
+                continue
+            for connection in wait(list(busy)):
+                worker, index = busy.pop(connection)
+                try:
+                    kind, value = connection.recv()
+                except (EOFError, OSError) as exc:
+                    code = self.processes[worker].exitcode
+                    raise GraspinError(
+                        f"a batch worker process ended unexpectedly (exit code {code}, e.g. "
+                        "killed for memory): try a smaller chunk_size or fewer jobs"
+                    ) from exc
+                if kind == "error":
+                    raise value
+                done[index] = value
+                idle.append(worker)
+
+    def terminate(self):
+        """End every worker now and wait for it (a second, then SIGKILL)."""
+        for process in self.processes:
+            if process.is_alive():
+                process.terminate()
+        for process in self.processes:
+            process.join(1.0)
+            if process.is_alive():
+                process.kill()
+                process.join(5.0)
+        for connection in self.connections:
+            connection.close()
+        self.processes, self.connections = [], []
 
 
-def _worker_init(evaluator, parent: int):
-    """A worker process's start: its evaluator, its signals, and a watch on its parent.
+def _worker_main(connection, evaluator, parent: int) -> None:
+    """A worker process: evaluate the chunks it receives until told to finish (None)."""
+    _worker_init(parent)
+    while True:
+        try:
+            task = connection.recv()
+        except (EOFError, OSError):  # the parent is gone
+            return
+        if task is None:
+            return
+        arrays, options = task
+        try:
+            result = ("ok", evaluator._evaluate(*arrays, **options))
+        except Exception as exc:  # noqa: BLE001 - handed to the parent, which raises it
+            result = ("error", exc)
+        connection.send(result)
+
+
+def _worker_init(parent: int) -> None:
+    """A worker process's signals, and a watch on its parent.
 
     Ctrl-C reaches the whole process group: the workers ignore SIGINT and leave the interrupt
-    to the parent, which ends them (a worker interrupted inside the pool's machinery can hang
-    it). A forked worker inherits the CLI's SIGTERM handler; it gets the default action back.
-    A worker whose parent dies (SIGKILL) ends too instead of lingering as an orphan.
+    to the parent, which ends them. A forked worker inherits the CLI's SIGTERM handler; it
+    gets the default action back. A worker whose parent dies (SIGKILL) ends too instead of
+    lingering as an orphan.
     """
-    global _WORKER
-    _WORKER = evaluator
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _die_with_parent(parent)
@@ -1232,23 +1321,6 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="graspin-parent-watch", daemon=True).start()
-
-
-def _terminate(pool) -> None:
-    """End a ProcessPoolExecutor's workers now: queued chunks are dropped, running ones killed."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    for process in processes:
-        process.terminate()
-    for process in processes:
-        process.join(5.0)
-        if process.is_alive():
-            process.kill()
-            process.join(5.0)
-    pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _worker_evaluate(arrays, options):
-    return _WORKER._evaluate(*arrays, **options)
 
 
 class _ProgressBar:
@@ -1278,7 +1350,7 @@ class _ProgressBar:
     def close(self):
         if self._tqdm is not None:
             self._tqdm.close()
-        else:
+        elif self.done:  # a bar was drawn: end its line
             sys.stderr.write("\n")
             sys.stderr.flush()
 
