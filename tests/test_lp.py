@@ -96,3 +96,53 @@ def test_import_graspin_does_not_load_scipy_optimize():
     code = "import sys, graspin; print('scipy.optimize' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def _lying_first_attempt(monkeypatch, status, x=None):
+    """The first HiGHS attempt answers ``status`` (and ``x``); later ones are HiGHS's own."""
+    import types
+
+    import graspin.lp
+
+    real, calls = graspin.lp._linprog, []
+
+    def linprog(problem, method):
+        calls.append(method)
+        if len(calls) == 1:
+            return types.SimpleNamespace(status=status, x=x, nit=0, message="made up")
+        return real(problem, method)
+
+    monkeypatch.setattr(graspin.lp, "_linprog", linprog)
+    return calls
+
+
+def test_a_false_infeasibility_verdict_is_refuted_and_solved_by_another_method(monkeypatch):
+    g, A, b, C, l, u = random_lp(3)  # noqa: E741
+    calls = _lying_first_attempt(monkeypatch, status=2)
+    sol = solve_lp(g=g, A=A, b=b, C=C, l=l, u=u)
+    assert sol.solved and sol.method == "highs-ds" and calls == ["highs", "highs-ds"]
+    reference = solve_lp(g=g, A=A, b=b, C=C, l=l, u=u, method="highs-ipm")
+    assert sol.objective == pytest.approx(reference.objective, rel=1e-8)
+
+
+def test_a_solution_that_violates_a_row_is_not_accepted(monkeypatch):
+    g, A, b, C, l, u = random_lp(4)  # noqa: E741
+    calls = _lying_first_attempt(monkeypatch, status=0, x=np.full(g.shape, 1e3))
+    sol = solve_lp(g=g, A=A, b=b, C=C, l=l, u=u)
+    assert sol.solved and calls == ["highs", "highs-ds"]
+    assert sol.primal_residual < 1e-9
+
+
+def test_an_lp_no_method_solves_keeps_the_first_verdict(monkeypatch):
+    import graspin.lp
+
+    def never(problem, method):
+        import types
+
+        return types.SimpleNamespace(status=4, x=None, nit=0, message="numerical trouble")
+
+    monkeypatch.setattr(graspin.lp, "_linprog", never)
+    g, A, b, C, l, u = random_lp(5)  # noqa: E741
+    sol = solve_lp(g=g, A=A, b=b, C=C, l=l, u=u)
+    assert sol.status == "numerical_difficulties" and not sol.solved
+    assert sol.message == "numerical trouble" and np.all(np.isnan(sol.x))
