@@ -390,3 +390,15 @@ def test_contacts_are_found_on_mjcf_fingertips():
     found = find_contacts(hand, q, box, model=PointContact(0.5))
     np.testing.assert_allclose([fc.contact.normal for fc in found], [[-1, 0, 0], [1, 0, 0]],
                                atol=1e-12)  # fmt: skip
+
+
+def test_the_readmes_bring_your_own_hand_example_prints_what_it_shows(capsys):
+    from test_readme import block, numbers
+
+    exec(compile(block("python", "## Bring your own hand"), "README.md", "exec"), {})
+    printed = capsys.readouterr().out
+    shown = block("text", "## Bring your own hand")
+    assert [line.split(":")[0] for line in printed.splitlines()] == [
+        line.split(":")[0] for line in shown.splitlines()
+    ]
+    np.testing.assert_allclose(numbers(printed), numbers(shown), rtol=1e-3, atol=1e-3)
