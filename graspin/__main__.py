@@ -101,6 +101,8 @@ def _run_stiffness(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The options of the file's force selection that the re-optimising hand keeps.
+ACTIVE_LIMITS = ("min_normal", "facets", "friction_scale", "torque_limits")
 #: What an analysis of the report may raise and still leave the rest of the report standing.
 ANALYSIS_ERRORS = (GraspinError, ArithmeticError, ValueError)
 
@@ -167,7 +169,13 @@ def slip_margins(spec, result=None) -> list[SlipMargin]:
         d = np.array(d, dtype=float)
         passive, passive_error = None, None
         try:
-            passive = passive_slip(spec.grasp, spec.forces, d, external_wrench=spec.external_wrench)
+            passive = passive_slip(
+                spec.grasp,
+                spec.forces,
+                d,
+                external_wrench=spec.external_wrench,
+                balance_tol=spec.balance_tol,  # the file's, as for K
+            )
         except SingularGraspError:
             pass  # "not resisted" is a result, not a failure
         except ANALYSIS_ERRORS as exc:
@@ -175,7 +183,7 @@ def slip_margins(spec, result=None) -> list[SlipMargin]:
         active, resisted, active_error = None, True, None
         if spec.force_options is not None:
             try:
-                limits = {k: v for k, v in spec.force_options.items() if k != "objective"}
+                limits = {k: v for k, v in spec.force_options.items() if k in ACTIVE_LIMITS}
                 active = active_slip(spec.grasp, d, external_wrench=spec.external_wrench, **limits)
             except SingularGraspError:
                 resisted = False

@@ -54,6 +54,7 @@ from graspin.exceptions import (
     SingularGraspError,
 )
 from graspin.friction import PlanarLimits, friction_used, linearized_cone
+from graspin.grasp import DEFAULT_BALANCE_TOL
 from graspin.validation import finite_array, readonly, unit_vector
 
 RANK_TOL = 1e-10
@@ -110,6 +111,7 @@ def passive_response(
     geometric: bool = True,
     frame: str = "object",
     allow_unresisted: bool = False,
+    balance_tol: float = DEFAULT_BALANCE_TOL,
 ) -> PassiveResponse:
     """Solve the linearised grasp equations for external-wrench changes (see the module text).
 
@@ -123,6 +125,8 @@ def passive_response(
             as :class:`graspin.quasistatic.QuasiStaticSolver` reports them).
         allow_unresisted: return even if a wrench has an unresisted component (the
             :attr:`PassiveResponse.unresisted` basis says which).
+        balance_tol: relative tolerance of the balance check of ``forces`` (see
+            :meth:`graspin.Grasp.contact_forces`).
 
     Raises:
         SingularGraspError: a wrench pushes along a motion that the grasp does not resist.
@@ -139,7 +143,9 @@ def passive_response(
         raise InvalidInputError(f"wrenches must have shape (6,) or (6, k), got {W.shape}")
     lam0 = np.zeros(nc)
     if forces is not None:
-        lam0 = np.array(grasp.contact_forces(forces, external_wrench=external_wrench))
+        lam0 = np.array(
+            grasp.contact_forces(forces, external_wrench=external_wrench, balance_tol=balance_tol)
+        )
     Kq = np.asarray(grasp.joint_stiffness)
     if geometric and np.any(lam0 != 0):
         Gqq, Gxq, Gqx, Gxx = geometric_terms(grasp, lam0)
@@ -284,6 +290,7 @@ def passive_slip(
     cone: str = "exact",
     facets: int = 8,
     planar: PlanarLimits | None = None,
+    balance_tol: float = DEFAULT_BALANCE_TOL,
 ) -> SlipResult:
     """The largest load along ``direction`` a passive hand holds before a contact slips.
 
@@ -298,6 +305,8 @@ def passive_slip(
         cone: "exact" (Coulomb cones) or "pyramid" (the inscribed pyramids).
         facets: faces of the pyramids for ``cone="pyramid"``.
         planar: moment limits of planar contacts.
+        balance_tol: relative tolerance of the balance check of ``forces`` (see
+            :meth:`graspin.Grasp.contact_forces`).
 
     Raises:
         SingularGraspError: the load pushes along an unresisted motion.
@@ -308,9 +317,17 @@ def passive_slip(
     if not np.any(d):
         raise InvalidInputError("direction must be a non-zero wrench")
     response = passive_response(
-        grasp, forces, d, external_wrench=external_wrench, geometric=geometric, frame=frame
+        grasp,
+        forces,
+        d,
+        external_wrench=external_wrench,
+        geometric=geometric,
+        frame=frame,
+        balance_tol=balance_tol,
     )
-    lam0 = np.array(grasp.contact_forces(forces, external_wrench=external_wrench))
+    lam0 = np.array(
+        grasp.contact_forces(forces, external_wrench=external_wrench, balance_tol=balance_tol)
+    )
     dlam = response.forces[:, 0]
     found = []  # (load, contact, event, label), contact by contact, each in its fixed order
     for i, (c, s) in enumerate(zip(grasp.contacts, grasp.slices)):

@@ -602,3 +602,17 @@ def test_a_failing_critical_load_is_marked_and_k_still_printed(tmp_path, capsys,
     assert report["errors"] == [
         {"analysis": "critical load factor", "error": "the pencil did not converge"}
     ]
+
+
+def test_slip_margins_use_the_files_balance_tolerance(tmp_path, capsys):
+    # hand-typed forces 1e-5 (relative) out of balance, accepted by the file's balance_tol: the
+    # passive slip margins check the balance with the same tolerance as K, and do not fail
+    forces = "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5.0001]\nbalance_tol = 1e-3\n"
+    path = write(tmp_path, SEED_FILE + forces)
+    status, out, err = run(capsys, "stiffness", str(path), "--json")
+    assert status == 0 and err == "", err
+    report = json.loads(out)
+    assert report["errors"] == []
+    by_direction = {m["direction"]: m for m in report["slip_margins"]}
+    assert by_direction["force +x"]["passive"]["event"] == "separation"
+    assert by_direction["force +x"]["passive"]["load"] == pytest.approx(10.0, rel=1e-4)
