@@ -447,9 +447,9 @@ def active_slip(
             f"no contact force balances a load along {d.tolist()}: its component "
             f"{np.array2string(outside, precision=4)} is a wrench the contacts do not transmit"
         )
-    if _unbounded(problem, d):
-        return unlimited
-    # variables (f, s): G f + s d = −W₀, the problem's rows on f, 0 ≤ s ≤ max_load
+    # variables (f, s): G f + s d = −W₀, the problem's rows on f, 0 ≤ s ≤ max_load. A ray of
+    # forces that holds d within the cones (force closure without torque limits) drives s to
+    # the cap, which counts as unbounded
     A = np.hstack([G, d[:, None]])
     C = np.zeros((problem.C.shape[0] + 1, nc + 1))
     C[:-1, :nc] = problem.C
@@ -494,32 +494,6 @@ def active_slip(
         displacement=None,
         tied_contacts=tuple(tied),
     )
-
-
-def _unbounded(problem, d) -> bool:
-    """True when some f_r with G f_r + d = 0 lies in the cones with Jᵗf_r = 0 on limited joints.
-
-    Adding any multiple of such an f_r to a feasible solution stays feasible (the cone rows are
-    homogeneous, f_n only grows, the torques do not change), so the load is unbounded. A
-    feasibility LP; HiGHS's "infeasible" is certified by :func:`graspin.lp.solve_lp`.
-    """
-    from graspin.lp import solve_lp
-
-    keep = np.array([fam != "torque" for fam in problem.row_family])
-    torque = ~keep
-    C = problem.C[keep]
-    lo = np.where(np.array(problem.row_family)[keep] == "normal", 0.0, -np.inf)
-    hi = np.where(np.array(problem.row_family)[keep] == "normal", np.inf, 0.0)
-    A = np.vstack([problem.G, problem.C[torque]])
-    b = np.concatenate([-d, np.zeros(int(torque.sum()))])
-    n = problem.G.shape[1]
-    sol = solve_lp(g=np.zeros(n), A=A, b=b, C=C, l=lo, u=hi)
-    if not sol.solved:
-        return False
-    x = np.asarray(sol.x)
-    residual = np.linalg.norm(A @ x - b) / max(np.abs(x).sum() + 1.0, 1.0)
-    violation = max(np.max(C @ x - hi, initial=0.0), np.max(lo - C @ x, initial=0.0))
-    return bool(residual < 1e-9 and violation < 1e-9 * max(np.abs(x).max(), 1.0))
 
 
 # -- limits along a line λ₀ + s δλ -----------------------------------------------------------
