@@ -494,3 +494,192 @@ def test_a_pulling_contact_warns_at_the_callers_line_on_either_path(monkeypatch)
         with pytest.warns(GraspinWarning, match=pulling) as rec:
             ev.stiffness(qs[0], points[0], normals[0], forces[0])
         assert len(rec) == 1 and rec[0].filename == __file__
+
+
+def test_one_evaluator_shared_by_threads_gives_the_serial_results():
+    # A 10 µs switch interval interleaves the threads inside evaluations; before each thread
+    # had its own Pinocchio data and buffers, a third of these results were wrong (by up to
+    # 109 %) without an exception.
+    import sys
+    import threading
+
+    models = ALLEGRO_MODELS["compliant point"]
+    qs, points, normals, _, grasps = random_grasps(ALLEGRO, models, 6, seed=61, loaded=False)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    attached = StiffnessEvaluator.from_grasp(grasps[0])
+    serial = [ev.stiffness(qs[g], points[g], normals[g]) for g in range(6)]
+    serial_attached = [attached.stiffness(qs[g]) for g in range(6)]
+    serial_batch = ev.batch(qs, points, normals).K
+    wrong = []
+
+    def work(offset):
+        for i in range(150):
+            g = (i + offset) % 6
+            if not np.array_equal(ev.stiffness(qs[g], points[g], normals[g]), serial[g]):
+                wrong.append(("stiffness", g))
+            if not np.array_equal(attached.stiffness(qs[g]), serial_attached[g]):
+                wrong.append(("attached", g))
+            if i % 15 == 0 and not np.array_equal(ev.batch(qs, points, normals).K,
+                                                  serial_batch):
+                wrong.append(("batch", i))
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-5)
+    try:
+        threads = [threading.Thread(target=work, args=(t,)) for t in range(2)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert wrong == []
+
+
+@pytest.mark.parametrize("name, value", [("chunk_size", 2.7), ("chunk_size", 0),
+                                         ("chunk_size", True), ("n_jobs", True),
+                                         ("n_jobs", 1.0), ("n_jobs", "2"), ("n_jobs", 0)])
+def test_chunk_size_and_n_jobs_must_be_true_integers(name, value):
+    models = ALLEGRO_MODELS["compliant point"]
+    qs, points, normals, _, grasps = random_grasps(ALLEGRO, models, 2, seed=67, loaded=False)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    with pytest.raises(InvalidInputError, match=f"{name} must be an integer >= 1, got"):
+        ev.batch(qs, points, normals, **{name: value})
+
+
+def test_configurations_outside_the_joint_limits_warn_once_for_the_batch():
+    grasp = ALLEGRO_GRASP()
+    qs = np.tile(grasp.q, (5, 1))
+    upper = ALLEGRO.model.upperPositionLimit
+    qs[[1, 3, 4], 2] = upper[2] + 0.5
+    ev = StiffnessEvaluator.from_grasp(grasp)
+    with pytest.warns(GraspinWarning, match=r"3 of 5 configurations have joints outside their "
+                      r"limits .*first: configuration 1") as record:
+        ev.batch(qs)
+    assert len(record) == 1
+
+
+def ALLEGRO_GRASP():
+    from graspin.grasp_file import default_grasp_path, load_grasp_file
+
+    return load_grasp_file(default_grasp_path()).grasp
+
+
+BAD_CSV = [
+    ("nonnumeric", "0.1,0.2\n0.3,abc\n", r"row 2, column 2: expected a number, got 'abc'"),
+    ("ragged", None, r"row 3 has 15 columns, the rows before it 16"),
+    ("binary", b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe", r"not a text CSV file"),
+    ("columns", "0.1,0.2,0.3\n", r"q must have shape \(N, 16\).*got \(1, 3\)"),
+    ("nan", None, r"q must be finite; row 1 is"),
+    ("empty", "", r"no configurations|row 1"),
+]
+
+
+@pytest.mark.parametrize("case, content, message", BAD_CSV, ids=[c[0] for c in BAD_CSV])
+def test_a_bad_csv_file_is_named_with_its_row_and_column(tmp_path, case, content, message):
+    path = tmp_path / f"{case}.csv"
+    row = ",".join(["0.1"] * ALLEGRO.nq)
+    if case == "ragged":
+        content = f"{row}\n{row}\n{','.join(['0.1'] * 15)}\n"
+    elif case == "nan":
+        content = f"{row}\n{row.replace('0.1', 'nan', 1)}\n"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content)
+    with pytest.raises(InvalidInputError, match=message) as error:
+        read_configurations(path, ALLEGRO)
+    assert str(error.value).startswith(str(path))
+
+
+def _npz_cases(tmp_path):
+    q = np.zeros((2, ALLEGRO.nq))
+    good = tmp_path / "good.npz"
+    np.savez(good, q=q)
+    cases = {
+        "random bytes": (np.random.default_rng(0).bytes(512), r"not a readable \.npz archive"),
+        "truncated": (good.read_bytes()[: len(good.read_bytes()) // 2],
+                      r"not a readable \.npz archive|array 'q' cannot be read"),
+    }
+    out = {}
+    for name, (data, message) in cases.items():
+        path = tmp_path / f"{name.replace(' ', '_')}.npz"
+        path.write_bytes(data)
+        out[name] = (path, message)
+    path = tmp_path / "object.npz"
+    np.savez(path, q=np.array([[object()]] * 2, dtype=object))
+    out["object array"] = (path, r"array 'q' cannot be read \(Object arrays cannot be loaded")
+    path = tmp_path / "strings.npz"
+    np.savez(path, q=np.full((2, ALLEGRO.nq), "0.1"))
+    out["string q"] = (path, r"array 'q' must hold numbers, got dtype <U3")
+    path = tmp_path / "rows.npz"
+    np.savez(path, q=q, object_origins=np.zeros((3, 3)))
+    out["rows"] = (path, r"object_origins must have 2 rows")
+    path = tmp_path / "one_array.npz"
+    np.save(path, q)
+    path.with_suffix(".npz.npy").rename(path)
+    out["an .npy file"] = (path, r"expected an \.npz archive of arrays, got one array")
+    return out
+
+
+def test_a_bad_npz_file_is_named_with_its_key(tmp_path):
+    for name, (path, message) in _npz_cases(tmp_path).items():
+        with pytest.raises(InvalidInputError, match=message) as error:
+            read_configurations(path, ALLEGRO)
+        assert str(error.value).startswith(str(path)), name
+    (tmp_path / "folder.csv").mkdir()
+    with pytest.raises(InvalidInputError, match="is not a regular file"):
+        read_configurations(tmp_path / "folder.csv", ALLEGRO)
+
+
+def test_run_batch_file_names_the_configurations_file_in_shape_errors(tmp_path):
+    from graspin.grasp_file import default_grasp_path
+
+    path = tmp_path / "q.npz"
+    q = np.array([ALLEGRO_GRASP().q] * 2)
+    np.savez(path, q=q, points=np.zeros((2, 3, 3)), normals=np.zeros((2, 3, 3)))
+    with pytest.raises(InvalidInputError, match=rf"^{path}: contact points must have shape"):
+        run_batch_file(default_grasp_path(), path, tmp_path / "out.npz", structural=True)
+    np.savez(path, q=q, forces=np.zeros((2, 12)))
+    with pytest.raises(InvalidInputError, match="holds forces, but the structural stiffness"):
+        run_batch_file(default_grasp_path(), path, tmp_path / "out.npz", structural=True)
+
+
+def test_outputs_are_never_overwritten_unasked_nor_written_through_links(tmp_path, capsys):
+    from graspin.__main__ import main
+    from graspin.grasp_file import default_grasp_path
+
+    grasp_file = str(default_grasp_path())
+    configs = tmp_path / "q.npz"
+    np.savez(configs, q=np.array([ALLEGRO_GRASP().q] * 2))
+    # -o result writes result.npz and says so
+    assert main(["batch", grasp_file, str(configs), "-o", str(tmp_path / "result"),
+                 "--structural", "--no-progress"]) == 0
+    assert capsys.readouterr().out == f"2 grasps: stiffness written to {tmp_path / 'result.npz'}\n"
+    good = (tmp_path / "result.npz").read_bytes()
+    # an existing output: refused, then replaced when asked
+    assert main(["batch", grasp_file, str(configs), "-o", str(tmp_path / "result.npz"),
+                 "--structural"]) == 2
+    assert "the output exists" in capsys.readouterr().err
+    with pytest.raises(InvalidInputError, match="the output exists"):
+        run_batch_file(grasp_file, configs, tmp_path / "result.npz", structural=True)
+    assert run_batch_file(grasp_file, configs, tmp_path / "result.npz", structural=True,
+                          overwrite=True) == 2
+    # the output is an input: refused, even with --force, even through a link
+    for out in (configs, tmp_path / "link.npz"):
+        if out.name == "link.npz":
+            out.symlink_to(configs)
+        assert main(["batch", grasp_file, str(configs), "-o", str(out), "--structural",
+                     "--force"]) == 2
+        assert "would overwrite the input" in capsys.readouterr().err
+    # a link to another file: the link is replaced by the output, its target left alone
+    target = tmp_path / "target.npz"
+    target.write_bytes(b"precious")
+    (tmp_path / "link.npz").unlink()
+    (tmp_path / "link.npz").symlink_to(target)
+    run_batch_file(grasp_file, configs, tmp_path / "link.npz", structural=True, overwrite=True)
+    assert target.read_bytes() == b"precious"
+    assert not (tmp_path / "link.npz").is_symlink()
+    assert (tmp_path / "link.npz").read_bytes() == good
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.npz", "q.npz", "result.npz",
+                                                           "target.npz"]
