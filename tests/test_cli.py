@@ -482,9 +482,10 @@ def test_the_three_finger_grippers_nine_slip_lps_solve(tmp_path, capsys):
         assert isinstance(m["active"]["load"], float) and m["active"]["load"] > 0
         assert m["active"]["load"] == pytest.approx(active.load, rel=1e-9)
         assert m["active"]["tied_contacts"] == list(active.tied_contacts)
-    # the three the user's proxsuite run called infeasible are among them
+    # proxsuite called these three infeasible; HiGHS holds about 48 N, 24 N and 0.68 N·m
     loads = {m["direction"]: m["active"]["load"] for m in report["slip_margins"]}
-    assert {"force -x", "moment x", "moment z"} <= set(loads)
+    assert 40 < loads["force +z"] < 60 and 20 < loads["force -z"] < 30
+    assert 0.5 < loads["moment z"] < 1.0
 
 
 def _failing(real, bad_direction, exc):
