@@ -33,6 +33,7 @@ from graspin import (
     PointContact,
     RollingContact,
     SoftFinger,
+    Sphere,
 )
 from graspin.friction import friction_used
 
@@ -286,6 +287,8 @@ class Case:
         forces, external_wrench: pressing forces (nc,) and the wrench they balance (None:
             internal forces, the squeeze).
         error: the exception Grasp(...) raised, or None.
+        object_radius: the radius of the sphere centred on ``centre`` that every tip
+            touches (:func:`random_case` with ``touching=True``), or None.
     """
 
     spec: HandSpec
@@ -301,6 +304,14 @@ class Case:
     forces: np.ndarray | None = None
     external_wrench: np.ndarray | None = None
     error: Exception | None = None
+    object_radius: float | None = None
+
+    @property
+    def object(self):
+        """The sphere every tip touches (:class:`graspin.Sphere`), or None."""
+        if self.object_radius is None:
+            return None
+        return Sphere(self.object_radius, pose=self.centre)
 
     def __repr__(self) -> str:
         return f"Case({self.spec.name}, {self.model_name!r}, error={self.error!r})"
@@ -357,34 +368,60 @@ def load_hand(spec: HandSpec, fmt: str = "urdf") -> Hand:
     raise ValueError(f"unknown format {fmt!r}, expected one of {FORMATS}")
 
 
-def random_case(seed: int, model_name: str | None = None, *, fmt: str = "urdf") -> Case:
+def random_case(
+    seed: int, model_name: str | None = None, *, fmt: str = "urdf", touching: bool = False
+) -> Case:
     """Hand ``seed`` at a random configuration with fingertip contacts and pressing forces.
 
     The hand is loaded from ``fmt`` (:data:`FORMATS`); the draws do not depend on it, so the
     three formats give the same grasp. The model cycles through :data:`MODEL_NAMES` with the
-    seed unless given. The forces press
-    every tip with 5 N ± 10 % toward the object; their net wrench is removed (an internal
-    squeeze) when every tip still presses with at least 2.5 N after that, else the forces are
-    kept and balance an external wrench ``external_wrench = −G f``.
+    seed unless given. The forces press every tip with 5 N ± 10 % toward the object; their net
+    wrench is removed (an internal squeeze) when every tip still presses with at least 2.5 N
+    after that, else the forces are kept and balance an external wrench
+    ``external_wrench = −G f``.
+
+    With ``touching`` (other draws) every finger is then moved, by Newton steps on its own
+    joints, until its tip sphere touches one sphere object centred at the tips' centroid (of
+    the mean radius that reaches them): the contacts are where the spheres touch, and
+    :attr:`Case.object` is the object.
     """
     spec = random_hand_spec(seed)
     hand = load_hand(spec, fmt)
-    rng = np.random.default_rng([23, seed])
+    rng = np.random.default_rng([29 if touching else 23, seed])
     model_name = MODEL_NAMES[seed % len(MODEL_NAMES)] if model_name is None else model_name
-    for _ in range(50):
+    object_radius = None
+    for _ in range(200 if touching else 50):
         joints = random_configuration(spec, rng)
         q = hand.configuration(joints)
         centres = tip_centres(hand, q, spec.tips)
-        if _well_spread(spec, centres):
+        if not _well_spread(spec, centres):
+            continue
+        if not touching:
             break
-    centre = centres.mean(axis=0)
+        centre = centres.mean(axis=0)
+        radii = np.array([f.tip_radius for f in spec.fingers])
+        object_radius = float(np.mean(np.linalg.norm(centres - centre, axis=1) - radii))
+        q = _touch(hand, spec, q, centre, object_radius)
+        if q is not None:
+            joints = {j.name: float(q[hand.model.joints[hand.joint_id(j.name)].idx_q])
+                      for j in spec.joints}  # fmt: skip
+            centres = tip_centres(hand, q, spec.tips)
+            if _well_spread(spec, centres):
+                break
+    else:
+        raise RuntimeError(f"seed {seed}: no configuration found (touching={touching})")
+    if not touching:
+        centre = centres.mean(axis=0)
     contacts = []
     for tip, c in zip(spec.tips, centres, strict=True):
         r = spec.tip_radius(tip)
         n = (c - centre) / np.linalg.norm(c - centre)  # object's outward normal at the contact
         point = c - r * n  # on the tip sphere, facing the object
-        object_radius = float(np.linalg.norm(point - centre))
-        model = contact_model(model_name, rng, r, object_radius)
+        radius = float(np.linalg.norm(point - centre))  # = object_radius when touching
+        # touching an object, every contact has the same model (as a grasp file's [object]),
+        # up to the radii of the rolling models
+        model_rng = np.random.default_rng([31, seed]) if touching else rng
+        model = contact_model(model_name, model_rng, r, radius)
         contacts.append(Contact(tip, point, n, model))
     stiffness = np.array(
         [
@@ -396,6 +433,7 @@ def random_case(seed: int, model_name: str | None = None, *, fmt: str = "urdf") 
     by_name = dict(zip((j.name for j in spec.joints), stiffness, strict=True))
     stiffness = np.array([by_name[name] for name in hand.joint_names])
     case = Case(spec, hand, q, joints, model_name, contacts, centre, stiffness, rng)
+    case.object_radius = object_radius
     try:
         case.grasp = Grasp(hand, q, contacts, joint_stiffness=stiffness, object_origin=centre)
     except Exception as exc:  # noqa: BLE001 - the caller decides what is acceptable
@@ -403,6 +441,39 @@ def random_case(seed: int, model_name: str | None = None, *, fmt: str = "urdf") 
         return case
     case.forces, case.external_wrench = pressing_forces(case.grasp, 5.0, rng)
     return case
+
+
+def _touch(hand: Hand, spec: HandSpec, q, centre, radius: float):
+    """The configuration where every tip touches the sphere (centre, radius), or None.
+
+    Per finger, the gap φ(q) = |c(q) − centre| − (radius + r) is driven to zero by
+    minimum-norm Newton steps on the finger's joints, which must stay within their limits.
+    """
+    model, data = hand.model, hand.model.createData()
+    q = np.array(q, dtype=float)
+    lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+    for finger in hand.fingers:
+        fid = hand.link_frame_id(finger.tip)
+        columns = list(finger.velocity_indices)
+        r = spec.tip_radius(finger.tip)
+        for _ in range(30):
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            c = data.oMf[fid].translation
+            gap = np.linalg.norm(c - centre) - (radius + r)
+            if abs(gap) < 1e-13:
+                break
+            n = (c - centre) / np.linalg.norm(c - centre)
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, columns]
+            grad = n @ J
+            if grad @ grad < 1e-12:
+                return None
+            q[columns] -= gap * grad / (grad @ grad)  # 1-dof joints: q and v indices agree
+        else:
+            return None
+        if np.any(q < lower) or np.any(q > upper):
+            return None
+    return q
 
 
 def pressing_forces(grasp: Grasp, magnitude: float, rng: np.random.Generator):
@@ -446,14 +517,15 @@ def _toml_list(v) -> str:
     return "[" + ", ".join(_toml_float(x) for x in np.ravel(v)) + "]"
 
 
-def _toml_model(model) -> str:
+def _toml_model(model, *, radii: bool = True) -> str:
     items = [f"mu = {_toml_float(model.mu)}"]
     if isinstance(model, RollingContact):
         kind = "rolling"
-        items += [
-            f"finger_radius = {_toml_float(model.finger_radius)}",
-            f"object_radius = {_toml_float(model.object_radius)}",
-        ]
+        if radii:  # else [object] takes the curvatures found at each contact
+            items += [
+                f"finger_radius = {_toml_float(model.finger_radius)}",
+                f"object_radius = {_toml_float(model.object_radius)}",
+            ]
     elif isinstance(model, SoftFinger):
         kind = "soft_finger"
         items.append(f"torsion_mu = {_toml_float(model.torsion_mu)}")
@@ -466,25 +538,39 @@ def _toml_model(model) -> str:
     return "{ " + ", ".join([f'type = "{kind}"'] + items) + " }"
 
 
-def grasp_toml(case: Case, hand_file: str, *, forces: str = "qp") -> str:
-    """A grasp file for ``case`` with its contacts listed.
+def grasp_toml(case: Case, hand_file: str, *, forces: str = "qp", found: bool = False) -> str:
+    """A grasp file for ``case``, its contacts listed or found on its object.
 
     Args:
         case: the case.
         hand_file: the ``hand`` value (a path relative to the grasp file).
         forces: "qp" (``method = "qp"``, min_normal 1 N, the hand's effort limits, the
             object's weight of 50 g), "values" (the case's forces) or "none".
+        found: write the object (a case made with ``touching=True``) as ``[object]``, whose
+            contacts graspin finds from the geometry, instead of ``[[contacts]]``; the object
+            origin is then the sphere's centre by default.
     """
     lines = [
         f"# {case.spec.name}: {case.model_name} fingertip contacts (tests/random_hands.py)",
         f'hand = "{hand_file}"',
         f"joint_stiffness = {_toml_list(case.joint_stiffness)}",
-        f"object_origin = {_toml_list(case.centre)}",
-        "",
-        "[q]",
     ]
+    if not found:
+        lines.append(f"object_origin = {_toml_list(case.centre)}")
+    lines += ["", "[q]"]
     lines += [f'"{name}" = {_toml_float(v)}' for name, v in case.joints.items()]
-    for c in case.contacts:
+    if found:
+        tips = ", ".join(f'"{t}"' for t in case.spec.tips)
+        lines += [
+            "",
+            "[object]",
+            'shape = "sphere"',
+            f"radius = {_toml_float(case.object_radius)}",
+            f"position = {_toml_list(case.centre)}",
+            f"model = {_toml_model(case.contacts[0].model, radii=False)}",
+            f"tips = [{tips}]",
+        ]
+    for c in [] if found else case.contacts:
         lines += [
             "",
             "[[contacts]]",

@@ -47,6 +47,7 @@ from graspin import (
     SingularGraspError,
     active_slip,
     build_internal_force_qp,
+    find_contacts,
     select_internal_forces,
 )
 from graspin.__main__ import SLIP_DIRECTIONS, main
@@ -450,3 +451,57 @@ def test_at_the_critical_load_K_is_singular_and_the_verdict_changes(seed):
         at.compliance  # noqa: B018 - the property raises
     assert grasp.stiffness((1 - 1e-3) * alpha * forces).is_stable
     assert not grasp.stiffness((1 + 1e-3) * alpha * forces).is_stable
+
+
+# -- contacts found on an object that every tip touches -------------------------------------
+@functools.cache
+def touching_case(seed: int):
+    try:
+        return random_case(seed, fmt=FORMATS[seed % len(FORMATS)], touching=True)
+    except RuntimeError as exc:  # the generator found no touching configuration
+        pytest.skip(str(exc))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_find_contacts_finds_where_the_tip_spheres_touch_the_object(seed):
+    c = touching_case(seed)
+    model = c.contacts[0].model
+    found = find_contacts(c.hand, c.q, c.object, model=model, tips=list(c.spec.tips))
+    assert [f.contact.link for f in found] == list(c.spec.tips)
+    for f, expected in zip(found, c.contacts, strict=True):
+        r = c.spec.tip_radius(expected.link)
+        assert abs(f.gap) < 1e-9
+        np.testing.assert_allclose(f.contact.point, expected.point, atol=1e-9)
+        np.testing.assert_allclose(f.contact.normal, expected.normal, atol=1e-9)
+        k_object, k_finger = 1 / c.object_radius, 1 / r  # [1/m]
+        np.testing.assert_allclose(f.object_curvature, k_object * np.eye(2), atol=1e-9 * k_object)
+        np.testing.assert_allclose(f.finger_curvature, k_finger * np.eye(2), atol=1e-9 * k_finger)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_graspin_stiffness_on_an_object_file_equals_the_listed_contacts(seed, tmp_path, capsys):
+    """[object] (contacts found) and [[contacts]] (listed) files of one grasp give one K."""
+    c = touching_case(seed)
+    hand_file = "hand.xml" if seed % 2 else "hand.urdf"
+    (tmp_path / hand_file).write_text(mjcf_text(c.spec) if seed % 2 else urdf_text(c.spec))
+    found_file, listed_file = tmp_path / "found.toml", tmp_path / "listed.toml"
+    found_file.write_text(grasp_toml(c, hand_file, found=True))
+    listed_file.write_text(grasp_toml(c, hand_file))
+    status, out, errors = run_cli(["stiffness", "--json", str(found_file)], capsys)
+    from graspin.grasp_file import load_grasp_file
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the command prints them; not judged here
+            listed = load_grasp_file(listed_file)
+            K_listed = listed.stiffness().K
+    except GraspinError as exc:
+        # the same grasp refused the same way: one line, the same error class's message start
+        assert status == 2 and len(errors) == 1, (exc, errors)
+        return
+    assert status == 0 and errors == [], errors
+    report = json.loads(out)
+    assert report["object"]["shape"] == "Sphere"
+    np.testing.assert_allclose(report["object_origin"], listed.grasp.object_origin, atol=1e-15)
+    K = np.array(report["K"])
+    np.testing.assert_allclose(K, K_listed, atol=1e-7 * np.abs(K_listed).max())
