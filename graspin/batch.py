@@ -181,6 +181,7 @@ class StiffnessEvaluator:
         # each thread gets its own (_thread_state), so one evaluator can be shared by threads.
         self._local = threading.local()
         self._joint_checks = None  # built by _check_configurations at first use
+        self._continuous = hand.nq != hand.nv  # Hand admits 1-dof joints only
 
     @classmethod
     def from_grasp(cls, grasp) -> StiffnessEvaluator:
@@ -272,6 +273,8 @@ class StiffnessEvaluator:
         q = np.asarray(q, dtype=float)
         if q.shape != (self.hand.nq,) or not np.isfinite(q).all():
             finite_array("joint configuration q", q, (self.hand.nq,))  # raises, naming it
+        if self._continuous:  # (cos, sin) off the unit circle would scale links: refused
+            self._check_configurations(q[None], limits=False)
         if (points is None) != (normals is None):
             raise InvalidInputError("give both points and normals, or neither")
         if forces is None:
@@ -326,11 +329,14 @@ class StiffnessEvaluator:
             _raise_unbalanced(out[5], out[6], balance_tol, True)
             _warn_pulling(out[5], True, self.contacts, lam)
             if status & _EXACT:
-                return self._exact(
+                ill = []
+                K = self._exact(
                     0, q[None], out[7] if points is None else P, N, out[8],
                     None if forces is None else lam, origin, centroid,
-                    None if external_wrench is None else wext, balance_tol,
+                    None if external_wrench is None else wext, balance_tol, ill=ill,
                 ).K
+                _warn_ill_conditioned(ill, 1, True, stacklevel=3)
+                return K
         return out[0][0].copy()
 
     def batch(
@@ -428,11 +434,11 @@ class StiffnessEvaluator:
             wrenches = _stack("external wrenches", wrenches, (6,), n)
         return qs, points, normals, forces, origins, wrenches
 
-    def _check_configurations(self, qs):
+    def _check_configurations(self, qs, *, limits: bool = True):
         """Hand.check_configuration for N rows at once, with one warning for the batch.
 
         Raises for a continuous joint off the unit circle; warns once, counting the rows, for
-        joints outside their limits.
+        joints outside their limits (unless ``limits`` is False).
         """
         if self._joint_checks is None:
             model, circle, single = self.hand.model, [], []
@@ -455,9 +461,10 @@ class StiffnessEvaluator:
                 raise InvalidInputError(
                     f"continuous joint {name!r}: q[{i}:{i + 2}] must be (cos θ, sin θ), on the "
                     f"unit circle; configuration {g} has ({qs[g, i]:.6g}, {qs[g, i + 1]:.6g}) "
-                    f"of norm {norm[g]:.6g} (and {bad.size - 1} more)"
+                    f"of norm {norm[g]:.6g}" + (f" (and {bad.size - 1} more)" if bad.size > 1
+                                                else "")
                 )
-        if idx.size:
+        if idx.size and limits:
             outside = (qs[:, idx] < lower) | (qs[:, idx] > upper)
             rows = np.flatnonzero(outside.any(axis=1))
             if rows.size:
@@ -579,16 +586,26 @@ class StiffnessEvaluator:
                 result.critical_load[g] = np.inf if not loaded[g] else self._exact(
                     g, qs, points, normals, frames, forces, origins, centroid, wrenches,
                     balance_tol).critical_load
+        ill = []  # (grasp, {finger: σ_min/σ_max}) of ill-conditioned grasps
         for g in exact:
             single_result = self._exact(g, qs, points, normals, frames, forces, origins,
-                                        centroid, wrenches, balance_tol)
+                                        centroid, wrenches, balance_tol, ill=ill)
             self._store(result, g, single_result, analyse, critical_load)
+        # the caller's line: stiffness → _evaluate → here, or batch → _chunks → _evaluate
+        _warn_ill_conditioned(ill, n, single, stacklevel=4 if single else 5)
         return result
 
     def _exact(self, g, qs, points, normals, frames, forces, origins, centroid, wrenches,
-               balance_tol):
-        """Grasp g through the exact single-grasp path, :class:`graspin.grasp.Grasp`."""
+               balance_tol, *, ill=None):
+        """Grasp g through the exact single-grasp path, :class:`graspin.grasp.Grasp`.
+
+        Its ill-conditioned fingers (:func:`graspin.stiffness.finger_conditioning`) are
+        appended to ``ill`` as (g, {finger: σ_min/σ_max}), for one warning per call. The
+        kernel takes no grasp with such a finger (its certificate of the rigid rows needs
+        σ_min above 1e-6 σ_max), so the exact path sees them all.
+        """
         from graspin.grasp import Grasp
+        from graspin.stiffness import finger_conditioning
 
         if normals.shape[0]:  # the caller's points and normals, with the tangent hints
             contacts = [Contact(c.link, p, nrm, c.model, tangent=c.tangent)
@@ -605,6 +622,10 @@ class StiffnessEvaluator:
                 self.hand, qs[g], contacts, joint_stiffness=self.joint_stiffness,
                 object_origin=None if centroid else origins[g],
             )
+            if ill is not None:
+                found = finger_conditioning(grasp)
+                if found:
+                    ill.append((g, found))
             return grasp.stiffness(None if forces is None else forces[g],
                                    external_wrench=None if wrenches is None else wrenches[g],
                                    balance_tol=balance_tol)
@@ -1160,6 +1181,27 @@ def _raise_unbalanced(status, residual, balance_tol, single):
         f"{np.array2string(residual[g], precision=4)} [N; N·m], expected zero within "
         f"{balance_tol:g} relative",
         residual[g],
+    )
+
+
+def _warn_ill_conditioned(ill, n, single, stacklevel):
+    """The ill-conditioning warning of Grasp.stiffness, once per call (a batch: counted).
+
+    ``stacklevel`` as in :func:`warnings.warn`, counted from here (1).
+    """
+    if not ill:
+        return
+    g, found = ill[0]
+    fingers = ", ".join(f"finger {name!r} (sigma_min/sigma_max = {r:.2g})"
+                        for name, r in found.items())
+    where = "" if single else f"{len(ill)} of {n} grasps (first: grasp {g}): "
+    warnings.warn(
+        f"the linearised grasp equations are ill-conditioned: {where}{fingers} near a singular "
+        "configuration (e.g. a straight finger); K along the motion it nearly blocks is huge "
+        "and changes by orders of magnitude with q, and a slightly different q reports it as "
+        "rigid",
+        GraspinWarning,
+        stacklevel=stacklevel,
     )
 
 

@@ -683,3 +683,61 @@ def test_outputs_are_never_overwritten_unasked_nor_written_through_links(tmp_pat
     assert (tmp_path / "link.npz").read_bytes() == good
     assert sorted(p.name for p in tmp_path.iterdir()) == ["link.npz", "q.npz", "result.npz",
                                                            "target.npz"]
+
+
+def test_an_ill_conditioned_finger_warns_on_the_fast_path_as_on_the_exact_one():
+    # A nearly straight trifinger finger with a rigid tip contact: σ_min/σ_max ≈ 2e-8; the
+    # evaluator warns as Grasp.stiffness does, once per batch, naming the finger.
+    from graspin.stiffness import finger_conditioning
+
+    qs = np.tile([0.2, 0.6, -1.3], (2, 3))
+    qs[0, 1:3] = [0.0, 1e-7]  # finger 0 nearly straight in grasp 0 only
+    points, normals = [], []
+    for q in qs:
+        p = tip_points(TRIFINGER, q)
+        centre = np.array([0.0, 0.0, p[:, 2].mean()])
+        points.append(p)
+        normals.append((p - centre) / np.linalg.norm(p - centre, axis=1, keepdims=True))
+    contacts = [Contact(f.tip, p, n, PointContact(0.8))
+                for f, p, n in zip(TRIFINGER.fingers, points[0], normals[0])]
+    grasp = Grasp(TRIFINGER, qs[0], contacts, joint_stiffness=1.0)
+    (finger,) = finger_conditioning(grasp)
+    with pytest.warns(GraspinWarning, match="ill-conditioned") as exact:
+        grasp.stiffness()
+    ev = StiffnessEvaluator(TRIFINGER, contacts, joint_stiffness=1.0)
+    with pytest.warns(GraspinWarning, match=f"ill-conditioned: finger {finger!r}") as single:
+        ev.stiffness(qs[0], points[0], normals[0])
+    with pytest.warns(GraspinWarning, match=rf"ill-conditioned: 1 of 2 grasps \(first: grasp 0\): "
+                      rf"finger {finger!r}") as batch:
+        ev.batch(qs, np.array(points), np.array(normals))
+    assert len(exact) == len(single) == len(batch) == 1
+    assert single[0].filename == batch[0].filename == __file__  # the caller's line
+
+
+WHEEL_URDF = """<robot name="wheel">
+  <link name="base"/>
+  <link name="l1"><collision><geometry><sphere radius="0.01"/></geometry></collision></link>
+  <link name="tip"><collision><geometry><sphere radius="0.01"/></geometry></collision></link>
+  <joint name="j1" type="continuous"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 0 1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="tip"/>
+    <origin xyz="0.05 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>"""
+
+
+def test_a_continuous_joint_off_the_unit_circle_is_refused_on_the_fast_path(tmp_path):
+    # (cos, sin) = (3, 4) scales the link by 5 in Pinocchio: K of a different hand, silently
+    path = tmp_path / "wheel.urdf"
+    path.write_text(WHEEL_URDF)
+    hand = Hand.from_file(path)
+    contacts = [Contact("tip", [0.05, 0, 0], [1, 0, 0], PointContact(0.5, stiffness=1e3))]
+    ev = StiffnessEvaluator(hand, contacts, joint_stiffness=1.0)
+    good, bad = np.array([1.0, 0.0, 0.3]), np.array([3.0, 4.0, 0.3])
+    p, n = np.array([[0.05, 0.0, 0.0]]), np.array([[1.0, 0.0, 0.0]])
+    ev.stiffness(good, p, n)
+    message = r"continuous joint 'j1': q\[0:2\] must be \(cos θ, sin θ\).*\(3, 4\) of norm 5"
+    with pytest.raises(InvalidInputError, match=message):
+        ev.stiffness(bad, p, n)
+    with pytest.raises(InvalidInputError, match="configuration 1 has"):
+        ev.batch(np.array([good, bad]), np.array([p, p]), np.array([n, n]))
