@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import warnings
 
 import numpy as np
@@ -53,8 +54,10 @@ from graspin import (
 from graspin.__main__ import SLIP_DIRECTIONS, main
 from graspin.qp import INFINITY
 
-N_HANDS = 30  # seeds 0..29; the whole file runs in well under a minute on one core
-SEEDS = range(N_HANDS)
+#: Seeds 0..29 by default (about a minute of one core for the whole file); a larger sweep:
+#: GRASPIN_RANDOM_HANDS=30:230 pytest tests/test_random_hands.py
+SEEDS = range(*(int(x) for x in os.environ.get("GRASPIN_RANDOM_HANDS", "0:30").split(":")))
+N_HANDS = len(SEEDS)
 FD_STEP = 1e-6  # times the grasp size [m], as in tests/test_geometric_stiffness.py
 TOL = 1e-6
 #: The QP and LP settings of the grasp files written here: every tip presses with ≥ 1 N, the
@@ -129,10 +132,17 @@ def test_the_urdf_the_mjcf_and_the_pinocchio_model_give_the_same_grasp(seed):
 
 # -- (a) the command line -----------------------------------------------------------------------
 def run_cli(argv, capsys):
-    """(status, stdout, error lines): a traceback escaping main() fails the test by itself."""
+    """(status, stdout, other stderr lines): a traceback escaping main() fails the test itself.
+
+    Warning lines are left out, except those that say an analysis failed.
+    """
     status = main(argv)
     out, err = capsys.readouterr()
-    lines = [line for line in err.splitlines() if not line.startswith("graspin: warning: ")]
+    lines = [
+        line
+        for line in err.splitlines()
+        if not line.startswith("graspin: warning: ") or " failed: " in line
+    ]
     return status, out, lines
 
 
@@ -179,6 +189,8 @@ def test_graspin_stiffness_prints_K_or_one_clear_error(seed, tmp_path, capsys):
         if K_api is not None:  # the other format's file: the same hand, the same K
             np.testing.assert_allclose(K, K_api, atol=1e-9 * np.abs(K_api).max())
         assert len(report["slip_margins"]) == len(SLIP_DIRECTIONS)
+        # these grasps are consistent and their LPs solvable (HiGHS, below): no analysis fails
+        assert report["errors"] == [], report["errors"]
     else:
         assert errors_json[0].split(":")[:3] == errors[0].split(":")[:3]
 
