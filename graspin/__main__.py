@@ -222,6 +222,51 @@ def failed_analyses(spec, margins, result=None) -> list[tuple[str, str]]:
     return out
 
 
+def canonical_basis(B: np.ndarray) -> np.ndarray:
+    """An orthonormal basis (6, k) of the span of B (6, k) that does not depend on B itself.
+
+    A subspace of dimension > 1 (rigid or free motions, the eigenvectors of a repeated
+    eigenvalue) has no preferred basis, and LAPACK builds return different ones. This one is
+    Gram–Schmidt on the projections P e_i of the axes e_i (P = B Bᵗ), taking at each step the
+    axis with the largest remaining projection (the first among those within 1e-9 of it): an
+    axis-aligned subspace gets axes as its basis.
+    """
+    B = np.array(B, dtype=float).reshape(6, -1)
+    k = B.shape[1]
+    if k <= 1:
+        return B
+    Q, _ = np.linalg.qr(B)
+    P = Q @ Q.T
+    out = np.zeros((6, 0))
+    for _ in range(k):
+        rest = P - out @ (out.T @ P)
+        size = np.linalg.norm(rest, axis=0)
+        i = int(np.argmax(size >= (1 - 1e-9) * size.max()))
+        if size[i] <= 1e-12:  # B had dependent columns: its span is smaller than k
+            break
+        out = np.column_stack([out, rest[:, i] / size[i]])
+    return out
+
+
+def principal_directions(result) -> np.ndarray:
+    """``result.modes`` (6, m) with each repeated eigenvalue's eigenvectors made canonical.
+
+    Eigenvalues within 1e-9 of the largest magnitude of each other count as repeated; their
+    eigenvectors are replaced by :func:`canonical_basis` of their span (still eigenvectors).
+    """
+    modes, values = np.array(result.modes, dtype=float), np.asarray(result.eigenvalues)
+    if values.size < 2:
+        return modes
+    tol = 1e-9 * float(np.abs(values).max())
+    start = 0
+    for j in range(1, values.size + 1):
+        if j == values.size or values[j] - values[j - 1] > tol:
+            if j - start > 1:
+                modes[:, start:j] = canonical_basis(modes[:, start:j])
+            start = j
+    return modes
+
+
 def _directions(B: np.ndarray) -> np.ndarray:
     """The columns of a basis B (6, k) as rows, each signed so its largest component is > 0.
 
@@ -233,7 +278,7 @@ def _directions(B: np.ndarray) -> np.ndarray:
     size = np.abs(rows)
     largest = np.argmax(size >= (1 - 1e-9) * size.max(axis=1, initial=0.0)[:, None], axis=1)
     signs = np.sign(rows[np.arange(len(rows)), largest])
-    return rows * np.where(signs == 0, 1.0, signs)[:, None]
+    return rows * np.where(signs == 0, 1.0, signs)[:, None] + 0.0  # + 0.0: no −0.0
 
 
 def _finite_or_string(x: float):
@@ -324,7 +369,9 @@ def stiffness_report(spec, result, margins=None) -> dict:
     """The results of ``graspin stiffness`` as JSON-ready data (see the README, "CLI").
 
     Matrices are nested lists by rows; bases (``modes``, ``rigid``, ``free``) are lists of
-    6-vectors, one per direction, each signed so that its largest component is positive;
+    6-vectors, one per direction, each signed so that its largest component is positive (a
+    basis of several directions, and the eigenvectors of a repeated eigenvalue, being
+    :func:`canonical_basis` of their span, the same whatever the LAPACK build);
     ``critical_load`` is a number, "inf", or null without forces (``{"error": ...}`` when it
     failed). With forces,
     ``force_origin`` says where they come from (given, or the QP's objective, status and
@@ -361,15 +408,15 @@ def stiffness_report(spec, result, margins=None) -> dict:
         "K_structural": result.K_structural.tolist(),
         "K_geometric": result.K_geometric.tolist(),
         "eigenvalues": result.eigenvalues.tolist(),
-        "modes": _directions(result.modes).tolist(),
-        "rigid": _directions(result.rigid).tolist(),
-        "free": _directions(result.free).tolist(),
+        "modes": _directions(principal_directions(result)).tolist(),
+        "rigid": _directions(canonical_basis(result.rigid)).tolist(),
+        "free": _directions(canonical_basis(result.free)).tolist(),
         "forces": None if spec.forces is None else spec.forces.tolist(),
         "external_wrench": (
             None if spec.external_wrench is None else spec.external_wrench.tolist()
         ),
         "is_stable": result.is_stable,
-        "unstable_modes": _directions(result.unstable_modes).tolist(),
+        "unstable_modes": _directions(canonical_basis(result.unstable_modes)).tolist(),
         "critical_load": (
             None
             if spec.forces is None
@@ -416,7 +463,7 @@ def _basis_text(name: str, B: np.ndarray, meaning: str) -> list[str]:
     if B.shape[1] == 0:
         return [f"{name}: none"]
     lines = [f"{name} ({B.shape[1]}, {meaning}), as [x y z θx θy θz]:"]
-    lines += [f"  {_vector_text(v)}" for v in _directions(B)]
+    lines += [f"  {_vector_text(v)}" for v in _directions(canonical_basis(B))]
     return lines
 
 
@@ -506,7 +553,8 @@ def _stiffness_text(spec, result, label: str, margins=None) -> str:
         "principal stiffnesses (eigenvalues of sym(K) on the resisted motions, mixed units)",
         "and their directions [x y z θx θy θz]:",
     ]
-    for value, mode in zip(result.eigenvalues, _directions(result.modes), strict=True):
+    modes = _directions(principal_directions(result))
+    for value, mode in zip(result.eigenvalues, modes, strict=True):
         out.append(f"  {value:>12.5g}  {_vector_text(mode)}")
     if result.eigenvalues.size == 0:
         out.append("  none: no object motion is resisted elastically")

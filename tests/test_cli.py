@@ -352,16 +352,39 @@ def test_default_text_prints_the_forces_origin_and_the_slip_margins(capsys, defa
         assert float(words[3]) == pytest.approx(m["active"]["load"], rel=5e-4)
 
 
-def test_the_default_command_is_quick():
-    import time
+QUICK = """
+import contextlib, io, json, sys
+import graspin.internal_forces, graspin.lp, graspin.qp
+from numba.core.registry import CPUDispatcher
+calls = {"qp": 0, "lp": 0}
+def counted(kind, solve):
+    def wrapper(**kwargs):
+        calls[kind] += 1
+        return solve(**kwargs)
+    return wrapper
+graspin.qp.solve_qp = graspin.internal_forces.solve_qp = counted("qp", graspin.qp.solve_qp)
+graspin.lp.solve_lp = graspin.internal_forces.solve_lp = counted("lp", graspin.lp.solve_lp)
+from graspin.__main__ import main
+with contextlib.redirect_stdout(io.StringIO()):
+    status = main(["stiffness"])
+compiled = sorted(
+    f"{name}.{key}" for name, module in list(sys.modules.items()) if name.startswith("graspin")
+    for key, f in vars(module).items() if isinstance(f, CPUDispatcher) and f.signatures
+)
+print(json.dumps({"status": status, "compiled": compiled, **calls}))
+"""
 
-    start = time.perf_counter()
+
+def test_the_default_command_is_quick():
+    # What makes it quick, counted rather than timed (a wall-clock bound fails on a loaded
+    # machine): no numba kernel is compiled (the first-use compile takes tens of seconds), and
+    # the solves are one force-selection QP, then per slip direction (9) one QP and one LP.
     done = subprocess.run(
-        [sys.executable, "-m", "graspin", "stiffness"], capture_output=True, text=True, check=False
+        [sys.executable, "-c", QUICK], capture_output=True, text=True, check=False, timeout=300
     )
-    elapsed = time.perf_counter() - start
     assert done.returncode == 0, done.stderr
-    assert elapsed < 5.0  # measured about 1.7 s on the 2-core development machine
+    counts = json.loads(done.stdout)
+    assert counts == {"status": 0, "compiled": [], "qp": 10, "lp": 9}
 
 
 def test_a_direction_the_grasp_does_not_resist_is_named(tmp_path, capsys):
@@ -617,3 +640,46 @@ def test_slip_margins_use_the_files_balance_tolerance(tmp_path, capsys):
     by_direction = {m["direction"]: m for m in report["slip_margins"]}
     assert by_direction["force +x"]["passive"]["event"] == "separation"
     assert by_direction["force +x"]["passive"]["load"] == pytest.approx(10.0, rel=1e-4)
+
+
+def test_bases_of_several_directions_are_canonical_whatever_basis_lapack_returns():
+    from scipy.stats import special_ortho_group
+
+    from graspin.__main__ import canonical_basis
+
+    axes = np.eye(6)[:, [2, 4]]  # the seed grip's rigid z and θy
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        turned = axes @ special_ortho_group.rvs(2, random_state=rng)
+        np.testing.assert_allclose(canonical_basis(turned), axes, atol=1e-12)
+    # a plane that is not axis-aligned: the same basis from any basis of it
+    plane = np.linalg.qr(rng.normal(size=(6, 2)))[0]
+    reference = canonical_basis(plane)
+    np.testing.assert_allclose(reference.T @ reference, np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(reference @ reference.T, plane @ plane.T, atol=1e-12)
+    for _ in range(5):
+        turned = plane @ special_ortho_group.rvs(2, random_state=rng)
+        np.testing.assert_allclose(canonical_basis(turned), reference, atol=1e-9)
+
+
+def test_a_repeated_principal_stiffness_prints_canonical_directions(tmp_path, capsys):
+    from graspin.builders import cartesian_fingers_urdf
+
+    # the square held at its face centres by fingers of equal joint stiffness k in every axis:
+    # translations are isotropic (4 k) and θx, θy alike (2 k r²), so any basis of each
+    # eigenspace would be an answer
+    points = np.array([[0.05, 0, 0], [0, 0.05, 0], [-0.05, 0, 0], [0, -0.05, 0]])
+    (tmp_path / "square.urdf").write_text(cartesian_fingers_urdf(points, points / 0.05))
+    lines = ['hand = "square.urdf"', "joint_stiffness = [" + ", ".join(["2000.0"] * 12) + "]"]
+    lines.append("object_origin = [0.0, 0.0, 0.0]")
+    for i, p in enumerate(points):
+        lines += ["[[contacts]]", f'link = "finger{i}_tip"', f"point = {p.tolist()}"]
+        lines += [f"normal = {(p / 0.05).tolist()}", 'model = { type = "point", mu = 0.5 }']
+    path = write(tmp_path, "\n".join(lines) + "\n")
+    status, out, _ = run(capsys, "stiffness", str(path), "--json")
+    assert status == 0
+    report = json.loads(out)
+    values, modes = np.array(report["eigenvalues"]), np.array(report["modes"])
+    np.testing.assert_allclose(values, [10, 10, 20, 8000, 8000, 8000], rtol=1e-9)
+    np.testing.assert_allclose(modes, np.eye(6)[[3, 4, 5, 0, 1, 2]], atol=1e-12)
+    assert "-0.0" not in out  # zeros are not signed
