@@ -32,6 +32,7 @@ from graspin import (
     PlanarContact,
     PointContact,
     RollingContact,
+    SoftCurvedContact,
     SoftFinger,
     Sphere,
 )
@@ -248,6 +249,8 @@ MODEL_NAMES = (
     "rolling",
     "rolling compliant",
 )
+#: Models drawn only when asked for by name (not in the seed's cycle, which stays as it was).
+EXTRA_MODEL_NAMES = ("soft curved",)
 
 
 def contact_model(name: str, rng: np.random.Generator, tip_radius: float, object_radius: float):
@@ -269,6 +272,9 @@ def contact_model(name: str, rng: np.random.Generator, tip_radius: float, object
         return RollingContact(mu, tip_radius, object_radius)
     if name == "rolling compliant":
         return RollingContact(mu, tip_radius, object_radius, stiffness=[k_t, k_t, k_n])
+    if name == "soft curved":  # a pad on a curved tip: rolling plus six pad springs
+        pad = [k_t, k_t, k_n, k_torsion, k_torsion, k_torsion]
+        return SoftCurvedContact(mu, tip_radius, pad, object_radius, torsion_mu=0.01)
     raise ValueError(f"unknown model {name!r}")
 
 
@@ -519,7 +525,14 @@ def _toml_list(v) -> str:
 
 def _toml_model(model, *, radii: bool = True) -> str:
     items = [f"mu = {_toml_float(model.mu)}"]
-    if isinstance(model, RollingContact):
+    if isinstance(model, SoftCurvedContact):
+        kind = "soft_curved"
+        items += [
+            f"finger_radius = {_toml_float(model.finger_radius)}",
+            f"object_radius = {_toml_float(model.object_radius)}",
+            f"torsion_mu = {_toml_float(model.torsion_mu)}",
+        ]
+    elif isinstance(model, RollingContact):
         kind = "rolling"
         if radii:  # else [object] takes the curvatures found at each contact
             items += [

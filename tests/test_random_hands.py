@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 import quadprog
 from random_hands import (
+    EXTRA_MODEL_NAMES,
     FINGERS,
     FORMATS,
     JOINTS,
@@ -67,15 +68,20 @@ WEIGHT = np.array([0.0, 0.0, -0.4905, 0.0, 0.0, 0.0])  # [N; N·m about O]
 MAX_LOAD = 1e6  # active_slip's default cap on s
 
 
+#: The seeds again with the models outside the seeds' cycle (a few hands each).
+EXTRA = [(seed, name) for name in EXTRA_MODEL_NAMES for seed in SEEDS[:7]]
+WITH_EXTRA = [(seed, None) for seed in SEEDS] + EXTRA
+
+
 @functools.cache
-def case(seed: int):
+def case(seed: int, model_name: str | None = None):
     """The grasp of ``seed``, its hand loaded from URDF, MJCF or a Pinocchio model in turn."""
-    return random_case(seed, fmt=FORMATS[seed % len(FORMATS)])
+    return random_case(seed, model_name, fmt=FORMATS[seed % len(FORMATS)])
 
 
-def built(seed: int):
+def built(seed: int, model_name: str | None = None):
     """The case of ``seed``, whose Grasp must have been built (or raised a graspin error)."""
-    c = case(seed)
+    c = case(seed, model_name)
     if c.error is not None:
         assert isinstance(c.error, GraspinError), f"seed {seed}: {c.error!r}"
         pytest.skip(f"seed {seed}: the grasp is refused: {c.error}")
@@ -146,10 +152,10 @@ def run_cli(argv, capsys):
     return status, out, lines
 
 
-@pytest.mark.parametrize("seed", SEEDS)
-def test_graspin_stiffness_prints_K_or_one_clear_error(seed, tmp_path, capsys):
+@pytest.mark.parametrize("seed, model_name", WITH_EXTRA)
+def test_graspin_stiffness_prints_K_or_one_clear_error(seed, model_name, tmp_path, capsys):
     """Text from the URDF's grasp file and JSON from the MJCF's (or the other way round)."""
-    c = case(seed)
+    c = case(seed, model_name)
     (tmp_path / "hand.urdf").write_text(urdf_text(c.spec))
     (tmp_path / "hand.xml").write_text(mjcf_text(c.spec))
     files = []
@@ -196,9 +202,9 @@ def test_graspin_stiffness_prints_K_or_one_clear_error(seed, tmp_path, capsys):
 
 
 # -- (b) stiffness against the nonlinear solver ---------------------------------------------------
-@pytest.mark.parametrize("seed", SEEDS)
-def test_stiffness_with_squeezing_forces_matches_the_solver(seed):
-    c = built(seed)
+@pytest.mark.parametrize("seed, model_name", WITH_EXTRA)
+def test_stiffness_with_squeezing_forces_matches_the_solver(seed, model_name):
+    c = built(seed, model_name)
     grasp, forces, external = c.grasp, c.forces, c.external_wrench
     try:
         stiffness = grasp.stiffness(forces, external_wrench=external)
@@ -221,9 +227,12 @@ def test_stiffness_with_squeezing_forces_matches_the_solver(seed):
     assert error < TOL, f"seed {seed} ({c.spec.name}, {c.model_name}): |K_fd − K| {error:.3g}"
 
 
-@pytest.mark.parametrize("seed", [s for s in SEEDS if "compliant" in MODEL_NAMES[s % 7]])
-def test_structural_stiffness_is_the_classical_formula_for_compliant_contacts(seed):
-    c = built(seed)
+COMPLIANT = [(s, None) for s in SEEDS if "compliant" in MODEL_NAMES[s % len(MODEL_NAMES)]]
+
+
+@pytest.mark.parametrize("seed, model_name", COMPLIANT + EXTRA)
+def test_structural_stiffness_is_the_classical_formula_for_compliant_contacts(seed, model_name):
+    c = built(seed, model_name)
     grasp = c.grasp
     assert not grasp.rigid_components.any()
     inner = grasp.compliance + grasp.J @ np.linalg.solve(grasp.joint_stiffness, grasp.J.T)
