@@ -23,6 +23,7 @@ A cone is given by a matrix Φ with Φ λ ≤ 0 inside (homogeneous), rows label
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,9 +95,10 @@ def linearized_cone(
         friction_scale: factor s in (0, 1] on μ and torsion_mu (not on the patch sizes): the
             cone of s·μ leaves a friction margin of at least 1 − s.
     """
-    if not 0 < friction_scale <= 1:
+    if not (_is_real(friction_scale) and 0 < friction_scale <= 1):
         raise InvalidInputError(f"friction_scale must be in (0, 1], got {friction_scale!r}")
-    if int(facets) != facets or facets < 3:
+    # an integer, not a bool, a string or a float that happens to be whole
+    if not isinstance(facets, (int, np.integer)) or isinstance(facets, bool) or facets < 3:
         raise InvalidInputError(f"facets must be an integer >= 3, got {facets!r}")
     facets = int(facets)
     pos = {c: i for i, c in enumerate(model.indices)}
@@ -133,6 +135,10 @@ def linearized_cone(
                 labels.append(f"tilt {name} {s}")
     normal = row({_FN: -1.0})
     return FrictionCone(readonly(np.array(rows)), tuple(labels), readonly(normal))
+
+
+def _is_real(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_)) and x == x
 
 
 def friction_used(model: ContactModel, components, *, planar: PlanarLimits | None = None) -> float:

@@ -74,9 +74,14 @@ class Grasp:
         # size, finite, continuous joints on the unit circle; warns outside the joint limits
         self.q = readonly(hand.check_configuration(q, stacklevel=3))
         self.tip_shapes = _tip_shapes(hand, tip_shapes)
-        contacts = tuple(contacts)
+        try:
+            contacts = tuple(contacts)
+        except TypeError as exc:
+            raise InvalidInputError(
+                f"contacts must be a sequence of graspin.Contact objects, got {contacts!r}"
+            ) from exc
         if not contacts:
-            raise InvalidInputError("a grasp needs at least one contact, got none")
+            raise InvalidInputError("a grasp needs at least one contact, got no contacts")
         for c in contacts:
             if not isinstance(c, Contact):
                 raise InvalidInputError(f"contacts must be graspin.Contact objects, got {c!r}")

@@ -450,6 +450,8 @@ def _load_hand(loader, name, tips, source: str) -> Hand:
 
 
 def _tips(value, at: str):
+    if isinstance(value, list) and not value:
+        raise InvalidInputError(f"{at}: expected at least one link name, got []")
     if isinstance(value, list):
         return [_string(v, f"{at}[{i}]", "a link name") for i, v in enumerate(value)]
     if isinstance(value, dict):
@@ -585,6 +587,7 @@ def _object(table: _Table, hand: Hand, q: np.ndarray):
     shape_table = {k: v for k, v in table.data.items() if k in _SHAPE_KEYS}
     if "shape" not in shape_table:
         raise InvalidInputError(f"{table.at('shape')}: missing; expected {OBJECT_KEYS['shape']}")
+    _string(shape_table["shape"], table.at("shape"), OBJECT_KEYS["shape"])
     with _context(source, "object"):
         shape = shape_from_mapping(shape_table)
     model = table.take("model", lambda v, at: _model(v, at, curvatures_found=True))

@@ -281,7 +281,7 @@ def shape_from_mapping(table: Mapping) -> Shape:
     if not isinstance(table, Mapping):
         raise InvalidInputError(f"an object must be a table of keys, got {table!r}")
     kind = table.get("shape")
-    if kind not in SHAPES:
+    if not isinstance(kind, str) or kind not in SHAPES:
         raise InvalidInputError(f"object shape must be one of {sorted(SHAPES)}, got {kind!r}")
     params = {
         "sphere": ("radius",),
