@@ -608,16 +608,53 @@ def grasp_toml(case: Case, hand_file: str, *, forces: str = "qp", found: bool = 
     return "\n".join(lines) + "\n"
 
 
-if __name__ == "__main__":  # pragma: no cover - a survey for the closing note
-    import sys
+def survey(seeds) -> dict[str, int]:
+    """Counts of what the grasps of ``seeds`` meet: errors, rigid and free motions, QP, LPs."""
+    from collections import Counter
 
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 40
-    for seed in range(n):
-        case = random_case(seed)
-        print(
-            seed,
-            case.spec.name,
-            case.model_name,
-            type(case.error).__name__ if case.error else "ok",
-            "squeeze" if case.external_wrench is None else "external",
-        )
+    from graspin import GraspinError, active_slip, select_internal_forces
+
+    weight = np.array([0.0, 0.0, -0.4905, 0.0, 0.0, 0.0])
+    directions = np.vstack([np.eye(6)[:3], -np.eye(6)[:3], np.eye(6)[3:]])
+    counts = Counter()
+    for seed in seeds:
+        case = random_case(seed, fmt=FORMATS[seed % len(FORMATS)])
+        counts["grasps"] += 1
+        if case.error is not None:
+            counts[f"grasp refused: {type(case.error).__name__}"] += 1
+            continue
+        counts["squeeze" if case.external_wrench is None else "external wrench"] += 1
+        try:
+            st = case.grasp.stiffness(case.forces, external_wrench=case.external_wrench)
+            counts["K"] += 1
+            counts["with rigid directions"] += st.rigid.shape[1] > 0
+            counts["every motion rigid"] += st.rigid.shape[1] == 6
+            counts["with free directions"] += st.free.shape[1] > 0
+            counts["stable"] += st.is_stable
+        except GraspinError as exc:
+            counts[f"K refused: {type(exc).__name__}"] += 1
+        for min_normal in (1.0, 30.0):
+            options = dict(min_normal=min_normal, torque_limits="urdf")
+            try:
+                select_internal_forces(case.grasp, weight, **options)
+                counts[f"QP {min_normal:g} N: solved"] += 1
+            except GraspinError as exc:
+                counts[f"QP {min_normal:g} N: {type(exc).__name__}"] += 1
+        for d in directions:
+            try:
+                r = active_slip(case.grasp, d, external_wrench=weight, min_normal=1.0,
+                                torque_limits="urdf")  # fmt: skip
+                counts["slip LP: " + ("unbounded" if np.isinf(r.load) else "finite")] += 1
+            except GraspinError as exc:
+                counts[f"slip LP: {type(exc).__name__}"] += 1
+    return dict(sorted(counts.items()))
+
+
+if __name__ == "__main__":  # pragma: no cover - the survey of the closing note
+    import sys
+    import warnings
+
+    warnings.simplefilter("error")  # as in the test suite: a warning is a finding
+    start, stop = (int(x) for x in (sys.argv[1] if len(sys.argv) > 1 else "0:30").split(":"))
+    for key, value in survey(range(start, stop)).items():
+        print(f"{key:40} {value}")
