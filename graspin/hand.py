@@ -150,6 +150,11 @@ class Hand:
         path = Path(path) if path is not None else Path("<urdf string>")
         if isinstance(xml, bytes):
             xml = _decode(xml, path, "URDF")
+        if not isinstance(xml, str):
+            raise InvalidInputError(
+                f"xml must be URDF text (str or bytes), got {type(xml).__name__}; load a file "
+                "with Hand.from_urdf or Hand.from_file"
+            )
         root = _parse_xml(xml, path, "URDF")
         if root.tag != "robot":
             raise URDFError(_wrong_root_message(root.tag, path, "URDF"))
@@ -216,6 +221,10 @@ class Hand:
                 free joints below the base, a zero axis or a lower limit above the upper one).
             UnknownNameError: a tip is not a body of the file.
         """
+        if not isinstance(path_or_text, (str, os.PathLike)):
+            raise InvalidInputError(
+                f"path_or_text must be an MJCF file's path or its text, got {path_or_text!r}"
+            )
         if isinstance(path_or_text, str) and path_or_text.lstrip().startswith("<"):
             text, path, directory = path_or_text, Path("<mjcf string>"), Path.cwd()
         else:
@@ -764,6 +773,9 @@ def _check_model(model: pin.Model, path: Path) -> None:
         joint, name = model.joints[j], model.names[j]
         if joint.nv != 1:
             floating = " (a floating base: a hand's base must be fixed)" if j == 1 else ""
+            if joint.shortname() == "JointModelComposite":
+                # MJCF: Pinocchio merges the joints of one body into a composite joint
+                floating = " (a body with several joints: give each joint its own body)"
             raise URDFError(
                 f"{path.name}: joint {name!r} has {joint.nv} degrees of freedom{floating}; "
                 "graspin expects revolute, continuous or prismatic joints"

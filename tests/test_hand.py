@@ -299,6 +299,15 @@ def test_xml_that_is_not_urdf_says_which_root_element_it_found(tmp_path, text, m
         Hand.from_urdf(write_bytes(tmp_path, text.encode()))
 
 
+def test_hand_text_of_the_wrong_type_is_an_invalid_input_error():
+    with pytest.raises(
+        InvalidInputError, match="xml must be URDF text .str or bytes., got NoneType"
+    ):
+        Hand.from_xml(None)
+    with pytest.raises(InvalidInputError, match="an MJCF file's path or its text, got 3"):
+        Hand.from_mjcf(3)
+
+
 def test_a_zero_joint_axis_is_a_urdf_error():
     # Pinocchio built a joint with a zero Jacobian column, and graspin a K from it
     with pytest.raises(URDFError, match=r"joint 'j0' has an axis of length 0 \(axis \"0 0 0\"\?\)"):

@@ -166,6 +166,10 @@ def test_every_body_under_worldbody_is_kept_where_mujoco_puts_it():
     [
         (finger().replace('type="hinge"', 'type="ball"'), "'j' has 3 degrees of freedom"),
         (finger(axis="0 0 0"), "'j' has an axis of length 0"),
+        (
+            finger().replace("<geom", '<joint name="j2" type="hinge" axis="1 0 0"/><geom', 1),
+            "'Composite_j' has 2 degrees of freedom .a body with several joints",
+        ),
         (finger(range="1 -1"), "'j' has its lower limit 1 above its upper limit -1"),
         ('<body name="b"><geom type="sphere" size="0.01"/></body>', "no finger found"),
     ],
