@@ -148,6 +148,7 @@ def solve_lp(
     for attempt in tried:
         res = _linprog(problem, attempt)
         status = _SCIPY_STATUS.get(res.status, "failed")
+        message = str(res.message)
         if status == "solved":
             x = np.asarray(res.x, dtype=float)
             if problem.violation(x) <= FEASIBILITY_TOL * problem.scale(x):
@@ -164,13 +165,14 @@ def solve_lp(
                 return _solution(problem, None, "unbounded", attempt, start, infeasibility,
                                  message=res.message)  # fmt: skip
             status = "failed"  # "infeasible" refuted: the elastic LP met every row
+            message = f"HiGHS ({attempt}) said {message!r}, but the elastic LP meets every row"
         if first is None:
-            first = (res, status, attempt)
-    res, status, attempt = first
+            first = (res, status, attempt, message)
+    res, status, attempt, message = first
     x_ok = status == "inaccurate"
     return _solution(problem, res if x_ok else None, status, attempt, start,
                      infeasibility if infeasibility is not None else np.nan,
-                     message=res.message)  # fmt: skip
+                     message=message)  # fmt: skip
 
 
 def _elastic_infeasibility(problem) -> float:
