@@ -9,7 +9,9 @@ Jacobians and stiffness as its MJCF file.
 from __future__ import annotations
 
 import json
+import os
 import pickle
+import re
 import shutil
 
 import coal
@@ -406,3 +408,23 @@ def test_the_readmes_bring_your_own_hand_example_prints_what_it_shows(capsys):
         line.split(":")[0] for line in shown.splitlines()
     ]
     np.testing.assert_allclose(numbers(printed), numbers(shown), rtol=1e-3, atol=1e-3)
+
+
+def test_a_grasp_files_hand_that_is_a_folder_or_a_pipe_is_one_error_naming_both(tmp_path):
+    (tmp_path / "hands").mkdir()
+    os.mkfifo(tmp_path / "pipe.xml")
+    for hand, match in [("hands", "is a directory"), ("pipe.xml", "is not a regular file")]:
+        path = tmp_path / "grasp.toml"
+        path.write_text(f'hand = "{hand}"\njoint_stiffness = 1.0\n')
+        with pytest.raises(URDFError, match=f"^{re.escape(str(path))}: hand: .*{match}"):
+            load_grasp_file(path)
+
+
+def test_graspin_hand_lists_a_continuous_joint_without_limits(tmp_path, capsys):
+    from test_hand import two_link_urdf
+
+    path = tmp_path / "spin.urdf"
+    path.write_text(two_link_urdf("continuous"))
+    status, out, _ = run(capsys, "hand", path)
+    assert status == 0
+    assert "  j0               continuous [0 0 1]  q[0]  (cos, sin), unlimited" in out.splitlines()
