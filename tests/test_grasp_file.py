@@ -1033,3 +1033,19 @@ def test_rolling_from_geometry_on_an_edge_is_an_error(tmp_path):
         ),
     ):
         load_grasp_file(path)
+
+
+@pytest.mark.parametrize(
+    ("error", "reason"),
+    [(OSError(27, "File too large"), "File too large"), (MemoryError(), "out of memory")],
+)
+def test_a_read_that_fails_names_the_file_and_the_reason(tmp_path, monkeypatch, error, reason):
+    path = write(tmp_path, SEED_FILE)
+
+    def failing_open(*args, **kwargs):
+        raise error
+
+    # os.open stands in for a file system that fails ([Errno 12], [Errno 27])
+    monkeypatch.setattr("graspin.grasp_file.os.open", failing_open)
+    with pytest.raises(GraspFileError, match=f"^{re.escape(str(path))}: cannot read .*: {reason}$"):
+        load_grasp_file(path)
