@@ -76,8 +76,8 @@ class Hand:
         model: the Pinocchio model; graspin copies it before adding contact frames.
         geometry_model: the collision geometry (``pin.GeometryModel`` of coal primitives),
             empty when the source has none.
-        urdf: the parsed URDF (yourdfpy) when loaded from URDF, else None; graspin itself does
-            not read it.
+        urdf: the parsed URDF (yourdfpy, parsed on first use) when loaded from URDF, else None;
+            graspin itself does not read it.
         fingers: the finger chains, a tuple of :class:`Finger`.
         links: names of every link (the model's body frames).
         joint_names: names of the moving joints, in velocity order (one velocity each).
@@ -93,13 +93,14 @@ class Hand:
         *,
         geometry_model: pin.GeometryModel | None = None,
         urdf=None,
+        urdf_text: str | None = None,
         format: str = "model",  # noqa: A002 (the attribute's name)
         mesh_origins: Mapping[str, Sequence[np.ndarray]] | None = None,
         link_order: Sequence[str] | None = None,
     ):
         self.model = model
         self.geometry_model = pin.GeometryModel() if geometry_model is None else geometry_model
-        self.urdf = urdf
+        self._urdf, self._urdf_text = urdf, urdf_text
         self.fingers = tuple(fingers)
         self.path = path
         self.format = format
@@ -145,8 +146,6 @@ class Hand:
         path: Path | None = None,
     ) -> Hand:
         """Load a hand from URDF text (see :meth:`from_urdf`); ``path`` only names it."""
-        import yourdfpy  # only the URDF path needs it, for Hand.urdf
-
         path = Path(path) if path is not None else Path("<urdf string>")
         if isinstance(xml, bytes):
             xml = _decode(xml, path, "URDF")
@@ -159,13 +158,6 @@ class Hand:
         if root.tag != "robot":
             raise URDFError(_wrong_root_message(root.tag, path, "URDF"))
         try:
-            urdf = yourdfpy.URDF.load(
-                io.BytesIO(xml.encode()),  # lxml reads bytes (StringIO gave a TypeError)
-                build_scene_graph=False,
-                build_collision_scene_graph=False,
-                load_meshes=False,
-                load_collision_meshes=False,
-            )
             model = pin.buildModelFromXML(xml)
         except Exception as exc:  # both parsers raise assorted exception types
             raise URDFError(f"URDF {str(path)!r} does not parse: {exc}") from exc
@@ -187,7 +179,7 @@ class Hand:
             fingers,
             path,
             geometry_model=geometry,
-            urdf=urdf,
+            urdf_text=xml,
             format="urdf",
             mesh_origins=mesh_origins,
             link_order=order,
@@ -353,6 +345,25 @@ class Hand:
             # a bare name that is no file: most likely a misspelt example hand
             raise UnknownNameError("example hand", str(name_or_path), example_hands())
         return cls.from_file(path, **kwargs)
+
+    @property
+    def urdf(self):
+        """The parsed URDF (a ``yourdfpy.URDF``, without meshes), or None if not from URDF.
+
+        Parsed on first use: graspin itself needs only the Pinocchio models, and importing
+        yourdfpy (with trimesh) costs about a second.
+        """
+        if self._urdf is None and self._urdf_text is not None:
+            import yourdfpy
+
+            self._urdf = yourdfpy.URDF.load(
+                io.BytesIO(self._urdf_text.encode()),  # lxml reads bytes (StringIO: TypeError)
+                build_scene_graph=False,
+                build_collision_scene_graph=False,
+                load_meshes=False,
+                load_collision_meshes=False,
+            )
+        return self._urdf
 
     # -- sizes and names ----------------------------------------------------------------------
     @property

@@ -420,3 +420,16 @@ def test_hand_urdf_is_kept_but_the_geometry_comes_from_pinocchio():
     # meshes are left out, their origins kept for the contact check (finger_edu's are meshes)
     edu = Hand.from_example("finger_edu")
     assert edu.geometry_model.ngeoms == 0
+
+
+def test_loading_a_urdf_needs_no_yourdfpy_until_hand_urdf_is_read():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, graspin\n"
+        "hand = graspin.Hand.from_example('seed_two_finger')\n"
+        "assert 'yourdfpy' not in sys.modules, 'yourdfpy imported by the load'\n"
+        "assert 'left_c' in hand.urdf.joint_map\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
