@@ -200,8 +200,10 @@ class Hand:
         a pose, are held by one body named "world" (Pinocchio's parser reads only the first
         body and ignores its pose). A free joint of a body directly under ``<worldbody>`` (a
         floating base) is dropped with a warning: graspin holds a hand's base fixed where the
-        file places it. Fingers are found
-        as for URDF (leaf bodies moved by a joint, or ``tips``).
+        file places it. Fingers are found as for URDF (leaf bodies moved by a joint, or
+        ``tips``). Pinocchio's parser converts MuJoCo's default ``angle="degree"`` ranges,
+        and in pin 4.1 slide ranges too; graspin undoes the latter (checked once on a tiny
+        file, so that a fixed Pinocchio is left alone).
 
         Args:
             path_or_text: the MJCF file, or its text (a string that starts with ``<``); files
