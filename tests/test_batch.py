@@ -198,9 +198,12 @@ def test_contacts_attached_to_links_move_with_them():
         R = b.rotation @ a.rotation.T @ c.rotation
         p = b.act(a.actInv(c.point))
         moved.append(Contact(c.link, p, R[:, 2], c.model, tangent=R[:, 0]))
-    # the object origin stays where the grasp put it
-    ref = Grasp(ALLEGRO, q_new, moved, joint_stiffness=grasp.joint_stiffness,
-                object_origin=grasp.object_origin).stiffness()
+    # the object origin stays where the grasp put it; the normals ride with their links and
+    # need not stay outward (Grasp's flipped-normal warning), which is not what is tested here
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)
+        ref = Grasp(ALLEGRO, q_new, moved, joint_stiffness=grasp.joint_stiffness,
+                    object_origin=grasp.object_origin).stiffness()
     assert_close(ev.stiffness(q_new), ref.K)
     out = ev.batch(np.array([grasp.q, q_new]))
     assert_close(out.K[1], ref.K)
@@ -741,3 +744,23 @@ def test_a_continuous_joint_off_the_unit_circle_is_refused_on_the_fast_path(tmp_
         ev.stiffness(bad, p, n)
     with pytest.raises(InvalidInputError, match="configuration 1 has"):
         ev.batch(np.array([good, bad]), np.array([p, p]), np.array([n, n]))
+
+
+def test_the_cli_announces_the_kernel_compile_on_stderr(tmp_path, capsys, monkeypatch):
+    # The kernel's cache announces a compile through the graspin.kernels logger; the CLI
+    # shows it without -v (tests/test_batch_faults.py checks it in a real compile).
+    import graspin.batch
+    from graspin import kernels
+    from graspin.__main__ import main
+
+    def compiling(*args, **kwargs):
+        kernels._announce_compile(cached=True)
+        return 0
+
+    monkeypatch.setattr(kernels, "_compile_announced", False)
+    monkeypatch.setattr(graspin.batch, "run_batch_file", compiling)
+    assert main(["batch", "g.toml", "q.npz", "-o", str(tmp_path / "out.npz")]) == 0
+    assert capsys.readouterr().err == (
+        "graspin: compiling graspin's kernel, once (about 20 s); later runs load it from the "
+        "cache\n"
+    )
