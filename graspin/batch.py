@@ -402,6 +402,8 @@ class StiffnessEvaluator:
         """Like :meth:`batch`, but yields (first index, results) chunk by chunk, in order.
 
         Memory stays bounded by ``chunk_size`` whatever N is (inputs may be memory-mapped).
+        With ``n_jobs`` > 1, stopping early (``close()`` on the iterator, or leaving a ``for``
+        loop that is then garbage-collected) ends the worker processes at once.
         """
         arrays = self._check(qs, points, normals, forces, object_origins, external_wrenches)
         options = dict(analyse=analyse, critical_load=critical_load, balance_tol=balance_tol)
@@ -494,7 +496,7 @@ class StiffnessEvaluator:
         try:
             if n_jobs == 1 or len(starts) < 2:
                 for start in starts:
-                    part = self._evaluate(*piece(start), **options)
+                    part = self._evaluate(*piece(start), **options, offset=start)
                     if bar:
                         bar.update(len(part))
                     yield start, part
@@ -503,7 +505,7 @@ class StiffnessEvaluator:
                 self._evaluate(*(None if a is None else a[:0] for a in arrays), **options)
                 with _Workers(self, min(n_jobs, len(starts))) as workers:
                     tasks = ((tuple(None if a is None else np.ascontiguousarray(a)
-                                    for a in piece(s)), options) for s in starts)
+                                    for a in piece(s)), dict(options, offset=s)) for s in starts)
                     for start, part in zip(starts, workers.map(tasks, len(starts)),
                                            strict=True):
                         if bar:
@@ -516,7 +518,7 @@ class StiffnessEvaluator:
     # -- the evaluation ----------------------------------------------------------------------
     def _evaluate(
         self, qs, points, normals, forces, origins, wrenches, *, analyse, critical_load,
-        balance_tol, single=False,
+        balance_tol, single=False, offset=0,
     ) -> BatchStiffness:
         n, k, nv = qs.shape[0], self.k, self.hand.nv
         model, data = self.hand.model, self._thread_state()[0]
@@ -572,8 +574,8 @@ class StiffnessEvaluator:
                 result.n_rigid[result.n_free >= 0] = 0
             if mode == kernels.JOINT_PLACEMENTS:
                 points = points_used
-            _raise_unbalanced(status, residual, balance_tol, single)
-            _warn_pulling(status, single, self.contacts, forces)
+            _raise_unbalanced(status, residual, balance_tol, single, offset)
+            _warn_pulling(status, single, self.contacts, forces, offset)
         else:  # as the kernel leaves a grasp it sends to the exact path
             result.K[:] = result.K_structural[:] = result.eigenvalues[:] = np.nan
             result.n_free[:] = -1
@@ -592,7 +594,7 @@ class StiffnessEvaluator:
                                         centroid, wrenches, balance_tol, ill=ill)
             self._store(result, g, single_result, analyse, critical_load)
         # the caller's line: stiffness → _evaluate → here, or batch → _chunks → _evaluate
-        _warn_ill_conditioned(ill, n, single, stacklevel=4 if single else 5)
+        _warn_ill_conditioned(ill, n, single, stacklevel=4 if single else 5, offset=offset)
         return result
 
     def _exact(self, g, qs, points, normals, frames, forces, origins, centroid, wrenches,
@@ -1166,7 +1168,7 @@ def _c(array) -> np.ndarray:
     return array
 
 
-def _raise_unbalanced(status, residual, balance_tol, single):
+def _raise_unbalanced(status, residual, balance_tol, single, offset=0):
     """UnbalancedForcesError for the first grasp whose forces do not balance (as Grasp's).
 
     The kernel sets UNBALANCED and PULLING only where it could check (finite input).
@@ -1175,7 +1177,8 @@ def _raise_unbalanced(status, residual, balance_tol, single):
     if not bad.size:
         return
     g = int(bad[0])
-    where = "" if single else f" of grasp {g} (and {bad.size - 1} more)"
+    more = f" (and {bad.size - 1} more in its chunk)" if bad.size > 1 else ""
+    where = "" if single else f" of grasp {offset + g}{more}"
     raise UnbalancedForcesError(
         f"contact forces{where} do not balance the object: net wrench G f + W_ext = "
         f"{np.array2string(residual[g], precision=4)} [N; N·m], expected zero within "
@@ -1184,7 +1187,7 @@ def _raise_unbalanced(status, residual, balance_tol, single):
     )
 
 
-def _warn_ill_conditioned(ill, n, single, stacklevel):
+def _warn_ill_conditioned(ill, n, single, stacklevel, offset=0):
     """The ill-conditioning warning of Grasp.stiffness, once per call (a batch: counted).
 
     ``stacklevel`` as in :func:`warnings.warn`, counted from here (1).
@@ -1194,7 +1197,7 @@ def _warn_ill_conditioned(ill, n, single, stacklevel):
     g, found = ill[0]
     fingers = ", ".join(f"finger {name!r} (sigma_min/sigma_max = {r:.2g})"
                         for name, r in found.items())
-    where = "" if single else f"{len(ill)} of {n} grasps (first: grasp {g}): "
+    where = "" if single else f"{len(ill)} of {n} grasps (first: grasp {offset + g}): "
     warnings.warn(
         f"the linearised grasp equations are ill-conditioned: {where}{fingers} near a singular "
         "configuration (e.g. a straight finger); K along the motion it nearly blocks is huge "
@@ -1205,7 +1208,7 @@ def _warn_ill_conditioned(ill, n, single, stacklevel):
     )
 
 
-def _warn_pulling(status, single, contacts, forces):
+def _warn_pulling(status, single, contacts, forces, offset=0):
     """The GraspinWarning of Grasp.contact_forces for contacts that pull the object."""
     pulling = np.flatnonzero(status & kernels.PULLING)
     if not pulling.size:
@@ -1217,7 +1220,7 @@ def _warn_pulling(status, single, contacts, forces):
                    "< 0); it is treated as a bilateral contact")
     else:
         message = (f"{pulling.size} of {status.size} grasps have a contact pulling the object "
-                   f"(first: grasp {int(pulling[0])}); they are treated as bilateral")
+                   f"(first: grasp {offset + int(pulling[0])}); they are treated as bilateral")
     # the caller's line: stiffness → here, or batch → _chunks → _evaluate → here
     warnings.warn(message, GraspinWarning, stacklevel=3 if single else 5)
 

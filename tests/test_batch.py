@@ -764,3 +764,16 @@ def test_the_cli_announces_the_kernel_compile_on_stderr(tmp_path, capsys, monkey
         "graspin: compiling graspin's kernel, once (about 20 s); later runs load it from the "
         "cache\n"
     )
+
+
+@pytest.mark.parametrize("n_jobs", [1, 2])
+def test_an_unbalanced_grasp_is_named_by_its_index_in_the_batch_not_in_its_chunk(n_jobs):
+    models = ALLEGRO_MODELS["compliant point"]
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 6, seed=71)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    bad = forces.copy()
+    bad[4, 2] += 1.0  # 1 N more along grasp 4's first normal
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)  # random forces may pull
+        with pytest.raises(UnbalancedForcesError, match=r"contact forces of grasp 4 do not"):
+            ev.batch(qs, points, normals, bad, chunk_size=2, n_jobs=n_jobs)
