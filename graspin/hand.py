@@ -45,6 +45,10 @@ MAX_HAND_FILE_BYTES = 50 * 2**20
 #: pair as given, so (3, 4) would scale the child link by 5.
 UNIT_CIRCLE_TOLERANCE = 1e-6
 
+#: The deepest element nesting graspin passes to Pinocchio's parsers: real hands nest a few
+#: dozen levels; Pinocchio's MJCF parser recurses per level and crashed (SIGSEGV) at 100,000.
+MAX_XML_DEPTH = 256
+
 #: Root elements of the hand file formats.
 _ROOTS = {"robot": "URDF", "mujoco": "MJCF"}
 
@@ -227,6 +231,9 @@ class Hand:
         root = _parse_xml(text, path, "MJCF")
         if root.tag != "mujoco":
             raise URDFError(_wrong_root_message(root.tag, path, "MJCF"))
+        included = _expand_includes(root, directory, path)
+        if included:
+            _check_depth(root, path, "MJCF")
         dropped = _drop_free_joints(root)
         if dropped:
             warnings.warn(
@@ -235,7 +242,7 @@ class Hand:
                 GraspinWarning,
                 stacklevel=2,
             )
-        changed = _wrap_root_bodies(root) or bool(dropped)
+        changed = _wrap_root_bodies(root) or bool(dropped) or included
         if changed:
             text = ElementTree.tostring(root, encoding="unicode")
         given = None if changed or not path.is_file() else path
@@ -610,11 +617,24 @@ def _parse_xml(text: str, path: Path, what: str) -> ElementTree.Element:
             "graspin reads hand files without them"
         )
     try:
-        # A syntax error first, with its line and column: yourdfpy only logs it and then
-        # fails on a fallback parse with an unrelated message.
-        return ElementTree.fromstring(text.encode())
+        # A syntax error first, with its line and column, before Pinocchio's parsers
+        root = ElementTree.fromstring(text.encode())
     except ElementTree.ParseError as exc:
         raise URDFError(f"{what} {str(path)!r} does not parse: {exc}") from exc
+    _check_depth(root, path, what)
+    return root
+
+
+def _check_depth(root: ElementTree.Element, path: Path, what: str) -> None:
+    stack = [(root, 1)]  # depth first without recursion: the depth is what is checked
+    while stack:
+        element, depth = stack.pop()
+        if depth > MAX_XML_DEPTH:
+            raise URDFError(
+                f"{what} {str(path)!r} nests elements deeper than {MAX_XML_DEPTH} levels; "
+                "graspin reads hand files up to that depth"
+            )
+        stack.extend((child, depth + 1) for child in element)
 
 
 def _wrong_root_message(tag: str, path: Path, what: str) -> str:
@@ -650,6 +670,51 @@ def _drop_free_joints(root: ElementTree.Element) -> list[str]:
                     dropped.append(element.get("name", element.tag))
                     body.remove(element)
     return dropped
+
+
+#: The most <include> elements graspin expands in one MJCF file (a file including itself ends
+#: there).
+MAX_MJCF_INCLUDES = 64
+
+
+def _expand_includes(root: ElementTree.Element, directory: Path, path: Path) -> bool:
+    """Replace each <include file="..."/> by the children of that file's root; whether any.
+
+    MuJoCo's semantics (file names relative to the main file's folder); Pinocchio's parser
+    does not expand them (an included hand was "no body found"). Each file is read with the
+    checks of :func:`read_hand_file`.
+    """
+    count = 0
+    while True:
+        found = next(
+            (
+                (parent, child)
+                for parent in root.iter()
+                for child in parent
+                if child.tag == "include"
+            ),
+            None,
+        )
+        if found is None:
+            return count > 0
+        count += 1
+        if count > MAX_MJCF_INCLUDES:
+            raise URDFError(
+                f"MJCF {str(path)!r} has more than {MAX_MJCF_INCLUDES} <include> elements "
+                "(does a file include itself?)"
+            )
+        parent, include = found
+        name = include.get("file")
+        if not name:
+            raise URDFError(f"MJCF {str(path)!r}: an <include> without a file attribute")
+        file = Path(name) if Path(name).is_absolute() else directory / name
+        included = _parse_xml(read_hand_file(file, "MJCF include"), file, "MJCF include")
+        if included.tag != "mujoco":
+            raise URDFError(_wrong_root_message(included.tag, file, "MJCF"))
+        index = list(parent).index(include)
+        parent.remove(include)
+        for offset, child in enumerate(list(included)):
+            parent.insert(index + offset, child)
 
 
 _POSE_ATTRIBUTES = ("pos", "quat", "euler", "axisangle", "xyaxes", "zaxis")

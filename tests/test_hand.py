@@ -285,6 +285,15 @@ def test_a_hand_file_over_the_size_cap_is_refused_unread(tmp_path):
         Hand.from_urdf(path)
 
 
+@pytest.mark.parametrize("loader", [Hand.from_xml, Hand.from_mjcf])
+def test_deeply_nested_xml_is_refused_before_pinocchio_parses_it(loader):
+    # Pinocchio's MJCF parser crashed the process (SIGSEGV) on 100,000 nested elements
+    root = "robot" if loader is Hand.from_xml else "mujoco"
+    text = f"<{root}>" + "<x>" * 100_000 + "</x>" * 100_000 + f"</{root}>"
+    with pytest.raises(URDFError, match="nests elements deeper than 256 levels"):
+        loader(text)
+
+
 @pytest.mark.parametrize(
     ("text", "match"),
     [

@@ -428,3 +428,35 @@ def test_graspin_hand_lists_a_continuous_joint_without_limits(tmp_path, capsys):
     status, out, _ = run(capsys, "hand", path)
     assert status == 0
     assert "  j0               continuous [0 0 1]  q[0]  (cos, sin), unlimited" in out.splitlines()
+
+
+def test_mjcf_includes_are_expanded_relative_to_the_main_file(tmp_path):
+    # Pinocchio's parser does not expand them: an included hand had "no body found"
+    hand = mjcf(finger())
+    (tmp_path / "hand.xml").write_text(hand)
+    (tmp_path / "scene.xml").write_text('<mujoco><include file="hand.xml"/></mujoco>')
+    (tmp_path / "finger.xml").write_text(f"<mujoco>{finger()}</mujoco>")
+    (tmp_path / "palm.xml").write_text(mjcf('<include file="finger.xml"/>'))
+    expected = Hand.from_mjcf(hand)
+    for name in ("scene.xml", "palm.xml"):
+        loaded = Hand.from_mjcf(tmp_path / name)
+        assert (loaded.links, loaded.fingers) == (expected.links, expected.fingers)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "finger.xml",
+        "hand.xml",
+        "palm.xml",
+        "scene.xml",
+    ]  # no temporary file left
+
+
+def test_bad_mjcf_includes_are_errors_naming_the_file(tmp_path):
+    (tmp_path / "self.xml").write_text('<mujoco><include file="self.xml"/></mujoco>')
+    with pytest.raises(URDFError, match="more than 64 <include> elements"):
+        Hand.from_mjcf(tmp_path / "self.xml")
+    (tmp_path / "missing.xml").write_text('<mujoco><include file="nowhere.xml"/></mujoco>')
+    with pytest.raises(URDFError, match=r"MJCF include file '.*nowhere\.xml' does not exist"):
+        Hand.from_mjcf(tmp_path / "missing.xml")
+    os.mkfifo(tmp_path / "pipe.xml")
+    (tmp_path / "piped.xml").write_text('<mujoco><include file="pipe.xml"/></mujoco>')
+    with pytest.raises(URDFError, match=r"pipe\.xml' is not a regular file"):
+        Hand.from_mjcf(tmp_path / "piped.xml")
