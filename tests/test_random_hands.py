@@ -48,6 +48,7 @@ from graspin import (
     QuasiStaticSolver,
     SingularGraspError,
     active_slip,
+    batch_stiffness,
     build_internal_force_qp,
     find_contacts,
     select_internal_forces,
@@ -543,3 +544,37 @@ def test_graspin_stiffness_on_an_object_file_equals_the_listed_contacts(seed, tm
     np.testing.assert_allclose(report["object_origin"], listed.grasp.object_origin, atol=1e-15)
     K = np.array(report["K"])
     np.testing.assert_allclose(K, K_listed, atol=1e-7 * np.abs(K_listed).max())
+
+
+# -- the batch path -----------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", SEEDS)
+def test_batch_stiffness_equals_the_grasps_own(seed):
+    """The compiled batch kernel (or its exact fallback) on one grasp equals Grasp.stiffness."""
+    c = built(seed)
+    grasp = c.grasp
+    try:
+        expected = grasp.stiffness(c.forces, external_wrench=c.external_wrench)
+    except SingularGraspError:
+        return
+    batch = batch_stiffness(
+        c.hand,
+        c.q[None],
+        list(grasp.contacts),
+        np.array([x.point for x in grasp.contacts])[None],
+        np.array([x.normal for x in grasp.contacts])[None],
+        joint_stiffness=grasp.joint_stiffness,
+        forces=c.forces[None],
+        object_origins=grasp.object_origin[None],
+        external_wrenches=None if c.external_wrench is None else c.external_wrench[None],
+        critical_load=True,
+    )
+    scale = np.abs(expected.K).max()
+    np.testing.assert_allclose(batch.K[0], expected.K, atol=1e-9 * scale)
+    np.testing.assert_allclose(batch.K_structural[0], expected.K_structural, atol=1e-9 * scale)
+    m = expected.modes.shape[1]
+    np.testing.assert_allclose(batch.eigenvalues[0, :m], expected.eigenvalues, atol=1e-9 * scale)
+    assert np.all(np.isnan(batch.eigenvalues[0, m:]))
+    assert batch.n_rigid[0] == expected.rigid.shape[1]
+    assert batch.n_free[0] in (expected.free.shape[1], -1)  # -1: not analysed (rolling)
+    assert batch.is_stable[0] == expected.is_stable
+    assert batch.critical_load[0] == pytest.approx(expected.critical_load, rel=1e-9)
