@@ -43,6 +43,7 @@ from random_hands import (
 from scipy.optimize import linprog
 
 from graspin import (
+    Grasp,
     GraspinError,
     InfeasibleError,
     QuasiStaticSolver,
@@ -51,6 +52,7 @@ from graspin import (
     batch_stiffness,
     build_internal_force_qp,
     find_contacts,
+    passive_slip,
     select_internal_forces,
 )
 from graspin.__main__ import SLIP_DIRECTIONS, main
@@ -578,3 +580,79 @@ def test_batch_stiffness_equals_the_grasps_own(seed):
     assert batch.n_free[0] in (expected.free.shape[1], -1)  # -1: not analysed (rolling)
     assert batch.is_stable[0] == expected.is_stable
     assert batch.critical_load[0] == pytest.approx(expected.critical_load, rel=1e-9)
+
+
+# -- covariance and the passive response ----------------------------------------------------------
+def _skew(v) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_moving_the_object_origin_transforms_K_by_the_adjoint_congruence(seed):
+    """K about O + r is T⁻ᵗ K T⁻¹ at zero external load (NOTES' frame covariance).
+
+    A twist about O, [δp; δθ], is [δp + δθ × r; δθ] about O + r: δx' = T δx with
+    T = [[I, −[r]×], [0, I]]; the wrench about O + r is [F; M − r × F] = T⁻ᵗ W.
+    """
+    c = built(seed)
+    if c.external_wrench is not None:
+        return  # covariance holds at zero external load
+    grasp = c.grasp
+    try:
+        K = grasp.stiffness(c.forces)
+    except SingularGraspError:
+        return
+    if K.rigid.shape[1]:
+        return  # with rigid directions only the allowed block transforms (GraspStiffness)
+    r = 0.03 * np.random.default_rng([41, seed]).normal(size=3)
+    moved = Grasp(
+        c.hand, c.q, c.contacts, joint_stiffness=c.joint_stiffness,
+        object_origin=grasp.object_origin + r,
+    )  # fmt: skip
+    T = np.eye(6)
+    T[:3, 3:] = -_skew(r)
+    T_inv = np.linalg.inv(T)
+    expected = T_inv.T @ K.K @ T_inv
+    np.testing.assert_allclose(
+        moved.stiffness(c.forces).K, expected, atol=1e-9 * np.abs(expected).max()
+    )
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_passive_slip_load_puts_one_contact_on_its_limit(seed):
+    """passive_slip's load along each CLI direction: at it the first contact reaches a limit.
+
+    The forces λ₀ + s δλ keep every contact inside its exact cone (α ≤ 1) and the contact it
+    names on it (α = 1 for slip, f_n = 0 for separation); its displacement solves K δx = s d
+    where K resists every motion.
+    """
+    c = built(seed)
+    grasp, forces, external = c.grasp, c.forces, c.external_wrench
+    try:
+        K = grasp.stiffness(forces, external_wrench=external)
+    except SingularGraspError:
+        return
+    every_motion_resisted = K.rigid.shape[1] == 0 and K.free.shape[1] == 0
+    for label, d in SLIP_DIRECTIONS:
+        d = np.array(d, dtype=float)
+        try:
+            result = passive_slip(grasp, forces, d, external_wrench=external)
+        except SingularGraspError:
+            # not resisted: no contact force, or no stiffness, along d
+            assert outside_range_of_G(grasp.G, d) or K.free.shape[1], label
+            continue
+        if not np.isfinite(result.load):
+            continue
+        assert result.load >= 0
+        if every_motion_resisted:  # the hand's restoring wrench balances the load
+            np.testing.assert_allclose(
+                K.K @ result.displacement, result.load * d, atol=1e-8 * max(result.load, 1)
+            )
+        assert np.max(result.alpha) <= 1 + 1e-6, (label, result.alpha)
+        i = result.contact
+        if result.event == "slip":
+            assert result.alpha[i] == pytest.approx(1.0, abs=1e-6), (label, result.alpha)
+        elif result.event == "separation":
+            s = grasp.slices[i]
+            f_n = -result.forces[s][grasp.contacts[i].model.indices.index(2)]
+            assert f_n == pytest.approx(0.0, abs=1e-9 * np.abs(forces).max()), label
