@@ -164,7 +164,7 @@ class Hand:
         try:
             model = pin.buildModelFromXML(xml)
         except Exception as exc:  # both parsers raise assorted exception types
-            raise URDFError(f"URDF {str(path)!r} does not parse: {exc}") from exc
+            raise URDFError(f"URDF {str(path)!r} does not parse: {_one_line(exc)}") from exc
         _check_model(model, path)
         mimic = [j.get("name") for j in root.iter("joint") if j.find("mimic") is not None]
         if mimic:
@@ -234,6 +234,7 @@ class Hand:
         included = _expand_includes(root, directory, path)
         if included:
             _check_depth(root, path, "MJCF")
+        _check_mjcf_numbers(root, path)
         dropped = _drop_free_joints(root)
         if dropped:
             warnings.warn(
@@ -250,14 +251,14 @@ class Hand:
             try:
                 model = pin.buildModelFromMJCF(str(file))
             except Exception as exc:  # Pinocchio raises assorted exception types
-                raise URDFError(f"MJCF {str(path)!r} does not parse: {exc}") from exc
+                raise URDFError(f"MJCF {str(path)!r} does not parse: {_one_line(exc)}") from exc
             try:
                 geometry = pin.buildGeomFromMJCF(model, str(file), pin.GeometryType.COLLISION)
             except Exception as exc:  # e.g. a mesh file that is missing
                 warnings.warn(
-                    f"{path.name}: collision geometry not loaded ({exc}); contacts cannot be "
-                    "found from geometry and contact points are checked against the links' "
-                    "joints only",
+                    f"{path.name}: collision geometry not loaded ({_one_line(exc)}); contacts "
+                    "cannot be found from geometry and contact points are checked against the "
+                    "links' joints only",
                     GraspinWarning,
                     stacklevel=2,
                 )
@@ -637,6 +638,14 @@ def _check_depth(root: ElementTree.Element, path: Path, what: str) -> None:
         stack.extend((child, depth + 1) for child in element)
 
 
+def _one_line(exc: Exception) -> str:
+    """An exception's message on one line; for Pinocchio's, the part after "message:"."""
+    text = str(exc)
+    if "message:" in text:  # Pinocchio: "From file: ...\nin function: ...\nmessage:\n..."
+        text = text.rsplit("message:", 1)[1]
+    return " ".join(text.split())
+
+
 def _wrong_root_message(tag: str, path: Path, what: str) -> str:
     if what == "URDF" and tag == "mujoco":
         return (
@@ -670,6 +679,53 @@ def _drop_free_joints(root: ElementTree.Element) -> list[str]:
                     dropped.append(element.get("name", element.tag))
                     body.remove(element)
     return dropped
+
+
+#: Numeric attributes of MJCF bodies, joints, geoms and sites, and how many numbers each takes.
+_MJCF_NUMBERS = {
+    "pos": (3,),
+    "quat": (4,),
+    "euler": (3,),
+    "axisangle": (4,),
+    "xyaxes": (6,),
+    "zaxis": (3,),
+    "axis": (3,),
+    "range": (2,),
+    "actuatorfrcrange": (2,),
+    "fromto": (6,),
+    "size": (1, 2, 3),
+}
+_MJCF_ELEMENTS = ("body", "joint", "geom", "site", "inertial")
+
+
+def _check_mjcf_numbers(root: ElementTree.Element, path: Path) -> None:
+    """Refuse malformed numbers in bodies, joints, geoms and sites.
+
+    Pinocchio's MJCF parser took pos="a b c" as zeros and gave range="1" an uninitialised
+    upper limit (6.95e-310).
+    """
+    for element in root.iter():
+        if element.tag not in _MJCF_ELEMENTS:
+            continue
+        for name, counts in _MJCF_NUMBERS.items():
+            text = element.get(name)
+            if text is None:
+                continue
+            try:
+                values = [float(x) for x in text.split()]
+            except ValueError:
+                values = None
+            if values is None or len(values) not in counts or not all(map(math.isfinite, values)):
+                what = " or ".join(map(str, counts))
+                label = f"<{element.tag} name={element.get('name')!r}>"
+                raise URDFError(
+                    f"MJCF {str(path)!r}: {label} {name}={text!r}: expected {what} finite numbers"
+                )
+            if name == "quat" and not any(values):
+                label = f"<{element.tag} name={element.get('name')!r}>"
+                raise URDFError(
+                    f"MJCF {str(path)!r}: {label} quat={text!r}: expected a non-zero quaternion"
+                )
 
 
 #: The most <include> elements graspin expands in one MJCF file (a file including itself ends
@@ -835,7 +891,7 @@ def _urdf_geometry(model: pin.Model, root: ElementTree.Element, path: Path):
         )
     except Exception as exc:  # Pinocchio raises assorted exception types
         raise URDFError(
-            f"URDF {str(path)!r}: its collision geometry does not parse: {exc}"
+            f"URDF {str(path)!r}: its collision geometry does not parse: {_one_line(exc)}"
         ) from exc
     return geometry, mesh_origins
 

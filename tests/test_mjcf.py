@@ -181,6 +181,23 @@ def test_mjcf_joints_graspin_cannot_use_are_errors(body, match):
         Hand.from_mjcf(mjcf(body))
 
 
+@pytest.mark.parametrize(
+    ("old", "new", "match"),
+    [
+        ('pos="0 0 0.02"', 'pos="a b c"', r"<body name='link'> pos='a b c': expected 3 finite"),
+        ('range="-1 1"', 'range="1"', r"<joint name='j'> range='1': expected 2 finite numbers"),
+        ('range="-1 1"', 'range="nan 1"', "range='nan 1': expected 2 finite numbers"),
+        ('pos="0 0 0.02"', 'quat="0 0 0 0"', "quat='0 0 0 0': expected a non-zero quaternion"),
+        ('type="hinge"', 'type="weird"', r"does not parse: Unknown joint type$"),
+    ],
+)
+def test_malformed_mjcf_numbers_are_errors_on_one_line(old, new, match):
+    # Pinocchio took pos="a b c" as zeros and range="1" with an uninitialised upper limit
+    with pytest.raises(URDFError, match=match) as info:
+        Hand.from_mjcf(mjcf(finger()).replace(old, new))
+    assert "\n" not in str(info.value)
+
+
 def test_urdf_and_mjcf_given_to_the_other_loader_say_what_they_are(tmp_path):
     with pytest.raises(URDFError, match=r"is MJCF \(root element <mujoco>\), not URDF.*from_mjcf"):
         Hand.from_urdf(example_hand_path("three_finger_mjcf"))
