@@ -656,3 +656,26 @@ def test_the_passive_slip_load_puts_one_contact_on_its_limit(seed):
             s = grasp.slices[i]
             f_n = -result.forces[s][grasp.contacts[i].model.indices.index(2)]
             assert f_n == pytest.approx(0.0, abs=1e-9 * np.abs(forces).max()), label
+
+
+# -- graspin hand -------------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", SEEDS[:10])
+def test_graspin_hand_lists_the_generated_fingers_and_joints(seed, tmp_path, capsys):
+    import re
+
+    spec = random_hand_spec(seed)
+    for name, text in (("hand.urdf", urdf_text(spec)), ("hand.xml", mjcf_text(spec))):
+        (tmp_path / name).write_text(text)
+        status, out, errors = run_cli(["hand", str(tmp_path / name)], capsys)
+        assert status == 0 and errors == [], errors
+        for finger in spec.fingers:
+            joints = ", ".join(j.name for j in finger.joints)
+            assert f"tip {finger.tip}, joints {joints}" in out
+        listed = {
+            m[1]: (m[2], np.array(m[3].split(), dtype=float))
+            for m in re.finditer(r"^\s+(\S+)\s+(revolute|prismatic)\s+\[([^\]]+)\]", out, re.M)
+        }
+        for j in spec.joints:
+            kind, axis = listed[j.name]
+            assert kind == j.kind
+            np.testing.assert_allclose(axis, j.axis, atol=1e-5)  # printed with 6 digits
