@@ -493,10 +493,12 @@ class StiffnessEvaluator:
         def piece(start):
             return tuple(None if a is None else a[start : start + chunk_size] for a in arrays)
 
+        # the warnings of all chunks (also from worker processes), issued once at the end
+        notes = {"pulling": [], "ill": []}
         try:
             if n_jobs == 1 or len(starts) < 2:
                 for start in starts:
-                    part = self._evaluate(*piece(start), **options, offset=start)
+                    part = self._evaluate(*piece(start), **options, offset=start, notes=notes)
                     if bar:
                         bar.update(len(part))
                     yield start, part
@@ -506,20 +508,36 @@ class StiffnessEvaluator:
                 with _Workers(self, min(n_jobs, len(starts))) as workers:
                     tasks = ((tuple(None if a is None else np.ascontiguousarray(a)
                                     for a in piece(s)), dict(options, offset=s)) for s in starts)
-                    for start, part in zip(starts, workers.map(tasks, len(starts)),
-                                           strict=True):
+                    for start, (part, found) in zip(starts, workers.map(tasks, len(starts)),
+                                                    strict=True):
+                        for key in notes:
+                            notes[key] += found[key]
                         if bar:
                             bar.update(len(part))
                         yield start, part
         finally:
             if bar:
                 bar.close()  # also on an error or interrupt: its message starts a new line
+        if notes["pulling"]:
+            # the caller's line: here → _chunks → batch, iter_batch or run_batch_file → caller
+            warnings.warn(
+                f"{len(notes['pulling'])} of {n} grasps have a contact pulling the object "
+                f"(first: grasp {notes['pulling'][0]}); they are treated as bilateral",
+                GraspinWarning,
+                stacklevel=3,
+            )
+        _warn_ill_conditioned(notes["ill"], n, False, stacklevel=4)
 
     # -- the evaluation ----------------------------------------------------------------------
     def _evaluate(
         self, qs, points, normals, forces, origins, wrenches, *, analyse, critical_load,
-        balance_tol, single=False, offset=0,
+        balance_tol, single=False, offset=0, notes=None,
     ) -> BatchStiffness:
+        """Evaluate grasps ``offset``, ``offset + 1``, … of a batch (errors name them so).
+
+        Warnings are issued here, or added to ``notes`` (by index in the batch) for the
+        batch's caller to issue once.
+        """
         n, k, nv = qs.shape[0], self.k, self.hand.nv
         model, data = self.hand.model, self._thread_state()[0]
         if points is None and not self._attached:
@@ -575,7 +593,10 @@ class StiffnessEvaluator:
             if mode == kernels.JOINT_PLACEMENTS:
                 points = points_used
             _raise_unbalanced(status, residual, balance_tol, single, offset)
-            _warn_pulling(status, single, self.contacts, forces, offset)
+            if notes is None:
+                _warn_pulling(status, single, self.contacts, forces, offset)
+            else:
+                notes["pulling"] += (offset + np.flatnonzero(status & kernels.PULLING)).tolist()
         else:  # as the kernel leaves a grasp it sends to the exact path
             result.K[:] = result.K_structural[:] = result.eigenvalues[:] = np.nan
             result.n_free[:] = -1
@@ -593,8 +614,10 @@ class StiffnessEvaluator:
             single_result = self._exact(g, qs, points, normals, frames, forces, origins,
                                         centroid, wrenches, balance_tol, ill=ill)
             self._store(result, g, single_result, analyse, critical_load)
-        # the caller's line: stiffness → _evaluate → here, or batch → _chunks → _evaluate
-        _warn_ill_conditioned(ill, n, single, stacklevel=4 if single else 5, offset=offset)
+        if notes is None:  # the caller's line: stiffness → _evaluate → here
+            _warn_ill_conditioned(ill, n, single, stacklevel=4, offset=offset)
+        else:
+            notes["ill"] += [(offset + g, found) for g, found in ill]
         return result
 
     def _exact(self, g, qs, points, normals, frames, forces, origins, centroid, wrenches,
@@ -1329,7 +1352,9 @@ def _worker_main(connection, evaluator, parent: int) -> None:
             return
         arrays, options = task
         try:
-            result = ("ok", evaluator._evaluate(*arrays, **options))
+            notes = {"pulling": [], "ill": []}
+            part = evaluator._evaluate(*arrays, **options, notes=notes)
+            result = ("ok", (part, notes))
         except Exception as exc:  # noqa: BLE001 - handed to the parent, which raises it
             result = ("error", exc)
         connection.send(result)

@@ -777,3 +777,17 @@ def test_an_unbalanced_grasp_is_named_by_its_index_in_the_batch_not_in_its_chunk
         warnings.simplefilter("ignore", GraspinWarning)  # random forces may pull
         with pytest.raises(UnbalancedForcesError, match=r"contact forces of grasp 4 do not"):
             ev.batch(qs, points, normals, bad, chunk_size=2, n_jobs=n_jobs)
+
+
+@pytest.mark.parametrize("n_jobs", [1, 2])
+def test_pulling_contacts_warn_once_for_a_chunked_batch_also_from_workers(n_jobs):
+    models = ALLEGRO_MODELS["compliant point"]
+    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 5, seed=37)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    pulling = np.flatnonzero((forces[:, 2::3] > 0).any(axis=1))
+    assert pulling.size > 1
+    with pytest.warns(GraspinWarning, match=f"{pulling.size} of 5 grasps have a contact pulling "
+                      rf"the object \(first: grasp {pulling[0]}\)") as record:
+        ev.batch(qs, points, normals, forces, chunk_size=1, n_jobs=n_jobs)
+    assert len(record) == 1
+    assert record[0].filename == __file__
