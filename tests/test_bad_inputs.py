@@ -282,7 +282,8 @@ def object_rows() -> list[Row]:
             end = body.index("[forces]")
             text = "\n".join([*lines[: start + 1], f"{key} = {value}", *body]) + "\n"
             del end
-            rows.append(Row(f"file:object.{key}={kind}", "file", lambda _, t=text: t, ("object",)))
+            names = ("object", key)
+            rows.append(Row(f"file:object.{key}={kind}", "file", lambda _, t=text: t, names))
     for kind, value in TOML_BAD.items():
         if ("object.model.mu", kind) in VALID:
             continue
