@@ -449,6 +449,50 @@ def random_case(
     return case
 
 
+def with_link_contacts(case: Case) -> Case:
+    """``case`` with a second contact on every finger of 3 or more joints: two per finger.
+
+    The extra contact sits on the finger's middle link, halfway along the segment from the
+    link's origin to the next joint (the link's geometry chain, where a real link's phalanx
+    would touch), with the outward normal pointing away from the centroid of all contact
+    points; its model is the case's. The forces are drawn again (:func:`pressing_forces`).
+    """
+    data = case.hand.model.createData()
+    pin.framesForwardKinematics(case.hand.model, data, case.q)
+    extra = []
+    for finger in case.spec.fingers:
+        if len(finger.joints) < 3:
+            continue
+        k = len(finger.joints) // 2
+        link, next_joint = finger.joints[k].child, finger.joints[k + 1]
+        placement = data.oMf[case.hand.link_frame_id(link)]
+        extra.append((link, placement.act(0.5 * np.array(next_joint.xyz))))
+    if not extra:
+        return case
+    points = np.array([c.point for c in case.contacts] + [p for _, p in extra])
+    centroid = points.mean(axis=0)
+    rng = np.random.default_rng([37, case.spec.seed])
+    contacts = list(case.contacts)
+    for link, point in extra:
+        n = (point - centroid) / np.linalg.norm(point - centroid)
+        model = contact_model(case.model_name, rng, 0.01, 0.05)  # radii: a 1 cm phalanx
+        contacts.append(Contact(link, point, n, model))
+    out = Case(
+        case.spec, case.hand, case.q, case.joints, case.model_name, contacts, case.centre,
+        case.joint_stiffness, rng,
+    )  # fmt: skip
+    try:
+        out.grasp = Grasp(
+            case.hand, case.q, contacts, joint_stiffness=case.joint_stiffness,
+            object_origin=centroid,
+        )  # fmt: skip
+    except Exception as exc:  # noqa: BLE001 - the caller decides what is acceptable
+        out.error = exc
+        return out
+    out.forces, out.external_wrench = pressing_forces(out.grasp, 5.0, rng)
+    return out
+
+
 def _touch(hand: Hand, spec: HandSpec, q, centre, radius: float):
     """The configuration where every tip touches the sphere (centre, radius), or None.
 

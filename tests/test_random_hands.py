@@ -39,6 +39,7 @@ from random_hands import (
     random_hand_spec,
     tip_centres,
     urdf_text,
+    with_link_contacts,
 )
 from scipy.optimize import linprog
 
@@ -74,12 +75,20 @@ MAX_LOAD = 1e6  # active_slip's default cap on s
 #: The seeds again with the models outside the seeds' cycle (a few hands each).
 EXTRA = [(seed, name) for name in EXTRA_MODEL_NAMES for seed in SEEDS[:7]]
 WITH_EXTRA = [(seed, None) for seed in SEEDS] + EXTRA
+#: The seeds again with two contacts on each finger of 3 or more joints (tip and middle link).
+LINKS = [(seed, "two per finger") for seed in SEEDS]
 
 
 @functools.cache
-def case(seed: int, model_name: str | None = None):
-    """The grasp of ``seed``, its hand loaded from URDF, MJCF or a Pinocchio model in turn."""
-    return random_case(seed, model_name, fmt=FORMATS[seed % len(FORMATS)])
+def case(seed: int, variant: str | None = None):
+    """The grasp of ``seed``, its hand loaded from URDF, MJCF or a Pinocchio model in turn.
+
+    ``variant``: a contact model's name (:data:`EXTRA`), or "two per finger" (:data:`LINKS`).
+    """
+    fmt = FORMATS[seed % len(FORMATS)]
+    if variant == "two per finger":
+        return with_link_contacts(random_case(seed, fmt=fmt))
+    return random_case(seed, variant, fmt=fmt)
 
 
 def built(seed: int, model_name: str | None = None):
@@ -205,7 +214,7 @@ def test_graspin_stiffness_prints_K_or_one_clear_error(seed, model_name, tmp_pat
 
 
 # -- (b) stiffness against the nonlinear solver ---------------------------------------------------
-@pytest.mark.parametrize("seed, model_name", WITH_EXTRA)
+@pytest.mark.parametrize("seed, model_name", WITH_EXTRA + LINKS)
 def test_stiffness_with_squeezing_forces_matches_the_solver(seed, model_name):
     c = built(seed, model_name)
     grasp, forces, external = c.grasp, c.forces, c.external_wrench
@@ -326,9 +335,9 @@ QP_SETTINGS = [("min_squeeze", MIN_NORMAL), ("min_squeeze", 30.0), ("sum_normal"
 
 
 @pytest.mark.parametrize("objective, min_normal", QP_SETTINGS)
-@pytest.mark.parametrize("seed", SEEDS)
-def test_the_internal_force_qp_agrees_with_quadprog_and_highs(seed, objective, min_normal):
-    grasp = built(seed).grasp
+@pytest.mark.parametrize("seed, variant", [(seed, None) for seed in SEEDS] + LINKS)
+def test_the_internal_force_qp_agrees_with_quadprog_and_highs(seed, variant, objective, min_normal):
+    grasp = built(seed, variant).grasp
     options = dict(min_normal=min_normal, torque_limits="urdf", objective=objective)
     problem = build_internal_force_qp(grasp, WEIGHT, **options)
     feasible = feasible_by_highs(problem)
@@ -549,10 +558,10 @@ def test_graspin_stiffness_on_an_object_file_equals_the_listed_contacts(seed, tm
 
 
 # -- the batch path -----------------------------------------------------------------------------
-@pytest.mark.parametrize("seed", SEEDS)
-def test_batch_stiffness_equals_the_grasps_own(seed):
+@pytest.mark.parametrize("seed, variant", [(seed, None) for seed in SEEDS] + LINKS)
+def test_batch_stiffness_equals_the_grasps_own(seed, variant):
     """The compiled batch kernel (or its exact fallback) on one grasp equals Grasp.stiffness."""
-    c = built(seed)
+    c = built(seed, variant)
     grasp = c.grasp
     try:
         expected = grasp.stiffness(c.forces, external_wrench=c.external_wrench)
