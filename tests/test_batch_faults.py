@@ -107,16 +107,16 @@ def workdir(tmp_path):
     return tmp_path
 
 
-def start_long_batch(workdir: Path):
-    """A two-worker batch of N_LONG grasps, once its workers run (their pids and stderr)."""
-    command = batch_command(workdir / "q.npz", workdir / "out.npz", "--jobs", "2",
+def start_long_batch(workdir: Path, jobs: int = 2):
+    """A batch of N_LONG grasps, once its workers run (their pids and stderr)."""
+    command = batch_command(workdir / "q.npz", workdir / "out.npz", "--jobs", str(jobs),
                             "--chunk-size", "1", "--force")
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                start_new_session=True, cwd=workdir)
     stderr = Stderr(process)
     stderr.wait_for(f"/{N_LONG} grasps")  # the workers have sent results
     workers = children(process.pid)
-    assert len(workers) >= 2, workers
+    assert len(workers) >= jobs if jobs > 1 else workers == [], workers
     return process, stderr, workers
 
 
@@ -126,10 +126,11 @@ def assert_nothing_left(workdir: Path, before: bytes) -> None:
 
 
 @linux_only
-@pytest.mark.parametrize("how", ["SIGINT to the group", "SIGTERM to the group", "SIGTERM"])
+@pytest.mark.parametrize("how", ["SIGINT to the group", "SIGTERM to the group", "SIGTERM",
+                                 "SIGINT to the group, one process"])
 def test_an_interrupted_two_process_batch_exits_at_once_and_leaves_nothing(workdir, how):
     before = (workdir / "out.npz").read_bytes()
-    process, stderr, workers = start_long_batch(workdir)
+    process, stderr, workers = start_long_batch(workdir, 1 if "one process" in how else 2)
     signum = signal.SIGINT if how.startswith("SIGINT") else signal.SIGTERM
     sent = time.monotonic()
     if "group" in how:  # Ctrl-C in a terminal, or a job scheduler ending the job
