@@ -20,6 +20,7 @@ import math
 import os
 import re
 import stat
+import sys
 import tempfile
 import warnings
 import xml.etree.ElementTree as ElementTree
@@ -161,10 +162,15 @@ class Hand:
         root = _parse_xml(xml, path, "URDF")
         if root.tag != "robot":
             raise URDFError(_wrong_root_message(root.tag, path, "URDF"))
+        _check_urdf_geometry(root, path)
+        captured: dict[str, str] = {}
         try:
-            model = pin.buildModelFromXML(xml)
-        except Exception as exc:  # both parsers raise assorted exception types
-            raise URDFError(f"URDF {str(path)!r} does not parse: {_one_line(exc)}") from exc
+            with _fd2_captured(captured):
+                model = pin.buildModelFromXML(xml)
+        except Exception as exc:  # Pinocchio raises assorted exception types
+            # urdfdom writes the reason to the C stderr and raises a generic message
+            detail = _urdfdom_errors(captured.get("text", "")) or _one_line(exc)
+            raise URDFError(f"URDF {str(path)!r} does not parse: {detail}") from exc
         _check_model(model, path)
         mimic = [j.get("name") for j in root.iter("joint") if j.find("mimic") is not None]
         if mimic:
@@ -638,6 +644,76 @@ def _check_depth(root: ElementTree.Element, path: Path, what: str) -> None:
         stack.extend((child, depth + 1) for child in element)
 
 
+@contextlib.contextmanager
+def _fd2_captured(captured: dict) -> Iterator[None]:
+    """Capture what C++ code writes to file descriptor 2 into ``captured["text"]``.
+
+    urdfdom (through console_bridge) prints its parse errors there, where the CLI's one-line
+    error would drown among them; they go into the error message instead.
+    """
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr at all: nothing to capture
+        yield
+        return
+    with tempfile.TemporaryFile() as buffer:
+        with contextlib.suppress(Exception):
+            sys.stderr.flush()
+        os.dup2(buffer.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            buffer.seek(0)
+            captured["text"] = buffer.read(65536).decode("utf-8", errors="replace")
+            if captured["text"].strip():
+                logger.debug("urdfdom: %s", captured["text"].strip())
+
+
+def _urdfdom_errors(text: str) -> str:
+    """The "Error: ..." lines of urdfdom's output, joined on one line (innermost first)."""
+    errors = [line.strip()[len("Error:") :].strip() for line in text.splitlines()]
+    errors = [e for e, line in zip(errors, text.splitlines()) if line.strip().startswith("Error:")]
+    return "; ".join(errors)
+
+
+#: URDF geometry primitives: their numeric attributes and how many positive numbers each has.
+_URDF_PRIMITIVES = {
+    "sphere": {"radius": 1},
+    "box": {"size": 3},
+    "cylinder": {"radius": 1, "length": 1},
+    "capsule": {"radius": 1, "length": 1},
+}
+
+
+def _check_urdf_geometry(root: ElementTree.Element, path: Path) -> None:
+    """Refuse geometry primitives with bad sizes.
+
+    Pinocchio dropped radius="big" and size="0.01 0.01" without a word and took a negative
+    radius.
+    """
+    for link in root.iter("link"):
+        for kind in ("collision", "visual"):
+            for element in link.findall(kind):
+                geometry = element.find("geometry")
+                for shape in [] if geometry is None else list(geometry):
+                    for name, count in _URDF_PRIMITIVES.get(shape.tag, {}).items():
+                        text = shape.get(name, "")
+                        try:
+                            values = [float(x) for x in text.split()]
+                        except ValueError:
+                            values = []
+                        if len(values) != count or not all(
+                            math.isfinite(v) and v > 0 for v in values
+                        ):
+                            raise URDFError(
+                                f"URDF {str(path)!r}: link {link.get('name')!r}: {kind} "
+                                f"{shape.tag} {name}={text!r}: expected {count} positive "
+                                "number" + ("s" if count > 1 else "") + " [m]"
+                            )
+
+
 def _one_line(exc: Exception) -> str:
     """An exception's message on one line; for Pinocchio's, the part after "message:"."""
     text = str(exc)
@@ -885,13 +961,16 @@ def _urdf_geometry(model: pin.Model, root: ElementTree.Element, path: Path):
                         np.array([float(x) for x in xyz])
                     )
                 link.remove(collision)
+    captured: dict[str, str] = {}
     try:
-        geometry = pin.buildGeomFromUrdfString(
-            model, ElementTree.tostring(root, encoding="unicode"), pin.GeometryType.COLLISION
-        )
+        with _fd2_captured(captured):
+            geometry = pin.buildGeomFromUrdfString(
+                model, ElementTree.tostring(root, encoding="unicode"), pin.GeometryType.COLLISION
+            )
     except Exception as exc:  # Pinocchio raises assorted exception types
+        detail = _urdfdom_errors(captured.get("text", "")) or _one_line(exc)
         raise URDFError(
-            f"URDF {str(path)!r}: its collision geometry does not parse: {_one_line(exc)}"
+            f"URDF {str(path)!r}: its collision geometry does not parse: {detail}"
         ) from exc
     return geometry, mesh_origins
 

@@ -442,3 +442,42 @@ def test_loading_a_urdf_needs_no_yourdfpy_until_hand_urdf_is_read():
         "assert 'left_c' in hand.urdf.joint_map\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "match"),
+    [
+        ('xyz="0 0 1"/>', 'xyz="0 0 a"/>', r"Unable to parse component \[a\] to a double"),
+        ('lower="-1"', 'lower="nan"', r"joint \[j0\]: lower value \(nan\) is not a valid float"),
+        (
+            '<limit lower="-1" upper="1" effort="1" velocity="1"/>',
+            "",
+            r"Joint \[j0\] is of type REVOLUTE but it does not specify limits",
+        ),
+        ('<link name="tip"/>', '<link name="palm"/>', "link 'palm' is not unique"),
+    ],
+)
+def test_urdfdoms_reasons_are_in_the_one_line_error(capfd, old, new, match):
+    # urdfdom printed them to the C stderr and raised "does not contain a valid URDF model"
+    with pytest.raises(URDFError, match=match) as info:
+        Hand.from_xml(two_link_urdf().replace(old, new))
+    assert "\n" not in str(info.value)
+    assert capfd.readouterr().err == ""  # nothing printed beside the error
+
+
+@pytest.mark.parametrize(
+    ("geometry", "match"),
+    [
+        ('<sphere radius="big"/>', "collision sphere radius='big': expected 1 positive number"),
+        ('<sphere radius="-0.01"/>', "collision sphere radius='-0.01': expected 1 positive number"),
+        ('<box size="0.01 0.01"/>', "collision box size='0.01 0.01': expected 3 positive numbers"),
+    ],
+)
+def test_bad_collision_primitives_are_errors_naming_the_link(geometry, match):
+    # Pinocchio dropped the first and the third without a word and took the negative radius
+    urdf = two_link_urdf().replace(
+        '<link name="tip"/>',
+        f'<link name="tip"><collision><geometry>{geometry}</geometry></collision></link>',
+    )
+    with pytest.raises(URDFError, match=f"link 'tip': {match}"):
+        Hand.from_xml(urdf)
