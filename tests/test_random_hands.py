@@ -25,6 +25,7 @@ import os
 import warnings
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import quadprog
 from random_hands import (
@@ -44,11 +45,14 @@ from random_hands import (
 from scipy.optimize import linprog
 
 from graspin import (
+    Contact,
     Grasp,
     GraspinError,
+    GraspinWarning,
     InfeasibleError,
     QuasiStaticSolver,
     SingularGraspError,
+    StiffnessEvaluator,
     active_slip,
     batch_stiffness,
     build_internal_force_qp,
@@ -688,3 +692,39 @@ def test_graspin_hand_lists_the_generated_fingers_and_joints(seed, tmp_path, cap
             kind, axis = listed[j.name]
             assert kind == j.kind
             np.testing.assert_allclose(axis, j.axis, atol=1e-5)  # printed with 6 digits
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_an_evaluator_with_attached_contacts_follows_the_links(seed):
+    """StiffnessEvaluator.from_grasp at nearby configurations equals Grasps built there.
+
+    The contacts ride on their links: at q' a contact's frame is the link's motion from q to q'
+    applied to its frame at q; the structural K of the Grasp with those contacts is the
+    reference (the forces of q would not balance at q').
+    """
+    c = built(seed)
+    grasp, hand = c.grasp, c.hand
+    rng = np.random.default_rng([43, seed])
+    qs = c.q + 0.05 * rng.normal(size=(4, hand.nq))
+    qs = np.clip(qs, hand.model.lowerPositionLimit, hand.model.upperPositionLimit)
+    batch = StiffnessEvaluator.from_grasp(grasp).batch(qs)
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, c.q)
+    at_q = [pin.SE3(data.oMf[hand.link_frame_id(x.link)]) for x in grasp.contacts]  # copies
+    for n, q in enumerate(qs):
+        pin.framesForwardKinematics(hand.model, data, q)
+        moved = []
+        for x, before in zip(grasp.contacts, at_q, strict=True):
+            motion = data.oMf[hand.link_frame_id(x.link)] * before.inverse()
+            R = motion.rotation @ x.rotation
+            moved.append(Contact(x.link, motion.act(x.point), R[:, 2], x.model, tangent=R[:, 0]))
+        with warnings.catch_warnings():
+            # riding on fingers that moved, a normal may turn toward the others: not judged
+            warnings.filterwarnings("ignore", "contact normals point toward", GraspinWarning)
+            reference = Grasp(
+                hand, q, moved, joint_stiffness=grasp.joint_stiffness,
+                object_origin=grasp.object_origin,
+            ).stiffness()  # fmt: skip
+        scale = np.abs(reference.K).max()
+        np.testing.assert_allclose(batch.K[n], reference.K, atol=1e-9 * scale)
+        assert batch.n_rigid[n] == reference.rigid.shape[1]
