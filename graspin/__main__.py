@@ -686,18 +686,26 @@ def _batch_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "-f", "--force", action="store_true", help="replace OUT.npz if it exists"
     )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a killed run for OUT.npz from its last checkpoint (same grasp file and "
+        "CONFIGS), instead of starting afresh",
+    )
 
 
 def _run_batch(args: argparse.Namespace) -> int:
     from graspin.batch import batch_output_path, run_batch_file
 
-    # the kernel's first-use compile is announced on stderr before it starts (-v logs it too)
+    # the kernel's first-use compile, a resumed run and removed leftovers of killed runs are
+    # announced on stderr (-v logs them too)
     announce = logging.StreamHandler(sys.stderr)
     announce.setFormatter(logging.Formatter("graspin: %(message)s"))
-    kernel_log = logging.getLogger("graspin.kernels")
+    logs = [logging.getLogger("graspin.kernels"), logging.getLogger("graspin.batch")]
     if not args.verbose:
-        kernel_log.addHandler(announce)
-        kernel_log.setLevel(logging.INFO)
+        for log in logs:
+            log.addHandler(announce)
+            log.setLevel(logging.INFO)
     try:
         n = run_batch_file(
             args.grasp_file,
@@ -708,10 +716,12 @@ def _run_batch(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             structural=args.structural,
             overwrite=args.force,
+            resume=args.resume,
         )
     finally:
-        kernel_log.removeHandler(announce)
-        kernel_log.setLevel(logging.NOTSET)
+        for log in logs:
+            log.removeHandler(announce)
+            log.setLevel(logging.NOTSET)
     print(f"{n} grasps: stiffness written to {batch_output_path(args.output)}")
     return 0
 

@@ -483,7 +483,8 @@ class StiffnessEvaluator:
                 )
 
     # -- chunking, processes, progress ------------------------------------------------------
-    def _chunks(self, arrays, options, chunk_size, n_jobs, progress):
+    def _chunks(self, arrays, options, chunk_size, n_jobs, progress, first=0):
+        """Yield (index, results) chunk by chunk; ``first``: the batch index of row 0."""
         chunk_size = _positive_int("chunk_size", chunk_size)
         n_jobs = _positive_int("n_jobs", n_jobs)
         n = arrays[0].shape[0]
@@ -498,35 +499,37 @@ class StiffnessEvaluator:
         try:
             if n_jobs == 1 or len(starts) < 2:
                 for start in starts:
-                    part = self._evaluate(*piece(start), **options, offset=start, notes=notes)
+                    part = self._evaluate(*piece(start), **options, offset=first + start,
+                                          notes=notes)
                     if bar:
                         bar.update(len(part))
-                    yield start, part
+                    yield first + start, part
             else:
                 # compile (or load) the kernel here once, not in every worker
                 self._evaluate(*(None if a is None else a[:0] for a in arrays), **options)
                 with _Workers(self, min(n_jobs, len(starts))) as workers:
                     tasks = ((tuple(None if a is None else np.ascontiguousarray(a)
-                                    for a in piece(s)), dict(options, offset=s)) for s in starts)
+                                    for a in piece(s)), dict(options, offset=first + s))
+                             for s in starts)
                     for start, (part, found) in zip(starts, workers.map(tasks, len(starts)),
                                                     strict=True):
                         for key in notes:
                             notes[key] += found[key]
                         if bar:
                             bar.update(len(part))
-                        yield start, part
+                        yield first + start, part
         finally:
             if bar:
                 bar.close()  # also on an error or interrupt: its message starts a new line
         if notes["pulling"]:
             # the caller's line: here → _chunks → batch, iter_batch or run_batch_file → caller
             warnings.warn(
-                f"{len(notes['pulling'])} of {n} grasps have a contact pulling the object "
+                f"{len(notes['pulling'])} of {first + n} grasps have a contact pulling the object "
                 f"(first: grasp {notes['pulling'][0]}); they are treated as bilateral",
                 GraspinWarning,
                 stacklevel=3,
             )
-        _warn_ill_conditioned(notes["ill"], n, False, stacklevel=4)
+        _warn_ill_conditioned(notes["ill"], first + n, False, stacklevel=4)
 
     # -- the evaluation ----------------------------------------------------------------------
     def _evaluate(
@@ -937,6 +940,7 @@ def run_batch_file(
     progress: bool = False,
     structural: bool = False,
     overwrite: bool = False,
+    resume: bool = False,
 ) -> int:
     """Stiffness of many configurations of the grasp of a grasp file, written to ``.npz``.
 
@@ -957,7 +961,9 @@ def run_batch_file(
     moved onto the output in one step (``os.replace``): the output is either the complete
     result or untouched, whatever interrupts the run; the folder is removed on return, error
     and interrupt, and a folder left by a killed run is removed by the next run for the same
-    output. A symbolic link as output is replaced by the file, never written through.
+    output, or taken over by one with ``resume`` (the finished rows are checkpointed about
+    once a second). Unfinished rows are never written to the output. A symbolic link as
+    output is replaced by the file, never written through.
 
     Args:
         grasp_file: the grasp file (TOML).
@@ -969,6 +975,9 @@ def run_batch_file(
         progress: draw a progress bar on stderr.
         structural: compute the structural stiffness although the grasp file has forces.
         overwrite: replace an existing output (otherwise refused).
+        resume: continue a run for the same output that was killed, from its last checkpoint
+            (written about once a second), if its grasp file, configurations and
+            ``structural`` are the same (by content); otherwise start afresh.
 
     Returns:
         The number of grasps evaluated.
@@ -1017,23 +1026,37 @@ def run_batch_file(
         "n_free": ((n,), int),
         "is_stable": ((n,), bool),
     }
-    _remove_stale_partials(out_path)
+    # every run checkpoints (about once a second), so that a killed one can be resumed
+    fingerprint = _fingerprint(grasp_file, configs_path, structural)
+    previous = _remove_stale_partials(out_path, fingerprint if resume else None)
     partial = _partial_dir(out_path, os.getpid())
-    partial.mkdir()
+    done = 0
+    if previous is not None:  # resume: take the killed run's folder over
+        previous, done = previous
+        os.rename(previous, partial)
+        logger.info("resuming %s from configuration %d of %d", out_path, done, n)
+    else:
+        partial.mkdir()
     chunks = None
     try:
         arrays_out = {
             name: np.lib.format.open_memmap(
-                partial / f"{name}.npy", mode="w+", dtype=dtype, shape=shape
+                partial / f"{name}.npy", mode="r+" if done else "w+", dtype=dtype, shape=shape
             )
             for name, (shape, dtype) in shapes.items()
         }
+        _checkpoint(partial, fingerprint, done, arrays_out)
         options = dict(analyse=True, critical_load=False, balance_tol=1e-6)
-        chunks = evaluator._chunks(arrays, options, chunk_size, n_jobs, progress)
+        chunks = evaluator._chunks(tuple(None if a is None else a[done:] for a in arrays),
+                                   options, chunk_size, n_jobs, progress, first=done)
+        saved = time.monotonic()
         for start, part in chunks:
             stop = start + len(part)
             for name, array in arrays_out.items():
                 array[start:stop] = getattr(part, name)
+            if time.monotonic() - saved > 1.0:
+                _checkpoint(partial, fingerprint, stop, arrays_out)  # at most once a second
+                saved = time.monotonic()
         for array in arrays_out.values():
             array.flush()
         written = partial / "result.npz"
@@ -1081,21 +1104,69 @@ def _partial_dir(out_path: Path, pid: int) -> Path:
     return out_path.with_name(_PARTIAL.format(name=out_path.name, pid=pid))
 
 
-def _remove_stale_partials(out_path: Path) -> None:
-    """Remove working folders that killed runs for ``out_path`` left (their process is gone)."""
+def _remove_stale_partials(out_path: Path, fingerprint: str | None = None):
+    """Remove working folders that killed runs for ``out_path`` left (their process is gone).
+
+    With a ``fingerprint`` (resume), the newest such folder whose checkpoint has the same
+    fingerprint is kept and returned with its number of finished rows: (folder, rows).
+    """
+    import json
     import shutil
 
     prefix, suffix = _PARTIAL.split("{pid}")
     prefix = prefix.format(name=out_path.name)
+    stale = []
     for path in out_path.parent.iterdir():
         name = path.name
         if not (name.startswith(prefix) and name.endswith(suffix)):
             continue
         pid = name[len(prefix):-len(suffix)]
-        if not pid.isdigit() or _alive(int(pid)):
-            continue
-        logger.info("removing %s, left by an interrupted run", path)
-        shutil.rmtree(path, ignore_errors=True)
+        if pid.isdigit() and not _alive(int(pid)):
+            stale.append(path)
+    kept = None
+    if fingerprint is not None:
+        for path in sorted(stale, key=lambda p: p.stat().st_mtime, reverse=True):
+            try:
+                state = json.loads((path / _CHECKPOINT).read_text())
+            except (OSError, ValueError):
+                continue
+            if state.get("fingerprint") == fingerprint and isinstance(state.get("rows"), int):
+                kept = (path, state["rows"])
+                break
+    for path in stale:
+        if kept is None or path != kept[0]:
+            logger.info("removing %s, left by an interrupted run", path)
+            shutil.rmtree(path, ignore_errors=True)
+    return kept
+
+
+_CHECKPOINT = "checkpoint.json"
+
+
+def _checkpoint(partial: Path, fingerprint: str, rows: int, arrays) -> None:
+    """Record that rows [0, rows) of the memory-mapped results are final (flushed first)."""
+    import json
+
+    for array in arrays.values():
+        array.flush()
+    temporary = partial / (_CHECKPOINT + ".tmp")
+    temporary.write_text(json.dumps({"fingerprint": fingerprint, "rows": int(rows)}))
+    os.replace(temporary, partial / _CHECKPOINT)
+
+
+def _fingerprint(grasp_file, configs_path, structural: bool) -> str:
+    """What a resumed run must share with the killed one: its inputs' content and options."""
+    import hashlib
+
+    from graspin import __version__
+
+    digest = hashlib.sha256(f"graspin {__version__} structural={structural}".encode())
+    for path in (grasp_file, configs_path):
+        with open(path, "rb") as stream:
+            for block in iter(lambda: stream.read(1 << 20), b""):
+                digest.update(block)
+        digest.update(b"\0")
+    return digest.hexdigest()
 
 
 def _alive(pid: int) -> bool:

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graspin.batch import run_batch_file
+from graspin.batch import StiffnessEvaluator, run_batch_file
 from graspin.grasp_file import default_grasp_path, load_grasp_file
 
 GRASP = load_grasp_file(default_grasp_path()).grasp
@@ -276,3 +276,30 @@ def test_a_damaged_cache_file_is_rebuilt_with_one_warning(tmp_path, damaged):
     warned = run()
     assert len(warned) == 1 and "GraspinWarning" in warned[0] and "damaged" in warned[0]
     assert run() == []  # rebuilt: it loads again, silently
+
+
+@linux_only
+def test_a_killed_batch_resumes_from_its_last_checkpoint(workdir):
+    process, stderr, workers = start_long_batch(workdir)
+    stderr.wait_for(f"{N_LONG // 20}/{N_LONG} grasps")  # a checkpoint a second: some written
+    time.sleep(1.5)
+    process.kill()
+    process.wait(timeout=10)
+    assert wait_gone(workers) == []
+    result = subprocess.run(
+        batch_command(workdir / "q.npz", workdir / "out.npz", "--force", "--resume",
+                      "--no-progress", "--chunk-size", "2000"),
+        capture_output=True, text=True, timeout=TIMEOUT, cwd=workdir,
+    )
+    assert result.returncode == 0, result.stderr
+    (line,) = [line for line in result.stderr.splitlines() if "resuming" in line]
+    rows = int(line.split("from configuration ")[1].split()[0])
+    assert 0 < rows < N_LONG
+    with np.load(workdir / "q.npz") as data:
+        qs = data["q"]
+    ref = StiffnessEvaluator.from_grasp(GRASP).batch(qs)
+    with np.load(workdir / "out.npz") as data:
+        np.testing.assert_allclose(data["K"], ref.K, rtol=1e-12, atol=1e-12 * np.abs(ref.K).max())
+        np.testing.assert_array_equal(data["n_free"], ref.n_free)
+        np.testing.assert_array_equal(data["is_stable"], ref.is_stable)
+    assert sorted(p.name for p in workdir.iterdir()) == ["out.npz", "q.npz"]
