@@ -128,11 +128,12 @@ class InternalForces:
         torques: joint torques Jᵗf (nv,) [N·m or N] that hold the forces.
         status: the solver's status ("solved").
         iterations: solver iterations.
-        setup_time, solve_time: proxsuite's timings [s].
+        setup_time, solve_time: the solver's timings [s] (HiGHS: all in ``solve_time``).
         wall_time: wall-clock time of the solve call, checks included [s].
         objective: the objective's value at ``forces``.
         equilibrium_residual: ‖G f + W_ext‖ relative to the force scale.
-        qp: the raw :class:`graspin.qp.QPSolution` (pass it as ``warm_start`` to re-solve).
+        qp: the raw :class:`graspin.qp.QPSolution` (pass it as ``warm_start`` to re-solve),
+            a :class:`graspin.lp.LPSolution` for the ``sum_normal`` LP.
         problem: the :class:`InternalForceQP` that was solved.
     """
 
@@ -148,7 +149,7 @@ class InternalForces:
     wall_time: float
     objective: float
     equilibrium_residual: float
-    qp: QPSolution
+    qp: QPSolution | LPSolution
     problem: InternalForceQP
 
 
