@@ -74,6 +74,8 @@ class InternalForceQP:
         G: the grasp matrix (6, nc); external_wrench: W_ext (6,) [N; N·m about O].
         scale: a force scale [N] for the relative checks.
         objective: the objective's name.
+        weights: the diagonal of Q (nc,) of ``"min_squeeze"`` (1 on forces, 1/L² on moments),
+            also the tie-break of ``"sum_normal"`` (see :func:`solve_internal_force_qp`).
     """
 
     H: np.ndarray
@@ -92,6 +94,7 @@ class InternalForceQP:
     external_wrench: np.ndarray
     scale: float
     objective: str
+    weights: np.ndarray | None = None
 
     def solve(self, *, warm_start: QPSolution | None = None) -> QPSolution | LPSolution:
         """Solve this problem (no checks: see :func:`solve_internal_force_qp`).
@@ -315,6 +318,7 @@ def build_internal_force_qp(
         external_wrench=readonly(w),
         scale=scale,
         objective=objective,
+        weights=readonly(weights),
     )
 
 
@@ -326,6 +330,12 @@ def solve_internal_force_qp(
     planar: PlanarLimits | None = None,
 ) -> InternalForces:
     """Solve ``problem`` (from :func:`build_internal_force_qp`) and check the solution.
+
+    The ``"sum_normal"`` LP often has a whole face of optima (a symmetric grip can share a load
+    among its contacts in many ways, each with the same Σ f_n), and which vertex a simplex
+    returns depends on rounding. Its forces are therefore the unique point of that face with
+    the least ½ fᵗQf (Q of ``"min_squeeze"``; a second, proxsuite QP with Σ f_n bounded by the
+    LP's optimum to 1e-9), and the LP's own vertex where that QP fails its checks.
 
     Raises:
         InfeasibleError: no forces satisfy the constraints; the message names the family.
@@ -340,6 +350,8 @@ def solve_internal_force_qp(
     if not sol.solved:
         _raise_infeasible(problem, sol)
     f = np.array(sol.x)
+    if problem.objective == "sum_normal" and problem.weights is not None:
+        f = _least_squeeze_optimum(problem, sol)
     residual = _equilibrium_residual(problem, f)
     if residual > CHECK_TOL:
         # one projection onto the equalities (a tiny least-squares correction)
@@ -580,6 +592,28 @@ def _check_resisted(response, W):
             "object along a motion the grasp does not resist (no contact deforms); a passive "
             "hand cannot hold it"
         )
+
+
+def _least_squeeze_optimum(problem: InternalForceQP, sol) -> np.ndarray:
+    """The forces with the least ½ fᵗQf among the LP's optima (``sol`` the LP's vertex)."""
+    bound = sol.objective + 1e-9 * max(1.0, abs(sol.objective))
+    C = np.vstack([problem.C, problem.g])
+    lower = np.concatenate([problem.l, [-np.inf]])
+    upper = np.concatenate([problem.u, [bound]])
+    nc = problem.g.shape[0]
+    second = solve_qp(
+        H=np.diag(problem.weights), g=np.zeros(nc), A=problem.A, b=problem.b, C=C, l=lower, u=upper
+    )
+    f = np.array(second.x)
+    if (
+        second.solved
+        and _equilibrium_residual(problem, f) <= CHECK_TOL
+        and _worst_violation(problem, f) <= CHECK_TOL * problem.scale
+        and problem.g @ f <= bound + CHECK_TOL * problem.scale
+    ):
+        return f
+    logger.debug("least-squeeze tie-break of the sum_normal LP ended with %s", second.status)
+    return np.array(sol.x)
 
 
 # -- checks and diagnosis ----------------------------------------------------------------------

@@ -140,17 +140,21 @@ def test_the_sum_of_normal_forces_agrees_with_highs():
     assert np.isclose(result.objective, result.normal_forces.sum())
 
 
-def test_the_sum_of_normal_forces_is_an_lp_solved_by_highs_at_a_vertex():
+def test_the_sum_of_normal_forces_is_an_lp_solved_by_highs_and_its_tie_broken_by_symmetry():
     from graspin.lp import LPSolution
 
     grasp = square_grip(mu=0.5)
-    w_ext = np.array([0, 0, -1.0, 0, 0, 0])  # a quarter on each face, well inside the pyramids
+    w_ext = np.array([0, 0, -1.0, 0, 0, 0])  # 1 N down, well inside the pyramids
     result = select_internal_forces(grasp, w_ext, min_normal=1.0, objective="sum_normal")
     assert isinstance(result.qp, LPSolution) and result.status == "solved"
-    assert_feasible(grasp, result, w_ext, 1.0)
-    # every contact at the minimum: a vertex of the LP, exact up to rounding
-    np.testing.assert_allclose(result.normal_forces, 1.0, rtol=1e-12)
     assert result.qp.dual_residual < 1e-12
+    assert_feasible(grasp, result, w_ext, 1.0)
+    # every contact at the minimum, Σ f_n = 4 N; any split of the weight among the four faces
+    # is optimal (the LP's vertex is one of them, by rounding): the least-squeeze one is the
+    # symmetric split, a quarter along each face's m axis (±z)
+    assert result.qp.objective == pytest.approx(4.0, rel=1e-12)
+    np.testing.assert_allclose(result.normal_forces, 1.0, rtol=1e-9)
+    np.testing.assert_allclose(np.abs(result.forces.reshape(4, 3)), [[0, 0.25, 1]] * 4, atol=1e-9)
 
 
 def test_an_infeasible_sum_of_normal_forces_names_the_family():
