@@ -1,18 +1,26 @@
-"""Property suite on random hands nobody picked (tests/random_hands.py): URDF and MJCF.
+"""Property suite on random hands nobody picked (tests/random_hands.py): URDF, MJCF, models.
 
-For each seeded hand (2–5 fingers, 2–7 revolute or prismatic joints each, sphere fingertips) at
-a random configuration, with fingertip contacts on the tip spheres and the object's outward
-normals (see random_hands.py):
+For each seeded hand (2–5 fingers, 2–7 revolute or prismatic joints each, random axes and
+offsets, sphere fingertips), loaded in turn from URDF text, MJCF text or a Pinocchio model, at a
+random configuration, with fingertip contacts on the tip spheres and the object's outward
+normals (see random_hands.py), under seven contact models (and soft curved pads on a few):
 
 (a) ``graspin stiffness`` on a grasp file of it prints K, or exits 2 with one clear error line,
-    never a traceback; when the Python API computes K at the file's forces, the command prints it
-    (no later analysis may take the report down);
+    never a traceback; when the Python API computes K at the file's forces the command prints
+    it, and no analysis of its report fails; the URDF's and the MJCF's files give one K;
 (b) K at squeezing forces equals the quasi-static solver's central differences (the method and
-    tolerance of tests/test_geometric_stiffness.py), and the structural K equals
-    G (Kc⁻¹ + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ where the contacts are compliant (Cutkosky & Kao);
-(c) the internal-force QP agrees with quadprog, and its feasibility with HiGHS;
-(d) every re-optimising slip LP (the nine directions of the CLI) agrees with HiGHS on the same LP
-    written here, with the dual simplex and the interior-point method.
+    tolerance of tests/test_geometric_stiffness.py), also with two contacts per finger; the
+    structural K equals G (Kc⁻¹ + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ where the contacts are compliant (Cutkosky &
+    Kao); K about a moved origin is the adjoint congruence; the batch kernel and an evaluator
+    whose contacts ride on the links give the same K;
+(c) the internal-force QP agrees with quadprog (optimum and place) and HiGHS (feasibility, and
+    the optimum of the sum_normal LP): no false infeasibility, no false optimum;
+(d) every re-optimising slip LP (the nine directions of the CLI) agrees with HiGHS on the same
+    LP written here, with the dual simplex and the interior-point method; every passive slip
+    load puts its contact on its limit;
+(e) with every tip touching a sphere, find_contacts finds the generated contacts and a grasp
+    file's ``[object]`` gives the K of the listed contacts;
+(f) at the critical load K is singular, has no compliance, and the stability verdict flips.
 
 Grasps that are genuinely singular or infeasible must raise a graspin error, never give a number.
 """
