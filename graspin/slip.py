@@ -253,7 +253,9 @@ class SlipResult:
         direction: the wrench direction d (6,).
         alpha: used fraction of friction of each contact at the limit (k,) (exact cones).
         alpha_now: the same at s = 0 (k,).
-        forces: the contact forces at the limit (nc,) (at s = 0 when ``load`` is inf).
+        forces: the contact forces at the limit (nc,) (at s = 0 when ``load`` is inf); for
+            the re-optimising hand one optimal set (the LP's vertex: others may hold the
+            same load), and ``alpha`` is that set's.
         displacement: the object twist at the limit (6,) [m; rad] (passive; None otherwise).
         tied_contacts: every contact that reaches a limit at ``load``, ascending. Passive: the
             contacts whose first limit lies within a relative :data:`TIE_TOL` of ``load`` (a
