@@ -78,8 +78,9 @@ class GraspStiffness:
             fingers are stable with the object held still (no finger buckles under its load).
         unstable_modes: the modes (6, u) of negative stiffness.
         critical_load: factor by which the forces can be scaled before the grasp loses
-            stability (the smallest α > 0 making K at α·forces singular on ``modes``);
-            inf when no force, however large, destabilises it.
+            stability (the smallest α > 0 making K at α·forces singular on ``modes``, or, for
+            a non-symmetric K, making its symmetric part lose definiteness there if that
+            comes first); inf when no force, however large, destabilises it.
         origin: the object origin O [m] (3,).
         forces: the contact forces used (nc,), or None.
     """
@@ -138,20 +139,23 @@ class GraspStiffness:
         Raises:
             SingularGraspError: K is singular on ``modes`` to working precision (the grasp is
                 at a stability limit): its smallest singular value there is at most
-                :data:`RANK_TOL` times the largest, the tolerance within which the stability
-                analysis counts an eigenvalue as zero. The message gives that motion.
+                :data:`RANK_TOL` times the largest eigenvalue of ``K_structural``, the band
+                within which the stability analysis counts an eigenvalue as zero. The message
+                gives that motion.
         """
         Kmm = self.modes.T @ self.K @ self.modes
         if Kmm.size == 0:
             return np.zeros((6, 6))
         _, s, Vt = np.linalg.svd(Kmm)
-        if not s[-1] > RANK_TOL * s[0]:
+        tol = self._analysis.tol  # RANK_TOL × K_structural's largest |eigenvalue|
+        if not s[-1] > max(tol, RANK_TOL * s[0]):
             motion = self.modes @ Vt[-1]
             raise SingularGraspError(
                 "K is singular on the resisted motions, so it has no compliance: its "
                 f"stiffness along the motion {np.array2string(motion, precision=3)} [m; rad] "
-                f"is {s[-1]:.3g}, {s[-1] / s[0]:.2g} of the largest (at most {RANK_TOL:g}); "
-                "the grasp is at a stability limit (see critical_load)"
+                f"is {s[-1]:.3g}, within the {tol:.3g} that counts as zero ({RANK_TOL:g} of "
+                "the structural stiffness); the grasp is at a stability limit (see "
+                "critical_load)"
             )
         return self.modes @ np.linalg.solve(Kmm, self.modes.T)
 
@@ -192,7 +196,9 @@ def grasp_stiffness(grasp, forces: np.ndarray | None) -> GraspStiffness:
             modes_basis,
             RANK_TOL * scale,
             fingers_stable=lambda: _fingers_stable(Kq + Gqq, cons),
-            critical_load=lambda: _critical_load((Gxx, Gxq, Gqx, Gqq), Kq, cons, modes_basis),
+            critical_load=lambda: _critical_load(
+                (Gxx, Gxq, Gqx, Gqq), Kq, cons, modes_basis, RANK_TOL * scale
+            ),
         )
     else:
         K = K_s
@@ -314,12 +320,49 @@ def _schur(Lxx, Lxq, Lqx, Lqq, cons: _Constraints, P) -> np.ndarray:
     return P @ (P.T @ Lxx @ P - left @ solved) @ P.T
 
 
-def _critical_load(geometric, Kq, cons: _Constraints, Q) -> float:
-    """Smallest α > 0 with the bordered matrix B0 + α B1 singular (x restricted to Q).
+def _critical_load(geometric, Kq, cons: _Constraints, Q, tol: float = 0.0) -> float:
+    """The smallest α > 0 at which the grasp at α·forces stops being stable on Q.
 
     K(α) is the Schur complement of B0 + αB1 (all blocks are linear in the forces), so K(α)
-    loses rank exactly where B0 + αB1 does: a generalised eigenproblem.
+    loses rank exactly where B0 + αB1 does: a generalised eigenproblem gives α_K. A symmetric
+    K loses definiteness there too. A non-symmetric K (rolling contacts under load) can lose
+    the definiteness of its symmetric part, which is what ``is_stable`` tests, at a smaller
+    α: then the first α in (0, α_K] where its smallest eigenvalue on Q falls to ``tol`` is
+    found by a scan and bisection of K(α).
     """
+    alpha_K = _singular_load(geometric, Kq, cons, Q)
+    Gxx, Gxq, Gqx, Gqq = geometric
+    if Q.shape[1] == 0 or np.isnan(alpha_K):
+        return alpha_K
+
+    def smallest(alpha: float) -> tuple[float, float]:
+        """(λ_min of K(α)'s symmetric part on Q, asymmetry of K(α) on Q)."""
+        try:
+            K = Q.T @ _schur(alpha * Gxx, alpha * Gxq, alpha * Gqx, Kq + alpha * Gqq, cons, Q) @ Q
+        except SingularGraspError:
+            return -np.inf, 0.0
+        return float(np.linalg.eigvalsh(0.5 * (K + K.T))[0]), float(np.abs(K - K.T).max())
+
+    at_one, asymmetry = smallest(1.0)
+    K_scale = max(abs(at_one), tol / RANK_TOL if tol > 0 else 0.0, 1e-300)
+    if asymmetry <= RANK_TOL * K_scale:
+        return alpha_K  # symmetric: definiteness and rank are lost together
+    top = alpha_K if np.isfinite(alpha_K) else 1e6  # beyond a million times the forces: inf
+    grid = top * np.arange(1, 65) / 64
+    previous = 0.0
+    for alpha in grid:
+        if smallest(alpha)[0] <= tol:
+            lo, hi = previous, float(alpha)
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if smallest(mid)[0] <= tol else (mid, hi)
+            return hi
+        previous = float(alpha)
+    return alpha_K
+
+
+def _singular_load(geometric, Kq, cons: _Constraints, Q) -> float:
+    """Smallest α > 0 with the bordered matrix B0 + α B1 singular (x restricted to Q)."""
     Gxx, Gxq, Gqx, Gqq = geometric
     m, nv, nr = Q.shape[1], Kq.shape[0], cons.Aq.shape[0]
     if m == 0:

@@ -17,6 +17,7 @@ from graspin import (
     InvalidInputError,
     PlanarContact,
     PointContact,
+    RollingContact,
     SingularGraspError,
     SoftFinger,
     UnbalancedForcesError,
@@ -501,3 +502,19 @@ def test_the_conditioning_test_is_a_function_of_singular_values():
     assert ill_conditioning([1.0, 0.5, 1e-3]) is None
     assert ill_conditioning([1.0, 0.5, 1e-17]) is None  # rounding level: structural
     assert ill_conditioning([]) is None
+
+
+def test_the_critical_load_is_where_a_non_symmetric_k_stops_being_stable():
+    """The verdict flips at the critical load although K is not symmetric there.
+
+    Rolling contacts under load make K non-symmetric: its symmetric part, which is_stable
+    tests, loses definiteness slightly before K itself turns singular (here 0.065 % before).
+    """
+    grasp = allegro_grasp(2, models=[RollingContact(0.8, 0.012, 0.04)] * 4)
+    f = grasp.internal_forces(min_normal=2.0).forces
+    stiffness = grasp.stiffness(f)
+    K, Q = stiffness.K, stiffness.modes
+    assert np.abs(Q.T @ (K - K.T) @ Q).max() > 1e-5 * np.abs(K).max()  # non-symmetric
+    alpha = stiffness.critical_load
+    assert grasp.stiffness((1 - 1e-4) * alpha * f).is_stable
+    assert not grasp.stiffness((1 + 1e-4) * alpha * f).is_stable
