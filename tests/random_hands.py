@@ -595,17 +595,20 @@ def _toml_model(model, *, radii: bool = True) -> str:
     return "{ " + ", ".join([f'type = "{kind}"'] + items) + " }"
 
 
-def grasp_toml(case: Case, hand_file: str, *, forces: str = "qp", found: bool = False) -> str:
+def grasp_toml(
+    case: Case, hand_file: str, *, forces: str = "qp", found: bool = False, min_normal=1.0
+) -> str:
     """A grasp file for ``case``, its contacts listed or found on its object.
 
     Args:
         case: the case.
         hand_file: the ``hand`` value (a path relative to the grasp file).
-        forces: "qp" (``method = "qp"``, min_normal 1 N, the hand's effort limits, the
+        forces: "qp" (``method = "qp"``, ``min_normal`` [N], the hand's effort limits, the
             object's weight of 50 g), "values" (the case's forces) or "none".
         found: write the object (a case made with ``touching=True``) as ``[object]``, whose
             contacts graspin finds from the geometry, instead of ``[[contacts]]``; the object
             origin is then the sphere's centre by default.
+        min_normal: the smallest pressing force of the QP [N].
     """
     lines = [
         f"# {case.spec.name}: {case.model_name} fingertip contacts (tests/random_hands.py)",
@@ -641,7 +644,7 @@ def grasp_toml(case: Case, hand_file: str, *, forces: str = "qp", found: bool = 
             "",
             "[forces]",
             'method = "qp"',
-            "min_normal = 1.0",
+            f"min_normal = {_toml_float(min_normal)}",
             'torque_limits = "urdf"',
             "external_wrench = [0.0, 0.0, -0.4905, 0.0, 0.0, 0.0]",
         ]

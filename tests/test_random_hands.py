@@ -228,7 +228,25 @@ def test_graspin_stiffness_prints_K_or_one_clear_error(seed, model_name, tmp_pat
         # these grasps are consistent and their LPs solvable (HiGHS, below): no analysis fails
         assert report["errors"] == [], report["errors"]
     else:
-        assert errors_json[0].split(":")[:3] == errors[0].split(":")[:3]
+        assert len(errors_json) == 1 and errors_json[0].startswith("graspin: error: ")
+
+
+@pytest.mark.parametrize("seed", SEEDS[:10])
+def test_forces_no_hand_can_hold_are_one_error_line_naming_the_file(seed, tmp_path, capsys):
+    """100 N per tip: most random hands exceed their effort limits; HiGHS says which."""
+    c = built(seed)
+    (tmp_path / "hand.urdf").write_text(urdf_text(c.spec))
+    path = tmp_path / "grasp.toml"
+    path.write_text(grasp_toml(c, "hand.urdf", min_normal=100.0))
+    problem = build_internal_force_qp(c.grasp, WEIGHT, min_normal=100.0, torque_limits="urdf")
+    status, out, errors = run_cli(["stiffness", str(path)], capsys)
+    if feasible_by_highs(problem):
+        assert status == 0 and errors == [], errors
+        return
+    assert status == 2 and out == ""
+    assert len(errors) == 1, errors
+    assert errors[0].startswith(f"graspin: error: {path}: forces: infeasible: ")
+    assert "torque limits" in errors[0]
 
 
 # -- (b) stiffness against the nonlinear solver ---------------------------------------------------
