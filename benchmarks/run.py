@@ -121,8 +121,12 @@ def perturbed_grasps(grasp, forces, n, seed=0, spread=0.05):
         # the evaluator keeps each contact's tangent hint, so the reference does too
         contacts = [Contact(c.link, pi, Ri[:, 2], c.model, tangent=c.tangent)
                     for c, pi, Ri in zip(grasp.contacts, p, R)]
-        G = Grasp(grasp.hand, q, contacts, joint_stiffness=grasp.joint_stiffness,
-                  object_origin=grasp.object_origin).G
+        with warnings.catch_warnings():
+            # contacts riding on perturbed links are not on one object: their normals may
+            # point toward each other (Grasp warns); only G is needed here
+            warnings.simplefilter("ignore", GraspinWarning)
+            G = Grasp(grasp.hand, q, contacts, joint_stiffness=grasp.joint_stiffness,
+                      object_origin=grasp.object_origin).G
         F.append(forces - np.linalg.pinv(G) @ (G @ forces))
         points.append(p)
         normals.append(R[:, :, 2])

@@ -99,6 +99,7 @@ def test_rolling_in_3d_matches_the_solver(allegro, model):
     assert relative_error(K_fd, S.K) < 1e-6
 
 
+@pytest.mark.filterwarnings("ignore:contact forces lie outside the friction cone")  # random forces
 @pytest.mark.filterwarnings("ignore:contact normals point toward")  # random normals
 @pytest.mark.filterwarnings("ignore:contact .* pulls the object")
 def test_a_vanishing_finger_radius_recovers_the_pointed_contact(allegro):
