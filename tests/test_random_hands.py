@@ -504,11 +504,14 @@ def test_every_refused_grasp_is_a_graspin_error_and_most_are_not_refused():
 
 # -- stability at the critical load -----------------------------------------------------------
 @pytest.mark.parametrize("seed", SEEDS)
-def test_at_the_critical_load_K_is_singular_and_the_verdict_changes(seed):
-    """Scaling a squeeze by critical_load makes K singular on the resisted motions.
+def test_at_the_critical_load_the_stiffness_turns_indefinite_and_the_verdict_flips(seed):
+    """Scaling a squeeze by critical_load makes sym(K) singular on the resisted motions.
 
-    There the compliance does not exist (a graspin error, not a huge number), and the stability
-    verdict turns from stable just below it to unstable just above.
+    That is where is_stable's test (sym(K) positive definite) first fails: the verdict turns
+    from stable just below it to unstable just above. Where K is symmetric, K itself is
+    singular there and its compliance does not exist (a graspin error, not a huge number);
+    rolling contacts make K non-symmetric (Montana's equations), and sym(K) may then turn
+    indefinite before K turns singular.
     """
     c = built(seed)
     if c.external_wrench is not None:
@@ -525,14 +528,16 @@ def test_at_the_critical_load_K_is_singular_and_the_verdict_changes(seed):
         at = grasp.stiffness(alpha * forces)
     except SingularGraspError:
         return  # a finger buckles there: no K at all, and graspin says so
-    K_modes = at.modes.T @ at.K @ at.modes
-    smallest = np.linalg.svd(K_modes, compute_uv=False)[-1]
-    assert smallest <= 1e-9 * np.abs(at.K_structural).max()
-    with pytest.raises(SingularGraspError):
-        at.compliance  # noqa: B018 - the property raises
-    # 1 % either side the verdict flips, unless the smallest eigenvalue is still inside the
+    # zero to about the band of the stability analysis (1e-9 of the stiffness; the
+    # non-symmetric case is found by iteration and stops on entering the band)
+    scale = np.abs(at.K_structural).max()
+    assert abs(at.eigenvalues[0]) <= 1e-8 * scale, at.eigenvalues
+    if np.abs(at.K - at.K.T).max() <= 1e-12 * scale:
+        with pytest.raises(SingularGraspError):
+            at.compliance  # noqa: B018 - the property raises
+    # just either side the verdict flips, unless the smallest eigenvalue is still inside the
     # band that the stability analysis counts as zero (a soft mode against stiff ones)
-    for factor, stable in ((1 - 1e-2, True), (1 + 1e-2, False)):
+    for factor, stable in ((1 - 1e-3, True), (1 + 1e-3, False)):
         near = grasp.stiffness(factor * alpha * forces)
         eigenvalues = near.eigenvalues
         if abs(eigenvalues[0]) > 1e-8 * np.abs(eigenvalues).max():
