@@ -452,6 +452,8 @@ def random_case(
 def with_link_contacts(case: Case) -> Case:
     """``case`` with a second contact on every finger of 3 or more joints: two per finger.
 
+    ``case`` itself where a tip's normal would point toward the centroid of all the contacts.
+
     The extra contact sits on the finger's middle link, halfway along the segment from the
     link's origin to the next joint (the link's geometry chain, where a real link's phalanx
     would touch), with the outward normal pointing away from the centroid of all contact
@@ -477,6 +479,11 @@ def with_link_contacts(case: Case) -> Case:
         n = (point - centroid) / np.linalg.norm(point - centroid)
         model = contact_model(case.model_name, rng, 0.01, 0.05)  # radii: a 1 cm phalanx
         contacts.append(Contact(link, point, n, model))
+    # The tips' normals point away from the tips' centroid; with the phalanges the centroid
+    # moves, and a tip normal may turn toward it (no convex object has that): keep one contact
+    # per finger then (by a margin, so that rounding decides nothing).
+    if any(c.normal @ (c.point - centroid) < 1e-3 for c in contacts):
+        return case
     out = Case(
         case.spec, case.hand, case.q, case.joints, case.model_name, contacts, case.centre,
         case.joint_stiffness, rng,

@@ -268,11 +268,20 @@ def test_stiffness_with_squeezing_forces_matches_the_solver(seed, model_name):
         np.testing.assert_array_equal(K, 0.0)
         return
     solver = QuasiStaticSolver(grasp, forces, external_wrench=external)
-    fd = solver.wrench_jacobian(D, step=FD_STEP * grasp.link_size)
-    # compared on the allowed motions: along the rigid ones the reaction of over-determined
-    # rigid contacts is statically indeterminate, and K is zero there by definition
-    error = np.abs(D.T @ (fd - K @ D)).max() / np.abs(K).max()
-    assert error < TOL, f"seed {seed} ({c.spec.name}, {c.model_name}): |K_fd − K| {error:.3g}"
+    errors = []
+    for step in (FD_STEP, FD_STEP / 10, FD_STEP / 100):
+        fd = solver.wrench_jacobian(D, step=step * grasp.link_size)
+        # compared on the allowed motions: along the rigid ones the reaction of over-determined
+        # rigid contacts is statically indeterminate, and K is zero there by definition
+        errors.append(np.abs(D.T @ (fd - K @ D)).max() / np.abs(K).max())
+        if errors[-1] < TOL:
+            break
+    # A stiff, strongly curved grasp (stiffnesses over 6 decades, rolling tips: seeds 159, 215)
+    # needs a smaller step; then the difference must be truncation, falling as h² (100× per
+    # decade; 30× allowed), not an error of K.
+    label = f"seed {seed} ({c.spec.name}, {c.model_name}): |K_fd − K| {errors}"
+    assert errors[-1] < TOL, label
+    assert all(a > 30 * b for a, b in zip(errors, errors[1:])), label
 
 
 COMPLIANT = [(s, None) for s in SEEDS if "compliant" in MODEL_NAMES[s % len(MODEL_NAMES)]]
@@ -436,6 +445,12 @@ def test_every_slip_lp_agrees_with_highs(seed):
     grasp = built(seed).grasp
     options = dict(min_normal=MIN_NORMAL, torque_limits="urdf")
     problem = build_internal_force_qp(grasp, WEIGHT, **options)
+    if not feasible_by_highs(problem):
+        # W₀ itself cannot be held (a load may still make room: that is not a margin)
+        for _, d in SLIP_DIRECTIONS:
+            with pytest.raises(InfeasibleError):
+                active_slip(grasp, np.array(d, dtype=float), external_wrench=WEIGHT, **options)
+        return
     disagreements = []
     for label, d in SLIP_DIRECTIONS:
         d = np.array(d, dtype=float)
@@ -471,14 +486,18 @@ def test_every_slip_lp_agrees_with_highs(seed):
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_a_slip_lp_whose_load_cannot_be_held_at_all_is_infeasible(seed):
-    """At 30 N per tip some hands exceed their effort limits before any load is added."""
+    """At 30 N per tip some hands exceed their effort limits before any load is added.
+
+    HiGHS proves W₀ infeasible; a larger load may still be holdable (an external force can
+    take up the pressing forces that the torque limits forbid: seeds 148, 201), but a margin
+    starts from a held load, so graspin says infeasible.
+    """
     grasp = built(seed).grasp
     options = dict(min_normal=30.0, torque_limits="urdf")
     problem = build_internal_force_qp(grasp, WEIGHT, **options)
     d = np.array(SLIP_DIRECTIONS[5][1], dtype=float)  # force -z: the weight's direction
     if feasible_by_highs(problem):
         return  # (the feasible ones are the test above's business)
-    assert slip_lp_by_highs(problem, d, "highs-ds") is None
     with pytest.raises(InfeasibleError):
         active_slip(grasp, d, external_wrench=WEIGHT, **options)
 
