@@ -763,7 +763,10 @@ def test_an_evaluator_with_attached_contacts_follows_the_links(seed):
     rng = np.random.default_rng([43, seed])
     qs = c.q + 0.05 * rng.normal(size=(4, hand.nq))
     qs = np.clip(qs, hand.model.lowerPositionLimit, hand.model.upperPositionLimit)
-    batch = StiffnessEvaluator.from_grasp(grasp).batch(qs)
+    with warnings.catch_warnings():
+        # riding on fingers that moved, a normal may turn toward the others: not judged
+        warnings.filterwarnings("ignore", ".*contact normals point(ing)? toward", GraspinWarning)
+        batch = StiffnessEvaluator.from_grasp(grasp).batch(qs)
     data = hand.model.createData()
     pin.framesForwardKinematics(hand.model, data, c.q)
     at_q = [pin.SE3(data.oMf[hand.link_frame_id(x.link)]) for x in grasp.contacts]  # copies
