@@ -39,15 +39,18 @@ import pinocchio as pin
 
 from graspin import kernels
 from graspin.contact import Contact
+from graspin.contact_models import SoftFinger
 from graspin.exceptions import (
     GraspinError,
     GraspinWarning,
     InvalidInputError,
     UnbalancedForcesError,
 )
+from graspin.friction import friction_used
+from graspin.grasp import FRICTION_TOL, NORMAL_TOLERANCE
 from graspin.hand import UNIT_CIRCLE_TOLERANCE, Hand
 from graspin.spatial import skew_stack
-from graspin.validation import finite_array, readonly, spd_matrix
+from graspin.validation import finite_array, positive, readonly, spd_matrix
 
 logger = logging.getLogger(__name__)
 
@@ -56,6 +59,8 @@ logger = logging.getLogger(__name__)
 DEFAULT_CHUNK_SIZE = 1024
 
 _EXACT = kernels.FALLBACK | kernels.BAD_FRAME
+_CONTACT_CHECKS = kernels.INWARD | kernels.SLIPPING
+_INF = float("inf")
 
 
 @dataclass(frozen=True)
@@ -168,6 +173,10 @@ class StiffnessEvaluator:
             Kq=Kq, Kq_inv=np.linalg.inv(Kq), C=C, Kc=Kc, others_ev=others_ev,
             local_p=np.zeros((k, 3)), local_R=np.zeros((k, 3, 3)),  # set by from_grasp
             tangents=[np.zeros(3) if c.tangent is None else c.tangent for c in contacts],
+            # the friction limits that graspin.friction.friction_used checks
+            mu=[c.model.mu for c in contacts],
+            torsion_mu=[c.model.torsion_mu if isinstance(c.model, SoftFinger) else -1.0
+                        for c in contacts],
         )
         self._packed = kernels.pack_layout(**self._layout)  # the kernel's two layout arrays
         self._no_forces = np.zeros((0, nc))
@@ -270,6 +279,8 @@ class StiffnessEvaluator:
         """
         # Few Python-level calls: on this path they, not the arithmetic, are the cost; the
         # kernel writes into buffers kept for it.
+        if type(balance_tol) is not float or not 0.0 < balance_tol < _INF:
+            balance_tol = positive("balance_tol", balance_tol)  # raises, or converts an int
         q = np.asarray(q, dtype=float)
         if q.shape != (self.hand.nq,) or not np.isfinite(q).all():
             finite_array("joint configuration q", q, (self.hand.nq,))  # raises, naming it
@@ -327,7 +338,14 @@ class StiffnessEvaluator:
         status = int(out[5][0])
         if status:
             _raise_unbalanced(out[5], out[6], balance_tol, True)
+            if status & _CONTACT_CHECKS:
+                notes = _new_notes()
+                self._note_contacts(out[5], q[None], out[7] if points is None else P, N, out[8],
+                                    lam, wext, balance_tol, 0, notes)
+                _warn_contacts(notes, "inward", 1, True, stacklevel=3)
             _warn_pulling(out[5], True, self.contacts, lam)
+            if status & _CONTACT_CHECKS:
+                _warn_contacts(notes, "slipping", 1, True, stacklevel=3)
             if status & _EXACT:
                 ill = []
                 K = self._exact(
@@ -369,7 +387,8 @@ class StiffnessEvaluator:
             is_stable=np.zeros(n, dtype=bool),
             critical_load=np.full(n, np.nan),
         )
-        options = dict(analyse=analyse, critical_load=critical_load, balance_tol=balance_tol)
+        options = dict(analyse=analyse, critical_load=critical_load,
+                       balance_tol=positive("balance_tol", balance_tol))
         arrays = (qs, points, normals, forces, origins, wrenches)
         chunks = self._chunks(arrays, options, chunk_size, n_jobs, progress)
         try:
@@ -406,7 +425,8 @@ class StiffnessEvaluator:
         loop that is then garbage-collected) ends the worker processes at once.
         """
         arrays = self._check(qs, points, normals, forces, object_origins, external_wrenches)
-        options = dict(analyse=analyse, critical_load=critical_load, balance_tol=balance_tol)
+        options = dict(analyse=analyse, critical_load=critical_load,
+                       balance_tol=positive("balance_tol", balance_tol))
         yield from self._chunks(arrays, options, chunk_size, n_jobs, progress)
 
     # -- input checks -----------------------------------------------------------------------
@@ -495,7 +515,7 @@ class StiffnessEvaluator:
             return tuple(None if a is None else a[start : start + chunk_size] for a in arrays)
 
         # the warnings of all chunks (also from worker processes), issued once at the end
-        notes = {"pulling": [], "ill": []}
+        notes = _new_notes()
         try:
             if n_jobs == 1 or len(starts) < 2:
                 for start in starts:
@@ -521,14 +541,16 @@ class StiffnessEvaluator:
         finally:
             if bar:
                 bar.close()  # also on an error or interrupt: its message starts a new line
+        # the caller's line: here → _chunks → batch, iter_batch or run_batch_file → caller
+        _warn_contacts(notes, "inward", first + n, False, stacklevel=4)
         if notes["pulling"]:
-            # the caller's line: here → _chunks → batch, iter_batch or run_batch_file → caller
             warnings.warn(
                 f"{len(notes['pulling'])} of {first + n} grasps have a contact pulling the object "
                 f"(first: grasp {notes['pulling'][0]}); they are treated as bilateral",
                 GraspinWarning,
                 stacklevel=3,
             )
+        _warn_contacts(notes, "slipping", first + n, False, stacklevel=4)
         _warn_ill_conditioned(notes["ill"], first + n, False, stacklevel=4)
 
     # -- the evaluation ----------------------------------------------------------------------
@@ -596,10 +618,6 @@ class StiffnessEvaluator:
             if mode == kernels.JOINT_PLACEMENTS:
                 points = points_used
             _raise_unbalanced(status, residual, balance_tol, single, offset)
-            if notes is None:
-                _warn_pulling(status, single, self.contacts, forces, offset)
-            else:
-                notes["pulling"] += (offset + np.flatnonzero(status & kernels.PULLING)).tolist()
         else:  # as the kernel leaves a grasp it sends to the exact path
             result.K[:] = result.K_structural[:] = result.eigenvalues[:] = np.nan
             result.n_free[:] = -1
@@ -614,35 +632,72 @@ class StiffnessEvaluator:
                     balance_tol).critical_load
         ill = []  # (grasp, {finger: σ_min/σ_max}) of ill-conditioned grasps
         for g in exact:
+            # the kernel checked the contacts of the grasps it saw; rolling ones it did not see
             single_result = self._exact(g, qs, points, normals, frames, forces, origins,
-                                        centroid, wrenches, balance_tol, ill=ill)
+                                        centroid, wrenches, balance_tol, ill=ill,
+                                        status=status if self._exact_only else None)
             self._store(result, g, single_result, analyse, critical_load)
-        if notes is None:  # the caller's line: stiffness → _evaluate → here
+        own = notes is None
+        if own:
+            notes = _new_notes()
+        notes["pulling"] += (offset + np.flatnonzero(status & kernels.PULLING)).tolist()
+        notes["ill"] += [(offset + g, found) for g, found in ill]
+        self._note_contacts(status, qs, points, normals, frames, forces, wrenches, balance_tol,
+                            offset, notes)
+        if own:  # the caller's line: stiffness → _evaluate → here → warn
+            _warn_contacts(notes, "inward", n, single, stacklevel=4)
+            _warn_pulling(status, single, self.contacts, forces, offset, stacklevel=4)
+            _warn_contacts(notes, "slipping", n, single, stacklevel=4)
             _warn_ill_conditioned(ill, n, single, stacklevel=4, offset=offset)
-        else:
-            notes["ill"] += [(offset + g, found) for g, found in ill]
         return result
 
+    def _note_contacts(self, status, qs, points, normals, frames, forces, wrenches, balance_tol,
+                       offset, notes):
+        """Add the grasps with INWARD or SLIPPING to ``notes``: (count, first grasp, details).
+
+        The details (which contacts, n·(p − c) or α) are those of the first such grasp, worked
+        out here as Grasp works them out: only one grasp per chunk pays for them.
+        """
+        for key, bit in (("inward", kernels.INWARD), ("slipping", kernels.SLIPPING)):
+            flagged = np.flatnonzero(status & bit)
+            if not flagged.size:
+                continue
+            g = int(flagged[0])
+            contacts = self._grasp_contacts(g, qs, points, normals, frames)
+            details = _inward_details(contacts) if key == "inward" else _slipping_details(
+                contacts, forces[g], None if wrenches is None or not wrenches.shape[0]
+                else wrenches[g], balance_tol)
+            notes[key].append((flagged.size, offset + g, details))
+
+    def _grasp_contacts(self, g, qs, points, normals, frames):
+        """Grasp g's contacts as the fast path placed them (given, or riding on links)."""
+        if normals.shape[0]:  # the caller's points and normals, with the tangent hints
+            return [Contact(c.link, p, nrm, c.model, tangent=c.tangent)
+                    for c, p, nrm in zip(self.contacts, points[g], normals[g], strict=True)]
+        if frames is not None:  # contacts riding on their links, as the kernel placed them
+            return [Contact(c.link, p, R[:, 2], c.model, tangent=R[:, 0])
+                    for c, p, R in zip(self.contacts, points[g], frames[g], strict=True)]
+        return self._attached_contacts(qs[g])
+
     def _exact(self, g, qs, points, normals, frames, forces, origins, centroid, wrenches,
-               balance_tol, *, ill=None):
+               balance_tol, *, ill=None, status=None):
         """Grasp g through the exact single-grasp path, :class:`graspin.grasp.Grasp`.
 
         Its ill-conditioned fingers (:func:`graspin.stiffness.finger_conditioning`) are
         appended to ``ill`` as (g, {finger: σ_min/σ_max}), for one warning per call. The
         kernel takes no grasp with such a finger (its certificate of the rigid rows needs
-        σ_min above 1e-6 σ_max), so the exact path sees them all.
+        σ_min above 1e-6 σ_max), so the exact path sees them all. With ``status``, the
+        PULLING, INWARD and SLIPPING bits of Grasp's warnings are added to ``status[g]``
+        (for grasps the kernel did not check).
         """
         from graspin.grasp import Grasp
         from graspin.stiffness import finger_conditioning
 
-        if normals.shape[0]:  # the caller's points and normals, with the tangent hints
-            contacts = [Contact(c.link, p, nrm, c.model, tangent=c.tangent)
-                        for c, p, nrm in zip(self.contacts, points[g], normals[g], strict=True)]
-        elif frames is not None:  # contacts riding on their links, as the kernel placed them
-            contacts = [Contact(c.link, p, R[:, 2], c.model, tangent=R[:, 0])
-                        for c, p, R in zip(self.contacts, points[g], frames[g], strict=True)]
-        else:
-            contacts = self._attached_contacts(qs[g])
+        contacts = self._grasp_contacts(g, qs, points, normals, frames)
+        if status is not None:
+            status[g] |= _contact_status(
+                contacts, None if forces is None else forces[g],
+                None if wrenches is None else wrenches[g], balance_tol)
         with warnings.catch_warnings():
             # geometry and pulling warnings were raised (or not) for the batch already
             warnings.simplefilter("ignore", GraspinWarning)
@@ -1302,8 +1357,90 @@ def _warn_ill_conditioned(ill, n, single, stacklevel, offset=0):
     )
 
 
-def _warn_pulling(status, single, contacts, forces, offset=0):
-    """The GraspinWarning of Grasp.contact_forces for contacts that pull the object."""
+def _new_notes() -> dict:
+    """A batch's warnings so far: "pulling": grasps; "ill": (grasp, fingers); "inward" and
+    "slipping": (count, first grasp, its details) per chunk."""
+    return {"pulling": [], "ill": [], "inward": [], "slipping": []}
+
+
+def _inward_details(contacts) -> str:
+    """The inward normals of grasp._check_normals, as it lists them ("" for none)."""
+    if len(contacts) < 2:
+        return ""
+    points = np.array([c.point for c in contacts])
+    centroid = points.mean(axis=0)
+    size = max(float(np.max(np.linalg.norm(points - centroid, axis=1))), 1e-300)
+    return ", ".join(
+        f"contact {i} on {c.link!r} (n·(p − c) = {float(c.normal @ (c.point - centroid)):.3g} m)"
+        for i, c in enumerate(contacts)
+        if c.normal @ (c.point - centroid) < -NORMAL_TOLERANCE * size
+    )
+
+
+def _slipping_details(contacts, forces, wrench, balance_tol) -> str:
+    """The contacts outside their friction cones, as Grasp.contact_forces lists them."""
+    scale_f = float(np.abs(forces).sum() + (0.0 if wrench is None else np.abs(wrench[:3]).sum()))
+    outside, start = [], 0
+    for i, c in enumerate(contacts):
+        f = forces[start:start + c.size]
+        start += c.size
+        if -f[2] < -balance_tol * max(scale_f, 1e-300):
+            continue  # pulls: the pulling warning names it
+        alpha = friction_used(c.model, f)
+        if alpha > 1 + FRICTION_TOL:
+            outside.append(f"contact {i} on {c.link!r} (alpha = {alpha:.4g})")
+    return ", ".join(outside)
+
+
+def _contact_status(contacts, forces, wrench, balance_tol) -> int:
+    """INWARD, PULLING and SLIPPING bits of one grasp as Grasp's warnings find them."""
+    status = kernels.INWARD if _inward_details(contacts) else 0
+    if forces is None:
+        return status
+    scale_f = float(np.abs(forces).sum() + (0.0 if wrench is None else np.abs(wrench[:3]).sum()))
+    pull = balance_tol * max(scale_f, 1e-300)
+    start = 0
+    for c in contacts:
+        if forces[start + 2] > pull:  # f_n = −f·n below −pull
+            status |= kernels.PULLING
+        start += c.size
+    if _slipping_details(contacts, forces, wrench, balance_tol):
+        status |= kernels.SLIPPING
+    return status
+
+
+_INWARD_TAIL = ("expected the object's outward normals (the finger presses along -normal); "
+                "flipped normals make pressing forces pull. Ignore this only for a concave "
+                "contact site")
+_SLIPPING_TAIL = "those contacts would slip, while the stiffness and is_stable assume that they stick"
+
+
+def _warn_contacts(notes, key, n, single, stacklevel):
+    """The inward-normal ("inward") or friction-cone ("slipping") warning of Grasp, once per
+    call; a batch's counts its grasps and names the first. ``stacklevel`` counted from here."""
+    if not notes[key]:
+        return
+    count = sum(c for c, _, _ in notes[key])
+    _, g, details = notes[key][0]
+    if key == "inward":
+        message = (f"contact normals point toward the centroid c of the contact points at "
+                   f"{details}: {_INWARD_TAIL}" if single else
+                   f"{count} of {n} grasps have contact normals pointing toward the centroid c "
+                   f"of the contact points (first: grasp {g}, at {details}): {_INWARD_TAIL}")
+    else:
+        message = ("contact forces lie outside the friction cone (used friction alpha > 1) at "
+                   f"{details}: {_SLIPPING_TAIL}" if single else
+                   f"{count} of {n} grasps have contact forces outside the friction cone (used "
+                   f"friction alpha > 1; first: grasp {g}, at {details}): {_SLIPPING_TAIL}")
+    warnings.warn(message, GraspinWarning, stacklevel=stacklevel)
+
+
+def _warn_pulling(status, single, contacts, forces, offset=0, stacklevel=None):
+    """The GraspinWarning of Grasp.contact_forces for contacts that pull the object.
+
+    ``stacklevel`` counted from here; by default the caller of ``stiffness`` (single) or of
+    ``_evaluate`` through ``_chunks`` and ``batch``.
+    """
     pulling = np.flatnonzero(status & kernels.PULLING)
     if not pulling.size:
         return
@@ -1315,8 +1452,9 @@ def _warn_pulling(status, single, contacts, forces, offset=0):
     else:
         message = (f"{pulling.size} of {status.size} grasps have a contact pulling the object "
                    f"(first: grasp {offset + int(pulling[0])}); they are treated as bilateral")
-    # the caller's line: stiffness → here, or batch → _chunks → _evaluate → here
-    warnings.warn(message, GraspinWarning, stacklevel=3 if single else 5)
+    if stacklevel is None:  # the caller's line: stiffness → here, or batch → _chunks → _evaluate
+        stacklevel = 3 if single else 5
+    warnings.warn(message, GraspinWarning, stacklevel=stacklevel)
 
 
 class _Workers:
@@ -1423,7 +1561,7 @@ def _worker_main(connection, evaluator, parent: int) -> None:
             return
         arrays, options = task
         try:
-            notes = {"pulling": [], "ill": []}
+            notes = _new_notes()
             part = evaluator._evaluate(*arrays, **options, notes=notes)
             result = ("ok", (part, notes))
         except Exception as exc:  # noqa: BLE001 - handed to the parent, which raises it

@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit
 
 from graspin.exceptions import GraspinWarning
+from graspin.grasp import FRICTION_TOL, NORMAL_TOLERANCE
 from graspin.stiffness import RANK_TOL
 
 logger = logging.getLogger(__name__)
@@ -47,6 +48,8 @@ FALLBACK = 1  # take the exact path (graspin.grasp.Grasp)
 UNBALANCED = 2  # the forces do not balance the object (with the external wrench)
 PULLING = 4  # a contact pulls (f_n < 0 beyond the balance tolerance)
 BAD_FRAME = 8  # a zero normal, or a tangent hint parallel to the normal
+INWARD = 16  # a normal points toward the centroid of the contact points (Grasp warns so)
+SLIPPING = 32  # a contact's forces lie outside its friction cone (Grasp.contact_forces warns)
 
 # Placement modes: contact points and normals given, or joint placements and the contacts'
 # placements in their joints' frames (contacts riding on their links).
@@ -460,8 +463,60 @@ def _contact_rows(Jw, P, R, r, chain_ptr, chain_idx, comp_contact, comp_index, J
 
 
 @_jit
-def _balance(lam, wext, GT, comp_index, size, balance_tol, residual):
-    """The checks of Grasp.contact_forces: residual ← G f + W_ext; status bits."""
+def _inward(P, R):
+    """INWARD when a normal points toward the centroid c of the points (grasp._check_normals).
+
+    n·(p − c) < −NORMAL_TOLERANCE × size, size the largest ‖p − c‖; no check for one contact.
+    """
+    k = P.shape[0]
+    if k < 2:
+        return 0
+    c0, c1, c2 = 0.0, 0.0, 0.0
+    for i in range(k):  # the mean as NumPy's pairwise sum takes it for so few rows: in order
+        c0 += P[i, 0]
+        c1 += P[i, 1]
+        c2 += P[i, 2]
+    c0, c1, c2 = c0 / k, c1 / k, c2 / k
+    size = 0.0
+    for i in range(k):
+        size = max(size, np.sqrt((P[i, 0] - c0) ** 2 + (P[i, 1] - c1) ** 2
+                                 + (P[i, 2] - c2) ** 2))
+    size = max(size, 1e-300)
+    for i in range(k):
+        d = R[i, 0, 2] * (P[i, 0] - c0) + R[i, 1, 2] * (P[i, 1] - c1) + R[i, 2, 2] * (
+            P[i, 2] - c2)
+        if d < -NORMAL_TOLERANCE * size:
+            return INWARD
+    return 0
+
+
+@_jit
+def _friction_used(fl, fm, fn, mn, mu, torsion_mu):
+    """graspin.friction.friction_used of one contact (torsion_mu < 0: no torsion limit)."""
+    alpha = 0.0
+    load = np.hypot(fl, fm)
+    if load != 0.0:
+        capacity = mu * fn
+        alpha = max(alpha, load / capacity if capacity > 0 else np.inf)
+    if torsion_mu >= 0:
+        load = abs(mn)
+        if load != 0.0:
+            capacity = torsion_mu * fn
+            alpha = max(alpha, load / capacity if capacity > 0 else np.inf)
+    if fn < 0:
+        return np.inf
+    return alpha
+
+
+@_jit
+def _balance(lam, wext, GT, comp_contact, comp_index, mu, torsion_mu, size, balance_tol,
+             residual, work):
+    """The checks of Grasp.contact_forces: residual ← G f + W_ext; status bits.
+
+    PULLING for a contact with f_n < 0 beyond the tolerance; SLIPPING for another contact
+    whose used friction α (the exact cone, as graspin.friction.friction_used) exceeds
+    1 + FRICTION_TOL. ``work`` (k, 4) receives each contact's f_l, f_m, λ_n, m_n.
+    """
     nc = lam.shape[0]
     status = 0
     scale_f, scale_m = 0.0, 0.0
@@ -485,9 +540,25 @@ def _balance(lam, wext, GT, comp_index, size, balance_tol, residual):
     res_m = np.sqrt(residual[3] ** 2 + residual[4] ** 2 + residual[5] ** 2)
     if res_f > balance_tol * max(scale_f, 1e-300) or res_m > balance_tol * max(scale_m, 1e-300):
         status |= UNBALANCED
+    pull = balance_tol * max(scale_f, 1e-300)
     for row in range(nc):  # f_n = −f·n < 0 beyond the tolerance: pulling
-        if comp_index[row] == 2 and lam[row] > balance_tol * max(scale_f, 1e-300):
+        if comp_index[row] == 2 and lam[row] > pull:
             status |= PULLING
+    k = work.shape[0]
+    for i in range(k):
+        for a in range(4):
+            work[i, a] = 0.0
+    for row in range(nc):
+        j = comp_index[row]
+        if j < 3 or j == 5:
+            work[comp_contact[row], j if j < 3 else 3] = lam[row]
+    for i in range(k):
+        if work[i, 2] > pull:
+            continue  # a pulling contact: its warning says so (as Grasp.contact_forces)
+        if _friction_used(work[i, 0], work[i, 1], -work[i, 2], work[i, 3], mu[i],
+                          torsion_mu[i]) > 1 + FRICTION_TOL:
+            status |= SLIPPING
+            break
     return status
 
 
@@ -824,7 +895,7 @@ def _analyse(K, K_s, GT, U, V, sigma, E, ev, eigenvalues):
 
 # -- the contact layout ------------------------------------------------------------------------
 def pack_layout(chains, components, groups, rigid, has_tangent, Kq, Kq_inv, C, Kc, others_ev,
-                local_p, local_R, tangents):
+                local_p, local_R, tangents, mu, torsion_mu):
     """The constants of a hand and contact layout as two flat arrays (int64, float64).
 
     Args:
@@ -843,12 +914,16 @@ def pack_layout(chains, components, groups, rigid, has_tangent, Kq, Kq_inv, C, K
         local_p: the contact points in their joints' frames (k, 3) (JOINT_PLACEMENTS).
         local_R: the contact frames in their joints' frames (k, 3, 3).
         tangents: the tangent hints (k, 3).
+        mu: each contact's friction coefficient (k,).
+        torsion_mu: each contact's torsional friction coefficient [m] (k,), negative for
+            none (graspin.friction.friction_used checks torsion of SoftFinger contacts only).
 
     Returns:
         (ints, floats), unpacked by the kernel in this order: ints = [k, nv, nc, groups,
         chain offsets, chain indices, component contacts, component indices, group joint
         offsets, group joints, group row offsets, group rows, rigid, has_tangent]; floats =
-        [Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents], each flattened.
+        [Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu, torsion_mu], each
+        flattened.
     """
 
     def csr(lists):
@@ -867,7 +942,7 @@ def pack_layout(chains, components, groups, rigid, has_tangent, Kq, Kq_inv, C, K
     ]
     ints = np.concatenate([np.asarray(x, dtype=np.int64).ravel() for x in parts])
     floats = np.concatenate([np.asarray(x, dtype=float).ravel() for x in (
-        Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents)])
+        Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu, torsion_mu)])
     return ints, floats
 
 
@@ -905,8 +980,12 @@ def _layout(ints, floats):
     f += 2 + 3 * k
     local_R = floats[f:f + 9 * k].reshape((k, 3, 3))
     tangents = floats[f + 9 * k:f + 12 * k].reshape((k, 3))
+    f += 12 * k
+    mu = floats[f:f + k]
+    torsion_mu = floats[f + k:f + 2 * k]
     return (chain_ptr, chain_idx, comp_contact, comp_index, grp_jptr, grp_j, grp_rptr, grp_r,
-            rigid, has_tangent, Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents)
+            rigid, has_tangent, Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu,
+            torsion_mu)
 
 
 # -- the kernel --------------------------------------------------------------------------------
@@ -941,14 +1020,15 @@ def evaluate(
         eig_out: the eigenvalues (n, 6), NaN-padded, written when ``analyse``.
         nfree_out: the free-motion counts (n,), −1 when not analysed.
         stable_out: the stability verdicts (n,).
-        status: FALLBACK, UNBALANCED, PULLING and BAD_FRAME bits (n,).
+        status: FALLBACK, UNBALANCED, PULLING, BAD_FRAME, INWARD and SLIPPING bits (n,);
+            INWARD and SLIPPING also for grasps sent to the exact path (which is silent).
         residual: the net wrench G f + W_ext (n, 6).
         P: the contact points used (n, k, 3).
         R: the contact frames used (n, k, 3, 3).
     """
     (chain_ptr, chain_idx, comp_contact, comp_index, grp_jptr, grp_j, grp_rptr, grp_r, rigid,
-     has_tangent, Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents) = _layout(
-        layout_ints, layout_floats)
+     has_tangent, Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu,
+     torsion_mu) = _layout(layout_ints, layout_floats)
     n, nv = Jw.shape[0], Jw.shape[2]
     k, nc = tangents.shape[0], comp_contact.shape[0]
     # work arrays, reused grasp after grasp
@@ -969,6 +1049,7 @@ def evaluate(
     Kg = np.empty((6, 6))
     no_wrench = np.zeros(6)
     origin = np.empty(3)
+    work = np.empty((k, 4))
 
     for grasp in range(n):
         for a in range(6):
@@ -1001,6 +1082,7 @@ def evaluate(
         if status[grasp] or not finite:
             status[grasp] |= FALLBACK  # the exact path names the bad value
             continue
+        status[grasp] |= _inward(Pg, Rg)  # on the normals used (also riding on links)
         size = 1e-3  # Grasp.link_size: the largest arm, at least 1 mm
         for i in range(k):
             for a in range(3):
@@ -1012,7 +1094,8 @@ def evaluate(
         loaded = False
         if lam.shape[0]:
             status[grasp] |= _balance(lam[grasp], wext[grasp] if wext.shape[0] else no_wrench,
-                                      GT, comp_index, size, balance_tol, residual[grasp])
+                                      GT, comp_contact, comp_index, mu, torsion_mu, size,
+                                      balance_tol, residual[grasp], work)
             for row in range(nc):
                 loaded |= lam[grasp, row] != 0.0
         if status[grasp] & FALLBACK or not _rigid_rows_independent(

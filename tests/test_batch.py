@@ -20,7 +20,7 @@ from graspin.batch import (
     serial_chain_hessians,
 )
 from graspin.contact import Contact
-from graspin.contact_models import PlanarContact, PointContact, SoftFinger
+from graspin.contact_models import PlanarContact, PointContact, RollingContact, SoftFinger
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
 from graspin.grasp import Grasp
 from graspin.hand import Hand
@@ -85,6 +85,19 @@ def reference(grasps, forces):
 def assert_close(actual, expected):
     scale = max(float(np.abs(expected).max(initial=0.0)), 1e-300)
     np.testing.assert_allclose(actual, expected, rtol=0, atol=RTOL * scale)
+
+
+def warned(record, pattern):
+    """The recorded warnings whose message matches ``pattern`` (a regular expression)."""
+    import re
+
+    return [w for w in record if re.search(pattern, str(w.message))]
+
+
+# Random internal forces also leave friction cones (mu = 0.5), as Grasp warns too: tests of
+# other warnings record every GraspinWarning and pick theirs.
+SLIPPING = "outside the friction cone"
+INWARD = "contact normals point"
 
 
 def check_batch(out, refs):
@@ -200,12 +213,14 @@ def test_contacts_attached_to_links_move_with_them():
         moved.append(Contact(c.link, p, R[:, 2], c.model, tangent=R[:, 0]))
     # the object origin stays where the grasp put it; the normals ride with their links and
     # need not stay outward (Grasp's flipped-normal warning), which is not what is tested here
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", GraspinWarning)
+    with pytest.warns(GraspinWarning, match=INWARD):
         ref = Grasp(ALLEGRO, q_new, moved, joint_stiffness=grasp.joint_stiffness,
                     object_origin=grasp.object_origin).stiffness()
-    assert_close(ev.stiffness(q_new), ref.K)
-    out = ev.batch(np.array([grasp.q, q_new]))
+    # the fast path checks the normals it uses, those riding on the links, and warns alike
+    with pytest.warns(GraspinWarning, match=INWARD):
+        assert_close(ev.stiffness(q_new), ref.K)
+    with pytest.warns(GraspinWarning, match=rf"1 of 2 grasps have {INWARD}ing .*first: grasp 1,"):
+        out = ev.batch(np.array([grasp.q, q_new]))
     assert_close(out.K[1], ref.K)
     assert out.is_stable[1] == ref.is_stable
 
@@ -273,8 +288,10 @@ def test_pulling_contacts_warn_once():
     ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
     pulling = int((forces[:, 2::3] > 0).any(axis=1).sum())
     assert pulling > 0  # random internal forces pull somewhere
-    with pytest.warns(GraspinWarning, match=f"{pulling} of 5 grasps have a contact pulling"):
+    with pytest.warns(GraspinWarning) as record:
         ev.batch(qs, points, normals, forces)
+    assert len(warned(record, f"{pulling} of 5 grasps have a contact pulling")) == 1
+    assert len(warned(record, "pulling")) == 1
 
 
 def test_run_batch_file_writes_stiffness_of_every_configuration(tmp_path):
@@ -494,9 +511,11 @@ def test_a_pulling_contact_warns_at_the_callers_line_on_either_path(monkeypatch)
         f_n = -forces[0][np.concatenate([np.array(m.indices) == 2 for m in models])]
         assert f_n.min() < 0  # this seed pulls somewhere
         pulling = f"contact {int(np.argmin(f_n))} on .* pulls"
-        with pytest.warns(GraspinWarning, match=pulling) as rec:
+        with pytest.warns(GraspinWarning) as rec:
             ev.stiffness(qs[0], points[0], normals[0], forces[0])
-        assert len(rec) == 1 and rec[0].filename == __file__
+        mine = warned(rec, "pulls")
+        assert len(mine) == 1 and warned(mine, pulling) and mine[0].filename == __file__
+        assert all(w.filename == __file__ for w in rec)
 
 
 def test_one_evaluator_shared_by_threads_gives_the_serial_results():
@@ -511,6 +530,9 @@ def test_one_evaluator_shared_by_threads_gives_the_serial_results():
     ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
     attached = StiffnessEvaluator.from_grasp(grasps[0])
     serial = [ev.stiffness(qs[g], points[g], normals[g]) for g in range(6)]
+    # grasp 0's contacts ride on their links to the other grasps' q, where some normals point
+    # inward (Grasp warns so too): not what this test is about
+    warnings.filterwarnings("ignore", INWARD, GraspinWarning)  # pytest restores the filters
     serial_attached = [attached.stiffness(qs[g]) for g in range(6)]
     serial_batch = ev.batch(qs, points, normals).K
     wrong = []
@@ -556,10 +578,13 @@ def test_configurations_outside_the_joint_limits_warn_once_for_the_batch():
     upper = ALLEGRO.model.upperPositionLimit
     qs[[1, 3, 4], 2] = upper[2] + 0.5
     ev = StiffnessEvaluator.from_grasp(grasp)
-    with pytest.warns(GraspinWarning, match=r"3 of 5 configurations have joints outside their "
-                      r"limits .*first: configuration 1") as record:
+    with pytest.warns(GraspinWarning) as record:
         ev.batch(qs)
-    assert len(record) == 1
+    assert len(warned(record, r"3 of 5 configurations have joints outside their limits "
+                              r".*first: configuration 1")) == 1
+    # the normals ride on the moved links and point inward there (Grasp warns so too)
+    assert len(warned(record, rf"3 of 5 grasps have {INWARD}ing .*first: grasp 1,")) == 1
+    assert len(record) == 2
 
 
 def ALLEGRO_GRASP():
@@ -786,8 +811,174 @@ def test_pulling_contacts_warn_once_for_a_chunked_batch_also_from_workers(n_jobs
     ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
     pulling = np.flatnonzero((forces[:, 2::3] > 0).any(axis=1))
     assert pulling.size > 1
-    with pytest.warns(GraspinWarning, match=f"{pulling.size} of 5 grasps have a contact pulling "
-                      rf"the object \(first: grasp {pulling[0]}\)") as record:
+    with pytest.warns(GraspinWarning) as record:
         ev.batch(qs, points, normals, forces, chunk_size=1, n_jobs=n_jobs)
-    assert len(record) == 1
-    assert record[0].filename == __file__
+    mine = warned(record, "pulling")
+    assert len(mine) == 1
+    assert warned(mine, f"{pulling.size} of 5 grasps have a contact pulling the object "
+                  rf"\(first: grasp {pulling[0]}\)")
+    assert mine[0].filename == __file__
+
+
+def tilted_grasp(hand, q, models, tilts, flips, rng, torsion=1.2):
+    """A balanced grasp whose forces point from each tip to the tips' centroid c.
+
+    f_i = c − p_i sums to zero with no moment about c, and is purely normal for the outward
+    normals n_i = (p_i − c)/‖p_i − c‖; each normal is tilted by ``tilts[i]`` [rad] about a
+    random axis (used friction tan(tilt)/μ) and flipped where ``flips[i]`` (pointing inward,
+    the force pulls). Soft-finger torsion is random up to ``torsion`` times its limit; the
+    forces are then projected onto the balanced set (moments unbalance them).
+
+    Returns:
+        (points (k, 3), normals (k, 3), forces (nc,)).
+    """
+    p = tip_points(hand, q)
+    c = p.mean(axis=0)
+    normals, lam = [], []
+    for pi, m, tilt, flip in zip(p, models, tilts, flips):
+        out = (pi - c) / np.linalg.norm(pi - c)
+        axis = np.cross(out, rng.normal(size=3))
+        axis /= np.linalg.norm(axis)
+        n = np.cos(tilt) * out + np.sin(tilt) * np.cross(axis, out)
+        n = -n if flip else n
+        R = Contact("x", pi, n, m).rotation
+        f = np.zeros(6)
+        f[:3] = R.T @ (c - pi)
+        if isinstance(m, SoftFinger):
+            f[5] = torsion * rng.uniform(-1, 1) * m.torsion_mu * abs(f[2])
+        normals.append(n)
+        lam.append(f[list(m.indices)])
+    contacts = [Contact(f.tip, pi, n, m) for f, pi, n, m in zip(hand.fingers, p, normals, models)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)  # flipped normals
+        G = Grasp(hand, q, contacts, joint_stiffness=KQ[: hand.nv]).G
+    lam = np.concatenate(lam)
+    return p, np.array(normals), lam - np.linalg.pinv(G) @ (G @ lam)
+
+
+def exact_warnings(hand, q, contacts_like, points, normals, forces):
+    """The inward-normal and friction-cone messages of Grasp for one grasp ("" if none)."""
+    contacts = [Contact(c.link, p, n, c.model) for c, p, n in zip(contacts_like, points, normals)]
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        Grasp(hand, q, contacts, joint_stiffness=KQ[: hand.nv]).stiffness(forces)
+    return tuple(next((str(w.message) for w in warned(record, pattern)), "")
+                 for pattern in (INWARD, SLIPPING))
+
+
+def fast_warnings(call):
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        call()
+    assert all(w.filename == __file__ for w in record)  # the caller's line
+    return tuple(next((str(w.message) for w in warned(record, pattern)), "")
+                 for pattern in (INWARD, SLIPPING))
+
+
+TILT_MODELS = {
+    "kernel": [PointContact(0.5, stiffness=800.0), PointContact(0.5),
+               SoftFinger(0.5, 0.01, stiffness=[1e3, 1e3, 2e3, 0.5]),
+               PlanarContact(0.5, stiffness=np.diag([1e3] * 3 + [1.0] * 3))],
+    "fallback": [PlanarContact(0.5)] * 4,  # rigid planar rows are dependent: Grasp
+    "rolling": [RollingContact(0.5, finger_radius=0.012, object_radius=0.035)] * 4,  # Grasp
+}
+
+
+def tilted_batch(models, n, seed, slip_p=0.1, flip_p=0.06):
+    rng = np.random.default_rng(seed)
+    lo, hi = ALLEGRO.model.lowerPositionLimit, ALLEGRO.model.upperPositionLimit
+    qs, points, normals, forces = [], [], [], []
+    for _ in range(n):
+        q = lo + (hi - lo) * rng.uniform(0.25, 0.75, ALLEGRO.nq)
+        # tan(0.4636) = 0.5 = μ: tilts above it slip
+        tilts = np.where(rng.uniform(size=4) < slip_p, rng.uniform(0.5, 0.9, 4),
+                         rng.uniform(0.0, 0.4, 4))
+        p, nrm, f = tilted_grasp(ALLEGRO, q, models, tilts, rng.uniform(size=4) < flip_p, rng)
+        qs.append(q), points.append(p), normals.append(nrm), forces.append(f)
+    contacts = [Contact(fi.tip, p, n, m) for fi, p, n, m in
+                zip(ALLEGRO.fingers, points[0], normals[0], models)]
+    return np.array(qs), np.array(points), np.array(normals), np.array(forces), contacts
+
+
+@pytest.mark.parametrize("path", sorted(TILT_MODELS))
+def test_flipped_normals_and_slipping_forces_warn_on_the_fast_path_as_on_the_exact_one(path):
+    # Grasp 0 is good, 1 has a flipped normal, 2 slips, 3 has both, 4 is good: the single
+    # re-evaluation warns with Grasp's message exactly; a batch warns once per kind, counting
+    # the grasps and naming the first by its index in the batch, also from worker processes.
+    models = TILT_MODELS[path]
+    rng = np.random.default_rng(83)
+    lo, hi = ALLEGRO.model.lowerPositionLimit, ALLEGRO.model.upperPositionLimit
+    qs, points, normals, forces = [], [], [], []
+    for flip, slip in [(False, False), (True, False), (False, True), (True, True),
+                       (False, False)]:
+        q = lo + (hi - lo) * rng.uniform(0.25, 0.75, ALLEGRO.nq)
+        tilts = [0.2, 0.7 if slip else 0.3, 0.1, 0.2]
+        p, n, f = tilted_grasp(ALLEGRO, q, models, tilts, [False, False, flip, False], rng,
+                               torsion=0.5)
+        qs.append(q), points.append(p), normals.append(n), forces.append(f)
+    qs, points, normals, forces = map(np.array, (qs, points, normals, forces))
+    contacts = [Contact(fi.tip, p, n, m) for fi, p, n, m in
+                zip(ALLEGRO.fingers, points[0], normals[0], models)]
+    ev = StiffnessEvaluator(ALLEGRO, contacts, joint_stiffness=KQ)
+    link = ALLEGRO.fingers[2].tip
+    for g in range(5):
+        exact = exact_warnings(ALLEGRO, qs[g], contacts, points[g], normals[g], forces[g])
+        assert [bool(m) for m in exact] == [g in (1, 3), g in (2, 3)]
+        assert not exact[0] or f"contact 2 on '{link}'" in exact[0]
+        fast = fast_warnings(lambda: ev.stiffness(qs[g], points[g], normals[g], forces[g]))
+        assert fast == exact
+        # the structural stiffness has no forces to check; the normals it checks alike
+        fast = fast_warnings(lambda: ev.stiffness(qs[g], points[g], normals[g]))
+        assert fast == (exact[0], "")
+    for n_jobs in (1, 2):
+        inward, slipping = fast_warnings(lambda: ev.batch(qs, points, normals, forces,
+                                                          chunk_size=1, n_jobs=n_jobs))
+        assert inward.startswith("2 of 5 grasps have contact normals pointing toward the "
+                                 f"centroid c of the contact points (first: grasp 1, at "
+                                 f"contact 2 on '{link}' (n·(p − c) = -")
+        assert slipping.startswith("2 of 5 grasps have contact forces outside the friction "
+                                   "cone (used friction alpha > 1; first: grasp 2, at contact "
+                                   f"1 on '{ALLEGRO.fingers[1].tip}' (alpha = ")
+        # good grasps alone: not a word
+        assert fast_warnings(lambda: ev.batch(qs[[0, 4]], points[[0, 4]], normals[[0, 4]],
+                                              forces[[0, 4]], chunk_size=1,
+                                              n_jobs=n_jobs)) == ("", "")
+
+
+@pytest.mark.parametrize("path, n", [("kernel", 240), ("fallback", 40), ("rolling", 40)])
+def test_the_fast_path_and_grasp_agree_on_which_random_grasps_warn(path, n):
+    # Random tilts (some beyond the friction angle), flipped normals and soft-finger torsion
+    # beyond its limit: per grasp the same messages, per batch the same count and first grasp.
+    models = TILT_MODELS[path]
+    qs, points, normals, forces, contacts = tilted_batch(models, n, seed=89 + n)
+    ev = StiffnessEvaluator(ALLEGRO, contacts, joint_stiffness=KQ)
+    exact = [exact_warnings(ALLEGRO, qs[g], contacts, points[g], normals[g], forces[g])
+             for g in range(n)]
+    for g in range(n):
+        assert fast_warnings(lambda: ev.stiffness(qs[g], points[g], normals[g],
+                                                  forces[g])) == exact[g], g
+    found = fast_warnings(lambda: ev.batch(qs, points, normals, forces, chunk_size=16))
+    for kind, message in enumerate(found):
+        bad = [g for g in range(n) if exact[g][kind]]
+        assert 0 < len(bad) < n  # the mix has both
+        assert message.startswith(f"{len(bad)} of {n} grasps have contact ")
+        assert f"first: grasp {bad[0]}, at " in message
+
+
+def test_balance_tol_of_the_fast_path_is_checked_as_grasps():
+    models = ALLEGRO_MODELS["compliant point"]
+    qs, points, normals, _, grasps = random_grasps(ALLEGRO, models, 2, seed=97, loaded=False)
+    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    f = np.zeros(ev.nc)
+    for value, message in [(-1.0, "balance_tol must be > 0, got -1"),
+                           (0.0, "balance_tol must be > 0, got 0"),
+                           (np.nan, "balance_tol must be finite"),
+                           (np.inf, "balance_tol must be finite")]:
+        with pytest.raises(InvalidInputError, match=message):
+            ev.stiffness(qs[0], points[0], normals[0], f, balance_tol=value)
+        with pytest.raises(InvalidInputError, match=message):
+            ev.batch(qs, points, normals, balance_tol=value)
+        with pytest.raises(InvalidInputError, match=message):
+            next(ev.iter_batch(qs, points, normals, balance_tol=value))
+    np.testing.assert_array_equal(ev.stiffness(qs[0], points[0], normals[0], f, balance_tol=1),
+                                  ev.stiffness(qs[0], points[0], normals[0], f))
