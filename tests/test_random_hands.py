@@ -54,6 +54,7 @@ from scipy.optimize import linprog
 
 from graspin import (
     Contact,
+    ConvergenceError,
     Grasp,
     GraspinError,
     GraspinWarning,
@@ -270,7 +271,14 @@ def test_stiffness_with_squeezing_forces_matches_the_solver(seed, model_name):
     solver = QuasiStaticSolver(grasp, forces, external_wrench=external)
     errors = []
     for step in (FD_STEP, FD_STEP / 10, FD_STEP / 100):
-        fd = solver.wrench_jacobian(D, step=step * grasp.link_size)
+        try:
+            fd = solver.wrench_jacobian(D, step=step * grasp.link_size)
+        except ConvergenceError:
+            # over-determined rigid contacts allow D to first order only: a finite step along
+            # it violates them at second order, beyond Newton's tolerance (seed 268, two
+            # contacts per finger); a smaller step meets it
+            errors.append(None)
+            continue
         # compared on the allowed motions: along the rigid ones the reaction of over-determined
         # rigid contacts is statically indeterminate, and K is zero there by definition
         errors.append(np.abs(D.T @ (fd - K @ D)).max() / np.abs(K).max())
@@ -280,8 +288,9 @@ def test_stiffness_with_squeezing_forces_matches_the_solver(seed, model_name):
     # needs a smaller step; then the difference must be truncation, falling as h² (100× per
     # decade; 30× allowed), not an error of K.
     label = f"seed {seed} ({c.spec.name}, {c.model_name}): |K_fd − K| {errors}"
-    assert errors[-1] < TOL, label
-    assert all(a > 30 * b for a, b in zip(errors, errors[1:])), label
+    assert errors[-1] is not None and errors[-1] < TOL, label
+    measured = [e for e in errors if e is not None]
+    assert all(a > 30 * b for a, b in zip(measured, measured[1:])), label
 
 
 COMPLIANT = [(s, None) for s in SEEDS if "compliant" in MODEL_NAMES[s % len(MODEL_NAMES)]]
@@ -714,9 +723,9 @@ def test_the_passive_slip_load_puts_one_contact_on_its_limit(seed):
             continue
         assert result.load >= 0
         if every_motion_resisted:  # the hand's restoring wrench balances the load
-            np.testing.assert_allclose(
-                K.K @ result.displacement, result.load * d, atol=1e-8 * max(result.load, 1)
-            )
+            x = result.displacement  # rounding: relative to |K| |δx| (|K| up to 2.5e7, seed 313)
+            atol = 1e-9 * (np.abs(K.K).max() * np.abs(x).max() + result.load)
+            np.testing.assert_allclose(K.K @ x, result.load * d, atol=atol)
         assert np.max(result.alpha) <= 1 + 1e-6, (label, result.alpha)
         i = result.contact
         if result.event == "slip":
