@@ -1412,7 +1412,8 @@ def _contact_status(contacts, forces, wrench, balance_tol) -> int:
 _INWARD_TAIL = ("expected the object's outward normals (the finger presses along -normal); "
                 "flipped normals make pressing forces pull. Ignore this only for a concave "
                 "contact site")
-_SLIPPING_TAIL = "those contacts would slip, while the stiffness and is_stable assume that they stick"
+_SLIPPING_TAIL = ("those contacts would slip, while the stiffness and is_stable assume that "
+                  "they stick")
 
 
 def _warn_contacts(notes, key, n, single, stacklevel):
