@@ -982,3 +982,27 @@ def test_balance_tol_of_the_fast_path_is_checked_as_grasps():
             next(ev.iter_batch(qs, points, normals, balance_tol=value))
     np.testing.assert_array_equal(ev.stiffness(qs[0], points[0], normals[0], f, balance_tol=1),
                                   ev.stiffness(qs[0], points[0], normals[0], f))
+
+
+def test_the_cli_batch_warns_once_about_flipped_normals(tmp_path, capsys):
+    # graspin batch: grasps 1 and 2 of 3 have contact 2's normal flipped (structural, so no
+    # forces to balance): one warning line on stderr naming the count and the first grasp.
+    from graspin.__main__ import default_grasp_path, main
+    from graspin.grasp_file import load_grasp_file
+
+    grasp = load_grasp_file(default_grasp_path()).grasp
+    points = np.array([c.point for c in grasp.contacts])
+    normals = np.array([c.normal for c in grasp.contacts])
+    flipped = normals.copy()
+    flipped[2] *= -1
+    npz = tmp_path / "grasps.npz"
+    np.savez(npz, q=np.array([grasp.q] * 3), points=np.array([points] * 3),
+             normals=np.array([normals, flipped, flipped]))
+    out = tmp_path / "out.npz"
+    assert main(["batch", str(default_grasp_path()), str(npz), "-o", str(out),
+                 "--structural", "--jobs", "2", "--chunk-size", "1"]) == 0
+    lines = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    link = grasp.contacts[2].link
+    assert len(lines) == 1
+    assert (f"graspin: warning: 2 of 3 grasps have contact normals pointing toward the centroid "
+            f"c of the contact points (first: grasp 1, at contact 2 on '{link}'") in lines[0]
