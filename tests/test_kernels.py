@@ -338,3 +338,23 @@ def test_frame_default_tangent_takes_the_first_least_aligned_axis():
 def test_frame_rejects_bad_frames(normal, tangent):
     _, ok = kernel_frame(normal, tangent)
     assert not ok
+
+
+def test_used_friction_equals_friction_used():
+    # The kernel's α is graspin.friction.friction_used's, edge cases included: no load, a
+    # contact that does not press (f_n = 0, f_n < 0), a zero friction coefficient, torsion.
+    from graspin.contact_models import PointContact, SoftFinger
+    from graspin.friction import friction_used
+
+    rng = np.random.default_rng(7)
+    cases = [(0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.1, 0.0, 0.0, 0.0),
+             (0.0, 0.0, -1.0, 0.0), (0.0, 0.0, 1.0, 0.02), (0.0, 0.0, 0.0, 0.02)]
+    cases += [tuple(x) for x in rng.normal(size=(200, 4)) * [1, 1, 2, 0.02]]
+    for fl, fm, fn, mn in cases:
+        for mu, torsion in [(0.5, None), (0.0, None), (0.5, 0.01), (0.8, 0.0)]:
+            model = PointContact(mu) if torsion is None else SoftFinger(mu, torsion)
+            lam = [fl, fm, -fn] if torsion is None else [fl, fm, -fn, mn]
+            expected = friction_used(model, lam)
+            got = kernels._friction_used(fl, fm, fn, 0.0 if torsion is None else mn, mu,
+                                         -1.0 if torsion is None else torsion)
+            assert got == expected or (np.isinf(got) and np.isinf(expected)), (lam, mu)
