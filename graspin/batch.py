@@ -1358,8 +1358,11 @@ def _warn_ill_conditioned(ill, n, single, stacklevel, offset=0):
 
 
 def _new_notes() -> dict:
-    """A batch's warnings so far: "pulling": grasps; "ill": (grasp, fingers); "inward" and
-    "slipping": (count, first grasp, its details) per chunk."""
+    """A batch's warnings so far, for one warning of each kind at the end.
+
+    "pulling": grasps; "ill": (grasp, fingers); "inward" and "slipping": (count, first grasp,
+    its details) per chunk.
+    """
     return {"pulling": [], "ill": [], "inward": [], "slipping": []}
 
 
@@ -1417,8 +1420,10 @@ _SLIPPING_TAIL = ("those contacts would slip, while the stiffness and is_stable 
 
 
 def _warn_contacts(notes, key, n, single, stacklevel):
-    """The inward-normal ("inward") or friction-cone ("slipping") warning of Grasp, once per
-    call; a batch's counts its grasps and names the first. ``stacklevel`` counted from here."""
+    """The inward-normal ("inward") or friction-cone ("slipping") warning of Grasp, once.
+
+    A batch's counts its grasps and names the first. ``stacklevel`` is counted from here.
+    """
     if not notes[key]:
         return
     count = sum(c for c, _, _ in notes[key])

@@ -866,10 +866,11 @@ def exact_warnings(hand, q, contacts_like, points, normals, forces):
                  for pattern in (INWARD, SLIPPING))
 
 
-def fast_warnings(call):
+def fast_warnings(call, *args, **kwargs):
+    """The inward-normal and friction-cone messages of ``call(*args, **kwargs)``."""
     with warnings.catch_warnings(record=True) as record:
         warnings.simplefilter("always")
-        call()
+        call(*args, **kwargs)
     assert all(w.filename == __file__ for w in record)  # the caller's line
     return tuple(next((str(w.message) for w in warned(record, pattern)), "")
                  for pattern in (INWARD, SLIPPING))
@@ -925,14 +926,14 @@ def test_flipped_normals_and_slipping_forces_warn_on_the_fast_path_as_on_the_exa
         exact = exact_warnings(ALLEGRO, qs[g], contacts, points[g], normals[g], forces[g])
         assert [bool(m) for m in exact] == [g in (1, 3), g in (2, 3)]
         assert not exact[0] or f"contact 2 on '{link}'" in exact[0]
-        fast = fast_warnings(lambda: ev.stiffness(qs[g], points[g], normals[g], forces[g]))
+        fast = fast_warnings(ev.stiffness, qs[g], points[g], normals[g], forces[g])
         assert fast == exact
         # the structural stiffness has no forces to check; the normals it checks alike
-        fast = fast_warnings(lambda: ev.stiffness(qs[g], points[g], normals[g]))
+        fast = fast_warnings(ev.stiffness, qs[g], points[g], normals[g])
         assert fast == (exact[0], "")
     for n_jobs in (1, 2):
-        inward, slipping = fast_warnings(lambda: ev.batch(qs, points, normals, forces,
-                                                          chunk_size=1, n_jobs=n_jobs))
+        inward, slipping = fast_warnings(ev.batch, qs, points, normals, forces, chunk_size=1,
+                                         n_jobs=n_jobs)
         assert inward.startswith("2 of 5 grasps have contact normals pointing toward the "
                                  f"centroid c of the contact points (first: grasp 1, at "
                                  f"contact 2 on '{link}' (n·(p − c) = -")
@@ -940,9 +941,8 @@ def test_flipped_normals_and_slipping_forces_warn_on_the_fast_path_as_on_the_exa
                                    "cone (used friction alpha > 1; first: grasp 2, at contact "
                                    f"1 on '{ALLEGRO.fingers[1].tip}' (alpha = ")
         # good grasps alone: not a word
-        assert fast_warnings(lambda: ev.batch(qs[[0, 4]], points[[0, 4]], normals[[0, 4]],
-                                              forces[[0, 4]], chunk_size=1,
-                                              n_jobs=n_jobs)) == ("", "")
+        assert fast_warnings(ev.batch, qs[[0, 4]], points[[0, 4]], normals[[0, 4]],
+                             forces[[0, 4]], chunk_size=1, n_jobs=n_jobs) == ("", "")
 
 
 @pytest.mark.parametrize("path, n", [("kernel", 240), ("fallback", 40), ("rolling", 40)])
@@ -955,9 +955,8 @@ def test_the_fast_path_and_grasp_agree_on_which_random_grasps_warn(path, n):
     exact = [exact_warnings(ALLEGRO, qs[g], contacts, points[g], normals[g], forces[g])
              for g in range(n)]
     for g in range(n):
-        assert fast_warnings(lambda: ev.stiffness(qs[g], points[g], normals[g],
-                                                  forces[g])) == exact[g], g
-    found = fast_warnings(lambda: ev.batch(qs, points, normals, forces, chunk_size=16))
+        assert fast_warnings(ev.stiffness, qs[g], points[g], normals[g], forces[g]) == exact[g]
+    found = fast_warnings(ev.batch, qs, points, normals, forces, chunk_size=16)
     for kind, message in enumerate(found):
         bad = [g for g in range(n) if exact[g][kind]]
         assert 0 < len(bad) < n  # the mix has both
