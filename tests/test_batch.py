@@ -503,9 +503,11 @@ def test_bad_input_to_one_re_evaluation_is_named():
 
 
 def test_a_pulling_contact_warns_at_the_callers_line_on_either_path(monkeypatch):
-    # Compliant contacts take the kernel, rigid planar ones (dependent rows) the exact path:
-    # both warn once, naming the contact, from the line that asked.
-    for models in (ALLEGRO_MODELS["compliant point"], [PlanarContact(0.5)] * 4):
+    # Compliant contacts take the kernel, rigid planar ones (dependent rows) the exact path
+    # after it, rolling ones the exact path alone (which warned nothing before): all warn
+    # once, naming the contact, from the line that asked.
+    rolling = [RollingContact(0.5, finger_radius=0.012, object_radius=0.035)] * 4
+    for models in (ALLEGRO_MODELS["compliant point"], [PlanarContact(0.5)] * 4, rolling):
         qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 1, seed=61)
         ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
         f_n = -forces[0][np.concatenate([np.array(m.indices) == 2 for m in models])]
