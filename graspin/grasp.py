@@ -17,9 +17,9 @@ import pinocchio as pin
 
 from graspin.contact import Contact
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
+from graspin.friction import friction_used
 from graspin.hand import Hand
 from graspin.spatial import wrench_transform
-from graspin.friction import friction_used
 from graspin.validation import finite_array, positive, readonly, spd_matrix
 
 logger = logging.getLogger(__name__)
@@ -308,7 +308,7 @@ class Grasp:
         return readonly(f)
 
     def _project_balanced(self, f: np.ndarray, w_ext: np.ndarray) -> np.ndarray:
-        """f − G⁺(G f + W_ext): the balanced forces nearest f; warns with the change [N, N·m]."""
+        """F − G⁺(G f + W_ext): the balanced forces nearest f; warns with the change [N, N·m]."""
         change = -np.linalg.lstsq(self.G, self.G @ f + w_ext, rcond=None)[0]
         size = float(np.linalg.norm(change))
         if size > 1e-12 * max(float(np.linalg.norm(f)), float(np.linalg.norm(w_ext)), 1e-300):

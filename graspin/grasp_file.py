@@ -681,8 +681,12 @@ def _stiffness_value(value, at: str):
 
 
 def _forces(table: _Table, grasp: Grasp):
-    """(forces, external wrench, InternalForces or None, QP options or None, balance_tol,
-    change by the projection or None) of [forces]."""
+    """The [forces] table read against ``grasp``.
+
+    Returns:
+        (forces, external wrench, InternalForces or None, QP options or None, balance_tol,
+        change by the projection or None).
+    """
     method = table.take("method", lambda v, at: _string(v, at, FORCES_KEYS["method"]), default=None)
     if method is not None and method != "qp":
         raise InvalidInputError(

@@ -18,11 +18,10 @@ are compressed to an independent set first, and K is the stiffness on the motion
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-
-import warnings
 
 import numpy as np
 

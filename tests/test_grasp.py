@@ -475,7 +475,7 @@ def test_compliance_at_the_critical_load_raises_instead_of_a_huge_number():
     assert 0 < alpha < np.inf
     at_limit = grasp.stiffness(alpha * f)
     with pytest.raises(SingularGraspError, match=r"singular on the resisted motions.*motion"):
-        at_limit.compliance
+        at_limit.compliance  # noqa: B018 - the property raises
     # below it the compliance inverts K on the resisted motions
     below = grasp.stiffness(0.5 * alpha * f)
     np.testing.assert_allclose(below.compliance @ below.K, below.modes @ below.modes.T, atol=1e-9)

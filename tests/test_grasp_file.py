@@ -527,7 +527,7 @@ def test_what_is_not_a_grasp_file_is_one_error_naming_it(tmp_path):
     with open(tmp_path / "huge.toml", "wb") as stream:
         stream.truncate(10_000_001)  # sparse: no disk used
     (tmp_path / "nested.toml").write_text("a = " + "[" * 100_000 + "]" * 100_000)
-    for name, (path, error, pattern) in cases.items():
+    for path, error, pattern in cases.values():
         with pytest.raises(error, match="^" + re.escape(str(path)) + ": " + pattern):
             load_grasp_file(path)
 
