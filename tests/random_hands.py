@@ -449,6 +449,26 @@ def random_case(
     return case
 
 
+def continuous_urdf_text(spec: HandSpec) -> str:
+    """:func:`urdf_text` with every revolute joint continuous (no limits; q holds cos, sin)."""
+    return urdf_text(spec).replace('type="revolute"', 'type="continuous"')
+
+
+def continuous_configuration(hand: Hand, joints: dict[str, float]) -> np.ndarray:
+    """The configuration of a hand with continuous joints, from joint values by name [rad, m].
+
+    A continuous joint takes two coordinates, (cos θ, sin θ) (Pinocchio's unbounded revolute).
+    """
+    q = hand.neutral()
+    for name, value in joints.items():
+        joint = hand.model.joints[hand.joint_id(name)]
+        if joint.nq == 2:
+            q[joint.idx_q : joint.idx_q + 2] = np.cos(value), np.sin(value)
+        else:
+            q[joint.idx_q] = value
+    return q
+
+
 def with_link_contacts(case: Case) -> Case:
     """``case`` with a second contact on every finger of 3 or more joints: two per finger.
 
@@ -603,7 +623,13 @@ def _toml_model(model, *, radii: bool = True) -> str:
 
 
 def grasp_toml(
-    case: Case, hand_file: str, *, forces: str = "qp", found: bool = False, min_normal=1.0
+    case: Case,
+    hand_file: str,
+    *,
+    forces: str = "qp",
+    found: bool = False,
+    min_normal=1.0,
+    q=None,
 ) -> str:
     """A grasp file for ``case``, its contacts listed or found on its object.
 
@@ -616,6 +642,8 @@ def grasp_toml(
             contacts graspin finds from the geometry, instead of ``[[contacts]]``; the object
             origin is then the sphere's centre by default.
         min_normal: the smallest pressing force of the QP [N].
+        q: the configuration as nq numbers (``q = [...]``, e.g. for continuous joints), or
+            None for the ``[q]`` table of the case's joint values by name.
     """
     lines = [
         f"# {case.spec.name}: {case.model_name} fingertip contacts (tests/random_hands.py)",
@@ -624,8 +652,11 @@ def grasp_toml(
     ]
     if not found:
         lines.append(f"object_origin = {_toml_list(case.centre)}")
-    lines += ["", "[q]"]
-    lines += [f'"{name}" = {_toml_float(v)}' for name, v in case.joints.items()]
+    if q is None:
+        lines += ["", "[q]"]
+        lines += [f'"{name}" = {_toml_float(v)}' for name, v in case.joints.items()]
+    else:
+        lines.append(f"q = {_toml_list(q)}")
     if found:
         tips = ", ".join(f'"{t}"' for t in case.spec.tips)
         lines += [

@@ -42,6 +42,8 @@ from random_hands import (
     FORMATS,
     JOINTS,
     MODEL_NAMES,
+    continuous_configuration,
+    continuous_urdf_text,
     grasp_toml,
     mjcf_text,
     random_case,
@@ -58,6 +60,7 @@ from graspin import (
     Grasp,
     GraspinError,
     GraspinWarning,
+    Hand,
     InfeasibleError,
     QuasiStaticSolver,
     SingularGraspError,
@@ -796,3 +799,52 @@ def test_an_evaluator_with_attached_contacts_follows_the_links(seed):
         scale = np.abs(reference.K).max()
         np.testing.assert_allclose(batch.K[n], reference.K, atol=1e-9 * scale)
         assert batch.n_rigid[n] == reference.rigid.shape[1]
+
+
+# -- continuous joints (nq ≠ nv) ----------------------------------------------------------------
+@pytest.mark.parametrize("seed", SEEDS[:10])
+def test_continuous_joints_give_the_grasp_of_the_limited_ones(seed, tmp_path, capsys):
+    """Every revolute joint continuous: q holds (cos θ, sin θ) per joint, nq > nv.
+
+    The same kinematics, so the same K; the solver (pin.integrate on q) and the batch kernel
+    agree with it, and a grasp file gives q as nq numbers.
+    """
+    c = built(seed)
+    text = continuous_urdf_text(c.spec)
+    hand = Hand.from_xml(text)
+    q = continuous_configuration(hand, c.joints)
+    assert hand.nq > hand.nv == c.hand.nv
+    grasp = Grasp(
+        hand, q, c.contacts, joint_stiffness=c.joint_stiffness, object_origin=c.centre
+    )  # fmt: skip
+    try:
+        expected = c.grasp.stiffness(c.forces, external_wrench=c.external_wrench)
+    except SingularGraspError:
+        return
+    stiffness = grasp.stiffness(c.forces, external_wrench=c.external_wrench)
+    scale = np.abs(expected.K).max()
+    np.testing.assert_allclose(stiffness.K, expected.K, atol=1e-12 * scale)
+    D = allowed_motions(stiffness)
+    if D.shape[1]:
+        solver = QuasiStaticSolver(grasp, c.forces, external_wrench=c.external_wrench)
+        fd = solver.wrench_jacobian(D, step=FD_STEP * grasp.link_size)
+        assert np.abs(D.T @ (fd - stiffness.K @ D)).max() / scale < TOL
+    batch = batch_stiffness(
+        hand,
+        q[None],
+        list(grasp.contacts),
+        np.array([x.point for x in grasp.contacts])[None],
+        np.array([x.normal for x in grasp.contacts])[None],
+        joint_stiffness=grasp.joint_stiffness,
+        forces=c.forces[None],
+        object_origins=grasp.object_origin[None],
+        external_wrenches=None if c.external_wrench is None else c.external_wrench[None],
+    )
+    np.testing.assert_allclose(batch.K[0], expected.K, atol=1e-9 * scale)
+
+    (tmp_path / "hand.urdf").write_text(text)
+    path = tmp_path / "grasp.toml"
+    path.write_text(grasp_toml(c, "hand.urdf", forces="values", q=q))
+    status, out, errors = run_cli(["stiffness", "--json", str(path)], capsys)
+    assert status == 0 and errors == [], errors
+    np.testing.assert_allclose(np.array(json.loads(out)["K"]), expected.K, atol=1e-9 * scale)
