@@ -848,3 +848,35 @@ def test_continuous_joints_give_the_grasp_of_the_limited_ones(seed, tmp_path, ca
     status, out, errors = run_cli(["stiffness", "--json", str(path)], capsys)
     assert status == 0 and errors == [], errors
     np.testing.assert_allclose(np.array(json.loads(out)["K"]), expected.K, atol=1e-9 * scale)
+
+
+# -- graspin batch ------------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", SEEDS[:6])
+def test_graspin_batch_on_a_random_hand_gives_the_grasps_K(seed, tmp_path, capsys):
+    """A .npz of three configurations (q, the forces, the external wrench) of the grasp."""
+    c = built(seed)
+    try:
+        expected = c.grasp.stiffness(c.forces, external_wrench=c.external_wrench)
+    except SingularGraspError:
+        return
+    hand_file = "hand.xml" if seed % 2 else "hand.urdf"
+    (tmp_path / hand_file).write_text(mjcf_text(c.spec) if seed % 2 else urdf_text(c.spec))
+    grasp_file = tmp_path / "grasp.toml"
+    grasp_file.write_text(grasp_toml(c, hand_file, forces="none"))
+    wrench = np.zeros(6) if c.external_wrench is None else c.external_wrench
+    configs = tmp_path / "configs.npz"
+    np.savez(
+        configs,
+        q=np.repeat(c.q[None], 3, axis=0),
+        forces=np.repeat(c.forces[None], 3, axis=0),
+        external_wrenches=np.repeat(wrench[None], 3, axis=0),
+    )
+    output = tmp_path / "out.npz"
+    argv = ["batch", str(grasp_file), str(configs), "-o", str(output), "--no-progress"]
+    status, out, errors = run_cli(argv, capsys)
+    assert status == 0 and errors == [], errors
+    with np.load(output) as result:
+        scale = np.abs(expected.K).max()
+        for K in result["K"]:
+            np.testing.assert_allclose(K, expected.K, atol=1e-9 * scale)
+        assert list(result["n_rigid"]) == [expected.rigid.shape[1]] * 3
