@@ -1,6 +1,6 @@
-"""URDFs of the seed's idealised fingers, generated for any dimensions.
+"""URDFs of Cutkosky & Wright's idealised fingers, generated for any dimensions.
 
-The seed's examples use fingers whose joints are pure translations and rotations along the
+Their examples use fingers whose joints are pure translations and rotations along the
 contact frame (Sections 2.4 and 5); these builders write them as URDF text so that they go
 through the same Pinocchio path as real hands (load with :meth:`graspin.Hand.from_xml`).
 """
@@ -17,7 +17,7 @@ from graspin.validation import finite_array, positive, unit_vector
 
 
 def planar_two_finger_urdf(width: float, tip_offset: float) -> str:
-    """The two planar fingers of the seed's Section 5 (Figure C-1) squeezing a rectangle.
+    """The two planar fingers of Cutkosky & Wright's Section 5 (Figure C-1) squeezing a rectangle.
 
     Each finger has a prismatic joint ``a`` toward the object, a prismatic joint ``b`` along
     its face and a revolute joint ``c`` about z, with the tip ``tip_offset`` = r_f [m] in front of
@@ -30,7 +30,7 @@ def planar_two_finger_urdf(width: float, tip_offset: float) -> str:
     )
     return (
         '<?xml version="1.0"?>\n'
-        f"<!-- seed Section 5 fingers: width {w} m, tip offset r_f {rf} m -->\n"
+        f"<!-- Cutkosky & Wright Section 5 fingers: width {w} m, tip offset r_f {rf} m -->\n"
         f'<robot name="seed_two_finger">\n  <link name="palm"/>{fingers}\n</robot>\n'
     )
 
@@ -42,13 +42,13 @@ def cartesian_fingers_urdf(
     axes: str = "nlm",
     names: Sequence[str] | None = None,
 ) -> str:
-    """Fingers made of prismatic joints along a contact frame (the seed's Section 2.4 fingers).
+    """Fingers made of prismatic joints along a contact frame (Cutkosky & Wright's Section 2.4).
 
     Finger i has one prismatic joint per letter of ``axes`` (n: along the object's outward
     normal, l and m: along the contact frame's tangents from
     :func:`graspin.spatial.frame_from_normal`), in that order, and its tip link ``<name>_tip``
-    at ``points[i]`` [m] when q = 0. With joint stiffnesses k_n and k_l these are the seed's
-    fingers of normal and lateral stiffness.
+    at ``points[i]`` [m] when q = 0. With joint stiffnesses k_n and k_l these are Cutkosky &
+    Wright's fingers of normal and lateral stiffness.
 
     Args:
         points: contact points (k, 3) [m].

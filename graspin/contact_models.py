@@ -79,7 +79,7 @@ class ContactModel:
 
 @dataclass(frozen=True)
 class PointContact(ContactModel):
-    """Point contact with friction (the seed's pointed fingertip): transmits f_l, f_m, f_n."""
+    """Point contact with friction (Cutkosky & Wright's pointed tip): transmits f_l, f_m, f_n."""
 
     indices: ClassVar[tuple[int, ...]] = (0, 1, 2)
 
@@ -111,7 +111,7 @@ class PlanarContact(ContactModel):
 
 
 class RollingContact(ContactModel):
-    """Hard curved fingertip rolling without slipping on the object (the seed's Section 4.2).
+    """Hard curved tip rolling without slipping on the object (Cutkosky & Wright, Section 4.2).
 
     Transmits f_l, f_m, f_n; the contact point moves on both surfaces as the finger rolls
     (Montana's contact equations), which adds the rolling terms to the stiffness. The
@@ -227,7 +227,7 @@ def _curvature(name: str, value) -> np.ndarray:
 
 
 class SoftCurvedContact(RollingContact):
-    """Soft curved fingertip (the seed's Section 4.4): rolling plus the compliance of a pad.
+    """Soft curved fingertip (Cutkosky & Wright, Section 4.4): rolling plus the compliance of a pad.
 
     The forces are transmitted as by :class:`RollingContact`, the contact point moving as the
     finger rolls; the pad also resists the relative rotation of finger and object with its

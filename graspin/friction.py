@@ -145,9 +145,9 @@ def friction_used(model: ContactModel, components, *, planar: PlanarLimits | Non
     """The used fraction of friction α of one contact, with the exact (circular) cone.
 
     α = max(‖t‖/(μ f_n), |m_n|/(torsion_mu f_n), ...) over the limits that the model has
-    (the seed's α_i of Section 2.1 for the tangential part); α ≤ 1 inside the limits, α = 1 at
-    the onset of slip. α is inf for a contact that does not press (f_n ≤ 0) while carrying a
-    tangential load, and 0 for a contact carrying nothing.
+    (Cutkosky & Wright's α_i of Section 2.1 for the tangential part); α ≤ 1 inside the limits,
+    α = 1 at the onset of slip. α is inf for a contact that does not press (f_n ≤ 0) while
+    carrying a tangential load, and 0 for a contact carrying nothing.
 
     Args:
         model: the contact model.

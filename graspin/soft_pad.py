@@ -1,4 +1,4 @@
-"""The very soft fingertip pad of the seed's Section 4.3: stiffness from material and geometry.
+"""Cutkosky & Wright's very soft fingertip pad (Section 4.3): stiffness from material and geometry.
 
 A thin rectangular pad of rubber, width w (along the contact frame's l axis), height h (along m)
 and thickness t (along n), bonded to a rigid finger and conforming to a flat object face, acts as
@@ -11,7 +11,7 @@ six uncoupled springs (equations 4.11 to 4.15), in contact-frame order [l, m, n,
 
 with A = w h, I_l = w h³/12 and I_m = h w³/12 the second moments of the pad area about the l and
 m axes, I_p = I_l + I_m its polar moment, k_p = E A / t the compression stiffness and B = A/12
-(the seed's Section 5.3 and Figure C-3). The seed bounds the torsion by equation 4.15,
+(their Section 5.3 and Figure C-3). They bound the torsion by equation 4.15,
 G A⁴/(4π² I_p t) < Kc_θn < G I_p / t; for a square pad with ν = 1/2 the default equals the upper
 bound. Shear and bending couple once t exceeds w or h (beam theory), where this model no longer
 holds.
@@ -41,25 +41,25 @@ TORSION_MODELS = ("seed", "polar", "elliptic")
 
 @dataclass(frozen=True, kw_only=True)
 class SoftPad:
-    """A very soft rectangular fingertip pad (the seed's Section 4.3), SI units throughout.
+    """A very soft rectangular fingertip pad (Cutkosky & Wright, Section 4.3), SI units throughout.
 
     Give the Young's modulus with Poisson's ratio or with the shear modulus (neither: ν = 1/2,
     rubber), and at most one of a friction coefficient and an interface shear strength.
 
     Args:
-        young_modulus: E [Pa] (the seed's rubber: 250 N/cm² = 2.5e6 Pa).
+        young_modulus: E [Pa] (Cutkosky & Wright's rubber: 250 N/cm² = 2.5e6 Pa).
         thickness: t [m], along the contact normal n.
         width: w [m], along the contact frame's l axis.
         height: h [m], along m; default: ``width`` (a square pad).
         poisson_ratio: ν in (−1, 1/2]; default from ``shear_modulus``, or 1/2.
         shear_modulus: G [Pa]; default E / (2 (1 + ν)). Given with ν, it must agree.
         mu: Coulomb friction coefficient of the pad on the object (τ_slip = μ f_n / A).
-        shear_strength: interface shear strength τ_slip [Pa] (the seed's β·τ_yield), instead
-            of ``mu``.
+        shear_strength: interface shear strength τ_slip [Pa] (Cutkosky & Wright's β·τ_yield),
+            instead of ``mu``.
         torsion: the torsion stiffness Kc_θn: ``"seed"`` (default) ⅔·B·k_p = E A²/(18 t), the
-            seed's Figure C-3; ``"polar"`` G I_p / t, the upper bound of equation 4.15 (exact for
-            a round pad); ``"elliptic"`` G A⁴/(4π² I_p t), its lower bound (exact for an
-            elliptical pad).
+            value of Cutkosky & Wright's Figure C-3; ``"polar"`` G I_p / t, the upper bound of
+            equation 4.15 (exact for a round pad); ``"elliptic"`` G A⁴/(4π² I_p t), its lower
+            bound (exact for an elliptical pad).
 
     Raises:
         InvalidInputError: a non-positive dimension or modulus, ν outside (−1, 1/2], E, ν and G
@@ -255,8 +255,8 @@ class SoftPad:
         """Torque [N·m] about n at which slip starts at the periphery (equation 4.9).
 
         τ_slip I_p / r_o with the round-bar stress τ = r m_n / I_p (equation 4.8) reaching
-        τ_slip at r_o = min(w, h)/2, the radius of the inscribed circle; the seed's Table 4-1
-        evaluates its square pads this way.
+        τ_slip at r_o = min(w, h)/2, the radius of the inscribed circle; Cutkosky & Wright's
+        Table 4-1 evaluates its square pads this way.
         """
         r_o = 0.5 * min(self.width, self.height)
         return self.slip_stress(normal_force) * self.polar_moment / r_o

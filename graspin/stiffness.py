@@ -53,7 +53,7 @@ class GraspStiffness:
 
     K = −∂W/∂δx (6×6) for the object twist δx = [δp; δθ] [m; rad] and the wrench W the hand
     applies to the object [N; N·m about O]; blocks in N/m, N (per rad, and per m for the moment
-    rows) and N·m/rad. The seed's [Kb] is −K.
+    rows) and N·m/rad. Cutkosky & Wright's [Kb] is −K.
 
     K is the stiffness on the motions the hand allows: motions in :attr:`rigid` are blocked
     rigidly (infinite stiffness) and K is zero along them. "Along them" uses the plain Euclidean
