@@ -2,8 +2,8 @@
 
     python benchmarks/run.py [--quick] [--json out.json] [--markdown out.md] [--batch N]
 
-For the Allegro hand (4 contacts), trifinger_edu (3) and the seed's planar two-finger hand (2),
-the median time per evaluation, all measured in this one run, of
+For the Allegro hand (4 contacts), trifinger_edu (3) and Cutkosky & Wright's planar two-finger
+hand (2), the median time per evaluation, all measured in this one run, of
 
   (a)  the full stiffness (kinematics, structural and geometric terms) from a configuration:
        a1 the user path ``Grasp(hand, q, contacts, ...).stiffness(forces)`` (building the
@@ -81,7 +81,7 @@ def trifinger_grasp():
 
 
 def seed_grasp():
-    """The seed's two planar fingers squeezing the rectangle (w = 0.05 m) with 1 N each."""
+    """Cutkosky & Wright's two planar fingers squeezing the rectangle (w = 0.05 m) with 1 N each."""
     hand = Hand.from_example("seed_two_finger")
     w = 0.05
     model = PointContact(0.5, stiffness=1e3)

@@ -47,7 +47,7 @@ def save(plt, fig, args, name: str) -> Path:
 
 
 class Claims:
-    """The seed's statements checked by a script: printed as they are decided, kept for tests."""
+    """Cutkosky & Wright's claims checked by a script: printed as decided, kept for tests."""
 
     def __init__(self):
         self.results: dict[str, bool] = {}
@@ -60,7 +60,7 @@ class Claims:
 
 
 def two_fingers(w, rf, ka, kb, kc, model):
-    """The seed's two planar fingers squeezing a rectangle of width ``w`` [m] (tips on x = ∓w/2).
+    """The paper's two planar fingers squeezing a rectangle of width ``w`` [m] (tips on x = ∓w/2).
 
     Joint springs k_a, k_b [N/m] and k_c [N·m/rad] on both fingers, fingertip ``model``, O at
     the rectangle's centre.

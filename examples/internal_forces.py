@@ -2,7 +2,7 @@
 
 Run: python examples/internal_forces.py
 
-1. The seed's Section 2.4 square held by four Cartesian fingers (k_n = 2 k_l): the largest
+1. Cutkosky & Wright's Section 2.4 square held by four Cartesian fingers (k_n = 2 k_l): the largest
    moment and force before a finger slips, against m_e,max = k_θ μ f_n / (k_l r) and
    f_e,max = k_q μ f_n / k_l.
 2. The same square against gravity: the QP presses each finger with f_n = w / (4 μ cos(π/8)).
@@ -47,7 +47,7 @@ def seed_square() -> None:
     squeeze = np.tile([0.0, 0.0, -FN], 4)  # f_n = 3 N at every finger, no tangential force
     moment = passive_slip(grasp, squeeze, moment_about([0, 0, 1]), geometric=False)
     k_theta = 4 * R**2 * KL
-    print("1. seed Section 2.4, square of Cartesian fingers (structural model)")
+    print("1. Cutkosky & Wright, Section 2.4, square of Cartesian fingers (structural model)")
     print(
         f"   m_e,max = {moment.load:.6f} N·m   (k_θ μ f_n / (k_l r) = "
         f"{k_theta * MU * FN / (KL * R):.6f})"

@@ -1,4 +1,4 @@
-"""The seed's conclusions on real hands: Allegro and TriFinger holding a ball and a box.
+"""Cutkosky & Wright's conclusions on real hands: Allegro and TriFinger holding a ball and a box.
 
 Cutkosky & Wright's examples are planar and idealised; this script asks the same questions of
 two real hands from URDF (example-robot-data): the Allegro right hand (four fingers, fingertip
@@ -16,7 +16,7 @@ that every tip touches:
 
 For each, with pointed (``PointContact``), rolling (``RollingContact.from_curvatures`` with the
 found curvatures: the tip sphere against the ball or the flat face) and soft
-(``SoftCurvedContact`` with a ``SoftPad`` of the seed's rubber, 8 mm square, 3 mm thick)
+(``SoftCurvedContact`` with a ``SoftPad`` of the paper's rubber, 8 mm square, 3 mm thick)
 fingertips, it prints and plots
 
 1. K and its compliance ellipsoids at a moderate squeeze (``GraspStiffness.compliance``: the
@@ -34,7 +34,7 @@ fingertips, it prints and plots
    0.7 N·m, TriFinger 0.36 N·m, the URDFs' efforts being placeholders).
 
 What it should be close to: graspin's K equals the solver's central differences (pointed tips,
-printed); the seed's conclusion holds if, on every grasp, the critical squeeze of rolling tips
+printed); the paper's conclusion holds if, on every grasp, the critical squeeze of rolling tips
 exceeds the pointed one and the soft tips' exceeds both, and squeezing harder lowers the pointed
 grasp's margin. Each claim is printed with whether it holds.
 
@@ -69,7 +69,7 @@ from graspin.internal_forces import (
 from graspin.slip import active_slip, force_along, moment_about, passive_response, passive_slip
 
 MU = 0.5
-PAD = SoftPad(young_modulus=2.5e6, thickness=0.003, width=0.008, mu=MU)  # the seed's rubber
+PAD = SoftPad(young_modulus=2.5e6, thickness=0.003, width=0.008, mu=MU)  # the paper's rubber
 G0 = 9.81  # gravity [m/s²]
 HELD_MIN_NORMAL = 0.5  # smallest pressing force of the QP-selected forces [N]
 SQUEEZES = np.geomspace(0.1, 30.0, 25)  # multiples of the gentlest internal forces [N]

@@ -1,4 +1,4 @@
-"""The seed's Section 2.4.1: five grips of a rectangle with four fingers (Figures 2-3 to 2-5).
+"""Cutkosky & Wright's Section 2.4.1: five four-finger grips of a rectangle (Figures 2-3 to 2-5).
 
 Cutkosky & Wright compare five four-finger grips of a rectangle by their rotational stiffness
 k_θ, their translational stiffness k_q(θ_q) for a force at angle θ_q, and the largest force
@@ -11,16 +11,16 @@ one configuration with different spacings; grip 3's stiffness is the same in eve
 - grip 2: two fingers on each end (x = ±A), at y = ±0.01 m;
 - grip 3: one finger at the centre of each face.
 
-Each finger is the seed's: prismatic joints along its contact normal n (stiffness k_n) and
+Each finger is theirs: prismatic joints along its contact normal n (stiffness k_n) and
 tangent l (k_l) (``graspin.builders.cartesian_fingers_urdf(axes="nl")``), pointed, μ = 0.5,
 squeezing with f_n = 5 N. k_θ and k_q come from ``Grasp.stiffness(forces).K``; the slip loads
-from ``graspin.slip.passive_slip`` (the seed's first-order, structural response,
-``geometric=False``), printed beside the seed's formulas m_e,max = k_θ μ f_n/(k_l r_j |cos β_j|)
+from ``graspin.slip.passive_slip`` (their first-order, structural response,
+``geometric=False``), printed beside their formulas m_e,max = k_θ μ f_n/(k_l r_j |cos β_j|)
 and f_e,max = k_q μ f_n/(k_l |sin φ_j|).
 
-What it should be close to: k_θ is the seed's Σ r²(k_n sin²β + k_l cos²β) less the squeeze term
-Σ f_n (r·n) (Section 2.4.2's 2 f_n r); graspin's slip loads are below the seed's where a finger's
-normal force drops as the object turns (the seed's α_i keeps f_n fixed), equal where it does not
+What it should be close to: k_θ is their Σ r²(k_n sin²β + k_l cos²β) less the squeeze term
+Σ f_n (r·n) (Section 2.4.2's 2 f_n r); graspin's slip loads are below theirs where a finger's
+normal force drops as the object turns (their α_i keeps f_n fixed), equal where it does not
 (grip 3's moment, a force along a face). The script prints each of the text's claims with whether
 it holds.
 
@@ -98,7 +98,7 @@ def _angle(a, b) -> float:
 
 
 def seed_formulas(number: int, kn: float, kl: float) -> dict:
-    """The seed's k_θ, m_e,max, k_q(θ_q) and f_e,max(θ_q) (Section 2.4), from the geometry."""
+    """The paper's k_θ, m_e,max, k_q(θ_q) and f_e,max(θ_q) (Section 2.4), from the geometry."""
     points, normals = (np.asarray(x, dtype=float) for x in GRIPS[number])
     r = np.linalg.norm(points, axis=1)
     beta = np.array([_angle(n, p) for p, n in zip(points, normals, strict=True)])
@@ -163,7 +163,7 @@ def _plot(plt, args, ours, seed):
         xlabel="θ_q [deg]",
         ylabel="f_e,max [N]",
         ylim=(0, 40),
-        title="Figure 2-5: f_e,max(θ_q) (dashed: seed's formula)",
+        title="Figure 2-5: f_e,max(θ_q) (dashed: Cutkosky & Wright's formula)",
     )
     x = np.arange(len(GRIPS))
     axes[2].bar(x - 0.2, [ours[n]["k_theta"] for n in GRIPS], 0.4, label="k_θ [N·m/rad]")
@@ -176,7 +176,7 @@ def _plot(plt, args, ours, seed):
 
 
 def main(argv=None) -> dict:
-    """Print the five grips' stiffness and slip loads, check the seed's claims, plot them."""
+    """Print the five grips' stiffness and slip loads, check the paper's claims, plot them."""
     args = parse_args(argv, __doc__.splitlines()[0])
     claims = Claims()
     results = {}
@@ -186,8 +186,8 @@ def main(argv=None) -> dict:
         results[(kn, kl)] = {"graspin": ours, "seed": seed}
         print(f"k_n = {kn:g} N/m, k_l = {kl:g} N/m, μ = {MU}, f_n = {FN} N per finger")
         print(
-            f"  {'grip':6s}{'k_θ seed':>10s}{'structural':>12s}{'with f_n':>10s}"
-            f"{'m_e,max seed':>14s}{'graspin':>10s}  {'k_q(0°)':>9s}{'k_q(90°)':>9s}"
+            f"  {'grip':6s}{'k_θ C&W':>10s}{'structural':>12s}{'with f_n':>10s}"
+            f"{'m_e,max C&W':>14s}{'graspin':>10s}  {'k_q(0°)':>9s}{'k_q(90°)':>9s}"
             f"{'f_e(0°)':>9s}{'f_e(45°)':>9s}{'f_e(90°)':>9s}"
         )
         i0, i45, i90 = (int(np.argmin(np.abs(ANGLES - np.radians(a)))) for a in (0, 45, 90))
@@ -214,7 +214,7 @@ def main(argv=None) -> dict:
         f"grip 3's k_q is the same in every direction ({kq3.min():.6g} to {kq3.max():.6g} N/m)",
         np.ptp(kq3) <= 1e-9 * kq3.max(),
     )
-    for source, table in (("graspin", ours), ("seed's formula", seed)):
+    for source, table in (("graspin", ours), ("C&W's formula", seed)):
         worst_145 = min(table[n]["m_max"] for n in (1, 4, 5))
         best_23 = max(table[n]["m_max"] for n in (2, 3))
         claims.check(

@@ -1,4 +1,4 @@
-"""The seed's Section 2.4.2: the squeezed rectangle and the coin, stability against the squeeze.
+"""Cutkosky & Wright, Section 2.4.2: squeezed rectangle and coin, stability against the squeeze.
 
 Cutkosky & Wright, Section 2.4.2 (Figure 2-6): a rectangle held by two opposed pointed fingers of
 lateral stiffness k_l, squeezed with f_n, turned by δθ, feels δm_e = (f_n − k_l r) 2r δθ, so it is
@@ -7,20 +7,20 @@ rectangle more. A coin held on edge collapses onto its faces when squeezed; yet 
 fingers the faces (r = half the thickness) are *less* stable, which is wrong for human
 fingertips: their curvature and softness stabilise the coin (the conclusion of Section 2.4.2).
 
-Here both go through the seed's planar fingers (``graspin.builders.planar_two_finger_urdf``:
+Here both go through their planar fingers (``graspin.builders.planar_two_finger_urdf``:
 joints a toward the object, b along its face, pivot c, the tip r_f in front of c):
 
 1. the rectangle, pointed tips, stiff pivots (k_c = 50 N·m/rad, so the tip's lateral stiffness
-   K_1 is close to k_b = k_l): K_θθ against the squeeze f for three lengths w, the seed's
+   K_1 is close to k_b = k_l): K_θθ against the squeeze f for three lengths w, the paper's
    (w²/2)k_l − w f beside graspin's exact (w²/2)K_1(f) − w f, and the critical squeeze against w;
 2. a coin (24 mm across, 2 mm thick) held on edge (w = 24 mm) and on its faces (w = 2 mm) by
    fingertips of radius r_f = 8 mm: pointed (``PointContact``), rolling (``RollingContact`` of
    radius r_f, the tip circle centred on the pivot) and soft (``SoftCurvedContact`` with a
-   ``SoftPad`` of the seed's rubber).
+   ``SoftPad`` of the paper's rubber).
 
 What it should be close to: graspin's K_θθ equals the central differences of the nonlinear
 quasi-static solver (about 1e-9 relative, printed); the critical squeeze is the root of the
-seed's criterion f = k_l r with k_l = K_1(f), the finger's lateral stiffness at that squeeze, and
+paper's criterion f = k_l r with k_l = K_1(f), the finger's lateral stiffness at that squeeze, and
 tends to k_b w/2 for stiff pivots. Each of the text's claims is printed with whether it holds.
 
 Run: python examples/seed_section2_unstable.py [--out DIR]
@@ -48,7 +48,7 @@ SQUEEZES = np.linspace(0.0, 40.0, 21)  # f per finger [N]
 COIN_D, COIN_T, TIP_R = 0.024, 0.002, 0.008
 COIN_SPRINGS = {"ka": 1000.0, "kb": 1000.0, "kc": 1.0}
 COIN_SQUEEZES = np.linspace(0.0, 40.0, 21)
-#: the seed's rubber (E = 250 N/cm², ν = 1/2), a 6 mm square pad 2 mm thick
+#: Cutkosky & Wright's rubber (E = 250 N/cm², ν = 1/2), a 6 mm square pad 2 mm thick
 PAD = SoftPad(young_modulus=2.5e6, thickness=0.002, width=0.006, mu=MU)
 
 
@@ -58,13 +58,13 @@ def k1(rf, kb, kc, f):
 
 
 def critical_squeeze_by_hand(w, rf, kb, kc) -> float:
-    """The root of the seed's criterion f = k_l r with k_l = K_1(f), r = w/2 [N]."""
+    """The root of Cutkosky & Wright's criterion f = k_l r with k_l = K_1(f), r = w/2 [N]."""
     upper = min(kc / rf, kb * w / 2) * (1 - 1e-12)  # K_1 ≤ k_b, and K_1 = 0 at f = k_c/r_f
     return brentq(lambda f: w / 2 * k1(rf, kb, kc, f) - f, 0.0, upper, xtol=1e-14, rtol=1e-14)
 
 
 def rectangle_curves() -> dict:
-    """K_θθ(f) for each length, graspin and the seed; critical squeezes [N]."""
+    """K_θθ(f) for each length, graspin and Cutkosky & Wright; critical squeezes [N]."""
     p = RECT
     out = {}
     for w in LENGTHS:
@@ -147,7 +147,7 @@ def _plot(plt, args, rect, coin):
     axes[0].set(
         xlabel="squeeze f [N]",
         ylabel="K_θθ [N·m/rad]",
-        title="Rectangle, pointed tips (dashed: seed 2r(k_l r − f))",
+        title="Rectangle, pointed tips (dashed: C&W 2r(k_l r − f))",
     )
     ws = np.linspace(0.01, 0.1, 19)
     p = RECT
@@ -156,7 +156,7 @@ def _plot(plt, args, rect, coin):
         [critical_squeeze_by_hand(w, p["rf"], p["kb"], p["kc"]) for w in ws],
         label="graspin (exact)",
     )
-    axes[1].plot(100 * ws, p["kb"] * ws / 2, "--", label="seed f = k_l r")
+    axes[1].plot(100 * ws, p["kb"] * ws / 2, "--", label="C&W f = k_l r")
     axes[1].plot(
         [100 * w for w in LENGTHS],
         [rect[w]["critical"] for w in LENGTHS],
@@ -197,8 +197,8 @@ def main(argv=None) -> dict:
     )
     rect = rectangle_curves()
     print(
-        f"  {'w [m]':8s}{'K_θθ(0)':>10s}{'K_θθ(10 N)':>12s}{'seed':>10s}"
-        f"{'critical f':>12s}{'by hand':>12s}{'seed k_b w/2':>14s}"
+        f"  {'w [m]':8s}{'K_θθ(0)':>10s}{'K_θθ(10 N)':>12s}{'C&W':>10s}"
+        f"{'critical f':>12s}{'by hand':>12s}{'C&W k_b w/2':>14s}"
     )
     i10 = int(np.argmin(np.abs(SQUEEZES - 10)))
     for w, r in rect.items():
@@ -229,7 +229,7 @@ def main(argv=None) -> dict:
     stiff_pivot = two_fingers(0.05, p["rf"], p["ka"], p["kb"], 1e6, PointContact(MU))
     crit = stiff_pivot.stiffness(squeeze(stiff_pivot, 1.0)).critical_load
     claims.check(
-        f"with rigid pivots the limit is the seed's f = k_b w/2 = {p['kb'] * 0.025:g} N "
+        f"with rigid pivots the limit is the paper's f = k_b w/2 = {p['kb'] * 0.025:g} N "
         f"(k_c = 1e6 N·m/rad: {crit:.6g} N)",
         np.isclose(crit, p["kb"] * 0.025, rtol=1e-5),
     )

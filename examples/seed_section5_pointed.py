@@ -1,15 +1,15 @@
-"""The seed's Section 5.1 (two pointed fingers squeezing a rectangle) side by side with graspin.
+"""Cutkosky & Wright's Section 5.1 (two pointed fingers squeezing a rectangle) beside graspin.
 
-Cutkosky & Wright, Tables 5-1 to 5-3 and Appendix C, through graspin's planar URDF
+Their Tables 5-1 to 5-3 and Appendix C, through graspin's planar URDF
 (``graspin.builders.planar_two_finger_urdf``: per finger prismatic a toward the object, prismatic
 b along its face, revolute c about z, the tip r_f in front of c). For each parameter set the
-script prints the seed's first-order value, graspin's exact value (``Grasp.stiffness``) and the
+script prints the paper's first-order value, graspin's exact value (``Grasp.stiffness``) and the
 central-difference value of the nonlinear quasi-static solver, as K = −[Kb] (δg_b = [Kb] d_b).
 
 What they should be close to: graspin and the finite differences agree to about 1e-8 relative;
-the seed equals them at zero preload; otherwise the seed's K_1 = β − αf = k_b (k_c − f r_f)/
+the paper equals them at zero preload; otherwise its K_1 = β − αf = k_b (k_c − f r_f)/
 (k_b r_f² + k_c) lacks the −f r_f of the exact denominator, k_b (k_c − f r_f)/(k_b r_f² + k_c −
-f r_f): the preload acting through the finger's pivot as it turns, which the seed does not model
+f r_f): the preload acting through the finger's pivot as it turns, which the paper does not model
 (see docs/seed_section5.md). Both vanish at k_c = f r_f, so the lateral stability boundary is
 the same.
 
@@ -54,7 +54,7 @@ def two_fingers(w, rf, ka, kb, kc, *, fingers=("left", "right")):
 
 
 def alpha_beta(rf, kb, kc):
-    """The seed's α = k_b r_f/(k_b r_f² + k_c) [1/m] and β = k_b k_c/(k_b r_f² + k_c) [N/m]."""
+    """The paper's α = k_b r_f/(k_b r_f² + k_c) [1/m] and β = k_b k_c/(k_b r_f² + k_c) [N/m]."""
     return kb * rf / (kb * rf**2 + kc), kb * kc / (kb * rf**2 + kc)
 
 
@@ -88,7 +88,7 @@ def graspin_and_fd(grasp, forces, external_wrench=None):
 
 
 def table_5_3_rows(case):
-    """(label, seed, graspin, finite difference) for the entries of Table 5-3."""
+    """(label, Cutkosky & Wright, graspin, finite difference) for the entries of Table 5-3."""
     _, w, rf, ka, kb, kc, f = case
     K, fd = graspin_and_fd(two_fingers(w, rf, ka, kb, kc), np.array([0, 0, -f, 0, 0, -f]))
     seed = seed_table_5_3(w, rf, ka, kb, kc, f)
@@ -96,7 +96,7 @@ def table_5_3_rows(case):
 
 
 def table_5_2_rows(case):
-    """Left finger alone (its force balanced by an external wrench), in the seed's body axes."""
+    """Left finger alone (its force balanced by an external wrench), in the paper's body axes."""
     _, w, rf, ka, kb, kc, f = case
     grasp = two_fingers(w, rf, ka, kb, kc, fingers=("left",))
     forces = np.array([0.0, 0.0, -f])
@@ -110,41 +110,41 @@ def table_5_2_rows(case):
 
 
 def boundaries(case):
-    """The seed's and graspin's stability limits for one parameter set, as squeeze forces [N]."""
+    """The paper's and graspin's stability limits for one parameter set, as squeezes [N]."""
     _, w, rf, ka, kb, kc, f = case
     a, b = alpha_beta(rf, kb, kc)
     grasp = two_fingers(w, rf, ka, kb, kc)
     probe = 0.5 * kc / rf  # any positive squeeze: the critical load scales it
     critical = grasp.stiffness(np.array([0, 0, -probe, 0, 0, -probe])).critical_load * probe
     return {
-        "lateral (K_yy = 0), seed and exact: f = k_c/r_f": kc / rf,
-        "rotation (K_θθ = 0), seed: f = (w/2)β/(1 + (w/2)α)": (w / 2) * b / (1 + (w / 2) * a),
+        "lateral (K_yy = 0), C&W and exact: f = k_c/r_f": kc / rf,
+        "rotation (K_θθ = 0), C&W: f = (w/2)β/(1 + (w/2)α)": (w / 2) * b / (1 + (w / 2) * a),
         "rotation (K_θθ = 0), graspin critical squeeze": critical,
     }
 
 
 def table_5_1(w=0.05, rf=0.03, twist=(1e-3, 2e-3, 0.03)):
-    """Seed's contact motions (dm_1, dn_1, dl_2, dn_2) and graspin's Gᵗ δx for a twist."""
+    """The paper's contact motions (dm_1, dn_1, dl_2, dn_2) and graspin's Gᵗ δx for a twist."""
     dx, dy, dtheta = twist
     grasp = two_fingers(w, rf, 1.0, 1.0, 1.0)
     motion = grasp.G.T @ np.array([dx, dy, 0, 0, 0, dtheta])
-    # graspin's frames: left (l, m, n) = (y, −z, −x), right (y, z, x); the seed's left is
-    # (z, y, −x) and its right (y, z, x): seed dm_1 is graspin's l_1, seed dl_2 is graspin's l_2
+    # graspin's frames: left (l, m, n) = (y, −z, −x), right (y, z, x); the paper's left is
+    # (z, y, −x) and its right (y, z, x): its dm_1 is graspin's l_1, its dl_2 is graspin's l_2
     seed = [dy - w / 2 * dtheta, -dx, dy + w / 2 * dtheta, dx]
     return list(zip(("dm_1", "dn_1", "dl_2", "dn_2"), seed, motion[[0, 2, 3, 5]], strict=True))
 
 
 def _print_rows(rows):
-    print(f"    {'entry':18s}{'seed':>14s}{'graspin':>14s}{'finite diff.':>14s}{'seed/exact':>12s}")
+    print(f"    {'entry':18s}{'C&W':>14s}{'graspin':>14s}{'finite diff.':>14s}{'C&W/exact':>12s}")
     for label, seed, exact, fd in rows:
         ratio = f"{seed / exact:12.4f}" if abs(exact) > 1e-12 * max(abs(seed), 1) else " " * 12
         print(f"    {label:18s}{seed:14.6g}{exact:14.6g}{fd:14.6g}{ratio}")
 
 
 def main() -> None:
-    """Print Tables 5-1 to 5-3 as the seed gives them, graspin's values and the solver's."""
+    """Print Tables 5-1 to 5-3 as Cutkosky & Wright give them, graspin's values and the solver's."""
     print("Table 5-1: contact motions for dx = 1 mm, dy = 2 mm, dθz = 0.03 rad [m]")
-    print(f"    {'motion':18s}{'seed':>14s}{'graspin':>14s}")
+    print(f"    {'motion':18s}{'C&W':>14s}{'graspin':>14s}")
     for name, seed, ours in table_5_1():
         print(f"    {name:18s}{seed:14.6g}{ours:14.6g}")
     print("  should be equal (only the contact frames' tangent names differ)")
@@ -160,22 +160,22 @@ def main() -> None:
         _print_rows(table_5_3_rows(case))
         k1s, k1 = alpha_beta(rf, kb, kc)[1] - a * f, exact_k1(rf, kb, kc, f)
         print(
-            f"    K_1: seed β − αf = {k1s:.6g}, exact {k1:.6g} N/m; equal at f = 0; their slopes "
-            f"in f at 0: exact = α r_f × seed, α r_f = {a * rf:.4f}"
+            f"    K_1: C&W β − αf = {k1s:.6g}, exact {k1:.6g} N/m; equal at f = 0; their slopes "
+            f"in f at 0: exact = α r_f × C&W, α r_f = {a * rf:.4f}"
         )
     print()
     print("Table 5-2: the left finger alone, body axes (its force balanced by an external wrench)")
     for case in (CASES[1], CASES[2]):
         print(f"  {case[0]}: f = {case[-1]:g} N")
         _print_rows(table_5_2_rows(case))
-    print("  K_xx per finger is k_a in all three; the seed differs only through K_1")
+    print("  K_xx per finger is k_a in all three; C&W differ only through K_1")
     print()
     print("Stability limits (squeeze per finger [N]); w = 0.05 m, r_f = 0.03 m, k_b = 800 N/m")
     for kc in (0.5, 50.0):
         print(f"  k_c = {kc:g} N·m/rad")
         for label, value in boundaries(("", 0.05, 0.03, 1000.0, 800.0, kc, 0.0)).items():
             print(f"    {label:52s}{value:10.4f}")
-    print("  the seed's rotational limit is conservative: exact K_1 > β − αf while k_c > f r_f")
+    print("  C&W's rotational limit is conservative: exact K_1 > β − αf while k_c > f r_f")
     print("  with stiff pivots both tend to the Section 2 limit f = k_b w/2 = 20 N")
 
 

@@ -1,30 +1,30 @@
-"""The seed's Sections 5.2 and 5.3: rounded and soft fingertips squeezing a rectangle.
+"""Cutkosky & Wright's Sections 5.2 and 5.3: rounded and soft fingertips squeezing a rectangle.
 
-Cutkosky & Wright, Tables 5-4 to 5-7, through graspin's planar URDF of the seed's two fingers
+Their Tables 5-4 to 5-7, through graspin's planar URDF of the paper's two fingers
 (``graspin.builders.planar_two_finger_urdf``; the pointed case, Tables 5-1 to 5-3, is
-``examples/seed_section5_pointed.py``). Each entry is printed as the seed gives it, as graspin's
+``examples/seed_section5_pointed.py``). Each entry is printed as the paper gives it, as graspin's
 exact value (``Grasp.stiffness``) and as the central difference of the nonlinear quasi-static
 solver, with K = −[Kb] (δg_b = [Kb] d_b).
 
 - **Rounded** (Section 5.2): ``RollingContact`` of radius r_f, the tip circle centred on the
-  pivot c as the seed assumes. Table 5-5 is read as the sum of Table 5-4 over the two fingers:
-  its "δg_z" row is δg_θz and holds one finger's entry, so two fingers give twice it (NOTES §3).
-  graspin's K_θθ is also compared with the exact closed form 2(A − B²/C) of
-  ``docs/contact_models.md``.
+  pivot c as the paper assumes. Table 5-5 is read as the sum of Table 5-4 over the two fingers:
+  its "δg_z" row is δg_θz and holds one finger's entry, so two fingers give twice it (our
+  reading of the scanned table). graspin's K_θθ is also compared with the exact closed form
+  2(A − B²/C) of ``docs/contact_models.md``.
 - **Soft, small contact area** (Table 5-6, k_a = k_b, B → 0): a compliant ``PointContact`` whose
-  pad stiffness is the seed's diag(k_p/3, k_p/3, k_p) (shear k_p/3, compression k_p). Table
+  pad stiffness is the paper's diag(k_p/3, k_p/3, k_p) (shear k_p/3, compression k_p). Table
   5-6's δg_x is one finger's (k_b k_p/(k_b + k_p)); two fingers give twice it.
 - **Soft, large contact area** (Table 5-7, B → ∞, k_p ≫ k_b): the finger glued to the object, a
   rigid ``PlanarContact``; the table's "w/l" is w/2.
-- **Soft, any area**: a compliant ``PlanarContact`` with the seed's pad
+- **Soft, any area**: a compliant ``PlanarContact`` with the paper's pad
   diag(k_p/3, k_p/3, k_p, B k_p, B k_p, ⅔ B k_p), B = A/12, swept from Table 5-6 to Table 5-7.
 
 What it should be close to: graspin and the finite differences agree to about 1e-8 relative;
-the seed equals graspin without squeeze (the structural stiffness is exact). With a squeeze the
-seed keeps first-order preload terms only (docs/seed_section5.md, docs/examples.md): rounded
-tips' K_yy is exactly 2β (the normal passes through the pivot; the seed keeps the pointed
+the paper equals graspin without squeeze (the structural stiffness is exact). With a squeeze it
+keeps first-order preload terms only (docs/seed_section5.md, docs/examples.md): rounded
+tips' K_yy is exactly 2β (the normal passes through the pivot; the paper keeps the pointed
 tips' 2(β − αf)); a pad's preload turns with the fingertip, so the small-area K_yy is neither the
-seed's nor the exact pointed K_1 in series with k_p/3; glued tips lose 2 f (w/2 + r_f) of K_θθ,
+paper's nor the exact pointed K_1 in series with k_p/3; glued tips lose 2 f (w/2 + r_f) of K_θθ,
 a term Table 5-7 does not have.
 
 Run: python examples/seed_section5_rounded_soft.py [--out DIR]
@@ -52,11 +52,11 @@ SOFT = [
     ("light squeeze", 0.05, 0.03, 800.0, 0.5, 2.0e4, 5.0),
     ("stiff pivots", 0.05, 0.03, 800.0, 50.0, 2.0e4, 8.0),
 ]
-AREA_B = np.geomspace(1e-12, 1e-1, 23)  # the seed's B = A/12 [m²]
+AREA_B = np.geomspace(1e-12, 1e-1, 23)  # Cutkosky & Wright's B = A/12 [m²]
 
 
 def pad(kp: float, B: float | None):
-    """The seed's pad stiffness in (l, m, n) axes (Section 5.3) [N/m, N·m/rad].
+    """Cutkosky & Wright's pad stiffness in (l, m, n) axes (Section 5.3) [N/m, N·m/rad].
 
     Shear k_p/3 and compression k_p; with B, also bending B k_p and torsion ⅔ B k_p.
     """
@@ -66,7 +66,7 @@ def pad(kp: float, B: float | None):
     return np.diag(k)
 
 
-# -- the seed's tables ---------------------------------------------------------------------
+# -- Cutkosky & Wright's tables ------------------------------------------------------------
 
 
 def seed_table_5_5(w, rf, ka, kb, kc, f):
@@ -109,7 +109,7 @@ def glued_closed_form(w, rf, kb, kc, f) -> float:
     """The exact K_θz of glued fingertips [N·m/rad]: 2(k_c + D² k_b − f D), D = w/2 + r_f.
 
     The finger turns with the object, so its pivot, D from the centre, moves D θ sideways (the b
-    spring) and D θ²/2 toward the object, where the squeeze does −f D θ²/2 of work: the seed's
+    spring) and D θ²/2 toward the object, where the squeeze does −f D θ²/2 of work: the paper's
     Table 5-7 has no squeeze term.
     """
     D = w / 2 + rf
@@ -125,7 +125,7 @@ def _rows(seed, grasp, f):
 
 
 def rounded_rows(case):
-    """(label, seed, graspin, finite difference) of Table 5-5 for one case."""
+    """(label, Cutkosky & Wright, graspin, finite difference) of Table 5-5 for one case."""
     _, w, rf, ka, kb, kc, f = case
     grasp = two_fingers(w, rf, ka, kb, kc, RollingContact(MU, rf))
     return _rows(seed_table_5_5(w, rf, ka, kb, kc, f), grasp, f)
@@ -159,7 +159,7 @@ def area_sweep(case):
 
 
 def _print(rows):
-    print(f"    {'entry':18s}{'seed':>14s}{'graspin':>14s}{'finite diff.':>14s}{'seed/exact':>12s}")
+    print(f"    {'entry':18s}{'C&W':>14s}{'graspin':>14s}{'finite diff.':>14s}{'C&W/exact':>12s}")
     for label, seed, exact, fd in rows:
         ratio = f"{seed / exact:12.4f}" if abs(exact) > 1e-12 * max(abs(seed), 1) else " " * 12
         print(f"    {label:18s}{seed:14.6g}{exact:14.6g}{fd:14.6g}{ratio}")
@@ -258,7 +258,7 @@ def main(argv=None) -> dict:
     )
     unloaded = [tables[key] for key in tables if key[1] == "no preload"]
     claims.check(
-        "without squeeze the seed's Tables 5-5, 5-6 and 5-7 are exact",
+        "without squeeze the paper's Tables 5-5, 5-6 and 5-7 are exact",
         all(np.isclose(seed, ours, rtol=1e-9) for rows in unloaded for _, seed, ours, _ in rows),
     )
     claims.check(

@@ -1,9 +1,9 @@
-"""The seed's Table 4-1: stiffness and deflections of two very soft rubber fingertip pads.
+"""Cutkosky & Wright's Table 4-1: stiffness and deflections of two very soft rubber fingertip pads.
 
-Cutkosky & Wright, Section 4.3.1: square pads of 1 cm² and 4 cm², 0.5 cm thick, E = 250 N/cm²,
+Their Section 4.3.1: square pads of 1 cm² and 4 cm², 0.5 cm thick, E = 250 N/cm²,
 ν = 1/2, under a 4.0 N load; then the largest bending moment before the pad rolls and the torque
 of complete torsional slip. Printed in the table's units (N/cm, N·cm, cm, rad); graspin works in
-SI units. The seed prints 672 and 432 N·cm for the large pad (16 × its rounded 42 and 27) where
+SI units. The paper prints 672 and 432 N·cm for the large pad (16 × its rounded 42 and 27) where
 the formulas give 667 and 444, 0.15 rad where they give 0.144, and 1.7 N·cm where they give 1.78.
 
 Run: python examples/table_4_1.py
@@ -57,13 +57,13 @@ def main() -> None:
     print()
     print("Largest bending moment without tension (w f_n / 6), f_n = 4.0 N:")
     for name, pad, seed in (("1 cm²", small, 0.67), ("4 cm²", large, 1.33)):
-        print(f"  {name}: {pad.rolling_moments(LOAD)[0] / NCM:.2f} Ncm  (seed: {seed})")
+        print(f"  {name}: {pad.rolling_moments(LOAD)[0] / NCM:.2f} Ncm  (Cutkosky & Wright: {seed})")
     print("Torque of complete torsional slip (4/3 of the onset at the periphery), f_n = 4.0 N:")
     for name, pad, seed in (("1 cm²", small, 1.7), ("4 cm²", large, 5.3)):
         print(
             f"  {name}: shear strength {pad.slip_stress(LOAD) / 1e4:.1f} N/cm², onset "
             f"{pad.torsion_slip_onset(LOAD) / NCM:.2f} Ncm, complete slip "
-            f"{pad.torsion_slip_limit(LOAD) / NCM:.2f} Ncm  (seed: {seed})"
+            f"{pad.torsion_slip_limit(LOAD) / NCM:.2f} Ncm  (Cutkosky & Wright: {seed})"
         )
 
 

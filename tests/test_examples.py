@@ -56,7 +56,7 @@ def test_five_grips_claims_hold_and_the_figure_is_written(five_grips, capsys):
         "highest k_θ with k_l > k_n is grip 2's",
         "grip 3's k_q is the same in every direction",
         "grips 1, 4 and 5 resist moments best (graspin",
-        "grips 1, 4 and 5 resist moments best (seed's formula",
+        "grips 1, 4 and 5 resist moments best (C&W's formula",
         "grip 1 combines rotational stiffness and slip resistance best",
         "grip 3 offers the most nearly constant resistance to slipping",
     ):
