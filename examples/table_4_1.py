@@ -57,7 +57,8 @@ def main() -> None:
     print()
     print("Largest bending moment without tension (w f_n / 6), f_n = 4.0 N:")
     for name, pad, seed in (("1 cm²", small, 0.67), ("4 cm²", large, 1.33)):
-        print(f"  {name}: {pad.rolling_moments(LOAD)[0] / NCM:.2f} Ncm  (Cutkosky & Wright: {seed})")
+        moment = pad.rolling_moments(LOAD)[0] / NCM
+        print(f"  {name}: {moment:.2f} Ncm  (Cutkosky & Wright: {seed})")
     print("Torque of complete torsional slip (4/3 of the onset at the periphery), f_n = 4.0 N:")
     for name, pad, seed in (("1 cm²", small, 1.7), ("4 cm²", large, 5.3)):
         print(
