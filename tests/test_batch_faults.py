@@ -183,7 +183,9 @@ def test_a_full_disk_during_the_final_write_leaves_the_old_output(tmp_path):
         capture_output=True, text=True, timeout=TIMEOUT, preexec_fn=limited,
     )
     assert result.returncode == 2, result.stderr
-    error = result.stderr.strip().splitlines()
+    # a fresh install announces the kernel's compile first (its cache may not exist yet)
+    error = [line for line in result.stderr.strip().splitlines()
+             if not line.startswith("graspin: compiling graspin's kernel")]
     assert len(error) == 1 and error[0].startswith("graspin: error: ")
     assert str(tmp_path / "out.npz") in error[0] and "File too large" in error[0]
     assert_nothing_left(tmp_path, before)

@@ -431,7 +431,7 @@ def test_hand_urdf_is_kept_but_the_geometry_comes_from_pinocchio():
     assert edu.geometry_model.ngeoms == 0
 
 
-def test_loading_a_urdf_needs_no_yourdfpy_until_hand_urdf_is_read():
+def test_loading_a_urdf_needs_no_yourdfpy_until_hand_urdf_is_read(tmp_path):
     import subprocess
     import sys
 
@@ -441,7 +441,8 @@ def test_loading_a_urdf_needs_no_yourdfpy_until_hand_urdf_is_read():
         "assert 'yourdfpy' not in sys.modules, 'yourdfpy imported by the load'\n"
         "assert 'left_c' in hand.urdf.joint_map\n"
     )
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+    # run away from the repository root, whose graspin/ is the source tree (no graspin.urdf)
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120, cwd=tmp_path)
 
 
 @pytest.mark.parametrize(
