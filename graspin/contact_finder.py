@@ -124,14 +124,7 @@ def find_contacts(
         if link not in hand.links:
             raise UnknownNameError("link", link, hand.links)
     models = _models(model, links)
-    tip_shapes = {} if tip_shapes is None else dict(tip_shapes)
-    for link, shape in tip_shapes.items():
-        if link not in hand.links:
-            raise UnknownNameError("link", link, hand.links)
-        if not isinstance(shape, Shape):
-            raise InvalidInputError(
-                f"tip_shapes[{link!r}] must be a graspin object shape, got {shape!r}"
-            )
+    tip_shapes = checked_tip_shapes(hand, tip_shapes)
 
     data = hand.model.createData()
     pin.framesForwardKinematics(hand.model, data, q)
@@ -204,6 +197,25 @@ def find_contacts(
     if skipped:
         logger.info("fingertips not touching the object: %s", skipped)
     return found
+
+
+def checked_tip_shapes(hand: Hand, tip_shapes) -> dict[str, Shape]:
+    """``tip_shapes`` checked: a mapping link of ``hand`` -> graspin shape; None gives {}."""
+    if tip_shapes is None:
+        return {}
+    if not isinstance(tip_shapes, Mapping):
+        raise InvalidInputError(
+            f"tip_shapes must be a mapping link -> shape (e.g. {{'tip': Sphere(0.01)}}), "
+            f"got {tip_shapes!r}"
+        )
+    for link, shape in tip_shapes.items():
+        if link not in hand.links:
+            raise UnknownNameError("link", link, hand.links)
+        if not isinstance(shape, Shape):
+            raise InvalidInputError(
+                f"tip_shapes[{link!r}] must be a graspin object shape, got {shape!r}"
+            )
+    return dict(tip_shapes)
 
 
 def _models(model, links) -> dict[str, ContactModel]:

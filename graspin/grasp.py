@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from graspin.contact import Contact
+from graspin.contact_finder import checked_tip_shapes
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
 from graspin.friction import friction_used
 from graspin.hand import Hand
@@ -73,7 +74,7 @@ class Grasp:
         self.hand = hand
         # size, finite, continuous joints on the unit circle; warns outside the joint limits
         self.q = readonly(hand.check_configuration(q, stacklevel=3))
-        self.tip_shapes = _tip_shapes(hand, tip_shapes)
+        self.tip_shapes = checked_tip_shapes(hand, tip_shapes)
         try:
             contacts = tuple(contacts)
         except TypeError as exc:
@@ -429,27 +430,3 @@ def _check_normals(contacts: Sequence[Contact]) -> None:
 
 #: A normal with n·(p − c) below −this × the grasp's size is taken to point inward.
 NORMAL_TOLERANCE = 1e-6
-
-
-def _tip_shapes(hand: Hand, tip_shapes) -> dict:
-    """``tip_shapes`` checked: a mapping link of ``hand`` -> graspin shape (or None: none)."""
-    from collections.abc import Mapping
-
-    from graspin.exceptions import UnknownNameError
-    from graspin.objects import Shape
-
-    if tip_shapes is None:
-        return {}
-    if not isinstance(tip_shapes, Mapping):
-        raise InvalidInputError(
-            f"tip_shapes must be a mapping link -> shape (e.g. {{'tip': Sphere(0.01)}}), "
-            f"got {tip_shapes!r}"
-        )
-    for link, shape in tip_shapes.items():
-        if link not in hand.links:
-            raise UnknownNameError("link", link, hand.links)
-        if not isinstance(shape, Shape):
-            raise InvalidInputError(
-                f"tip_shapes[{link!r}] must be a graspin object shape, got {shape!r}"
-            )
-    return dict(tip_shapes)
