@@ -131,7 +131,7 @@ def seed_text(
     forces: dict | None = None,
     extra_contact_keys: dict | None = None,
 ) -> str:
-    """A seed-hand grasp file with the given overrides (None values drop a key)."""
+    """A ``seed_two_finger`` grasp file with the given overrides (None values drop a key)."""
     keys = {
         "hand": '"seed_two_finger"',
         "joint_stiffness": "[1000.0, 500.0, 2.0, 1000.0, 500.0, 2.0]",

@@ -98,7 +98,7 @@ def test_stiffness_of_a_file_matches_the_closed_form(tmp_path, capsys):
 
 
 def test_infinite_critical_load_is_written_as_a_string(tmp_path, capsys):
-    # squeezing the seed hand's point fingers: the text states whether it is finite
+    # squeezing the two-finger hand's point fingers: the text states whether it is finite
     path = write(tmp_path, SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n")
     status, out, _ = run(capsys, "stiffness", str(path), "--json")
     assert status == 0
@@ -180,7 +180,7 @@ def test_hand_lists_links_fingers_and_joints(capsys):
     lines = out.splitlines()
     assert "  left_tip" in lines and "  right_c_link" in lines
     assert "  left_tip: tip left_tip, joints left_a, left_b, left_c" in lines
-    # the seed finger's c joint is revolute about z, q index 2, limits of the URDF
+    # the two-finger hand's c joint is revolute about z, q index 2, limits of the URDF
     assert "  left_c           revolute   [0 0 1]  q[2]  [-1.57, 1.57]" in lines
     assert "  right_a          prismatic  [1 0 0]  q[3]  [-0.05, 0.05]" in lines
 
@@ -388,7 +388,7 @@ def test_the_default_command_is_quick():
 
 
 def test_a_direction_the_grasp_does_not_resist_is_named(tmp_path, capsys):
-    # the seed hand's two point contacts do not resist a moment about their line (x); forces
+    # the two-finger hand's two point contacts do not resist a moment about their line (x); forces
     # given, so there is no re-optimising column
     path = write(tmp_path, SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n")
     status, out, _ = run(capsys, "stiffness", str(path))
@@ -647,7 +647,7 @@ def test_bases_of_several_directions_are_canonical_whatever_basis_lapack_returns
 
     from graspin.__main__ import canonical_basis
 
-    axes = np.eye(6)[:, [2, 4]]  # the seed grip's rigid z and θy
+    axes = np.eye(6)[:, [2, 4]]  # the two-finger grip's rigid z and θy
     rng = np.random.default_rng(5)
     for _ in range(5):
         turned = axes @ special_ortho_group.rvs(2, random_state=rng)

@@ -21,8 +21,8 @@ from graspin.objects import Box, Capsule, Cylinder, Sphere, shape_from_mapping
 ALLEGRO = Hand.from_example("allegro_right")
 SEED = Hand.from_example("seed_two_finger")
 TIP_RADIUS = 0.012  # Allegro fingertip collision spheres [m]
-SMALL_TIP = 0.001  # the seed and Cartesian fingers' tip spheres [m]
-W = 0.05  # the seed hand's tip spacing at q = 0 [m]
+SMALL_TIP = 0.001  # the two-finger hand's and Cartesian fingers' tip spheres [m]
+W = 0.05  # the two-finger hand's tip spacing at q = 0 [m]
 MODEL = PointContact(0.5)
 
 

@@ -1,4 +1,4 @@
-"""The seed's worked examples (examples/*.py) run, write their figures, and say what they claim.
+"""Cutkosky & Wright's worked examples (examples/*.py) run, write figures, say what they claim.
 
 Each example's ``main()`` runs in-process with a temporary figure folder; its printed claims are
 asserted, and its numbers are checked against closed forms derived here by hand (not taken from
@@ -83,12 +83,12 @@ def test_five_grips_numbers_are_the_closed_forms(five_grips):
         expected = 4 * (kn * np.sin(theta) ** 2 + kl * np.cos(theta) ** 2)
         np.testing.assert_allclose(ours[n]["k_q"], expected, rtol=1e-12)
     # grip 3: one finger per face centre, β = 0: k_θ = 2 k_l (A² + B²), no normal change, so
-    # the seed's m_e,max = k_θ μ f_n / (k_l A) is exact; k_q = 2 k_n + 2 k_l in every direction
+    # their m_e,max = k_θ μ f_n / (k_l A) is exact; k_q = 2 k_n + 2 k_l in every direction
     k3 = 2 * kl * (A**2 + B**2)
     assert ours[3]["k_theta_structural"] == pytest.approx(k3, rel=1e-12)
     assert ours[3]["m_max"] == pytest.approx(k3 * mu * fn / (kl * A), rel=1e-9)
     np.testing.assert_allclose(ours[3]["k_q"], 2 * kn + 2 * kl, rtol=1e-12)
-    # a force along a face of grip 1 moves no finger normally: the seed's f_e,max is exact
+    # a force along a face of grip 1 moves no finger normally: their f_e,max is exact
     i0 = int(np.argmin(np.abs(module.ANGLES)))
     assert ours[1]["f_max"][i0] == pytest.approx(4 * kl * mu * fn / kl, rel=1e-9)
     # a force along y unloads two fingers to f_n = 0 at f = 4 f_n (normal stiffness only); their
@@ -143,7 +143,7 @@ def test_squeezed_rectangle_and_coin(tmp_path):
 
         root = bisect(lateral_minus_squeeze, 0, p["kb"] * w / 2)
         assert r["critical"] == pytest.approx(root, rel=1e-9)
-        assert r["critical"] < p["kb"] * w / 2  # the seed's k_l r with k_l = k_b: an upper bound
+        assert r["critical"] < p["kb"] * w / 2  # the paper's k_l r, k_l = k_b: an upper bound
     s = module.COIN_SPRINGS
     for hold, w in (("edge", module.COIN_D), ("faces", module.COIN_T)):
         pointed = result["coin"][hold, "pointed"]["K"]

@@ -27,7 +27,8 @@ def test_the_example_prints_the_three_tables(capsys):
     out = capsys.readouterr().out
     for heading in ("Table 5-1", "Table 5-2", "Table 5-3", "Stability limits"):
         assert heading in out
-    # zero preload: seed, graspin and finite differences print the same 0.409836 N·m/rad
+    # zero preload: Cutkosky & Wright (C&W), graspin and finite differences print the same
+    # 0.409836 N·m/rad
     assert re.search(r"K_θθ \[N·m/rad\]\s+0\.409836\s+0\.409836\s+0\.409836\s+1\.0000", out)
     assert re.search(r"K_yy \[N/m\]\s+459\.016\s+523\.364\s+523\.364", out)
 

@@ -25,7 +25,7 @@ from graspin import (
     URDFError,
 )
 
-W = 0.05  # the seed hand's object width [m]
+W = 0.05  # the two-finger hand's object width [m]
 
 
 @pytest.fixture(scope="module")

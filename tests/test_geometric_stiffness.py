@@ -138,7 +138,7 @@ def test_structural_part_is_the_classical_formula(allegro):
     np.testing.assert_allclose(grasp.stiffness().K, expected, atol=1e-9 * np.abs(expected).max())
 
 
-# -- (b) the seed's planar two-finger hand ------------------------------------------------------
+# -- (b) Cutkosky & Wright's planar two-finger hand -------------------------------------------
 def planar_grasp(width=0.05, tip_offset=0.03, k=(1000.0, 800.0, 0.5), *, inside=False):
     """Rigid point contacts at x = ∓w/2; ``inside``: on a frame's inner faces, pulling outward."""
     hand = Hand.from_xml(planar_two_finger_urdf(width, tip_offset))

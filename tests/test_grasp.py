@@ -27,7 +27,7 @@ from graspin import (
 ALLEGRO = Hand.from_example("allegro_right")
 SEED = Hand.from_example("seed_two_finger")
 TIP_RADIUS = 0.012  # radius of the Allegro fingertips' collision spheres [m]
-W = 0.05  # the seed hand's object width [m]
+W = 0.05  # the two-finger hand's object width [m]
 # The documented component order [f_l, f_m, f_n, m_l, m_m, m_n] and each model's components.
 INDICES = {PointContact: [0, 1, 2], SoftFinger: [0, 1, 2, 5], PlanarContact: [0, 1, 2, 3, 4, 5]}
 MIXED = [PointContact(0.5), SoftFinger(0.5, 0.01), PlanarContact(0.8), PointContact(0.3)]

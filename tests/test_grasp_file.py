@@ -39,7 +39,7 @@ from graspin.grasp_file import grasp_from_dict, load_grasp_file
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# The seed's two planar fingers (urdf/seed_two_finger.urdf): w = 0.05 m, r_f = 0.03 m.
+# Cutkosky & Wright's two planar fingers (urdf/seed_two_finger.urdf): w = 0.05 m, r_f = 0.03 m.
 W, RF = 0.05, 0.03
 K_A, K_B, K_C = 1000.0, 500.0, 2.0  # [N/m, N/m, N·m/rad]
 
@@ -50,7 +50,7 @@ JOINT_STIFFNESS_TABLE = (
 
 
 def seed_file(joint_stiffness: str = JOINT_STIFFNESS_TABLE, extra: str = "") -> str:
-    """A grasp file for the seed hand at q = 0: point contacts at x = ∓w/2, normals ∓x."""
+    """A grasp file for the two-finger hand at q = 0: point contacts at x = ∓w/2, normals ∓x."""
     return f"""hand = "seed_two_finger"
 {joint_stiffness}
 {extra}
@@ -80,7 +80,7 @@ def write(tmp_path: Path, text: str, name: str = "grasp.toml") -> Path:
 
 
 def seed_structural_K() -> np.ndarray:
-    """The seed hand's structural K about the contacts' midpoint, derived by hand.
+    """The two-finger hand's structural K about the contacts' midpoint, derived by hand.
 
     Each finger is a spring k_a along x and, along y, joint b in series with joint c seen at the
     tip's lever arm r_f: k_y = 1/(1/k_b + r_f²/k_c). The contacts at x = ∓w/2 give
@@ -373,7 +373,7 @@ SEED_FILE_FORCES = SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n"
 
 
 def bad_file(tmp_path, old, new):
-    """The seed file with forces, ``old`` replaced by ``new`` (once), and a broken URDF beside."""
+    """The two-finger file with forces, ``old`` replaced by ``new`` (once), a broken URDF beside."""
     assert old in SEED_FILE_FORCES, old
     (tmp_path / "broken.urdf").write_text("<robot><link")
     text = SEED_FILE_FORCES.replace(old, new, 1)
@@ -671,11 +671,11 @@ def test_default_forces_hold_the_balls_weight_with_friction_in_reserve(default):
 
 # -- contacts found on an [object] --------------------------------------------------------------
 
-SMALL_TIP = 0.001  # [m], the seed tips' collision spheres
+SMALL_TIP = 0.001  # [m], the two-finger hand's tip collision spheres
 
 
 def seed_object_file(model: str = 'model = { type = "point", mu = 0.5 }', extra: str = "") -> str:
-    """The seed hand at q = 0 holding a box between its tips, contacts found from geometry.
+    """The two-finger hand at q = 0 holding a box between its tips, contacts found from geometry.
 
     The box is w - 2·0.001 m wide, so each tip sphere (radius 0.001 m) touches a face at
     x = ∓(w/2 - 0.001); it is offset by 2 mm along y, which moves O but not the contacts.
@@ -788,8 +788,9 @@ def test_soft_curved_parameters_are_read(tmp_path):
 
 
 def test_forces_by_qp_hold_the_load_as_gently_as_allowed(tmp_path):
-    # a 1 N load along -y on the seed hand's two point contacts: each takes 0.5 N tangentially,
-    # which needs f_n >= 0.5 / (mu cos(pi/8)) = 1.08 N < min_normal: both press exactly 2 N
+    # a 1 N load along -y on the two-finger hand's two point contacts: each takes 0.5 N
+    # tangentially, which needs f_n >= 0.5 / (mu cos(pi/8)) = 1.08 N < min_normal: both press
+    # exactly 2 N
     text = SEED_FILE + (
         '\n[forces]\nmethod = "qp"\nmin_normal = 2.0\nfacets = 8\nfriction_scale = 1.0\n'
         'objective = "min_squeeze"\ntorque_limits = [100, 100, 10, 100, 100, 10]\n'

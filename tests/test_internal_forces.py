@@ -267,7 +267,7 @@ def test_friction_used_matches_the_reported_alpha():
 
 
 def test_the_most_stable_squeeze_of_two_fingers_is_the_gentlest_one_friction_allows():
-    # the seed's Section 2.4.2: about the axes across the grip the stiffness is 2r(k_l r − f_n)
+    # Cutkosky & Wright, Section 2.4.2: across the grip the stiffness is 2r(k_l r − f_n)
     from graspin.internal_forces import select_stable_internal_forces, stability_margin
 
     grasp = square_grip(mu=0.5, n_fingers=2)

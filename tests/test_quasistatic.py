@@ -1,8 +1,8 @@
 """The nonlinear quasi-static solver: reference state, finite motions, and its failures.
 
 Finite motions are checked against references that do not use the solver's equations: a
-closed-form energy minimum for the seed's planar hand (one scalar root per finger), and on the
-Allegro hand the three conditions that define the equilibrium, evaluated with Pinocchio here.
+closed-form energy minimum for Cutkosky & Wright's planar hand (one scalar root per finger), and
+on the Allegro hand the three conditions that define the equilibrium, evaluated with Pinocchio here.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Rolling and soft curved contacts against the quasi-static solver, their limits and the seed."""
+"""Rolling and soft curved contacts: the quasi-static solver, their limits, Cutkosky & Wright."""
 
 import numpy as np
 import pinocchio as pin
@@ -149,7 +149,7 @@ def test_seed_5_2_large_radii_are_stabilised_by_the_squeeze_whatever_the_finger_
     k_c, k_b, r
 ):
     # Section 5.2: for r_f ≥ w/2 the rolling cancels the destabilising effect of the squeeze:
-    # to first order in the squeeze force, which is the order the seed keeps.
+    # to first order in the squeeze force, which is the order Cutkosky & Wright keep.
     grasp = two_finger_grasp(RollingContact(0.5, r), width=0.05, tip_offset=r, k=(1e3, k_b, k_c))
     eps = 1e-6 * k_b * r
     slope = (grasp.stiffness(squeeze(grasp, eps)).K[5, 5] - grasp.stiffness().K[5, 5]) / eps

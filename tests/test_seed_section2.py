@@ -1,6 +1,6 @@
-"""Seed Section 2.4.2: a rectangle squeezed between two pointed fingers, turned about z.
+"""Cutkosky & Wright, Section 2.4.2: a rectangle squeezed by two pointed fingers, turned about z.
 
-The seed (Figure 2-6) finds δm_e = (f_n − k_l r) 2r δθ, so K_θθ = 2r (k_l r − f_n): unstable when
+The paper (Figure 2-6) finds δm_e = (f_n − k_l r) 2r δθ, so K_θθ = 2r (k_l r − f_n): unstable when
 f_n > k_l r, more stable for a longer rectangle (larger r), less stable for a harder squeeze.
 
 Exact closed form for graspin's planar URDF (``planar_two_finger_urdf(w, r_f)``: per finger a
@@ -15,14 +15,14 @@ second order (−f q_a brings the only quadratic preload terms, −f w θ²/4 �
 
     U ≈ ½k_b (w θ/2 + r_f c)² + ½(k_c − f r_f) c² − f w θ²/4.
 
-Minimising over c (energy minimum, as in the seed) gives per finger ½ θ² [(w/2)² K_1 − f w/2]
+Minimising over c (energy minimum, as in the paper) gives per finger ½ θ² [(w/2)² K_1 − f w/2]
 with K_1 = k_b (k_c − f r_f)/(k_b r_f² + k_c − f r_f), the finger's lateral stiffness at the tip.
 The right finger is the mirror image, so
 
     K_θθ = 2 [(w/2)² K_1 − f w/2].
 
 With stiff pivots (k_c → ∞) K_1 → k_b = k_l and, with r = w/2, K_θθ → 2r (k_l r − f): the
-seed's result exactly.
+paper's result exactly.
 """
 
 from __future__ import annotations

@@ -1,25 +1,25 @@
-"""Seed Section 5.1 (pointed fingers; Tables 5-1 to 5-3, Appendix C) through the planar URDF.
+"""Cutkosky & Wright, Section 5.1 (pointed fingers; Tables 5-1 to 5-3, Appendix C), planar URDF.
 
-Symbols: the seed's finger joints a (toward the object), b (along its face), θc (about z) are
+Symbols: the paper's finger joints a (toward the object), b (along its face), θc (about z) are
 the URDF's ``left_a`` (+x), ``left_b`` (+y), ``left_c`` (+z); the right finger is the mirror
-image (``right_a`` along −x, ``right_b`` along −y, ``right_c`` about +z), the seed's "follows
+image (``right_a`` along −x, ``right_b`` along −y, ``right_c`` about +z), the paper's "follows
 from symmetry". k_a, k_b, k_c are the joint springs, r_f the tip offset in front of c, w the
-rectangle's width, f the squeeze per finger (our contact components n = −f). The seed's left
+rectangle's width, f the squeeze per finger (our contact components n = −f). The paper's left
 contact frame is (l, m, n) = (z, y, −x); graspin's is (y, −z, −x): names differ, K does not.
-The seed writes δg_b = [Kb] d_b with g_b the force on the body, so Kb = −K.
+The paper writes δg_b = [Kb] d_b with g_b the force on the body, so Kb = −K.
 
-Seed, Table 5-3:  K_xx = 2k_a,  K_yy = 2(β − αf),  K_θθ = (w²/2)(β − αf) − w f, with
+Cutkosky & Wright, Table 5-3:  K_xx = 2k_a,  K_yy = 2(β − αf),  K_θθ = (w²/2)(β − αf) − w f, with
 α = k_b r_f/(k_b r_f² + k_c), β = k_b k_c/(k_b r_f² + k_c).
 
 Exact for this URDF (derivation in tests/test_seed_section2.py, same energy with dy added,
 q_b = dy − w/2 θ − r_f sin c):  K_xx = 2k_a,  K_yy = 2K_1,  K_θθ = (w²/2) K_1 − w f, with
 
     K_1 = k_b (k_c − f r_f)/(k_b r_f² + k_c − f r_f),
-    seed: β − αf = k_b (k_c − f r_f)/(k_b r_f² + k_c).
+    theirs: β − αf = k_b (k_c − f r_f)/(k_b r_f² + k_c).
 
-The seed's denominator misses −f r_f: the preload f working through the pivot c as the finger
+Their denominator misses −f r_f: the preload f working through the pivot c as the finger
 turns (−f q_a with q_a = r_f(1 − cos c)), the finger-side geometric term ∂(Jᵗλ)/∂q that the
-seed leaves out ("relative motion between the (a,b,c) coordinate system and the joint space").
+paper leaves out ("relative motion between the (a,b,c) coordinate system and the joint space").
 Consequences tested below: agreement at f = 0; the same sign change of K_yy at k_c = f r_f;
 first-order terms in f that agree for K_xx and for the object-side −w f of K_θθ but differ for
 the finger part by the factor α r_f = k_b r_f²/(k_b r_f² + k_c) (exact in the free-pivot limit
@@ -102,7 +102,7 @@ def seed_first_order(w, rf, ka, kb, kc):
 
 
 def test_urdf_joints_are_the_seeds_a_b_c():
-    """The left finger at q = 0 has the seed's Figure C-1 matrices.
+    """The left finger at q = 0 has the paper's Figure C-1 matrices.
 
     [P] (dm = dq_b + r_f dq_c, dn = −dq_a, dθl = dq_c), the tip compliance [Cfp] restricted to
     (m, n, θl) and its inverse [Kfc].
@@ -125,7 +125,7 @@ def test_urdf_joints_are_the_seeds_a_b_c():
 
 
 def test_table_5_1_contact_motions():
-    """d_c1: dm = dy − w/2 dθz, dn = −dx (graspin's l is the seed's m); d_c2 mirrored."""
+    """d_c1: dm = dy − w/2 dθz, dn = −dx (graspin's l is the paper's m); d_c2 mirrored."""
     w, rf, ka, kb, kc = PARAMETERS[0]
     grasp = two_fingers(w, rf, ka, kb, kc)
     dx, dy, dtheta = 1e-3, 2e-3, 0.03
@@ -157,10 +157,10 @@ def test_preloaded_entries_are_the_exact_closed_form(params, load):
 
 @pytest.mark.parametrize("params", PARAMETERS)
 def test_first_order_in_the_preload(params):
-    """The first-order terms in f: graspin's are exact, the seed's off by 1/(α r_f).
+    """The first-order terms in f: graspin's are exact, the paper's off by 1/(α r_f).
 
     dK/df at 0 from graspin (one-sided differences of K(f), second order in h) is the exact
-    closed form; the seed's first-order terms match it for K_xx and the −w of K_θθ and exceed
+    closed form; the paper's first-order terms match it for K_xx and the −w of K_θθ and exceed
     it in the finger terms by exactly 1/(α r_f).
     """
     w, rf, ka, kb, kc = params
@@ -179,7 +179,7 @@ def test_first_order_in_the_preload(params):
 
 
 def test_seed_first_order_is_right_for_free_pivots():
-    """k_c → 0: α r_f → 1 and the seed's first-order terms become the exact ones."""
+    """k_c → 0: α r_f → 1 and the paper's first-order terms become the exact ones."""
     w, rf, ka, kb = 0.05, 0.03, 1000.0, 800.0
     for kc, tol in ((1e-3 * kb * rf**2, 2e-3), (1e-5 * kb * rf**2, 2e-5)):
         params = (w, rf, ka, kb, kc)
@@ -194,7 +194,7 @@ def test_seed_first_order_is_right_for_free_pivots():
 
 @pytest.mark.parametrize("params", PARAMETERS)
 def test_lateral_stability_boundary_is_k_c_equal_f_r_f(params):
-    """K_yy ∝ (k_c − f r_f) exactly, as in the seed: zero there, of the other sign past it."""
+    """K_yy ∝ (k_c − f r_f) exactly, as in the paper: zero there, of the other sign past it."""
     w, rf, ka, kb, kc = params
     grasp = two_fingers(*params)
     boundary = kc / rf
@@ -213,10 +213,10 @@ def test_lateral_stability_boundary_is_k_c_equal_f_r_f(params):
 
 @pytest.mark.parametrize("params", PARAMETERS)
 def test_rotational_boundary_is_later_than_the_seed_predicts(params):
-    """Seed: unstable in θz once (w/2)β < f + (w/2)αf; exact: once (w/2)K_1(f) < f.
+    """Cutkosky & Wright: unstable in θz once (w/2)β < f + (w/2)αf; exact: once (w/2)K_1(f) < f.
 
-    For k_c > f r_f the exact K_1 exceeds β − αf (smaller denominator), so the seed is
-    conservative: graspin's critical squeeze is larger than the seed's.
+    For k_c > f r_f the exact K_1 exceeds β − αf (smaller denominator), so the paper is
+    conservative: graspin's critical squeeze is larger than the paper's.
     """
     w, rf, ka, kb, kc = params
     a, b = alpha_beta(rf, kb, kc)
@@ -224,7 +224,7 @@ def test_rotational_boundary_is_later_than_the_seed_predicts(params):
     grasp = two_fingers(*params)
     f_exact = grasp.stiffness(squeeze(f_seed)).critical_load * f_seed
     assert f_exact > f_seed
-    assert in_plane_K(grasp, f_seed)[2, 2] > 0  # still stable where the seed says unstable
+    assert in_plane_K(grasp, f_seed)[2, 2] > 0  # still stable where the paper says unstable
     assert abs(in_plane_K(grasp, f_exact)[2, 2]) < 1e-9 * kb * w**2
     r = w / 2
     k1 = kb * (kc - f_exact * rf) / (kb * rf**2 + kc - f_exact * rf)
@@ -234,7 +234,7 @@ def test_rotational_boundary_is_later_than_the_seed_predicts(params):
 def test_stiff_pivot_limit_of_section_5_1_2():
     """Stiff pivots: K_θθ → (w²/2) k_b − w f, the result of Section 2.
 
-    α → 0, β → k_b: the change of torque is w (f − (w/2) k_b) dθz (the seed prints
+    α → 0, β → k_b: the change of torque is w (f − (w/2) k_b) dθz (the paper prints
     "(wf − w/2 k_b)", a garble).
     """
     w, rf, ka, kb, f = 0.05, 0.03, 1000.0, 800.0, 6.0
@@ -254,8 +254,8 @@ def test_table_5_2_single_finger_in_body_axes():
     """The left finger alone, its force balanced by an external wrench.
 
     graspin (world axes, about the moved O): K_yy = K_1, K_yθ = K_θy = −(w/2) K_1,
-    K_θθ = (w/2)² K_1 − f w/2, K_xx = k_a. The seed's Table 5-2 gives δg_y in the body's axes,
-    δF_body = δF − δθ × F, which adds f to −∂g_y/∂θz: seed −(f + w/2(αf − β)) is
+    K_θθ = (w/2)² K_1 − f w/2, K_xx = k_a. The paper's Table 5-2 gives δg_y in the body's axes,
+    δF_body = δF − δθ × F, which adds f to −∂g_y/∂θz: the paper's −(f + w/2(αf − β)) is
     −(K_yθ + f) with K_1 → β − αf.
     """
     w, rf, ka, kb, kc = PARAMETERS[0]
@@ -277,7 +277,7 @@ def test_table_5_2_single_finger_in_body_axes():
     solver = QuasiStaticSolver(grasp, forces, external_wrench=external)
     fd = solver.wrench_jacobian(np.eye(6)[:, IN_PLANE], step=1e-6 * w / 2)[IN_PLANE]
     assert np.abs(fd - K).max() < 1e-6 * np.abs(K).max()
-    # body axes: the seed's form with K_1 in place of β − αf
+    # body axes: the paper's form with K_1 in place of β − αf
     K_body = K.copy()
     K_body[1, 2] += f
     seed = seed_table_5_2(w, rf, ka, kb, kc, f)

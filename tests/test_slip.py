@@ -1,4 +1,4 @@
-"""Resistance to slipping: the seed's Section 2.4 formulas, the quasi-static solver, HiGHS."""
+"""Resistance to slipping: Cutkosky & Wright's Section 2.4 formulas, quasi-static solver, HiGHS."""
 
 import numpy as np
 import pinocchio as pin
@@ -22,13 +22,13 @@ from graspin.slip import (
 )
 from graspin.spatial import so3_exp
 
-KN, KL = 2000.0, 1000.0  # normal and lateral finger stiffness [N/m] (the seed's k_n = 2 k_l)
+KN, KL = 2000.0, 1000.0  # normal and lateral finger stiffness [N/m] (their k_n = 2 k_l)
 R0 = 0.05  # half-size of the square [m]
 Z = np.array([0.0, 0.0, 1.0])
 
 
 def cartesian_grip(points, normals, mu, axes="nlm", stiffness=(KN, KL, KL)):
-    """The seed's fingers of normal and lateral stiffness, O at the origin."""
+    """Cutkosky & Wright's fingers of normal and lateral stiffness, O at the origin."""
     points, normals = np.asarray(points, float), np.asarray(normals, float)
     hand = Hand.from_xml(cartesian_fingers_urdf(points, normals, axes=axes))
     contacts = [
@@ -116,7 +116,7 @@ def test_a_moment_on_an_offset_grip_adds_the_normal_force_change_the_seed_leaves
     )
     # per unit moment the object turns 1/k_θ (the pinwheel's symmetry decouples translation)
     dn, dl = seed_motions(grasp, sign * np.array([0, 0, 0, 0, 0, 1 / k_theta])).T
-    # slip: k_l |δl| s = μ (f_n + k_n δn s); the seed's α_i uses f_n alone
+    # slip: k_l |δl| s = μ (f_n + k_n δn s); their α_i uses f_n alone
     rate = KL * np.abs(dl) - mu * KN * dn
     expected = np.where(rate > 0, mu * fn / np.where(rate > 0, rate, 1.0), np.inf)
     assert np.isclose(result.load, expected.min(), rtol=1e-10)
@@ -148,7 +148,7 @@ def test_a_force_slips_the_square_at_the_seeds_f_e_max_extended_by_the_normal_ch
     assert result.tied_contacts == tied and result.contact == tied[0]
     if theta_q == 0:
         # the fingers on y = ±R0 (contacts 1 and 3) have φ = 90° and no normal change: the
-        # seed's formula is exact, and both slip at once
+        # paper's formula is exact, and both slip at once
         assert np.isclose(result.load, k_q * mu * fn / KL, rtol=1e-10)
         assert tied == (1, 3) and result.event == "slip"
     at = result.forces

@@ -1,4 +1,4 @@
-"""The very soft pad of the seed's Section 4.3 against Table 4-1, quadrature and the grasp solver.
+"""Cutkosky & Wright's very soft pad (Section 4.3) against Table 4-1, quadrature, the grasp solver.
 
 Table 4-1 (E = 250 N/cm², ν = 1/2, a 4.0 N load) is printed in N/cm and N·cm and rounded, and
 its large-pad column is the small-pad one scaled (672 = 16·42, 432 = 16·27): it is compared

@@ -1,9 +1,9 @@
 """The structural grasp stiffness (no contact force) against references derived in the test.
 
-References: the formula G (Kc⁻¹ + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ by linear solves; closed forms for the seed's
-two planar fingers and for Cartesian fingers; minimum-energy finger motions computed by null-space
-minimisation for redundant fingers; least-squares residuals for the object motions that rigid,
-over-determined contacts block; the wrench/twist transforms for a change of object origin.
+References: the formula G (Kc⁻¹ + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ by linear solves; closed forms for Cutkosky &
+Wright's two planar fingers and for Cartesian fingers; minimum-energy finger motions computed by
+null-space minimisation for redundant fingers; least-squares residuals for the object motions that
+rigid, over-determined contacts block; the wrench/twist transforms for a change of object origin.
 """
 
 import numpy as np
@@ -17,8 +17,8 @@ from graspin.builders import cartesian_fingers_urdf
 ALLEGRO = Hand.from_example("allegro_right")
 SEED = Hand.from_example("seed_two_finger")
 TIP_RADIUS = 0.012  # radius of the Allegro fingertips' collision spheres [m]
-W, RF = 0.05, 0.03  # the seed hand's object width and tip offset r_f [m]
-KA, KB, KC = 300.0, 200.0, 0.5  # seed joint servos a, b [N/m] and c [N·m/rad]
+W, RF = 0.05, 0.03  # the two-finger hand's object width and tip offset r_f [m]
+KA, KB, KC = 300.0, 200.0, 0.5  # its joint servos a, b [N/m] and c [N·m/rad]
 REL = 1e-10
 
 
@@ -189,9 +189,9 @@ def test_origin_change_with_rigid_directions_maps_blocked_wrenches_and_free_twis
     assert_close(Fb.T @ sb.K @ Fb, F.T @ sa.K @ F)
 
 
-# -- the seed's two planar fingers (Section 3.3's cases) ------------------------------------------
+# -- Cutkosky & Wright's two planar fingers (Section 3.3's cases) -------------------------------
 def seed_closed_form(k_contact=None):
-    """K of the two seed fingers at q = 0, in (x, y, z, θx, θy, θz).
+    """K of the two planar fingers at q = 0, in (x, y, z, θx, θy, θz).
 
     Per finger: joint a alone moves the tip along x; b and c (tip r_f ahead of c) both move it
     along y, and the minimum-energy split gives 1/k_y = 1/k_b + r_f²/k_c; nothing moves it along
