@@ -1,4 +1,4 @@
-"""Hands shipped with graspin (URDF: the seed's fingers, composite hands; MJCF: small grippers).
+"""Hands shipped with graspin (URDF: Cutkosky & Wright's fingers, composite hands; MJCF: grippers).
 
 Installed as graspin.urdf.
 """
