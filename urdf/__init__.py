@@ -1,4 +1,4 @@
-"""Hands shipped with graspin (URDF: Cutkosky & Wright's fingers, composite hands; MJCF: grippers).
+"""Bundled hands (URDF: Cutkosky & Wright's fingers, composite hands; MJCF: small grippers).
 
 Installed as graspin.urdf.
 """
