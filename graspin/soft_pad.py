@@ -11,7 +11,7 @@ six uncoupled springs (equations 4.11 to 4.15), in contact-frame order [l, m, n,
 
 with A = w h, I_l = w h³/12 and I_m = h w³/12 the second moments of the pad area about the l and
 m axes, I_p = I_l + I_m its polar moment, k_p = E A / t the compression stiffness and B = A/12
-(their Section 5.3 and Figure C-3). They bound the torsion by equation 4.15,
+(Cutkosky & Wright's Section 5.3 and Figure C-3). They bound the torsion by equation 4.15,
 G A⁴/(4π² I_p t) < Kc_θn < G I_p / t; for a square pad with ν = 1/2 the default equals the upper
 bound. Shear and bending couple once t exceeds w or h (beam theory), where this model no longer
 holds.
