@@ -593,14 +593,22 @@ def _stiffness_text(spec, result, label: str, margins=None) -> str:
 
 def _hand_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "hand", metavar="NAME_OR_PATH", help="an example hand name, or a URDF or MJCF file"
+        "hand",
+        metavar="NAME_OR_PATH",
+        help="an example hand name, or a URDF, MJCF or Pinocchio model archive (.xml) file",
+    )
+    parser.add_argument(
+        "--geometry",
+        type=Path,
+        metavar="G.xml",
+        help="the Pinocchio geometry archive of a hand given as a model archive",
     )
 
 
 def _run_hand(args: argparse.Namespace) -> int:
     from graspin.hand import Hand
 
-    hand = Hand.load(args.hand)
+    hand = Hand.load(args.hand, geometry=args.geometry)
     model = hand.model
     print(f"hand: {hand.path}")
     print(f"nq = {hand.nq}, nv = {hand.nv}")

@@ -257,7 +257,8 @@ def grasp_from_dict(
         The errors of :func:`load_grasp_file`.
     """
     top = _Table(data, source, "", TOP_LEVEL_KEYS)
-    hand = top.take("hand", lambda v, at: _hand(v, at, base_dir, top.get("tips")))
+    geometry = top.take("geometry", lambda v, at: _geometry(v, at, base_dir), default=None)
+    hand = top.take("hand", lambda v, at: _hand(v, at, base_dir, top.get("tips"), geometry))
     q = top.take("q", lambda v, at: _configuration(v, at, hand), default=None)
     if q is None:
         q = hand.neutral()
@@ -313,6 +314,8 @@ def grasp_from_dict(
 TOP_LEVEL_KEYS = {
     "hand": "a bundled example hand name or the path of a URDF or MJCF file",
     "tips": "fingertip links: a list of link names or a table finger -> link",
+    "geometry": "the path of a Pinocchio geometry archive, for a hand that is a Pinocchio model "
+    "archive (geometry_model.saveToXML or Hand.save)",
     "q": "the joint configuration: nq numbers, or a table joint name -> value [rad, m]",
     "joint_stiffness": "servo stiffness [N·m/rad, N/m]: a number, nv numbers or a table by joint",
     "object_origin": "origin O of the object frame [m], 3 numbers",
@@ -420,11 +423,21 @@ FORCES_KEYS = {
 QP_KEYS = ("min_normal", "facets", "friction_scale", "torque_limits", "objective")
 
 
-def _hand(value, at: str, base_dir, tips) -> Hand:
+def _geometry(value, at: str, base_dir) -> Path:
+    file = Path(_string(value, at, TOP_LEVEL_KEYS["geometry"]))
+    return Path(base_dir) / file if not file.is_absolute() and base_dir is not None else file
+
+
+def _hand(value, at: str, base_dir, tips, geometry: Path | None = None) -> Hand:
     name = _string(value, at, TOP_LEVEL_KEYS["hand"])
     source = _source(at)
     tips_value = None if tips is None else _tips(tips, f"{source}: tips")
     if name in EXAMPLE_HANDS:
+        if geometry is not None:
+            raise InvalidInputError(
+                f"{source}: geometry: the example hand {name!r} has its own geometry; "
+                "geometry is for a hand that is a Pinocchio model archive"
+            )
         return _load_hand(Hand.from_example, name, tips_value, source)
     file = Path(name)
     if not file.is_absolute() and base_dir is not None:
@@ -435,12 +448,14 @@ def _hand(value, at: str, base_dir, tips) -> Hand:
             f"of a URDF file or MJCF file, got {name!r} (no file {str(file)!r})"
         )
     # URDF or MJCF by the root element; a folder, a pipe or a huge file is a URDFError
+    if geometry is not None:
+        return _load_hand(Hand.from_file, file, tips_value, source, geometry=geometry)
     return _load_hand(Hand.from_file, file, tips_value, source)
 
 
-def _load_hand(loader, name, tips, source: str) -> Hand:
+def _load_hand(loader, name, tips, source: str, **kwargs) -> Hand:
     try:
-        return loader(name, tips=tips)
+        return loader(name, tips=tips, **kwargs)
     except UnknownNameError as exc:  # the only names looked up here are the tips
         _prefix(exc, source, "tips")
         raise

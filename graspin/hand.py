@@ -29,6 +29,7 @@ import pinocchio as pin
 from graspin.catalog import example_hand_path, example_hands
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnknownNameError, URDFError
 from graspin.hand_files import (
+    ARCHIVE_ROOT,
     _angles_in_degrees,
     _check_depth,
     _check_mjcf_numbers,
@@ -46,6 +47,8 @@ from graspin.hand_files import (
     _urdfdom_errors,
     _wrap_root_bodies,
     _wrong_root_message,
+    check_geometry_fits,
+    load_archive,
     read_hand_file,
 )
 from graspin.validation import finite_array
@@ -327,14 +330,104 @@ class Hand:
         return cls(model, fingers, path, geometry_model=geometry, format="model")
 
     @classmethod
-    def from_file(
-        cls, path: str | Path, *, tips: Sequence[str] | Mapping[str, str] | None = None
+    def from_model_file(
+        cls,
+        path: str | Path,
+        geometry_path: str | Path | None = None,
+        *,
+        tips: Sequence[str] | Mapping[str, str] | None = None,
     ) -> Hand:
-        """Load a URDF or an MJCF file, told apart by its root element (<robot> or <mujoco>)."""
+        """Load a hand saved by :meth:`save` (Pinocchio's ``saveToXML`` archives).
+
+        The model archive holds a ``pin.Model`` (``model.saveToXML(path, "model")``), the
+        geometry archive its ``pin.GeometryModel`` (``geometry_model.saveToXML(path,
+        "geometry")``); whatever name tag they were saved with is read from the file. The hand
+        is then built as by :meth:`from_model`. Archives are read with the checks of URDF and
+        MJCF files (size, UTF-8, no DTD but the archive's own ``<!DOCTYPE
+        boost_serialization>``), and their counts and indices are checked before Pinocchio
+        uses them (it trusts them, and crashed on a corrupt joint count).
+
+        Args:
+            path: the model archive.
+            geometry_path: the geometry archive, or None for a hand without geometry (contacts
+                can then be found from geometry only with ``tip_shapes``).
+            tips: the fingertip bodies, as in :meth:`from_urdf`.
+
+        Raises:
+            URDFError: a file that is missing, not such an archive (or one of the other kind),
+                truncated or corrupt; geometry objects on joints or frames the model does not
+                have; the joints of :meth:`from_model`.
+            UnknownNameError: a tip is not a body frame of the model.
+        """
+        path = Path(path)
+        model = load_archive(path, read_hand_file(path, "Pinocchio model archive"), "model")
+        geometry = None
+        if geometry_path is not None:
+            geometry_path = Path(geometry_path)
+            text = read_hand_file(geometry_path, "Pinocchio geometry archive")
+            geometry = load_archive(geometry_path, text, "geometry")
+            check_geometry_fits(geometry, model, geometry_path)
+        try:
+            return cls.from_model(model, geometry, tips=tips, name=str(path))
+        except InvalidInputError as exc:  # pragma: no cover (the archive checks come first)
+            raise URDFError(f"{str(path)!r}: {exc}") from exc
+
+    def save(self, path: str | Path, *, geometry_path: str | Path | None = None) -> None:
+        """Write the hand's model (and geometry) as Pinocchio XML archives for the CLI.
+
+        A hand built in code goes to the command line in two lines::
+
+            hand.save("my_hand.xml", geometry_path="my_hand_geometry.xml")
+            # grasp file: hand = "my_hand.xml" and geometry = "my_hand_geometry.xml"
+
+        :meth:`from_file` and :meth:`from_model_file` read them back; the archives are
+        Pinocchio's own (``saveToXML`` with the name tags "model" and "geometry"), exact to
+        the last bit. Fingers named by ``tips`` are not stored: give the same ``tips`` when
+        loading.
+
+        Args:
+            path: the model archive to write.
+            geometry_path: where to write the geometry model, or None to leave it out.
+        """
+        self.model.saveToXML(str(path), "model")
+        if geometry_path is not None:
+            self.geometry_model.saveToXML(str(geometry_path), "geometry")
+
+    @classmethod
+    def from_file(
+        cls,
+        path: str | Path,
+        *,
+        tips: Sequence[str] | Mapping[str, str] | None = None,
+        geometry: str | Path | None = None,
+    ) -> Hand:
+        """Load a URDF, an MJCF file or a Pinocchio model archive, told apart by its root.
+
+        The root element is <robot> (URDF), <mujoco> (MJCF) or <boost_serialization> (a
+        model saved by :meth:`save` or ``pin.Model.saveToXML``, see :meth:`from_model_file`).
+
+        Args:
+            path: the hand file.
+            tips: the fingertip links, as in :meth:`from_urdf`.
+            geometry: a Pinocchio geometry archive, for a model archive only (URDF and MJCF
+                files hold their own geometry).
+
+        Raises:
+            URDFError: as the loader of the file's format; a geometry given for a URDF or MJCF
+                file.
+        """
         path = Path(path)
         what = "URDF" if path.suffix.lower() == ".urdf" else "hand"  # for messages only
         text = read_hand_file(path, what)
         root = _parse_xml(text, path, what)
+        if root.tag == ARCHIVE_ROOT:
+            return cls.from_model_file(path, geometry, tips=tips)
+        if geometry is not None:
+            raise URDFError(
+                f"hand {str(path)!r} is {'MJCF' if root.tag == 'mujoco' else 'URDF'}, which "
+                f"holds its own geometry: the geometry {str(geometry)!r} is for Pinocchio "
+                "model archives only"
+            )
         if root.tag == "mujoco":
             return cls.from_mjcf(path, tips=tips)
         if root.tag != "robot":
@@ -359,6 +452,12 @@ class Hand:
         from graspin.catalog import EXAMPLE_HANDS
 
         if isinstance(name_or_path, str) and name_or_path in EXAMPLE_HANDS:
+            if kwargs.get("geometry") is not None:
+                raise URDFError(
+                    f"example hand {name_or_path!r} has its own geometry: a geometry archive "
+                    "is for Pinocchio model archives only"
+                )
+            kwargs.pop("geometry", None)
             return cls.from_example(name_or_path, **kwargs)
         path = Path(name_or_path)
         if not os.path.lexists(path) and len(path.parts) == 1 and not path.suffix:
