@@ -250,3 +250,28 @@ def test_corrupt_counts_and_indices_are_refused_before_pinocchio_reads_them(arch
     cases.append(model[:item] + "<item>-1</item>" + model[item + len("<item>7</item>") :])
     for text in cases:
         assert "bad_m.xml" in refused(folder, text)
+
+
+def test_the_readmes_save_example_takes_the_locked_gripper_to_the_command_line(
+    tmp_path, monkeypatch, capsys
+):
+    from test_readme import block
+
+    monkeypatch.chdir(tmp_path)
+    section = "## Bring your own hand"
+    names: dict = {}
+    exec(compile(block("python", section), "README.md", "exec"), names)
+    capsys.readouterr()
+    save = block("python", "A hand built in code goes to the command line")
+    exec(compile(save, "README.md", "exec"), names)
+    (tmp_path / "locked.toml").write_text(block("toml", "A hand built in code goes to"))
+    locked, q, box = names["locked"], names["q"], names["box"]
+    found = find_contacts(locked, q, box, model=SoftFinger(0.5, 0.005))
+    grasp = Grasp(locked, q, [f.contact for f in found], joint_stiffness=300.0)
+    K = grasp.stiffness().K
+    status, out, err = run(capsys, "stiffness", "--json", "locked.toml")
+    assert status == 0, err
+    K_cli = np.array(json.loads(out)["K"])
+    np.testing.assert_allclose(K_cli, K, rtol=0, atol=1e-12 * np.abs(K).max())
+    status, out, err = run(capsys, "hand", "locked.xml", "--geometry", "locked_geometry.xml")
+    assert status == 0 and "left_slide" in out and "left_tilt" not in out
