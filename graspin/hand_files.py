@@ -780,7 +780,12 @@ def check_loaded_model(model: pin.Model, path: Path) -> None:
         for name in names:
             if hasattr(model, name) and len(getattr(model, name)) != getattr(model, size):
                 raise URDFError(f"{what}: {name} has {len(getattr(model, name))} entries")
+    for j, placement in enumerate(model.jointPlacements):
+        if not np.all(np.isfinite(placement.homogeneous)):
+            raise URDFError(f"{what}: joint {j} ({model.names[j]!r}) has a non-finite placement")
     for frame in model.frames:
+        if not np.all(np.isfinite(frame.placement.homogeneous)):
+            raise URDFError(f"{what}: frame {frame.name!r} has a non-finite placement")
         if not (0 <= frame.parentJoint < n and 0 <= frame.parentFrame < model.nframes):
             raise URDFError(
                 f"{what}: frame {frame.name!r} is on joint {frame.parentJoint} and frame "
@@ -801,6 +806,23 @@ def check_geometry_fits(geometry: pin.GeometryModel, model: pin.Model, path: Pat
                 f"joint {obj.parentJoint} and frame {obj.parentFrame}, which the model "
                 f"(njoints = {model.njoints}, nframes = {model.nframes}) does not have: is it "
                 "the geometry of this model?"
+            )
+        # as for URDF primitives: sizes must be positive, poses finite (an edited archive)
+        sizes = {
+            a: np.asarray(getattr(obj.geometry, a), dtype=float)
+            for a in ("radius", "halfLength", "halfSide")
+            if hasattr(obj.geometry, a)
+        }
+        bad = {a: v for a, v in sizes.items() if not np.all(np.isfinite(v) & (v > 0))}
+        if bad or not np.all(np.isfinite(obj.placement.homogeneous)):
+            detail = (
+                ", ".join(f"{a} = {np.round(v, 6).tolist()}" for a, v in bad.items())
+                or "a placement that is not finite"
+            )
+            raise URDFError(
+                f"Pinocchio geometry archive {str(path)!r}: geometry object {obj.name!r} "
+                f"({type(obj.geometry).__name__}) has {detail}; expected positive sizes [m] "
+                "and a finite placement"
             )
 
 

@@ -183,9 +183,10 @@ def refused(folder, model_text, geometry_text=None) -> str:
 def test_truncated_archives_are_refused_naming_the_file(archives):
     folder, model, geometry = archives
     for fraction in (0.05, 0.3, 0.6, 0.999):
-        assert "bad_m.xml" in refused(folder, model[: int(len(model) * fraction)])
+        message = refused(folder, model[: int(len(model) * fraction)])
+        assert "bad_m.xml" in message and "does not parse" in message
         message = refused(folder, model, geometry[: int(len(geometry) * fraction)])
-        assert "bad_g.xml" in message
+        assert "bad_g.xml" in message and "does not parse" in message
 
 
 def test_numbers_turned_to_text_and_random_bytes_are_refused(archives):
@@ -193,7 +194,7 @@ def test_numbers_turned_to_text_and_random_bytes_are_refused(archives):
     items = [m.end() for m in re.finditer(r"<item>", model)]
     for i in (3, 60, 400, len(items) - 5):
         message = refused(folder, model[: items[i]] + "abc" + model[items[i] + 1 :])
-        assert "bad_m.xml" in message
+        assert "bad_m.xml" in message and re.search("does not load|is corrupt", message)
     items = [m.end() for m in re.finditer(r"<item>", geometry)]
     message = refused(folder, model, geometry[: items[40]] + "x1" + geometry[items[40] + 1 :])
     assert "bad_g.xml" in message and "does not load" in message
@@ -249,7 +250,26 @@ def test_corrupt_counts_and_indices_are_refused_before_pinocchio_reads_them(arch
     item = model.index("<item>7</item>", idx_vs)
     cases.append(model[:item] + "<item>-1</item>" + model[item + len("<item>7</item>") :])
     for text in cases:
-        assert "bad_m.xml" in refused(folder, text)
+        message = refused(folder, text)
+        assert "bad_m.xml" in message and "is corrupt" in message
+
+
+def test_a_negative_size_or_a_nan_pose_in_the_geometry_is_refused_naming_the_object(archives):
+    folder, model, geometry = archives
+    radius = re.search(r"<radius>([^<]+)</radius>", geometry)
+    negative = geometry[: radius.start(1)] + "-0.01" + geometry[radius.end(1) :]
+    message = refused(folder, model, negative)
+    assert "geometry object 'palm_disk' (Cylinder) has radius = -0.01;" in message
+    # each object's name and placement are written twice; Pinocchio reads the second
+    placement = geometry.index("<translation>", geometry.rindex("<name>f0_tip_sphere</name>"))
+    item = geometry.index("<item>", placement) + len("<item>")
+    nan = geometry[:item] + "nan" + geometry[geometry.index("<", item) :]
+    message = refused(folder, model, nan)
+    assert "'f0_tip_sphere'" in message and "finite placement" in message
+    placements = model.index("<jointPlacements")
+    item = model.index("<item>", model.index("<translation>", placements)) + len("<item>")
+    nan = model[:item] + "nan" + model[model.index("<", item) :]
+    assert "joint 0 ('universe') has a non-finite placement" in refused(folder, nan)
 
 
 def test_the_readmes_save_example_takes_the_locked_gripper_to_the_command_line(
