@@ -2,8 +2,10 @@
 
 A grasp file names everything :class:`graspin.Grasp` needs (README, "Grasp files")::
 
-    hand = "allegro_right"            # an example hand, or a URDF or MJCF path (relative to
-                                      # this file; told apart by the root element)
+    hand = "allegro_right"            # an example hand, or a URDF, MJCF or Pinocchio model
+                                      # archive path (relative to this file; told apart by
+                                      # the root element)
+    geometry = "hand_geometry.xml"    # only for a model archive: its geometry archive
     tips = ["link_3.0_tip", ...]      # optional fingertip links (default: every leaf link)
     joint_stiffness = 3.0             # [N·m/rad, N/m]: number, nv numbers or table by joint
     object_origin = [0.09, 0.0, 0.02] # optional [m]; default: the centroid of the contacts
@@ -312,10 +314,9 @@ def grasp_from_dict(
 
 #: Top-level keys and what each holds (shown when a key is unknown or missing).
 TOP_LEVEL_KEYS = {
-    "hand": "a bundled example hand name or the path of a URDF or MJCF file",
+    "hand": "a bundled example hand name or the path of a URDF, MJCF or Pinocchio model archive "
+    "file",
     "tips": "fingertip links: a list of link names or a table finger -> link",
-    "geometry": "the path of a Pinocchio geometry archive, for a hand that is a Pinocchio model "
-    "archive (geometry_model.saveToXML or Hand.save)",
     "q": "the joint configuration: nq numbers, or a table joint name -> value [rad, m]",
     "joint_stiffness": "servo stiffness [N·m/rad, N/m]: a number, nv numbers or a table by joint",
     "object_origin": "origin O of the object frame [m], 3 numbers",
@@ -324,6 +325,8 @@ TOP_LEVEL_KEYS = {
     "[[contacts]])",
     "forces": 'a table [forces] with values, or method = "qp" and min_normal; optional '
     "external_wrench",
+    "geometry": "the path of a Pinocchio geometry archive, for a hand that is a Pinocchio model "
+    "archive (geometry_model.saveToXML or Hand.save)",
 }
 
 CONTACT_KEYS = {

@@ -1,7 +1,8 @@
 """A multi-finger hand: its Pinocchio model, its collision geometry and its finger chains.
 
 A hand comes from a URDF (:meth:`Hand.from_urdf`, :meth:`Hand.from_xml`), an MJCF file of
-MuJoCo (:meth:`Hand.from_mjcf`) or a Pinocchio model built in code (:meth:`Hand.from_model`).
+MuJoCo (:meth:`Hand.from_mjcf`) or a Pinocchio model built in code (:meth:`Hand.from_model`),
+possibly saved as Pinocchio's XML archives (:meth:`Hand.save`, :meth:`Hand.from_model_file`).
 Every source gives the same three things: a fixed-base ``pin.Model`` whose joints have one
 velocity each, a ``pin.GeometryModel`` of collision primitives (coal shapes; meshes are left
 out) and the fingers, the joint chains from the base to the fingertip links. Links are the
@@ -80,8 +81,10 @@ class Finger:
 class Hand:
     """A hand: a fixed-base Pinocchio model, its collision geometry and its fingers.
 
-    Build it with :meth:`from_urdf`, :meth:`from_mjcf`, :meth:`from_model`, :meth:`from_file`
-    (URDF or MJCF by the file's root element), :meth:`from_example` or :meth:`load`.
+    Build it with :meth:`from_urdf`, :meth:`from_mjcf`, :meth:`from_model`,
+    :meth:`from_model_file`, :meth:`from_file` (URDF, MJCF or a Pinocchio model archive by the
+    file's root element), :meth:`from_example` or :meth:`load`; :meth:`save` writes a model
+    archive.
 
     Attributes:
         model: the Pinocchio model; graspin copies it before adding contact frames.
@@ -443,7 +446,7 @@ class Hand:
 
     @classmethod
     def load(cls, name_or_path: str | Path, **kwargs) -> Hand:
-        """Load an example hand by name, or else a URDF or MJCF file by path.
+        """Load an example hand by name, or else a hand file by path (see :meth:`from_file`).
 
         Raises:
             UnknownNameError: a name that is neither an example hand nor a file (the error

@@ -5,7 +5,9 @@ regular UTF-8 file of at most :data:`MAX_HAND_FILE_BYTES`, without DTD or entiti
 most :data:`MAX_XML_DEPTH` levels; URDF primitives and MJCF numbers are checked before
 Pinocchio reads them (it took malformed values as zeros or left them uninitialised), and MJCF
 files are prepared for Pinocchio's parser (includes expanded, every body under ``<worldbody>``
-kept where MuJoCo puts it, free base joints dropped, slide ranges in metres).
+kept where MuJoCo puts it, free base joints dropped, slide ranges in metres). Pinocchio's XML
+archives (``saveToXML``) may keep their bare ``<!DOCTYPE boost_serialization>``; their counts and
+indices are checked before Pinocchio reads them, since it trusts them.
 """
 
 from __future__ import annotations
