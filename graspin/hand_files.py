@@ -795,6 +795,10 @@ def check_loaded_model(model: pin.Model, path: Path) -> None:
             )
 
 
+#: The parent frame of a GeometryObject made without one (Pinocchio's ``size_t(-1)``).
+_NO_FRAME = 2**64 - 1
+
+
 def check_geometry_fits(geometry: pin.GeometryModel, model: pin.Model, path: Path) -> None:
     """Refuse geometry objects whose parent joint or frame the model does not have.
 
@@ -802,7 +806,10 @@ def check_geometry_fits(geometry: pin.GeometryModel, model: pin.Model, path: Pat
         URDFError: naming the object, its joint and frame, and the archive.
     """
     for obj in geometry.geometryObjects:
-        if not (0 <= obj.parentJoint < model.njoints and 0 <= obj.parentFrame < model.nframes):
+        # a GeometryObject built in code without a frame has none (Hand.from_model puts it on
+        # its joint's first body): only frames that are given must exist
+        frame_ok = 0 <= obj.parentFrame < model.nframes or obj.parentFrame == _NO_FRAME
+        if not (0 <= obj.parentJoint < model.njoints and frame_ok):
             raise URDFError(
                 f"Pinocchio geometry archive {str(path)!r}: geometry object {obj.name!r} is on "
                 f"joint {obj.parentJoint} and frame {obj.parentFrame}, which the model "

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import textwrap
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -295,3 +296,24 @@ def test_the_readmes_save_example_takes_the_locked_gripper_to_the_command_line(
     np.testing.assert_allclose(K_cli, K, rtol=0, atol=1e-12 * np.abs(K).max())
     status, out, err = run(capsys, "hand", "locked.xml", "--geometry", "locked_geometry.xml")
     assert status == 0 and "left_slide" in out and "left_tilt" not in out
+
+
+def test_a_hand_built_from_scratch_with_frameless_geometry_round_trips(tmp_path):
+    # GeometryObject(name, joint, placement, shape) has no parent frame (size_t(-1)):
+    # Hand.from_model takes it, so its archive must load too
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "j0")
+    model.appendBodyToJoint(joint, pin.Inertia.FromSphere(0.1, 0.01), pin.SE3.Identity())
+    frame = model.addBodyFrame("l0", joint, pin.SE3.Identity(), 0)
+    placement = pin.SE3(np.eye(3), np.array([0.1, 0.0, 0.0]))
+    axis = np.array([0.0, 0.6, 0.8])
+    tip = model.addJoint(joint, pin.JointModelRevoluteUnaligned(axis), placement, "j1")
+    model.addBodyFrame("tip", tip, pin.SE3.Identity(), frame)
+    geometry = pin.GeometryModel()
+    ball = pin.GeometryObject("tip_ball", tip, pin.SE3.Identity(), coal.Sphere(0.01))
+    geometry.addGeometryObject(ball)
+    hand = Hand.from_model(model, geometry)
+    hand.save(tmp_path / "m.xml", geometry_path=tmp_path / "g.xml")
+    loaded = Hand.from_model_file(tmp_path / "m.xml", tmp_path / "g.xml")
+    assert loaded.model == hand.model and loaded.fingers == hand.fingers
+    assert [name for name, _, _ in loaded.link_geometry("tip")] == ["tip_ball"]
