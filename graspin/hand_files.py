@@ -680,7 +680,8 @@ def _check_model_indices(content: ElementTree.Element, path: Path, what: str) ->
     if any(not 0 <= i < n for row in nested("mimic_joint_supports") for i in row):
         fail("<mimic_joint_supports> names joints the model does not have")
     joints = content.find("joints").findall("item")
-    for count, index, size in (("nqs", "idx_qs", "nq"), ("nvs", "idx_vs", "nv")):
+    triples = (("nqs", "idx_qs", "nq"), ("nvs", "idx_vs", "nv"))
+    for count, index, size in (*triples, ("nvExtendeds", "idx_vExtendeds", "nvExtended")):
         counts, offsets, total = sequence(count), sequence(index), 0
         for j in range(1, n):
             if offsets[j] != total or not 0 <= counts[j] <= 7:
@@ -788,6 +789,8 @@ def check_loaded_model(model: pin.Model, path: Path) -> None:
     for frame in model.frames:
         if not np.all(np.isfinite(frame.placement.homogeneous)):
             raise URDFError(f"{what}: frame {frame.name!r} has a non-finite placement")
+        if int(frame.type) not in pin.FrameType.values:
+            raise URDFError(f"{what}: frame {frame.name!r} has type {int(frame.type)}")
         if not (0 <= frame.parentJoint < n and 0 <= frame.parentFrame < model.nframes):
             raise URDFError(
                 f"{what}: frame {frame.name!r} is on joint {frame.parentJoint} and frame "
@@ -833,14 +836,20 @@ def check_geometry_fits(geometry: pin.GeometryModel, model: pin.Model, path: Pat
                 f"({type(obj.geometry).__name__}) has {detail}; expected positive sizes [m] "
                 "and a finite placement"
             )
+    for pair in geometry.collisionPairs:
+        if not (pair.first < geometry.ngeoms and pair.second < geometry.ngeoms):
+            raise URDFError(
+                f"Pinocchio geometry archive {str(path)!r} is corrupt: the collision pair "
+                f"({pair.first}, {pair.second}) names objects it does not have ({geometry.ngeoms})"
+            )
 
 
 def load_archive(path: Path, text: str, kind: str):
     """A ``pin.Model`` or ``pin.GeometryModel`` read from a Pinocchio XML archive.
 
     Args:
-        path: the archive (Pinocchio reads the file itself).
-        text: its text, as read by :func:`read_hand_file`.
+        path: the archive, for messages.
+        text: its text, as read by :func:`read_hand_file`; this is what Pinocchio reads.
         kind: "model" or "geometry".
 
     Raises:
@@ -851,10 +860,17 @@ def load_archive(path: Path, text: str, kind: str):
     tag = check_archive(root, path, kind)
     loaded = pin.Model() if kind == "model" else pin.GeometryModel()
     try:
-        loaded.loadFromXML(str(path), tag)
+        # Pinocchio reads files only: it reads the text checked above, not the file again (which
+        # could have changed since)
+        with tempfile.TemporaryDirectory(prefix="graspin_") as folder:
+            copy = Path(folder) / "archive.xml"
+            copy.write_text(text, encoding="utf-8")
+            loaded.loadFromXML(str(copy), tag)
     except (RuntimeError, MemoryError, ValueError, TypeError) as exc:  # "input stream error"
         detail = _one_line(exc) or type(exc).__name__
         raise URDFError(f"Pinocchio {kind} archive {str(path)!r} does not load: {detail}") from exc
+    except OSError as exc:  # pragma: no cover (no writable temporary folder)
+        raise URDFError(f"cannot write a temporary copy of {str(path)!r}: {exc}") from exc
     if kind == "model":
         check_loaded_model(loaded, path)
     return loaded
