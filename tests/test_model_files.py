@@ -126,9 +126,27 @@ def test_graspin_batch_runs_a_hand_built_in_code(tmp_path, capsys):
 
 
 def test_contacts_on_an_object_need_the_geometry_or_tip_shapes(tmp_path, capsys):
-    path, _ = saved_files(tmp_path, found=True, geometry=False)
+    path, K = saved_files(tmp_path, found=True, geometry=False)
     status, out, err = run(capsys, "stiffness", path)
     assert status == 2 and "no collision geometry" in err and "Traceback" not in err
+    # the fingertip spheres given as tip_shapes: the same contacts, the same K
+    shapes = "".join(
+        f'tip_shapes.f{i}_tip = {{ shape = "sphere", radius = {TIP}, position = [0, 0, 0] }}\n'
+        for i in range(3)
+    )
+    path.write_text(path.read_text() + shapes)
+    spec = load_grasp_file(path)
+    assert spec.grasp.hand.geometry_model.ngeoms == 0
+    np.testing.assert_allclose(spec.stiffness().K, K, rtol=0, atol=1e-12 * np.abs(K).max())
+
+
+def test_listed_contacts_on_a_hand_without_geometry_give_the_same_K_without_a_warning(tmp_path):
+    # as Hand.from_model(model) without a geometry model: the contact-to-geometry check has
+    # nothing to check against and stays silent (a GraspinWarning would fail this test)
+    path, K = saved_files(tmp_path, found=False, geometry=False)
+    spec = load_grasp_file(path)
+    assert spec.grasp.hand.geometry_model.ngeoms == 0
+    np.testing.assert_allclose(spec.stiffness().K, K, rtol=0, atol=1e-12 * np.abs(K).max())
 
 
 def test_graspin_hand_lists_a_hand_built_in_code_with_its_effort_limits(tmp_path, capsys):
