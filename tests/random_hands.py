@@ -249,7 +249,7 @@ MODEL_NAMES = (
     "rolling",
     "rolling compliant",
 )
-#: Models drawn only when asked for by name (not in the seed's cycle, which stays as it was).
+#: Models drawn only when asked for by name (outside the cycle that RNG seeds walk).
 EXTRA_MODEL_NAMES = ("soft curved",)
 
 

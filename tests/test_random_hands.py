@@ -88,11 +88,11 @@ WEIGHT = np.array([0.0, 0.0, -0.4905, 0.0, 0.0, 0.0])  # [N; N·m about O]
 MAX_LOAD = 1e6  # active_slip's default cap on s
 
 
-#: The seeds again with the models outside the seeds' cycle (a few hands each).
+#: The same RNG seeds again with the models outside the cycle of models (a few hands each).
 EXTRA = [(seed, name) for name in EXTRA_MODEL_NAMES for seed in SEEDS[:7]]
 WITH_EXTRA = [(seed, None) for seed in SEEDS] + EXTRA
-#: The seeds again with two contacts on each finger of 3 or more joints (tip and middle link),
-#: rolling models left out: their solver differentiates by finite differences (slow), and a
+#: The RNG seeds again with two contacts on each finger of 3 or more joints (tip and middle
+#: link), rolling models left out: their solver differentiates by finite differences (slow), and a
 #: rolling phalanx is the tip's case again.
 LINKS = [
     (seed, "two per finger")
