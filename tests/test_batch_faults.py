@@ -62,11 +62,12 @@ class Stderr:
             time.sleep(0.05)
 
     def lines(self) -> list[str]:
-        """The lines apart from the progress bar's."""
+        """The lines apart from the progress bar's and a fresh install's compile announcement."""
         self._thread.join(5.0)
         text = self.text.replace("\r", "\n")
         return [line for line in text.splitlines() if line and "grasps" not in line
-                and not line.startswith("[")]
+                and not line.startswith("[")
+                and not line.startswith("graspin: compiling graspin's kernel")]
 
 
 def children(pid: int) -> list[int]:
