@@ -267,13 +267,10 @@ def test_the_loaded_response_matches_central_differences_of_the_quasi_static_sol
     np.testing.assert_allclose(resp.joints[:, 0], dq, rtol=0, atol=1e-6 * np.abs(dq).max())
 
 
-def test_the_re_optimising_hand_agrees_with_highs():
-    grasp = pinwheel(0.01, mu=0.5)
-    d = force_along([1.0, 0.4, 0.0])
-    result = active_slip(grasp, d, min_normal=1.0, torque_limits=40.0)
-    problem = build_internal_force_qp(grasp, min_normal=1.0, torque_limits=40.0)
-    nc = grasp.nc
-    big = 1e19
+def highs_load(grasp, d, w0, limits, *, cap=1e6, method="highs-ipm"):
+    """Largest s with G f + W₀ + s d = 0 within the force selection rows, by HiGHS directly."""
+    problem = build_internal_force_qp(grasp, w0, **limits)
+    nc, big = grasp.nc, 1e19
     lower, upper = problem.l > -big, problem.u < big
     C = np.hstack([problem.C, np.zeros((problem.C.shape[0], 1))])
     ref = linprog(
@@ -281,12 +278,21 @@ def test_the_re_optimising_hand_agrees_with_highs():
         A_ub=np.vstack([C[upper], -C[lower]]),
         b_ub=np.r_[problem.u[upper], -problem.l[lower]],
         A_eq=np.hstack([grasp.G, d[:, None]]),
-        b_eq=np.zeros(6),
-        bounds=[(None, None)] * nc + [(0, None)],
-        method="highs",
+        b_eq=-w0,
+        bounds=[(None, None)] * nc + [(0, cap)],
+        method=method,
     )
-    assert ref.status == 0
-    assert np.isclose(result.load, -ref.fun, rtol=1e-6)
+    assert ref.status == 0, ref.message
+    return -ref.fun, problem
+
+
+def test_the_re_optimising_hand_agrees_with_highs():
+    grasp = pinwheel(0.01, mu=0.5)
+    d = force_along([1.0, 0.4, 0.0])
+    result = active_slip(grasp, d, min_normal=1.0, torque_limits=40.0)
+    load, _ = highs_load(grasp, d, np.zeros(6), dict(min_normal=1.0, torque_limits=40.0),
+                         cap=None, method="highs")
+    assert np.isclose(result.load, load, rtol=1e-6)
     f = result.forces
     np.testing.assert_allclose(grasp.G @ f + result.load * d, 0, atol=1e-9 * result.load)
     # it holds at least what the passive hand at the same minimum squeeze holds (same pyramid)
@@ -351,23 +357,6 @@ def gripper_grasp(mu=0.5):
 UNIT_WRENCHES = [sign * e for e in np.eye(6)[:3] for sign in (1.0, -1.0)] + list(np.eye(6)[3:])
 
 
-def highs_ipm_load(grasp, d, w0, limits, cap=1e6):
-    """Largest s with G f + W₀ + s d = 0 within the force selection rows (HiGHS interior point)."""
-    problem = build_internal_force_qp(grasp, w0, **limits)
-    nc, big = grasp.nc, 1e19
-    lower, upper = problem.l > -big, problem.u < big
-    C = np.hstack([problem.C, np.zeros((problem.C.shape[0], 1))])
-    ref = linprog(
-        np.r_[np.zeros(nc), -1.0],
-        A_ub=np.vstack([C[upper], -C[lower]]),
-        b_ub=np.r_[problem.u[upper], -problem.l[lower]],
-        A_eq=np.hstack([grasp.G, d[:, None]]),
-        b_eq=-w0,
-        bounds=[(None, None)] * nc + [(0, cap)],
-        method="highs-ipm",
-    )
-    assert ref.status == 0, ref.message
-    return -ref.fun, problem
 
 
 SLIP_GRASPS = {
@@ -392,7 +381,7 @@ def test_every_slip_lp_optimum_is_feasible_and_matches_an_interior_point_solve(n
     grasp = make()
     for d in UNIT_WRENCHES:
         result = active_slip(grasp, d, external_wrench=w0, **limits)
-        reference, problem = highs_ipm_load(grasp, d, w0, limits)
+        reference, problem = highs_load(grasp, d, w0, limits)
         if np.isinf(result.load):
             assert reference >= 1e6 * (1 - 1e-9)  # the cap: no limit along d
             continue
