@@ -131,6 +131,22 @@ def allowed_motions(stiffness) -> np.ndarray:
 
 
 # -- the generator itself ---------------------------------------------------------------------
+def batch_of_one(grasp, c, **options):
+    """``grasp`` (the case ``c``'s forces and wrench) as a batch of one through the fast path."""
+    return batch_stiffness(
+        grasp.hand,
+        np.asarray(grasp.q)[None],
+        list(grasp.contacts),
+        np.array([x.point for x in grasp.contacts])[None],
+        np.array([x.normal for x in grasp.contacts])[None],
+        joint_stiffness=grasp.joint_stiffness,
+        forces=c.forces[None],
+        object_origins=grasp.object_origin[None],
+        external_wrenches=None if c.external_wrench is None else c.external_wrench[None],
+        **options,
+    )
+
+
 def test_the_hands_cover_the_ranges_asked_for():
     specs = [random_hand_spec(seed) for seed in SEEDS]
     assert {len(s.fingers) for s in specs} == set(range(FINGERS[0], FINGERS[1] + 1))
@@ -639,18 +655,7 @@ def test_batch_stiffness_equals_the_grasps_own(seed, variant):
         expected = grasp.stiffness(c.forces, external_wrench=c.external_wrench)
     except SingularGraspError:
         return
-    batch = batch_stiffness(
-        c.hand,
-        c.q[None],
-        list(grasp.contacts),
-        np.array([x.point for x in grasp.contacts])[None],
-        np.array([x.normal for x in grasp.contacts])[None],
-        joint_stiffness=grasp.joint_stiffness,
-        forces=c.forces[None],
-        object_origins=grasp.object_origin[None],
-        external_wrenches=None if c.external_wrench is None else c.external_wrench[None],
-        critical_load=True,
-    )
+    batch = batch_of_one(grasp, c, critical_load=True)
     scale = np.abs(expected.K).max()
     np.testing.assert_allclose(batch.K[0], expected.K, atol=1e-9 * scale)
     np.testing.assert_allclose(batch.K_structural[0], expected.K_structural, atol=1e-9 * scale)
@@ -829,17 +834,7 @@ def test_continuous_joints_give_the_grasp_of_the_limited_ones(seed, tmp_path, ca
         solver = QuasiStaticSolver(grasp, c.forces, external_wrench=c.external_wrench)
         fd = solver.wrench_jacobian(D, step=FD_STEP * grasp.link_size)
         assert np.abs(D.T @ (fd - stiffness.K @ D)).max() / scale < TOL
-    batch = batch_stiffness(
-        hand,
-        q[None],
-        list(grasp.contacts),
-        np.array([x.point for x in grasp.contacts])[None],
-        np.array([x.normal for x in grasp.contacts])[None],
-        joint_stiffness=grasp.joint_stiffness,
-        forces=c.forces[None],
-        object_origins=grasp.object_origin[None],
-        external_wrenches=None if c.external_wrench is None else c.external_wrench[None],
-    )
+    batch = batch_of_one(grasp, c)
     np.testing.assert_allclose(batch.K[0], expected.K, atol=1e-9 * scale)
 
     (tmp_path / "hand.urdf").write_text(text)
