@@ -191,6 +191,7 @@ class StiffnessEvaluator:
         self._local = threading.local()
         self._joint_checks = None  # built by _check_configurations at first use
         self._continuous = hand.nq != hand.nv  # Hand admits 1-dof joints only
+        self._q_bounds = _configuration_bounds(hand.model)
 
     @classmethod
     def from_grasp(cls, grasp) -> StiffnessEvaluator:
@@ -286,6 +287,8 @@ class StiffnessEvaluator:
             finite_array("joint configuration q", q, (self.hand.nq,))  # raises, naming it
         if self._continuous:  # (cos, sin) off the unit circle would scale links: refused
             self._check_configurations(q[None], limits=False)
+        if kernels.outside_limits(q, *self._q_bounds):
+            self.hand.check_configuration(q, stacklevel=3)  # Grasp's warning, word for word
         if (points is None) != (normals is None):
             raise InvalidInputError("give both points and normals, or neither")
         if forces is None:
@@ -738,6 +741,24 @@ class StiffnessEvaluator:
             result.is_stable[g] = single.is_stable
         if critical_load:
             result.critical_load[g] = single.critical_load
+
+
+def _configuration_bounds(model) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds (nq,) of q that Hand.check_configuration accepts without a warning.
+
+    The same slack as Hand's; a continuous joint's (cos, sin) coordinates are unbounded here
+    (the unit circle has its own check).
+    """
+    lower = np.full(model.nq, -np.inf)
+    upper = np.full(model.nq, np.inf)
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.nq == 1:
+            i = joint.idx_q
+            lo, hi = float(model.lowerPositionLimit[i]), float(model.upperPositionLimit[i])
+            slack = 1e-9 * max(1.0, abs(lo) if np.isfinite(lo) else 1.0)
+            lower[i], upper[i] = lo - slack, hi + slack
+    return lower, upper
 
 
 def batch_stiffness(

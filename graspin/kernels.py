@@ -988,6 +988,18 @@ def _layout(ints, floats):
             torsion_mu)
 
 
+@_jit
+def outside_limits(q, lower, upper):
+    """Whether some q[i] lies outside [lower[i], upper[i]] (the single path's joint-limit test).
+
+    A loop compiled once: NumPy's comparisons and reductions cost several µs on this path.
+    """
+    for i in range(q.shape[0]):
+        if q[i] < lower[i] or q[i] > upper[i]:
+            return True
+    return False
+
+
 # -- the kernel --------------------------------------------------------------------------------
 @_jit
 def evaluate(

@@ -589,6 +589,26 @@ def test_configurations_outside_the_joint_limits_warn_once_for_the_batch():
     assert len(record) == 2
 
 
+def test_one_configuration_outside_the_joint_limits_warns_as_grasp_does():
+    grasp = ALLEGRO_GRASP()
+    q = np.array(grasp.q)
+    points = [c.point for c in grasp.contacts]
+    normals = [c.normal for c in grasp.contacts]
+    ev = StiffnessEvaluator.from_grasp(grasp)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # inside the limits: no warning at all
+        ev.stiffness(q, points, normals)
+    q[2] = ALLEGRO.model.upperPositionLimit[2] + 0.5
+    with pytest.warns(GraspinWarning) as fast:
+        ev.stiffness(q, points, normals)
+    with pytest.warns(GraspinWarning) as exact:
+        Grasp(ALLEGRO, q, grasp.contacts, joint_stiffness=grasp.joint_stiffness)
+    limits = [str(w.message) for w in exact if "outside their limits" in str(w.message)]
+    assert len(limits) == 1 and "'joint_2.0'" in limits[0]
+    assert [str(w.message) for w in fast] == limits
+    assert fast[0].filename == __file__  # the caller's line
+
+
 def ALLEGRO_GRASP():
     from graspin.grasp_file import default_grasp_path, load_grasp_file
 
