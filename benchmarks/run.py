@@ -40,13 +40,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from graspin.batch import StiffnessEvaluator
-from graspin.contact import Contact
-from graspin.contact_models import PointContact
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PointContact
 from graspin.exceptions import GraspinWarning
+from graspin.fast.evaluator import StiffnessEvaluator
 from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.quasistatic import QuasiStaticSolver
+from graspin.hands.hand import Hand
+from graspin.mechanics.quasistatic import QuasiStaticSolver
 
 TARGET_SINGLE = 12.0  # (a) single re-evaluation within 12× the floor (c)
 TARGET_BATCH = 4.0  # (a) batched, per grasp, within 4× the floor (c)
@@ -56,7 +56,7 @@ TARGET_BATCH = 4.0  # (a) batched, per grasp, within 4× the floor (c)
 def allegro_grasp():
     """The bundled default grasp: the Allegro right hand holding a ball, 5 N squeeze forces."""
     from graspin.__main__ import default_grasp_path
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     grasp = load_grasp_file(default_grasp_path()).grasp
     # the default's QP forces hold the ball's weight; the benchmark keeps a self-balanced
@@ -257,7 +257,7 @@ def bench_hand(name, quick, batch_n):
 def qp_rows(grasp, repeat, n):
     """(e): the internal-force QP, cold and warm; a bare proxsuite QP if graspin has none."""
     try:
-        from graspin.internal_forces import select_internal_forces
+        from graspin.forces.selection import select_internal_forces
     except ImportError:  # pragma: no cover - the module exists in this tree
         return {}
     first = select_internal_forces(grasp, min_normal=0.5)

@@ -65,10 +65,10 @@ def two_fingers(w, rf, ka, kb, kc, model):
     Joint springs k_a, k_b [N/m] and k_c [N·m/rad] on both fingers, fingertip ``model``, O at
     the rectangle's centre.
     """
-    from graspin.builders import planar_two_finger_urdf
-    from graspin.contact import Contact
+    from graspin.contacts.contact import Contact
     from graspin.grasp import Grasp
-    from graspin.hand import Hand
+    from graspin.hands.hand import Hand
+    from graspin.hands.synthetic import planar_two_finger_urdf
 
     hand = Hand.from_xml(planar_two_finger_urdf(w, rf))
     contacts = [

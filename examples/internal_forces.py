@@ -14,13 +14,13 @@ import time
 
 import numpy as np
 
-from graspin.builders import cartesian_fingers_urdf
-from graspin.contact import Contact
-from graspin.contact_models import PointContact
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PointContact
+from graspin.forces.selection import select_internal_forces, select_stable_internal_forces
+from graspin.forces.slip import active_slip, force_along, moment_about, passive_slip
 from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.internal_forces import select_internal_forces, select_stable_internal_forces
-from graspin.slip import active_slip, force_along, moment_about, passive_slip
+from graspin.hands.hand import Hand
+from graspin.hands.synthetic import cartesian_fingers_urdf
 
 KN, KL, R, MU, FN = 2000.0, 1000.0, 0.05, 0.4, 3.0
 
@@ -80,7 +80,7 @@ def square_against_gravity() -> None:
 
 def allegro() -> None:
     from graspin.__main__ import default_grasp_path
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     grasp = load_grasp_file(default_grasp_path()).grasp
     gravity = np.array([0, 0, -0.05 * 9.81, 0, 0, 0])  # a 50 g ball, O at its centre

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from graspin.hand import Hand
+from graspin.hands.hand import Hand
 
 HAND = "allegro_right"
 TIPS = ("link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip")
@@ -124,7 +124,7 @@ def default_grasp_toml() -> str:
 
 def main(argv: list[str]) -> int:
     """Write the file and print what it should be close to."""
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     out = Path(argv[0]) if argv else Path(__file__).parents[1] / "graspin/data/default_grasp.toml"
     out.write_text(default_grasp_toml())

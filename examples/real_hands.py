@@ -22,7 +22,7 @@ fingertips, it prints and plots
 1. K and its compliance ellipsoids at a moderate squeeze (``GraspStiffness.compliance``: the
    motion of the object's centre under a unit force and its rotation under a unit moment, as
    ellipses in the principal planes of the pointed grasp's ellipsoid);
-2. the stability margin (``graspin.internal_forces.stability_margin``, the smallest stiffness
+2. the stability margin (``graspin.forces.selection.stability_margin``, the smallest stiffness
    over the resisted motions [N/m]) and the critical squeeze against the squeeze, the squeeze
    being a multiple of the gentlest internal forces with f_n ≥ 1 N
    (``select_internal_forces``);
@@ -61,12 +61,18 @@ from graspin import (
     Sphere,
     find_contacts,
 )
-from graspin.internal_forces import (
+from graspin.forces.selection import (
     build_internal_force_qp,
     select_internal_forces,
     stability_margin,
 )
-from graspin.slip import active_slip, force_along, moment_about, passive_response, passive_slip
+from graspin.forces.slip import (
+    active_slip,
+    force_along,
+    moment_about,
+    passive_response,
+    passive_slip,
+)
 
 MU = 0.5
 PAD = SoftPad(young_modulus=2.5e6, thickness=0.003, width=0.008, mu=MU)  # the paper's rubber

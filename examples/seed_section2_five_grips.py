@@ -12,9 +12,9 @@ one configuration with different spacings; grip 3's stiffness is the same in eve
 - grip 3: one finger at the centre of each face.
 
 Each finger is theirs: prismatic joints along its contact normal n (stiffness k_n) and
-tangent l (k_l) (``graspin.builders.cartesian_fingers_urdf(axes="nl")``), pointed, μ = 0.5,
+tangent l (k_l) (``graspin.hands.synthetic.cartesian_fingers_urdf(axes="nl")``), pointed, μ = 0.5,
 squeezing with f_n = 5 N. k_θ and k_q come from ``Grasp.stiffness(forces).K``; the slip loads
-from ``graspin.slip.passive_slip`` (their first-order, structural response,
+from ``graspin.forces.slip.passive_slip`` (their first-order, structural response,
 ``geometric=False``), printed beside their formulas m_e,max = k_θ μ f_n/(k_l r_j |cos β_j|)
 and f_e,max = k_q μ f_n/(k_l |sin φ_j|).
 
@@ -32,12 +32,12 @@ from __future__ import annotations
 import numpy as np
 from _common import Claims, parse_args, pyplot, save
 
-from graspin.builders import cartesian_fingers_urdf
-from graspin.contact import Contact
-from graspin.contact_models import PointContact
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PointContact
+from graspin.forces.slip import force_along, moment_about, passive_slip
 from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.slip import force_along, moment_about, passive_slip
+from graspin.hands.hand import Hand
+from graspin.hands.synthetic import cartesian_fingers_urdf
 
 A, B = 0.05, 0.025  # half length and half height of the rectangle [m]
 MU, FN = 0.5, 5.0  # friction coefficient, squeeze per finger [N]

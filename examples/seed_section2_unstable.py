@@ -7,7 +7,7 @@ rectangle more. A coin held on edge collapses onto its faces when squeezed; yet 
 fingers the faces (r = half the thickness) are *less* stable, which is wrong for human
 fingertips: their curvature and softness stabilise the coin (the conclusion of Section 2.4.2).
 
-Here both go through their planar fingers (``graspin.builders.planar_two_finger_urdf``:
+Here both go through their planar fingers (``graspin.hands.synthetic.planar_two_finger_urdf``:
 joints a toward the object, b along its face, pivot c, the tip r_f in front of c):
 
 1. the rectangle, pointed tips, stiff pivots (k_c = 50 N·m/rad, so the tip's lateral stiffness
@@ -32,9 +32,9 @@ import numpy as np
 from _common import Claims, parse_args, pyplot, save, squeeze, two_fingers
 from scipy.optimize import brentq
 
-from graspin.contact_models import PointContact, RollingContact, SoftCurvedContact
-from graspin.quasistatic import QuasiStaticSolver
-from graspin.soft_pad import SoftPad
+from graspin.contacts.models import PointContact, RollingContact, SoftCurvedContact
+from graspin.contacts.soft_pad import SoftPad
+from graspin.mechanics.quasistatic import QuasiStaticSolver
 
 MU = 0.8
 IN_PLANE = [0, 1, 5]  # x, y, θz

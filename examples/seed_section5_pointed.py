@@ -1,9 +1,10 @@
 """Cutkosky & Wright's Section 5.1 (two pointed fingers squeezing a rectangle) beside graspin.
 
 Their Tables 5-1 to 5-3 and Appendix C, through graspin's planar URDF
-(``graspin.builders.planar_two_finger_urdf``: per finger prismatic a toward the object, prismatic
-b along its face, revolute c about z, the tip r_f in front of c). For each parameter set the
-script prints the paper's first-order value, graspin's exact value (``Grasp.stiffness``) and the
+(``graspin.hands.synthetic.planar_two_finger_urdf``: per finger prismatic a toward the object,
+prismatic b along its face, revolute c about z, the tip r_f in front of c). For each parameter
+set the script prints the paper's first-order value, graspin's exact value (``Grasp.stiffness``)
+and the
 central-difference value of the nonlinear quasi-static solver, as K = −[Kb] (δg_b = [Kb] d_b).
 
 What they should be close to: graspin and the finite differences agree to about 1e-8 relative;
@@ -20,12 +21,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspin.builders import planar_two_finger_urdf
-from graspin.contact import Contact
-from graspin.contact_models import PointContact
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PointContact
 from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.quasistatic import QuasiStaticSolver
+from graspin.hands.hand import Hand
+from graspin.hands.synthetic import planar_two_finger_urdf
+from graspin.mechanics.quasistatic import QuasiStaticSolver
 
 IN_PLANE = [0, 1, 5]  # x, y, θz
 LABELS = ("K_xx [N/m]", "K_yy [N/m]", "K_θθ [N·m/rad]")

@@ -1,7 +1,7 @@
 """Cutkosky & Wright's Sections 5.2 and 5.3: rounded and soft fingertips squeezing a rectangle.
 
 Their Tables 5-4 to 5-7, through graspin's planar URDF of the paper's two fingers
-(``graspin.builders.planar_two_finger_urdf``; the pointed case, Tables 5-1 to 5-3, is
+(``graspin.hands.synthetic.planar_two_finger_urdf``; the pointed case, Tables 5-1 to 5-3, is
 ``examples/seed_section5_pointed.py``). Each entry is printed as the paper gives it, as graspin's
 exact value (``Grasp.stiffness``) and as the central difference of the nonlinear quasi-static
 solver, with K = −[Kb] (δg_b = [Kb] d_b).
@@ -36,7 +36,7 @@ import numpy as np
 from _common import Claims, parse_args, pyplot, save, squeeze, two_fingers
 from seed_section5_pointed import IN_PLANE, LABELS, alpha_beta, graspin_and_fd
 
-from graspin.contact_models import PlanarContact, PointContact, RollingContact
+from graspin.contacts.models import PlanarContact, PointContact, RollingContact
 
 MU = 0.5
 #: (name, w [m], r_f [m], k_a [N/m], k_b [N/m], k_c [N·m/rad], f [N]) for the rounded tips

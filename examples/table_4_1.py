@@ -9,7 +9,7 @@ the formulas give 667 and 444, 0.15 rad where they give 0.144, and 1.7 N·cm whe
 Run: python examples/table_4_1.py
 """
 
-from graspin.soft_pad import SoftPad
+from graspin.contacts.soft_pad import SoftPad
 
 N_PER_CM, NCM, CM = 100.0, 0.01, 0.01  # SI values of 1 N/cm, 1 N·cm, 1 cm
 LOAD = 4.0  # [N]

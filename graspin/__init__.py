@@ -1,10 +1,9 @@
 """graspin: grasp stiffness, stability and internal forces for multi-finger hands from URDF."""
 
-from graspin.batch import BatchStiffness, StiffnessEvaluator, batch_stiffness
-from graspin.catalog import example_hand_path, example_hands
-from graspin.contact import Contact
-from graspin.contact_finder import FoundContact, find_contacts
-from graspin.contact_models import (
+from graspin.contacts.contact import Contact
+from graspin.contacts.finder import FoundContact, find_contacts
+from graspin.contacts.friction import PlanarLimits, friction_used, linearized_cone
+from graspin.contacts.models import (
     ContactModel,
     PlanarContact,
     PointContact,
@@ -12,6 +11,8 @@ from graspin.contact_models import (
     SoftCurvedContact,
     SoftFinger,
 )
+from graspin.contacts.shapes import Box, Capsule, Cylinder, Sphere
+from graspin.contacts.soft_pad import SoftPad, series_compliance
 from graspin.exceptions import (
     ContactGapError,
     ConvergenceError,
@@ -25,11 +26,8 @@ from graspin.exceptions import (
     UnknownNameError,
     URDFError,
 )
-from graspin.friction import PlanarLimits, friction_used, linearized_cone
-from graspin.grasp import Grasp
-from graspin.grasp_file import default_grasp_path
-from graspin.hand import Finger, Hand
-from graspin.internal_forces import (
+from graspin.fast.evaluator import BatchStiffness, StiffnessEvaluator, batch_stiffness
+from graspin.forces.selection import (
     InternalForceQP,
     InternalForces,
     StableInternalForces,
@@ -42,9 +40,7 @@ from graspin.internal_forces import (
     stability_margin,
     wrench_box_vertices,
 )
-from graspin.objects import Box, Capsule, Cylinder, Sphere
-from graspin.quasistatic import QuasiStaticResult, QuasiStaticSolver
-from graspin.slip import (
+from graspin.forces.slip import (
     PassiveResponse,
     SlipResult,
     active_slip,
@@ -53,8 +49,12 @@ from graspin.slip import (
     passive_response,
     passive_slip,
 )
-from graspin.soft_pad import SoftPad, series_compliance
-from graspin.stiffness import GraspStiffness
+from graspin.grasp import Grasp
+from graspin.hands.catalog import example_hand_path, example_hands
+from graspin.hands.hand import Finger, Hand
+from graspin.io.grasp_file import default_grasp_path
+from graspin.mechanics.quasistatic import QuasiStaticResult, QuasiStaticSolver
+from graspin.mechanics.stiffness import GraspStiffness
 
 __version__ = "0.1.0"
 

@@ -31,9 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from graspin.batch import DEFAULT_CHUNK_SIZE
 from graspin.exceptions import GraspinError, GraspinWarning
-from graspin.grasp_file import default_grasp_path
+from graspin.fast.evaluator import DEFAULT_CHUNK_SIZE
+from graspin.io.grasp_file import default_grasp_path
 
 logger = logging.getLogger("graspin.cli")
 
@@ -81,7 +81,7 @@ def _stiffness_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_stiffness(args: argparse.Namespace) -> int:
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     path = args.grasp_file if args.grasp_file is not None else default_grasp_path()
     logger.info("reading grasp file %s", path)
@@ -162,7 +162,7 @@ def slip_margins(spec, result=None) -> list[SlipMargin]:
     the other directions and hands are still computed.
     """
     from graspin.exceptions import SingularGraspError
-    from graspin.slip import active_slip, passive_slip
+    from graspin.forces.slip import active_slip, passive_slip
 
     margins = []
     for label, d in SLIP_DIRECTIONS:
@@ -292,7 +292,7 @@ def _finite_or_string(x: float):
 
 def contact_loads(spec) -> list[tuple[float, float]]:
     """(pressing normal force f_n [N], used fraction of friction α) of each contact."""
-    from graspin.friction import friction_used
+    from graspin.contacts.friction import friction_used
 
     loads = []
     for c, s in zip(spec.grasp.contacts, spec.grasp.slices, strict=True):
@@ -606,7 +606,7 @@ def _hand_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_hand(args: argparse.Namespace) -> int:
-    from graspin.hand import Hand
+    from graspin.hands.hand import Hand
 
     hand = Hand.load(args.hand, geometry=args.geometry)
     model = hand.model
@@ -643,7 +643,7 @@ def _examples_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_examples(args: argparse.Namespace) -> int:
-    from graspin.catalog import example_hands
+    from graspin.hands.catalog import example_hands
 
     for name in example_hands():
         print(name)
@@ -703,13 +703,13 @@ def _batch_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_batch(args: argparse.Namespace) -> int:
-    from graspin.batch import batch_output_path, run_batch_file
+    from graspin.fast.evaluator import batch_output_path, run_batch_file
 
     # the kernel's first-use compile, a resumed run and removed leftovers of killed runs are
     # announced on stderr (-v logs them too)
     announce = logging.StreamHandler(sys.stderr)
     announce.setFormatter(logging.Formatter("graspin: %(message)s"))
-    logs = [logging.getLogger("graspin.kernels"), logging.getLogger("graspin.batch")]
+    logs = [logging.getLogger("graspin.fast.kernels"), logging.getLogger("graspin.fast.evaluator")]
     if not args.verbose:
         for log in logs:
             log.addHandler(announce)

@@ -15,11 +15,11 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
-from graspin.contact import Contact
-from graspin.contact_finder import checked_tip_shapes
+from graspin.contacts.contact import Contact
+from graspin.contacts.finder import checked_tip_shapes
+from graspin.contacts.friction import friction_used
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
-from graspin.friction import friction_used
-from graspin.hand import Hand
+from graspin.hands.hand import Hand
 from graspin.spatial import wrench_transform
 from graspin.validation import finite_array, positive, readonly, spd_matrix
 
@@ -47,7 +47,7 @@ class Grasp:
             symmetric positive-definite matrix [N·m/rad for revolute, N/m for prismatic joints].
         object_origin: origin O of the object frame [m], shape (3,); default: the centroid of
             the contact points.
-        tip_shapes: fingertip shapes, link -> :class:`graspin.objects.Shape` posed in the
+        tip_shapes: fingertip shapes, link -> :class:`graspin.contacts.shapes.Shape` posed in the
             link's frame, as given to :func:`graspin.find_contacts`: the check that each contact
             lies on its link's geometry uses them instead of the link's collision geometry.
 
@@ -338,13 +338,13 @@ class Grasp:
         ]
 
     def internal_forces(self, external_wrench=None, **options):
-        """Contact forces chosen by QP: see :func:`graspin.internal_forces.select_internal_forces`.
+        """Contact forces chosen by QP: see :func:`graspin.forces.selection.select_internal_forces`.
 
         The forces balance ``external_wrench`` (the wrench the world applies to the object,
         [N; N·m about O]), stay inside the linearised friction cones and above ``min_normal``,
         respect the joint torque limits when asked, and squeeze as little as possible.
         """
-        from graspin.internal_forces import select_internal_forces
+        from graspin.forces.selection import select_internal_forces
 
         return select_internal_forces(self, external_wrench, **options)
 
@@ -370,7 +370,7 @@ class Grasp:
         Returns:
             A :class:`graspin.GraspStiffness`.
         """
-        from graspin.stiffness import grasp_stiffness
+        from graspin.mechanics.stiffness import grasp_stiffness
 
         f = None
         if forces is not None:

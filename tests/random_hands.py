@@ -36,7 +36,7 @@ from graspin import (
     SoftFinger,
     Sphere,
 )
-from graspin.friction import friction_used
+from graspin.contacts.friction import friction_used
 
 #: Ranges of the generator (inclusive).
 FINGERS = (2, 5)

@@ -7,7 +7,7 @@ configuration files and hand files. Each row is checked through its way in:
 
 - ``api``: the call raises a :class:`graspin.GraspinError` subclass whose message contains the
   argument's name;
-- ``file``: :func:`graspin.grasp_file.load_grasp_file` raises one whose message starts with the
+- ``file``: :func:`graspin.io.grasp_file.load_grasp_file` raises one whose message starts with the
   file and names the key, and ``graspin stiffness FILE`` (``main`` in-process) exits 2 with
   exactly one stderr line naming the file and the key;
 - ``cli``: ``main(argv)`` in-process, exit 2 and one stderr line naming the file;
@@ -47,7 +47,7 @@ from graspin import (
     Sphere,
 )
 from graspin.__main__ import main
-from graspin.grasp_file import default_grasp_path, load_grasp_file
+from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 
 SEED = Hand.from_example("seed_two_finger")
 W = 0.05

@@ -12,18 +12,18 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from graspin.batch import (
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PlanarContact, PointContact, RollingContact, SoftFinger
+from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
+from graspin.fast.evaluator import (
     StiffnessEvaluator,
     batch_stiffness,
     read_configurations,
     run_batch_file,
     serial_chain_hessians,
 )
-from graspin.contact import Contact
-from graspin.contact_models import PlanarContact, PointContact, RollingContact, SoftFinger
-from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
 from graspin.grasp import Grasp
-from graspin.hand import Hand
+from graspin.hands.hand import Hand
 
 ALLEGRO = Hand.from_example("allegro_right")
 SEED = Hand.from_example("seed_two_finger")
@@ -296,7 +296,7 @@ def test_pulling_contacts_warn_once():
 
 def test_run_batch_file_writes_stiffness_of_every_configuration(tmp_path):
     from graspin.__main__ import default_grasp_path
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     spec = load_grasp_file(default_grasp_path())
     grasp = spec.grasp
@@ -358,7 +358,7 @@ def test_soft_servos_with_indefinite_finger_terms_still_match(stiffness, monkeyp
         f0 = np.tile([0.0, 0.0, -2.0], 3)
         f = f0 - np.linalg.pinv(grasp.G) @ (grasp.G @ f0)  # balanced, still pressing
         ref = grasp.stiffness(f)
-        from graspin.geometric import geometric_terms
+        from graspin.mechanics.geometric import geometric_terms
 
         L_qq = geometric_terms(grasp, f)[0]
         assert np.linalg.eigvalsh(grasp.joint_stiffness + L_qq)[0] < 0  # indefinite
@@ -374,7 +374,7 @@ def test_soft_servos_with_indefinite_finger_terms_still_match(stiffness, monkeyp
 
 def test_cli_batch_subcommand_writes_the_same_results(tmp_path, capsys):
     from graspin.__main__ import default_grasp_path, main
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     grasp = load_grasp_file(default_grasp_path()).grasp
     qs = grasp.q + np.linspace(-0.02, 0.02, 4)[:, None] * np.ones(ALLEGRO.nq)
@@ -408,7 +408,7 @@ def test_a_batch_of_twenty_equals_single_grasps(name):
 
 def test_run_batch_file_takes_points_normals_and_forces_from_npz(tmp_path):
     from graspin.__main__ import default_grasp_path
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     spec = load_grasp_file(default_grasp_path())
     grasp = spec.grasp
@@ -445,7 +445,7 @@ def test_rigid_point_contacts_are_certified_in_the_kernel(monkeypatch):
 def test_rolling_contacts_take_the_exact_path(monkeypatch):
     # Rolling fingertips move their contact points on the links: every grasp goes through
     # Grasp, with given points and with contacts riding on their links alike.
-    from graspin.contact_models import RollingContact
+    from graspin.contacts.models import RollingContact
 
     calls = exact_calls(monkeypatch)
     models = [RollingContact(0.5, finger_radius=0.012, object_radius=0.035)] * 4
@@ -610,7 +610,7 @@ def test_one_configuration_outside_the_joint_limits_warns_as_grasp_does():
 
 
 def ALLEGRO_GRASP():
-    from graspin.grasp_file import default_grasp_path, load_grasp_file
+    from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 
     return load_grasp_file(default_grasp_path()).grasp
 
@@ -683,7 +683,7 @@ def test_a_bad_npz_file_is_named_with_its_key(tmp_path):
 
 
 def test_run_batch_file_names_the_configurations_file_in_shape_errors(tmp_path):
-    from graspin.grasp_file import default_grasp_path
+    from graspin.io.grasp_file import default_grasp_path
 
     path = tmp_path / "q.npz"
     q = np.array([ALLEGRO_GRASP().q] * 2)
@@ -697,7 +697,7 @@ def test_run_batch_file_names_the_configurations_file_in_shape_errors(tmp_path):
 
 def test_outputs_are_never_overwritten_unasked_nor_written_through_links(tmp_path, capsys):
     from graspin.__main__ import main
-    from graspin.grasp_file import default_grasp_path
+    from graspin.io.grasp_file import default_grasp_path
 
     grasp_file = str(default_grasp_path())
     configs = tmp_path / "q.npz"
@@ -738,7 +738,7 @@ def test_outputs_are_never_overwritten_unasked_nor_written_through_links(tmp_pat
 def test_an_ill_conditioned_finger_warns_on_the_fast_path_as_on_the_exact_one():
     # A nearly straight trifinger finger with a rigid tip contact: σ_min/σ_max ≈ 2e-8; the
     # evaluator warns as Grasp.stiffness does, once per batch, naming the finger.
-    from graspin.stiffness import finger_conditioning
+    from graspin.mechanics.stiffness import finger_conditioning
 
     qs = np.tile([0.2, 0.6, -1.3], (2, 3))
     qs[0, 1:3] = [0.0, 1e-7]  # finger 0 nearly straight in grasp 0 only
@@ -794,18 +794,18 @@ def test_a_continuous_joint_off_the_unit_circle_is_refused_on_the_fast_path(tmp_
 
 
 def test_the_cli_announces_the_kernel_compile_on_stderr(tmp_path, capsys, monkeypatch):
-    # The kernel's cache announces a compile through the graspin.kernels logger; the CLI
+    # The kernel's cache announces a compile through the graspin.fast.kernels logger; the CLI
     # shows it without -v (tests/test_batch_faults.py checks it in a real compile).
-    import graspin.batch
-    from graspin import kernels
+    import graspin.fast.evaluator
     from graspin.__main__ import main
+    from graspin.fast import kernels
 
     def compiling(*args, **kwargs):
         kernels._announce_compile(cached=True)
         return 0
 
     monkeypatch.setattr(kernels, "_compile_announced", False)
-    monkeypatch.setattr(graspin.batch, "run_batch_file", compiling)
+    monkeypatch.setattr(graspin.fast.evaluator, "run_batch_file", compiling)
     assert main(["batch", "g.toml", "q.npz", "-o", str(tmp_path / "out.npz")]) == 0
     assert capsys.readouterr().err == (
         "graspin: compiling graspin's kernel, once (about 20 s); later runs load it from the "
@@ -1009,7 +1009,7 @@ def test_the_cli_batch_warns_once_about_flipped_normals(tmp_path, capsys):
     # graspin batch: grasps 1 and 2 of 3 have contact 2's normal flipped (structural, so no
     # forces to balance): one warning line on stderr naming the count and the first grasp.
     from graspin.__main__ import default_grasp_path, main
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     grasp = load_grasp_file(default_grasp_path()).grasp
     points = np.array([c.point for c in grasp.contacts])

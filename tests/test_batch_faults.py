@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graspin.batch import StiffnessEvaluator, run_batch_file
-from graspin.grasp_file import default_grasp_path, load_grasp_file
+from graspin.fast.evaluator import StiffnessEvaluator, run_batch_file
+from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 
 GRASP = load_grasp_file(default_grasp_path()).grasp
 N_LONG = 20000  # with chunks of one grasp and two workers: about 30 s, interrupted after 1 s
@@ -232,7 +232,7 @@ def only_cache_dir(folder: Path) -> dict:
 CHOLESKY = (  # a small kernel's first call, checked
     "import warnings, numpy as np\n"
     "warnings.simplefilter('default')\n"
-    "from graspin import kernels\n"
+    "from graspin.fast import kernels\n"
     "A = np.array([[4.0, 2.0], [2.0, 3.0]])\n"
     "assert kernels._cholesky(A, 2)\n"
     "np.testing.assert_allclose(A[1, 1], np.sqrt(2.0))\n"

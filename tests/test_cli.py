@@ -17,8 +17,8 @@ import pytest
 from test_grasp_file import ROOT, SEED_FILE, bad_file, seed_structural_K, write
 
 from graspin.__main__ import default_grasp_path, main
-from graspin.catalog import example_hands
-from graspin.grasp_file import load_grasp_file
+from graspin.hands.catalog import example_hands
+from graspin.io.grasp_file import load_grasp_file
 
 
 def run(capsys, *argv):
@@ -159,7 +159,7 @@ def test_verbose_logs_to_stderr(tmp_path, capsys):
     assert f"graspin: INFO: graspin.cli: reading grasp file {path}" in err.splitlines()
     assert "DEBUG" not in err
     status, _, err = run(capsys, "-vv", "stiffness", str(path))
-    assert status == 0 and "graspin: DEBUG: graspin.hand: loaded" in err
+    assert status == 0 and "graspin: DEBUG: graspin.hands.hand: loaded" in err
     status, _, err = run(capsys, "stiffness", str(path))
     assert status == 0 and err == ""  # logging is off again
 
@@ -186,7 +186,7 @@ def test_hand_lists_links_fingers_and_joints(capsys):
 
 
 def test_hand_by_path_and_unknown_hand(tmp_path, capsys):
-    from graspin.catalog import example_hand_path
+    from graspin.hands.catalog import example_hand_path
 
     urdf = tmp_path / "two.urdf"
     shutil.copy(example_hand_path("seed_two_finger"), urdf)
@@ -354,7 +354,7 @@ def test_default_text_prints_the_forces_origin_and_the_slip_margins(capsys, defa
 
 QUICK = """
 import contextlib, io, json, sys
-import graspin.internal_forces, graspin.lp, graspin.qp
+import graspin.forces.selection, graspin.forces.lp, graspin.forces.qp
 from numba.core.registry import CPUDispatcher
 calls = {"qp": 0, "lp": 0}
 def counted(kind, solve):
@@ -362,8 +362,9 @@ def counted(kind, solve):
         calls[kind] += 1
         return solve(**kwargs)
     return wrapper
-graspin.qp.solve_qp = graspin.internal_forces.solve_qp = counted("qp", graspin.qp.solve_qp)
-graspin.lp.solve_lp = graspin.internal_forces.solve_lp = counted("lp", graspin.lp.solve_lp)
+qp, lp, selection = graspin.forces.qp, graspin.forces.lp, graspin.forces.selection
+qp.solve_qp = selection.solve_qp = counted("qp", qp.solve_qp)
+lp.solve_lp = selection.solve_lp = counted("lp", lp.solve_lp)
 from graspin.__main__ import main
 with contextlib.redirect_stdout(io.StringIO()):
     status = main(["stiffness"])
@@ -429,7 +430,7 @@ def test_an_object_file_and_its_errors_on_the_command_line(tmp_path, capsys):
 
 
 def test_readme_object_and_qp_blocks_use_the_files_keys(tmp_path, capsys):
-    from graspin.grasp_file import FORCES_KEYS, OBJECT_KEYS
+    from graspin.io.grasp_file import FORCES_KEYS, OBJECT_KEYS
 
     text = (ROOT / "README.md").read_text()
     start = text.index("## Grasp files")
@@ -440,7 +441,7 @@ def test_readme_object_and_qp_blocks_use_the_files_keys(tmp_path, capsys):
     # the [forces] block on the default's ball and joints runs
     default = tomllib.loads(default_grasp_path().read_text())
     default["forces"] = forces["forces"]
-    from graspin.grasp_file import grasp_from_dict
+    from graspin.io.grasp_file import grasp_from_dict
 
     assert grasp_from_dict(default).stiffness().is_stable
 
@@ -456,7 +457,7 @@ def gripper_file(tmp_path) -> Path:
     """
     from test_slip import GRIPPER_Q, three_finger_contacts, three_finger_gripper_urdf
 
-    from graspin.hand import Hand
+    from graspin.hands.hand import Hand
 
     urdf = three_finger_gripper_urdf()
     (tmp_path / "gripper.urdf").write_text(urdf)
@@ -527,7 +528,7 @@ def _failing(real, bad_direction, exc):
 def test_a_failing_analysis_is_marked_and_the_rest_of_the_report_stands(
     tmp_path, capsys, monkeypatch
 ):
-    import graspin.slip
+    import graspin.forces.slip
     from graspin.exceptions import ConvergenceError, InfeasibleError
 
     path = gripper_file(tmp_path)
@@ -535,14 +536,14 @@ def test_a_failing_analysis_is_marked_and_the_rest_of_the_report_stands(
     reference = json.loads(reference)
     moment_y, force_z = np.eye(6)[4], np.eye(6)[2]
     monkeypatch.setattr(
-        graspin.slip,
+        graspin.forces.slip,
         "active_slip",
-        _failing(graspin.slip.active_slip, moment_y, InfeasibleError("the LP gave up")),
+        _failing(graspin.forces.slip.active_slip, moment_y, InfeasibleError("the LP gave up")),
     )
     monkeypatch.setattr(
-        graspin.slip,
+        graspin.forces.slip,
         "passive_slip",
-        _failing(graspin.slip.passive_slip, force_z, ConvergenceError("no\nway")),
+        _failing(graspin.forces.slip.passive_slip, force_z, ConvergenceError("no\nway")),
     )
     status, out, err = run(capsys, "stiffness", str(path))
     assert status == 0
@@ -581,13 +582,15 @@ def test_a_failing_analysis_is_marked_and_the_rest_of_the_report_stands(
 
 
 def test_an_error_that_is_no_graspin_error_is_marked_with_its_type(tmp_path, capsys, monkeypatch):
-    import graspin.slip
+    import graspin.forces.slip
 
     path = gripper_file(tmp_path)
     monkeypatch.setattr(
-        graspin.slip,
+        graspin.forces.slip,
         "active_slip",
-        _failing(graspin.slip.active_slip, np.eye(6)[0], np.linalg.LinAlgError("Singular matrix")),
+        _failing(
+            graspin.forces.slip.active_slip, np.eye(6)[0], np.linalg.LinAlgError("Singular matrix")
+        ),
     )
     status, out, err = run(capsys, "stiffness", str(path), "--json")
     assert status == 0 and "Traceback" not in err
@@ -596,7 +599,7 @@ def test_an_error_that_is_no_graspin_error_is_marked_with_its_type(tmp_path, cap
 
 def test_k_failing_is_still_an_error_with_status_2(tmp_path, capsys, monkeypatch):
     from graspin.exceptions import SingularGraspError
-    from graspin.grasp_file import GraspSpec
+    from graspin.io.grasp_file import GraspSpec
 
     def fails(self):
         raise SingularGraspError("the KKT matrix is singular")
@@ -609,7 +612,7 @@ def test_k_failing_is_still_an_error_with_status_2(tmp_path, capsys, monkeypatch
 
 def test_a_failing_critical_load_is_marked_and_k_still_printed(tmp_path, capsys, monkeypatch):
     from graspin.exceptions import ConvergenceError
-    from graspin.stiffness import GraspStiffness
+    from graspin.mechanics.stiffness import GraspStiffness
 
     def fails(self):
         raise ConvergenceError("the pencil did not converge")
@@ -663,7 +666,7 @@ def test_bases_of_several_directions_are_canonical_whatever_basis_lapack_returns
 
 
 def test_a_repeated_principal_stiffness_prints_canonical_directions(tmp_path, capsys):
-    from graspin.builders import cartesian_fingers_urdf
+    from graspin.hands.synthetic import cartesian_fingers_urdf
 
     # the square held at its face centres by fingers of equal joint stiffness k in every axis:
     # translations are isotropic (4 k) and θx, θy alike (2 k r²), so any basis of each

@@ -9,14 +9,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from graspin.builders import cartesian_fingers_urdf
-from graspin.contact import Contact
-from graspin.contact_finder import ContactGapError, FoundContact, find_contacts
-from graspin.contact_models import PointContact, SoftFinger
+from graspin.contacts.contact import Contact
+from graspin.contacts.finder import ContactGapError, FoundContact, find_contacts
+from graspin.contacts.models import PointContact, SoftFinger
+from graspin.contacts.shapes import Box, Capsule, Cylinder, Sphere, shape_from_mapping
 from graspin.exceptions import GraspinError, GraspinWarning, InvalidInputError, UnknownNameError
 from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.objects import Box, Capsule, Cylinder, Sphere, shape_from_mapping
+from graspin.hands.hand import Hand
+from graspin.hands.synthetic import cartesian_fingers_urdf
 
 ALLEGRO = Hand.from_example("allegro_right")
 SEED = Hand.from_example("seed_two_finger")
@@ -342,7 +342,7 @@ def test_a_grasp_given_the_tip_shapes_does_not_warn_about_their_contacts():
 
 
 def test_tip_shapes_in_a_grasp_files_object_find_the_contacts_without_a_warning(tmp_path):
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     hand, tip, q, box = finger_edu_on_a_box()
     path = tmp_path / "edu.toml"

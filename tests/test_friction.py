@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from graspin.contact_models import PlanarContact, PointContact, SoftFinger
+from graspin.contacts.friction import PlanarLimits, friction_used, linearized_cone, normal_force
+from graspin.contacts.models import PlanarContact, PointContact, SoftFinger
 from graspin.exceptions import InvalidInputError
-from graspin.friction import PlanarLimits, friction_used, linearized_cone, normal_force
 
 
 @pytest.mark.parametrize("facets", [3, 4, 8, 13])

@@ -15,9 +15,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from graspin.builders import planar_two_finger_urdf, random_hand_urdf
-from graspin.contact import Contact
-from graspin.contact_models import PlanarContact, PointContact, SoftFinger
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PlanarContact, PointContact, SoftFinger
 from graspin.exceptions import (
     GraspinWarning,
     InvalidInputError,
@@ -25,8 +24,9 @@ from graspin.exceptions import (
     UnbalancedForcesError,
 )
 from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.quasistatic import QuasiStaticSolver
+from graspin.hands.hand import Hand
+from graspin.hands.synthetic import planar_two_finger_urdf, random_hand_urdf
+from graspin.mechanics.quasistatic import QuasiStaticSolver
 
 FD_STEP = 1e-6  # times the grasp size [m]
 TOL = 1e-6

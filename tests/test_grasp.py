@@ -455,7 +455,7 @@ def test_forces_outside_the_friction_cone_warn_with_alpha():
 
 
 def test_torque_limits_of_zero_or_less_are_refused_not_read_as_no_limit():
-    from graspin.internal_forces import torque_limit_vector
+    from graspin.forces.selection import torque_limit_vector
 
     grasp = seed_grasp()
     for bad in ([0.0] * 6, [-1.0] + [5.0] * 5, [np.nan] * 6, -np.inf, ["5"] * 6, [True] * 6):
@@ -496,7 +496,7 @@ def test_bent_or_exactly_straight_fingers_do_not_warn(q_value):
 
 
 def test_the_conditioning_test_is_a_function_of_singular_values():
-    from graspin.stiffness import ill_conditioning
+    from graspin.mechanics.stiffness import ill_conditioning
 
     assert ill_conditioning([1.0, 0.5, 1e-7]) == pytest.approx(1e-7)
     assert ill_conditioning([1.0, 0.5, 1e-3]) is None

@@ -17,8 +17,7 @@ import pinocchio as pin
 import pytest
 
 from graspin.__main__ import default_grasp_path
-from graspin.catalog import example_hand_path
-from graspin.contact_models import (
+from graspin.contacts.models import (
     PlanarContact,
     PointContact,
     RollingContact,
@@ -35,7 +34,8 @@ from graspin.exceptions import (
     UnknownNameError,
     URDFError,
 )
-from graspin.grasp_file import grasp_from_dict, load_grasp_file
+from graspin.hands.catalog import example_hand_path
+from graspin.io.grasp_file import grasp_from_dict, load_grasp_file
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -537,7 +537,7 @@ def test_a_named_pipe_without_a_writer_is_refused_without_blocking(tmp_path):
     os.mkfifo(fifo)
     # in a child process, so that a regression blocks only it (killed by the timeout)
     code = (
-        "import sys; from graspin.grasp_file import load_grasp_file\n"
+        "import sys; from graspin.io.grasp_file import load_grasp_file\n"
         "try:\n    load_grasp_file(sys.argv[1])\nexcept OSError as e:\n    print(e)\n"
     )
     result = subprocess.run(
@@ -1006,7 +1006,7 @@ def test_object_and_qp_mistakes_name_the_file_and_the_key(tmp_path, text, error,
 
 
 def test_a_qp_infeasible_file_says_why(tmp_path):
-    from graspin.internal_forces import select_internal_forces
+    from graspin.forces.selection import select_internal_forces
 
     text = SEED_FILE + QP + "torque_limits = [0.001, 0.001, 0.001, 0.001, 0.001, 0.001]\n"
     path = write(tmp_path, text)
@@ -1047,6 +1047,6 @@ def test_a_read_that_fails_names_the_file_and_the_reason(tmp_path, monkeypatch, 
         raise error
 
     # os.open stands in for a file system that fails ([Errno 12], [Errno 27])
-    monkeypatch.setattr("graspin.grasp_file.os.open", failing_open)
+    monkeypatch.setattr("graspin.io.grasp_file.os.open", failing_open)
     with pytest.raises(GraspFileError, match=f"^{re.escape(str(path))}: cannot read .*: {reason}$"):
         load_grasp_file(path)

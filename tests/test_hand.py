@@ -9,7 +9,7 @@ import pytest
 
 import graspin
 from graspin import GraspinWarning, Hand, InvalidInputError, UnknownNameError, URDFError
-from graspin.hand_files import MAX_HAND_FILE_BYTES
+from graspin.hands.files import MAX_HAND_FILE_BYTES
 
 ALLEGRO_TIPS = {"link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip"}
 

@@ -6,20 +6,20 @@ import pytest
 import quadprog
 from scipy.optimize import linprog
 
-from graspin.builders import cartesian_fingers_urdf
-from graspin.contact import Contact
-from graspin.contact_models import PlanarContact, PointContact, SoftFinger
+from graspin.contacts.contact import Contact
+from graspin.contacts.friction import friction_used
+from graspin.contacts.models import PlanarContact, PointContact, SoftFinger
 from graspin.exceptions import InfeasibleError
-from graspin.friction import friction_used
-from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.internal_forces import (
+from graspin.forces.selection import (
     build_internal_force_qp,
     select_internal_forces,
     select_internal_forces_for_wrenches,
     wrench_box_vertices,
 )
-from graspin.slip import passive_slip
+from graspin.forces.slip import passive_slip
+from graspin.grasp import Grasp
+from graspin.hands.hand import Hand
+from graspin.hands.synthetic import cartesian_fingers_urdf
 
 ALLEGRO = Hand.from_example("allegro_right")
 TIP_RADIUS = 0.012  # [m]
@@ -141,7 +141,7 @@ def test_the_sum_of_normal_forces_agrees_with_highs():
 
 
 def test_the_sum_of_normal_forces_is_an_lp_solved_by_highs_and_its_tie_broken_by_symmetry():
-    from graspin.lp import LPSolution
+    from graspin.forces.lp import LPSolution
 
     grasp = square_grip(mu=0.5)
     w_ext = np.array([0, 0, -1.0, 0, 0, 0])  # 1 N down, well inside the pyramids
@@ -268,7 +268,7 @@ def test_friction_used_matches_the_reported_alpha():
 
 def test_the_most_stable_squeeze_of_two_fingers_is_the_gentlest_one_friction_allows():
     # Cutkosky & Wright, Section 2.4.2: across the grip the stiffness is 2r(k_l r − f_n)
-    from graspin.internal_forces import select_stable_internal_forces, stability_margin
+    from graspin.forces.selection import select_stable_internal_forces, stability_margin
 
     grasp = square_grip(mu=0.5, n_fingers=2)
     w_ext = np.array([0, -2.0, 0, 0, 0, 0])  # carried tangentially along l = ±y
@@ -281,7 +281,7 @@ def test_the_most_stable_squeeze_of_two_fingers_is_the_gentlest_one_friction_all
 
 
 def test_the_most_stable_internal_forces_beat_every_sampled_feasible_choice():
-    from graspin.internal_forces import select_stable_internal_forces, stability_margin
+    from graspin.forces.selection import select_stable_internal_forces, stability_margin
 
     points = np.array([[0.04, 0.01, 0], [-0.03, 0.035, 0], [-0.01, -0.05, 0]])
     normals = np.array([[1.0, 0.3, 0], [-0.6, 1.0, 0], [0.2, -1.0, 0]])

@@ -1,6 +1,6 @@
 """The compiled kernels' small dense linear algebra and contact frames, one helper at a time.
 
-Each helper of :mod:`graspin.kernels` is called directly (numba compiles it for float64
+Each helper of :mod:`graspin.fast.kernels` is called directly (numba compiles it for float64
 arrays) on matrices placed in larger work arrays padded with NaN, so that a helper reading or
 writing outside its ``[:n, :n]`` block shows up, and is checked against an independent
 reference:
@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_triangular
 
-from graspin import kernels
+from graspin.fast import kernels
 from graspin.spatial import frame_from_normal
 
 EPS_REL = 1e-13  # rounding of these O(n³) algorithms on n ≤ 16, with a wide margin
@@ -341,10 +341,10 @@ def test_frame_rejects_bad_frames(normal, tangent):
 
 
 def test_used_friction_equals_friction_used():
-    # The kernel's α is graspin.friction.friction_used's, edge cases included: no load, a
+    # The kernel's α is graspin.contacts.friction.friction_used's, edge cases included: no load, a
     # contact that does not press (f_n = 0, f_n < 0), a zero friction coefficient, torsion.
-    from graspin.contact_models import PointContact, SoftFinger
-    from graspin.friction import friction_used
+    from graspin.contacts.friction import friction_used
+    from graspin.contacts.models import PointContact, SoftFinger
 
     rng = np.random.default_rng(7)
     cases = [(0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.1, 0.0, 0.0, 0.0),

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from graspin.exceptions import InvalidInputError
-from graspin.lp import INFINITY, solve_lp
+from graspin.forces.lp import INFINITY, solve_lp
 
 
 def random_lp(seed, n=7, n_eq=2, n_in=14):
@@ -102,9 +102,9 @@ def _lying_first_attempt(monkeypatch, status, x=None):
     """The first HiGHS attempt answers ``status`` (and ``x``); later ones are HiGHS's own."""
     import types
 
-    import graspin.lp
+    import graspin.forces.lp
 
-    real, calls = graspin.lp._linprog, []
+    real, calls = graspin.forces.lp._linprog, []
 
     def linprog(problem, method):
         calls.append(method)
@@ -112,7 +112,7 @@ def _lying_first_attempt(monkeypatch, status, x=None):
             return types.SimpleNamespace(status=status, x=x, nit=0, message="made up")
         return real(problem, method)
 
-    monkeypatch.setattr(graspin.lp, "_linprog", linprog)
+    monkeypatch.setattr(graspin.forces.lp, "_linprog", linprog)
     return calls
 
 
@@ -134,14 +134,14 @@ def test_a_solution_that_violates_a_row_is_not_accepted(monkeypatch):
 
 
 def test_an_lp_no_method_solves_keeps_the_first_verdict(monkeypatch):
-    import graspin.lp
+    import graspin.forces.lp
 
     def never(problem, method):
         import types
 
         return types.SimpleNamespace(status=4, x=None, nit=0, message="numerical trouble")
 
-    monkeypatch.setattr(graspin.lp, "_linprog", never)
+    monkeypatch.setattr(graspin.forces.lp, "_linprog", never)
     g, A, b, C, l, u = random_lp(5)  # noqa: E741
     sol = solve_lp(g=g, A=A, b=b, C=C, l=l, u=u)
     assert sol.status == "numerical_difficulties" and not sol.solved

@@ -31,11 +31,11 @@ from graspin import (
     example_hands,
 )
 from graspin.__main__ import main
-from graspin.contact_finder import find_contacts
+from graspin.contacts.finder import find_contacts
+from graspin.contacts.shapes import Box, Sphere
 from graspin.exceptions import InvalidInputError
 from graspin.grasp import Grasp
-from graspin.grasp_file import load_grasp_file
-from graspin.objects import Box, Sphere
+from graspin.io.grasp_file import load_grasp_file
 
 TIP = 0.01  # three_finger's fingertip spheres [m]
 SLIDE_TIP = 0.008  # two_finger_slide's [m]

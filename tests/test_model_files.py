@@ -22,12 +22,12 @@ import pytest
 from test_mjcf import TIP, run, three_finger_sphere, tip_centres
 
 from graspin import Hand, SoftFinger, URDFError
-from graspin.contact import Contact
-from graspin.contact_finder import find_contacts
-from graspin.contact_models import PointContact
+from graspin.contacts.contact import Contact
+from graspin.contacts.finder import find_contacts
+from graspin.contacts.models import PointContact
+from graspin.contacts.shapes import Sphere
 from graspin.grasp import Grasp
-from graspin.grasp_file import load_grasp_file
-from graspin.objects import Sphere
+from graspin.io.grasp_file import load_grasp_file
 
 EFFORT = [0.75, 1.25, 0.5] * 3  # the hand built in code: three_finger with other motors
 

@@ -6,7 +6,7 @@ import quadprog
 from scipy.optimize import linprog
 
 from graspin.exceptions import InvalidInputError
-from graspin.qp import INFINITY, solve_qp
+from graspin.forces.qp import INFINITY, solve_qp
 
 
 def random_qp(seed, n=8, n_eq=2, n_in=6):

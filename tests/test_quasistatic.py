@@ -12,13 +12,13 @@ import pinocchio as pin
 import pytest
 from scipy.optimize import brentq
 
-from graspin.builders import planar_two_finger_urdf
-from graspin.contact import Contact
-from graspin.contact_models import PointContact, SoftFinger
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PointContact, SoftFinger
 from graspin.exceptions import ConvergenceError, InvalidInputError
 from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.quasistatic import QuasiStaticSolver
+from graspin.hands.hand import Hand
+from graspin.hands.synthetic import planar_two_finger_urdf
+from graspin.mechanics.quasistatic import QuasiStaticSolver
 from graspin.spatial import so3_exp
 
 W, RF = 0.05, 0.03  # rectangle width, tip offset r_f [m]

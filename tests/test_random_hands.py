@@ -73,7 +73,7 @@ from graspin import (
     select_internal_forces,
 )
 from graspin.__main__ import SLIP_DIRECTIONS, main
-from graspin.qp import INFINITY
+from graspin.forces.qp import INFINITY
 
 #: Seeds 0..29 by default (about a minute of one core for the whole file); a larger sweep:
 #: GRASPIN_RANDOM_HANDS=30:230 pytest tests/test_random_hands.py
@@ -225,7 +225,7 @@ def test_graspin_stiffness_prints_K_or_one_clear_error(seed, model_name, tmp_pat
 
     # what the Python API computes, the command must print: one analysis that fails (a slip LP)
     # may be marked in the report but must not take K down with it
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     try:
         with warnings.catch_warnings():
@@ -626,7 +626,7 @@ def test_graspin_stiffness_on_an_object_file_equals_the_listed_contacts(seed, tm
     found_file.write_text(grasp_toml(c, hand_file, found=True))
     listed_file.write_text(grasp_toml(c, hand_file))
     status, out, errors = run_cli(["stiffness", "--json", str(found_file)], capsys)
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     try:
         with warnings.catch_warnings():

@@ -5,10 +5,10 @@ import pinocchio as pin
 import pytest
 
 from graspin import Contact, Grasp, Hand, PlanarContact, PointContact, SoftFinger
-from graspin.builders import planar_two_finger_urdf
-from graspin.contact_models import RollingContact, SoftCurvedContact
+from graspin.contacts.models import RollingContact, SoftCurvedContact
 from graspin.exceptions import InvalidInputError
-from graspin.quasistatic import QuasiStaticSolver
+from graspin.hands.synthetic import planar_two_finger_urdf
+from graspin.mechanics.quasistatic import QuasiStaticSolver
 
 IN_PLANE = np.eye(6)[:, [0, 1, 5]]  # x, y, θz
 
@@ -278,7 +278,7 @@ def test_the_solver_refuses_rolling_contacts_given_by_curvature_matrices():
 
 
 def test_asking_only_for_K_skips_the_stability_analysis(monkeypatch):
-    import graspin.stiffness as stiffness
+    import graspin.mechanics.stiffness as stiffness
 
     grasp = two_finger_grasp(RollingContact(0.5, 0.03))
     forces = squeeze(grasp, 5.0)

@@ -31,12 +31,12 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from graspin.builders import planar_two_finger_urdf
-from graspin.contact import Contact
-from graspin.contact_models import PointContact
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PointContact
 from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.quasistatic import QuasiStaticSolver
+from graspin.hands.hand import Hand
+from graspin.hands.synthetic import planar_two_finger_urdf
+from graspin.mechanics.quasistatic import QuasiStaticSolver
 
 RF, KA, KB = 0.03, 1000.0, 800.0  # tip offset [m], joint springs a, b [N/m]
 THETA_Z = np.eye(6)[:, [5]]

@@ -31,12 +31,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from graspin.builders import planar_two_finger_urdf
-from graspin.contact import Contact
-from graspin.contact_models import PointContact
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PointContact
 from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.quasistatic import QuasiStaticSolver
+from graspin.hands.hand import Hand
+from graspin.hands.synthetic import planar_two_finger_urdf
+from graspin.mechanics.quasistatic import QuasiStaticSolver
 
 IN_PLANE = [0, 1, 5]  # x, y, θz
 PARAMETERS = [

@@ -5,21 +5,21 @@ import pinocchio as pin
 import pytest
 from scipy.optimize import linprog
 
-from graspin.builders import cartesian_fingers_urdf
-from graspin.contact import Contact
-from graspin.contact_models import PlanarContact, PointContact, SoftFinger
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PlanarContact, PointContact, SoftFinger
 from graspin.exceptions import SingularGraspError
-from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.internal_forces import build_internal_force_qp, select_internal_forces
-from graspin.quasistatic import QuasiStaticSolver
-from graspin.slip import (
+from graspin.forces.selection import build_internal_force_qp, select_internal_forces
+from graspin.forces.slip import (
     active_slip,
     force_along,
     moment_about,
     passive_response,
     passive_slip,
 )
+from graspin.grasp import Grasp
+from graspin.hands.hand import Hand
+from graspin.hands.synthetic import cartesian_fingers_urdf
+from graspin.mechanics.quasistatic import QuasiStaticSolver
 from graspin.spatial import so3_exp
 
 KN, KL = 2000.0, 1000.0  # normal and lateral finger stiffness [N/m] (their k_n = 2 k_l)
@@ -415,7 +415,7 @@ def test_a_re_optimising_hand_without_torque_limits_holds_any_moment():
 
 
 def test_a_force_path_through_the_cone_apex_is_no_slip():
-    from graspin.slip import _quadratic_crossing
+    from graspin.forces.slip import _quadratic_crossing
 
     # f(s) = (1 − s)·(0.2, 0, 1) with μ = 0.5: |f_t|² − μ² f_n² = (0.04 − 0.25)(1 − s)², a double
     # root at s = 1 where the force vanishes: the contact separates there, it does not slip

@@ -16,13 +16,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from graspin.contact import Contact
-from graspin.contact_models import PlanarContact, PointContact
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PlanarContact, PointContact
+from graspin.contacts.soft_pad import SoftPad, series_compliance
 from graspin.exceptions import GraspinWarning, InvalidInputError
 from graspin.grasp import Grasp
-from graspin.hand import Hand
-from graspin.quasistatic import QuasiStaticSolver
-from graspin.soft_pad import SoftPad, series_compliance
+from graspin.hands.hand import Hand
+from graspin.mechanics.quasistatic import QuasiStaticSolver
 
 N_PER_CM = 100.0  # 1 N/cm = 100 N/m
 NCM = 0.01  # 1 N·cm = 0.01 N·m

@@ -12,7 +12,7 @@ import pytest
 from scipy.linalg import block_diag, null_space
 
 from graspin import Contact, Grasp, GraspinWarning, Hand, PlanarContact, PointContact, SoftFinger
-from graspin.builders import cartesian_fingers_urdf
+from graspin.hands.synthetic import cartesian_fingers_urdf
 
 ALLEGRO = Hand.from_example("allegro_right")
 SEED = Hand.from_example("seed_two_finger")

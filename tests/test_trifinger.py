@@ -8,13 +8,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from graspin.builders import trifinger_edu_urdf
-from graspin.catalog import example_hand_path, example_hands
-from graspin.contact import Contact
-from graspin.contact_models import PointContact
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import PointContact
 from graspin.exceptions import InvalidInputError
 from graspin.grasp import Grasp
-from graspin.hand import Hand
+from graspin.hands.catalog import example_hand_path, example_hands
+from graspin.hands.hand import Hand
+from graspin.hands.synthetic import trifinger_edu_urdf
 
 TRI = Hand.from_example("trifinger_edu")
 ONE = Hand.from_example("finger_edu")

@@ -4,9 +4,10 @@ It solves
 
     minimise gᵗx   subject to   A x = b,   l ≤ C x ≤ u
 
-with keyword arguments only, in the shape of :func:`graspin.qp.solve_qp` (H = 0), and returns an
-:class:`LPSolution` whose fields match :class:`graspin.qp.QPSolution`'s. proxsuite, an interior
-QP solver, was seen to call feasible LPs infeasible and never to flag truly infeasible ones; LPs
+with keyword arguments only, in the shape of :func:`graspin.forces.qp.solve_qp` (H = 0), and
+returns an :class:`LPSolution` whose fields match :class:`graspin.forces.qp.QPSolution`'s.
+proxsuite, an interior QP solver, was seen to call feasible LPs infeasible and never to flag
+truly infeasible ones; LPs
 therefore belong to a simplex/interior-point LP code, and graspin uses HiGHS.
 
 A solver's verdict is checked before it is passed on:
@@ -35,7 +36,7 @@ import numpy as np
 from graspin.exceptions import InvalidInputError
 from graspin.validation import readonly
 
-#: Magnitudes at or above this are "no bound" (:data:`graspin.qp.INFINITY`'s convention).
+#: Magnitudes at or above this are "no bound" (:data:`graspin.forces.qp.INFINITY`'s convention).
 INFINITY = 1e20
 #: HiGHS's primal and dual feasibility tolerances (its smallest allowed values).
 HIGHS_TOL = 1e-10
@@ -61,7 +62,7 @@ class LPSolution:
         x: the primal solution (n,) (NaN when there is none).
         y: multipliers of the equalities (n_eq,), with g + Aᵗy + Cᵗz = 0 at an optimum.
         z: multipliers of the inequalities (n_in,); positive where the upper bound is active,
-            negative where the lower one is (:class:`graspin.qp.QPSolution`'s convention).
+            negative where the lower one is (:class:`graspin.forces.qp.QPSolution`'s convention).
         status: "solved", "infeasible", "unbounded", "inaccurate", "failed",
             "iteration_limit" or "numerical_difficulties".
         iterations: HiGHS's iteration count (of the attempt that gave the answer).

@@ -7,7 +7,7 @@ twist δx = [δp; δθ] (world axes, about O) are
     [Aq   −C  ] [δλ] = − [Ax  ] δx,      δW = −L_xx δx − [L_xq  Axᵗ] [δλ],
 
 with Aq = J, Ax = −Gᵗ, C = [Kc]⁻¹ (zero for rigid contacts), L_qq = Kq + geometric terms and
-L_xq, L_xx the geometric terms of :mod:`graspin.geometric`. So
+L_xq, L_xx the geometric terms of :mod:`graspin.mechanics.geometric`. So
 
     K = −∂W/∂δx = L_xx − [L_xq  Axᵗ] [[L_qq, Aqᵗ], [Aq, −C]]⁻¹ [L_qx; Ax],
 
@@ -172,7 +172,7 @@ class _Constraints:
 
 def grasp_stiffness(grasp, forces: np.ndarray | None) -> GraspStiffness:
     """Assemble and analyse the stiffness of ``grasp`` at contact ``forces`` (nc,) or None."""
-    from graspin.geometric import geometric_terms
+    from graspin.mechanics.geometric import geometric_terms
 
     _warn_ill_conditioned(grasp)
     cons = _constraints(grasp.J, -grasp.G.T, grasp.compliance, grasp.rigid_components)

@@ -4,7 +4,7 @@ A :class:`StiffnessEvaluator` holds one Pinocchio model and data for a hand and 
 contacts (links and contact models); each grasp gives its own configuration q, contact points,
 outward normals and contact forces. Per grasp it runs **one** Pinocchio call,
 ``computeJointJacobians``; the rest is one call of the compiled kernel of
-:mod:`graspin.kernels` for the whole chunk of grasps: contact-frame Jacobians shifted from the
+:mod:`graspin.fast.kernels` for the whole chunk of grasps: contact-frame Jacobians shifted from the
 joint Jacobian, the Lie-bracket form of the kinematic Hessians, the structural and geometric
 terms, the finger-by-finger Schur complements and, when asked, the analysis.
 
@@ -37,18 +37,18 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from graspin import kernels
-from graspin.contact import Contact
-from graspin.contact_models import SoftFinger
+from graspin.contacts.contact import Contact
+from graspin.contacts.friction import friction_used
+from graspin.contacts.models import SoftFinger
 from graspin.exceptions import (
     GraspinError,
     GraspinWarning,
     InvalidInputError,
     UnbalancedForcesError,
 )
-from graspin.friction import friction_used
+from graspin.fast import kernels
 from graspin.grasp import FRICTION_TOL, NORMAL_TOLERANCE
-from graspin.hand import UNIT_CIRCLE_TOLERANCE, Hand
+from graspin.hands.hand import UNIT_CIRCLE_TOLERANCE, Hand
 from graspin.spatial import skew_stack
 from graspin.validation import finite_array, positive, readonly, spd_matrix
 
@@ -173,7 +173,7 @@ class StiffnessEvaluator:
             Kq=Kq, Kq_inv=np.linalg.inv(Kq), C=C, Kc=Kc, others_ev=others_ev,
             local_p=np.zeros((k, 3)), local_R=np.zeros((k, 3, 3)),  # set by from_grasp
             tangents=[np.zeros(3) if c.tangent is None else c.tangent for c in contacts],
-            # the friction limits that graspin.friction.friction_used checks
+            # the friction limits that graspin.contacts.friction.friction_used checks
             mu=[c.model.mu for c in contacts],
             torsion_mu=[c.model.torsion_mu if isinstance(c.model, SoftFinger) else -1.0
                         for c in contacts],
@@ -629,7 +629,7 @@ class StiffnessEvaluator:
         if critical_load:
             loaded = np.zeros(n, dtype=bool) if forces is None else np.any(forces != 0, axis=1)
             for g in np.flatnonzero((status & _EXACT) == 0):
-                # the generalised eigenproblem is per grasp in graspin.stiffness; reuse it
+                # the generalised eigenproblem is per grasp in graspin.mechanics.stiffness; reuse it
                 result.critical_load[g] = np.inf if not loaded[g] else self._exact(
                     g, qs, points, normals, frames, forces, origins, centroid, wrenches,
                     balance_tol).critical_load
@@ -686,7 +686,7 @@ class StiffnessEvaluator:
                balance_tol, *, ill=None, status=None):
         """Grasp g through the exact single-grasp path, :class:`graspin.grasp.Grasp`.
 
-        Its ill-conditioned fingers (:func:`graspin.stiffness.finger_conditioning`) are
+        Its ill-conditioned fingers (:func:`graspin.mechanics.stiffness.finger_conditioning`) are
         appended to ``ill`` as (g, {finger: σ_min/σ_max}), for one warning per call. The
         kernel takes no grasp with such a finger (its certificate of the rigid rows needs
         σ_min above 1e-6 σ_max), so the exact path sees them all. With ``status``, the
@@ -694,7 +694,7 @@ class StiffnessEvaluator:
         (for grasps the kernel did not check).
         """
         from graspin.grasp import Grasp
-        from graspin.stiffness import finger_conditioning
+        from graspin.mechanics.stiffness import finger_conditioning
 
         contacts = self._grasp_contacts(g, qs, points, normals, frames)
         if status is not None:
@@ -1065,7 +1065,7 @@ def run_batch_file(
     """
     import shutil
 
-    from graspin.grasp_file import load_grasp_file
+    from graspin.io.grasp_file import load_grasp_file
 
     out_path = batch_output_path(out_path)
     _check_output(out_path, (grasp_file, configs_path), overwrite)

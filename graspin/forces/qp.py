@@ -11,7 +11,7 @@ defaults feasible grasp-force problems were reported as PRIMAL_INFEASIBLE (alway
 
 Only QPs (H ≠ 0) come here. proxsuite 0.8 was seen to call feasible LPs (H = 0) infeasible (the
 re-optimising slip LP of a three-finger gripper) and never to flag truly infeasible problems (it
-runs to ``max_iter``), so every LP of graspin goes to HiGHS through :mod:`graspin.lp`.
+runs to ``max_iter``), so every LP of graspin goes to HiGHS through :mod:`graspin.forces.lp`.
 """
 
 from __future__ import annotations

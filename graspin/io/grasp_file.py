@@ -58,10 +58,9 @@ from typing import Any
 
 import numpy as np
 
-from graspin.catalog import EXAMPLE_HANDS, example_hands
-from graspin.contact import Contact
-from graspin.contact_finder import FoundContact, find_contacts
-from graspin.contact_models import (
+from graspin.contacts.contact import Contact
+from graspin.contacts.finder import FoundContact, find_contacts
+from graspin.contacts.models import (
     ContactModel,
     PlanarContact,
     PointContact,
@@ -69,11 +68,12 @@ from graspin.contact_models import (
     SoftCurvedContact,
     SoftFinger,
 )
+from graspin.contacts.shapes import Shape, shape_from_mapping
 from graspin.exceptions import GraspFileError, GraspinError, InvalidInputError, UnknownNameError
+from graspin.forces.selection import OBJECTIVES, InternalForces, select_internal_forces
 from graspin.grasp import DEFAULT_BALANCE_TOL, Grasp
-from graspin.hand import Hand
-from graspin.internal_forces import OBJECTIVES, InternalForces, select_internal_forces
-from graspin.objects import Shape, shape_from_mapping
+from graspin.hands.catalog import EXAMPLE_HANDS, example_hands
+from graspin.hands.hand import Hand
 from graspin.validation import readonly, spd_matrix
 
 
@@ -338,7 +338,8 @@ CONTACT_KEYS = {
     "mu = ..., ... }",
 }
 
-#: Keys of ``[object]``: those of :func:`graspin.objects.shape_from_mapping`, then the contacts'.
+#: Keys of ``[object]``: those of :func:`graspin.contacts.shapes.shape_from_mapping`, then
+#: the contacts'.
 OBJECT_KEYS = {
     "shape": '"sphere", "box", "cylinder" or "capsule"',
     "radius": "the radius [m] (sphere, cylinder, capsule)",

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graspin.contact_models import PlanarContact
+from graspin.contacts.models import PlanarContact
 from graspin.exceptions import GraspinWarning, InvalidInputError
 from graspin.validation import finite_array, positive, readonly, spd_matrix
 

@@ -1,6 +1,6 @@
 """Contacts found from geometry: where each fingertip's collision shape touches the object.
 
-For a hand at a configuration q and an object shape (:mod:`graspin.objects`) placed in the
+For a hand at a configuration q and an object shape (:mod:`graspin.contacts.shapes`) placed in the
 hand's base frame, :func:`find_contacts` takes each chosen fingertip link's collision
 primitives (the hand's geometry model, whatever its source), computes their signed distance to
 the object with coal, and returns, for each fingertip that touches, the contact point on the
@@ -19,16 +19,16 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from graspin.contact import Contact
-from graspin.contact_models import ContactModel
+from graspin.contacts.contact import Contact
+from graspin.contacts.models import ContactModel
+from graspin.contacts.shapes import Box, Capsule, Cylinder, Shape, Sphere
 from graspin.exceptions import (
     ContactGapError,
     GraspinWarning,
     InvalidInputError,
     UnknownNameError,
 )
-from graspin.hand import Hand
-from graspin.objects import Box, Capsule, Cylinder, Shape, Sphere
+from graspin.hands.hand import Hand
 from graspin.validation import finite_array, positive, readonly
 
 logger = logging.getLogger(__name__)
@@ -88,7 +88,8 @@ def find_contacts(
         tips: the fingertip links that must touch the object; by default every finger's tip,
             of which those farther than ``tolerance`` from the object are left out (logged).
         tolerance: largest gap or penetration [m] still counted as touching.
-        tip_shapes: optional fingertip shapes, link -> :class:`graspin.objects.Shape` posed in
+        tip_shapes: optional fingertip shapes, link -> :class:`graspin.contacts.shapes.Shape` posed
+        in
             the link's frame, used instead of the link's collision geometry (for links
             with meshes or none, e.g. ``Sphere(0.01)`` at the link origin).
 
@@ -248,7 +249,7 @@ def _link_shapes(hand: Hand, link: str, oMl: np.ndarray) -> list[Shape]:
 
 
 def shape_from_coal(name: str, geometry, pose: np.ndarray, link: str = "?") -> Shape:
-    """The :class:`graspin.objects.Shape` of a coal primitive placed at ``pose`` (4×4).
+    """The :class:`graspin.contacts.shapes.Shape` of a coal primitive placed at ``pose`` (4×4).
 
     Raises:
         InvalidInputError: not a sphere, box, cylinder or capsule (e.g. a mesh).

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from graspin.contact_models import ContactModel
+from graspin.contacts.models import ContactModel
 from graspin.exceptions import InvalidInputError
 from graspin.spatial import frame_from_normal
 from graspin.validation import finite_array, readonly, unit_vector

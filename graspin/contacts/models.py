@@ -239,7 +239,7 @@ class SoftCurvedContact(RollingContact):
         mu: Coulomb friction coefficient.
         finger_radius: fingertip radius of curvature r_f [m].
         stiffness: the pad's stiffness [Kc], 6 components (e.g.
-            :meth:`graspin.soft_pad.SoftPad.stiffness_matrix`); required.
+            :meth:`graspin.contacts.soft_pad.SoftPad.stiffness_matrix`); required.
         object_radius: object radius of curvature [m]; inf for a flat face.
         torsion_mu: torsional friction coefficient [m] for the friction cones.
     """

@@ -27,9 +27,9 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from graspin.catalog import example_hand_path, example_hands
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnknownNameError, URDFError
-from graspin.hand_files import (
+from graspin.hands.catalog import example_hand_path, example_hands
+from graspin.hands.files import (
     ARCHIVE_ROOT,
     _angles_in_degrees,
     _check_depth,
@@ -142,7 +142,7 @@ class Hand:
 
         Raises:
             URDFError: the file is missing, not a regular file, larger than 50 MB
-                (:data:`graspin.hand_files.MAX_HAND_FILE_BYTES`), not UTF-8, declares a DTD,
+                (:data:`graspin.hands.files.MAX_HAND_FILE_BYTES`), not UTF-8, declares a DTD,
                 does not parse, is MJCF (load it with :meth:`from_mjcf` or
                 :meth:`from_file`), or has joints graspin
                 cannot use (several degrees of freedom, a zero axis, a lower limit above the
@@ -452,7 +452,7 @@ class Hand:
             UnknownNameError: a name that is neither an example hand nor a file (the error
                 lists the example hands).
         """
-        from graspin.catalog import EXAMPLE_HANDS
+        from graspin.hands.catalog import EXAMPLE_HANDS
 
         if isinstance(name_or_path, str) and name_or_path in EXAMPLE_HANDS:
             if kwargs.get("geometry") is not None:
@@ -621,7 +621,8 @@ class Hand:
         Args:
             link: the link.
             point_in_link: the point (3,) [m] in the link's frame.
-            tip_shape: a :class:`graspin.objects.Shape` posed in the link's frame that replaces
+            tip_shape: a :class:`graspin.contacts.shapes.Shape` posed in the link's frame that
+            replaces
                 the link's collision geometry (a fingertip shape given as ``tip_shapes``).
         """
         frame_id = self.link_frame_id(link)

@@ -9,13 +9,13 @@ contact frames) solve
              or Σᵢ f_n,i               ("sum_normal", an LP)
     subject to  G f + W_ext = 0        (W_ext the wrench the world applies to the object)
                 Φᵢ fᵢ ≤ 0              (inscribed friction pyramids, torsion and tilt limits,
-                                         :mod:`graspin.friction`)
+                                         :mod:`graspin.contacts.friction`)
                 f_n,i ≥ min_normal     (pressing force f_n = −(n component), n outward)
                 |Jᵗf| ≤ τ_max          (joint torque limits, optional)
 
-with proxsuite (:mod:`graspin.qp`) for the QP and HiGHS (:mod:`graspin.lp`) for the LP. The
-equalities are first reduced to an independent set (G can be rank deficient: two point contacts
-do not resist rotation about their line), and a wrench outside G's range is reported as
+with proxsuite (:mod:`graspin.forces.qp`) for the QP and HiGHS (:mod:`graspin.forces.lp`) for the
+LP. The equalities are first reduced to an independent set (G can be rank deficient: two point
+contacts do not resist rotation about their line), and a wrench outside G's range is reported as
 infeasible before any solve. After the solve the solution is checked, not trusted: equilibrium
 residual ≤ 1e-9 relative, every inequality within 1e-9 of its bound relative to the force
 scale. An infeasible problem raises :class:`~graspin.exceptions.InfeasibleError` naming the
@@ -26,7 +26,7 @@ task-wrench rows).
 The task-wrench variant (:func:`select_internal_forces_for_wrenches`) keeps a passive hand
 inside its cones for every wrench of a set: under a task wrench W_k the contact forces become
 f + D W_k, D the force response of the grasp's stiffness
-(:func:`graspin.slip.passive_response`), and the rows above are repeated for each f + D W_k.
+(:func:`graspin.forces.slip.passive_response`), and the rows above are repeated for each f + D W_k.
 D comes from the structural stiffness (independent of f, so the problem stays a QP) or, with
 ``geometric=True``, from the stiffness at the selected forces by a fixed-point iteration. The
 constraints are linear in W_k, so the vertices of a box of wrenches
@@ -41,10 +41,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspin.contacts.friction import PlanarLimits, friction_used, linearized_cone
 from graspin.exceptions import ConvergenceError, InfeasibleError, InvalidInputError
-from graspin.friction import PlanarLimits, friction_used, linearized_cone
-from graspin.lp import LPSolution, solve_lp
-from graspin.qp import QPSolution, solve_qp
+from graspin.forces.lp import LPSolution, solve_lp
+from graspin.forces.qp import QPSolution, solve_qp
 from graspin.validation import finite_array, nonnegative, readonly
 
 logger = logging.getLogger(__name__)
@@ -57,7 +57,7 @@ OBJECTIVES = ("min_squeeze", "sum_normal")
 
 @dataclass(frozen=True)
 class InternalForceQP:
-    """The QP of the internal-force selection, ready for :func:`graspin.qp.solve_qp`.
+    """The QP of the internal-force selection, ready for :func:`graspin.forces.qp.solve_qp`.
 
     minimise ½ fᵗHf + gᵗf subject to A f = b and l ≤ C f ≤ u, f of shape (nc,).
 
@@ -65,7 +65,7 @@ class InternalForceQP:
         H, g: objective (nc, nc) and (nc,).
         A, b: the independent equilibrium equations (r, nc), (r,): the rows of G f = −W_ext
             along G's r principal directions.
-        C, l, u: inequalities (m, nc), (m,), (m,); ±:data:`graspin.qp.INFINITY` for no bound.
+        C, l, u: inequalities (m, nc), (m,), (m,); ±:data:`graspin.forces.qp.INFINITY` for no bound.
         row_family: the family of each row of C: "cone", "normal" or "torque".
         row_contact: the contact (for "cone" and "normal") or joint (for "torque") of each row.
         row_task: the task wrench each row belongs to (-1: the nominal forces themselves).
@@ -99,8 +99,8 @@ class InternalForceQP:
     def solve(self, *, warm_start: QPSolution | None = None) -> QPSolution | LPSolution:
         """Solve this problem (no checks: see :func:`solve_internal_force_qp`).
 
-        The QP (``min_squeeze``) with proxsuite (:mod:`graspin.qp`); the LP (``sum_normal``,
-        H = 0) with HiGHS (:mod:`graspin.lp`), which ignores ``warm_start``.
+        The QP (``min_squeeze``) with proxsuite (:mod:`graspin.forces.qp`); the LP (``sum_normal``,
+        H = 0) with HiGHS (:mod:`graspin.forces.lp`), which ignores ``warm_start``.
         """
         if self.objective == "sum_normal":
             return solve_lp(g=self.g, A=self.A, b=self.b, C=self.C, l=self.l, u=self.u)
@@ -135,8 +135,8 @@ class InternalForces:
         wall_time: wall-clock time of the solve call, checks included [s].
         objective: the objective's value at ``forces``.
         equilibrium_residual: ‖G f + W_ext‖ relative to the force scale.
-        qp: the raw :class:`graspin.qp.QPSolution` (pass it as ``warm_start`` to re-solve),
-            a :class:`graspin.lp.LPSolution` for the ``sum_normal`` LP.
+        qp: the raw :class:`graspin.forces.qp.QPSolution` (pass it as ``warm_start`` to re-solve),
+            a :class:`graspin.forces.lp.LPSolution` for the ``sum_normal`` LP.
         problem: the :class:`InternalForceQP` that was solved.
     """
 
@@ -298,7 +298,7 @@ def build_internal_force_qp(
                 family.append("torque"), contact.append(j), task.append(k - 1)
                 label.append(f"joint {grasp.hand.joint_names[j]} |tau| <= {tau[j]:g}")
     scale = max(min_normal * len(grasp.contacts), float(np.abs(w[:3]).sum()), w_scale, 1e-3)
-    from graspin.qp import INFINITY
+    from graspin.forces.qp import INFINITY
 
     clip = lambda v: readonly(np.clip(np.array(v, dtype=float), -INFINITY, INFINITY))  # noqa: E731
     return InternalForceQP(
@@ -497,7 +497,7 @@ def select_internal_forces_for_wrenches(
 
     Under task wrench W_k (added to ``external_wrench``; the world applies it to the object)
     the passive hand's contact forces become f + D W_k, D the stiffness response of
-    :func:`graspin.slip.passive_response`; the cone, minimum-normal and torque rows hold for
+    :func:`graspin.forces.slip.passive_response`; the cone, minimum-normal and torque rows hold for
     every k as well as for f itself.
 
     Args:
@@ -519,7 +519,7 @@ def select_internal_forces_for_wrenches(
         InfeasibleError: no nominal forces keep every task wrench inside the cones.
         ConvergenceError: the fixed point did not converge.
     """
-    from graspin.slip import passive_response
+    from graspin.forces.slip import passive_response
 
     W = finite_array("task_wrenches", task_wrenches)
     if W.ndim != 2 or W.shape[1] != 6:
@@ -695,7 +695,7 @@ def _raise_infeasible(problem: InternalForceQP, sol: QPSolution | LPSolution):
 def _elastic_gap(problem: InternalForceQP, hard, lo, soft) -> float:
     """Min Σ s (relative to the force scale) with slacks s ≥ 0 on ``soft`` rows, or on A f = b.
 
-    An LP solved by HiGHS (:func:`graspin.lp.solve_lp`): feasible (large slacks) and bounded
+    An LP solved by HiGHS (:func:`graspin.forces.lp.solve_lp`): feasible (large slacks) and bounded
     below (by 0) by construction, so its optimum measures the violation, not a solver's verdict.
     """
     nc = problem.H.shape[0]

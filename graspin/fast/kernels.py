@@ -1,16 +1,16 @@
 """Compiled kernels of the fast stiffness path: each grasp's K from its world joint Jacobian.
 
-:class:`graspin.batch.StiffnessEvaluator` hands these kernels, per grasp, the world joint
+:class:`graspin.fast.evaluator.StiffnessEvaluator` hands these kernels, per grasp, the world joint
 Jacobian Jw (6, nv) that Pinocchio's ``computeJointJacobians`` returns (joint twists at the
 world origin), the contact points and frames, the object origin and the contact forces; they
 return K, K_structural and, when asked, the analysis of :class:`graspin.GraspStiffness`. The
-mathematics is that of :mod:`graspin.stiffness` and :mod:`graspin.geometric`, evaluated from
-the joint Jacobian instead of Pinocchio frames and kinematic Hessians:
+mathematics is that of :mod:`graspin.mechanics.stiffness` and :mod:`graspin.mechanics.geometric`,
+evaluated from the joint Jacobian instead of Pinocchio frames and kinematic Hessians:
 
 - contact i's frame Jacobian on the joints that carry its link, base-aligned axes:
   J_l = J_v + ω × p_i, J_a = J_ω (the joint twists shifted to the point p_i);
 - the kinematic Hessians of those serial chains are Lie brackets of the columns (see
-  :func:`graspin.batch.serial_chain_hessians`), so the finger-side term contracts to
+  :func:`graspin.fast.evaluator.serial_chain_hessians`), so the finger-side term contracts to
   L_qq[a, b] = X[a, b] + ½ Y[a, b] for a ≥ b (joint b carries joint a), mirrored above, with
   X = Σ J_aᵗ [f]× J_l and Y = Σ J_aᵗ [m]× J_a;
 - K = L_xx − Bᵗ KKT⁻¹ B with KKT = [[Kq + L_qq, Jᵗ], [J, −C]] and B = [L_qx; −Gᵗ], which is
@@ -25,8 +25,8 @@ into one call per batch.
 A grasp the kernel cannot take exactly gets ``FALLBACK`` in its status and is evaluated by
 :class:`graspin.grasp.Grasp` instead, so results never depend on the path: rigid contacts
 whose rows might be dependent (those block object motions and need the SVD compression of
-:func:`graspin.stiffness._constraints`), or linearised equations that are singular or nearly
-so. The kernels never raise; bad values are reported in the status.
+:func:`graspin.mechanics.stiffness._constraints`), or linearised equations that are singular or
+nearly so. The kernels never raise; bad values are reported in the status.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from numba import njit
 
 from graspin.exceptions import GraspinWarning
 from graspin.grasp import FRICTION_TOL, NORMAL_TOLERANCE
-from graspin.stiffness import RANK_TOL
+from graspin.mechanics.stiffness import RANK_TOL
 
 logger = logging.getLogger(__name__)
 
@@ -492,7 +492,7 @@ def _inward(P, R):
 
 @_jit
 def _friction_used(fl, fm, fn, mn, mu, torsion_mu):
-    """graspin.friction.friction_used of one contact (torsion_mu < 0: no torsion limit)."""
+    """graspin.contacts.friction.friction_used of one contact (torsion_mu < 0: no torsion limit)."""
     alpha = 0.0
     load = np.hypot(fl, fm)
     if load != 0.0:
@@ -514,7 +514,7 @@ def _balance(lam, wext, GT, comp_contact, comp_index, mu, torsion_mu, size, bala
     """The checks of Grasp.contact_forces: residual ← G f + W_ext; status bits.
 
     PULLING for a contact with f_n < 0 beyond the tolerance; SLIPPING for another contact
-    whose used friction α (the exact cone, as graspin.friction.friction_used) exceeds
+    whose used friction α (the exact cone, as graspin.contacts.friction.friction_used) exceeds
     1 + FRICTION_TOL. ``work`` (k, 4) receives each contact's f_l, f_m, λ_n, m_n.
     """
     nc = lam.shape[0]
@@ -575,7 +575,7 @@ def _add_product(K, sign, X, Y, n):
 
 @_jit
 def _rigid_rows_independent(J, rigid, grp_jptr, grp_j, grp_rptr, grp_r, W, v):
-    """Certify the rigid rows of J independent at the rank test of graspin.stiffness.
+    """Certify the rigid rows of J independent at the rank test of graspin.mechanics.stiffness.
 
     The groups act on disjoint joints, so the singular values of all rigid rows are those of
     each group's block A; σ_min(A)² ≥ 1/trace((AAᵗ)⁻¹) and σ_max(A)² ≤ trace(AAᵗ). False
@@ -659,7 +659,7 @@ def _structural(J, GT, C, Kq_inv, grp_jptr, grp_j, grp_rptr, grp_r, W, B, K):
 @_jit
 def _geometric(lam, R, r, Jl, Ja, chain_ptr, chain_idx, comp_contact, comp_index, f, m, Lqq,
                Lqx, Lxx):
-    """The geometric terms of graspin.geometric for fixed contacts.
+    """The geometric terms of graspin.mechanics.geometric for fixed contacts.
 
     Lqq (nv, nv) on and below the diagonal (joint b ≤ a carries a: the Lie-bracket Hessians),
     Lqx (nv, 6), and Lxx (6, 6), the object side.
@@ -793,7 +793,7 @@ def _loaded(J, GT, Kq, C, Lqq, Lqx, grp_jptr, grp_j, grp_rptr, grp_r, W, B, B0, 
 @_jit
 def _fingers_stable(Kq, Lqq, J, Kc, rigid, grp_jptr, grp_j, grp_rptr, grp_r, others_ev, A, H,
                     Q, E, v, ev):
-    """graspin.stiffness._fingers_stable, group by group.
+    """graspin.mechanics.stiffness._fingers_stable, group by group.
 
     Kq + L_qq plus the compliant contacts' springs, positive definite on the finger motions the
     rigid contacts allow. Its test, smallest eigenvalue > RANK_TOL · largest magnitude, runs
@@ -857,7 +857,7 @@ def _analyse(K, K_s, GT, U, V, sigma, E, ev, eigenvalues):
     """eigenvalues[:rank] ← those of K's symmetric part on the motions that move a contact.
 
     Those motions are the complement of the free ones, null(Gᵗ), ranked as in
-    graspin.stiffness._null_space. Returns (rank, the scale of stability's tolerance:
+    graspin.mechanics.stiffness._null_space. Returns (rank, the scale of stability's tolerance:
     the largest |eigenvalue| of K_s).
     """
     nc = GT.shape[0]
@@ -916,7 +916,8 @@ def pack_layout(chains, components, groups, rigid, has_tangent, Kq, Kq_inv, C, K
         tangents: the tangent hints (k, 3).
         mu: each contact's friction coefficient (k,).
         torsion_mu: each contact's torsional friction coefficient [m] (k,), negative for
-            none (graspin.friction.friction_used checks torsion of SoftFinger contacts only).
+            none (graspin.contacts.friction.friction_used checks torsion of SoftFinger contacts
+            only).
 
     Returns:
         (ints, floats), unpacked by the kernel in this order: ints = [k, nv, nc, groups,

@@ -5,8 +5,8 @@ wrench direction [N; N·m about O], s ≥ 0 the load). Two hands:
 
 **Passive** (:func:`passive_slip`): the hand keeps its servo set points; the contact forces change
 by the grasp's stiffness. The linearised equations in the finger motion δq, the contact-force
-change δλ and the object twist δx (the KKT system of :mod:`graspin.stiffness`, with the external
-wrench on the right) are
+change δλ and the object twist δx (the KKT system of :mod:`graspin.mechanics.stiffness`, with the
+external wrench on the right) are
 
     [L_qq   Jᵗ   L_qx] [δq]   [0   ]
     [J     −C   −Gᵗ  ] [δλ] = [0   ]        (C = [Kc]⁻¹, zero for rigid contacts)
@@ -23,9 +23,9 @@ reported. With ``geometric=True`` (default) the terms of the preload enter, and 
 cone lies on the object's surface, as for Cutkosky & Wright's pointed fingers); the object turning
 relative to the finger then tilts the force by δf_obj = δλ_f + ρ × f, ρ = R_cᵗ(ω_finger − δθ),
 and the moment by δm_obj = δλ_m + ½ ρ × m (the moment is Jlogᵗλ_m, see
-:mod:`graspin.quasistatic`). ``frame="finger"`` gives the multipliers λ themselves, as
-:class:`graspin.quasistatic.QuasiStaticSolver` reports them. Rolling contacts are not covered by
-the frame correction (their force axes follow the rolling point).
+:mod:`graspin.mechanics.quasistatic`). ``frame="finger"`` gives the multipliers λ themselves, as
+:class:`graspin.mechanics.quasistatic.QuasiStaticSolver` reports them. Rolling contacts are not
+covered by the frame correction (their force axes follow the rolling point).
 
 The contact forces along the load are λ(s) = λ₀ + s δλ; the first limit reached ends it:
 slip (‖t‖ = μ f_n with the exact cone, or a pyramid facet with ``cone="pyramid"``),
@@ -35,8 +35,8 @@ With λ_t,0 = 0, δf_n = 0 at the worst contact this is Cutkosky & Wright's m_e,
 
 **Re-optimising** (:func:`active_slip`): the hand chooses new forces for each load; the largest
 load is the LP  max s  s.t.  G f + W₀ + s d = 0, f in the linearised cones, f_n ≥ min_normal,
-|Jᵗf| ≤ τ_max (the internal-force QP of :mod:`graspin.internal_forces` with the wrench scaled),
-solved by HiGHS (:mod:`graspin.lp`).
+|Jᵗf| ≤ τ_max (the internal-force QP of :mod:`graspin.forces.selection` with the wrench scaled),
+solved by HiGHS (:mod:`graspin.forces.lp`).
 
 The external wrench is fixed in world axes and acts at O (it moves with the object).
 """
@@ -47,13 +47,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graspin.contact_models import PlanarContact, SoftFinger
+from graspin.contacts.friction import PlanarLimits, friction_used, linearized_cone
+from graspin.contacts.models import PlanarContact, SoftFinger
 from graspin.exceptions import (
     ConvergenceError,
     InvalidInputError,
     SingularGraspError,
 )
-from graspin.friction import PlanarLimits, friction_used, linearized_cone
 from graspin.grasp import DEFAULT_BALANCE_TOL
 from graspin.validation import finite_array, readonly, unit_vector
 
@@ -122,7 +122,7 @@ def passive_response(
         external_wrench: W₀ that ``forces`` balance (for the balance check).
         geometric: include the terms of the preload (False: the structural response).
         frame: "object" (forces in the object's contact frames) or "finger" (in the finger's,
-            as :class:`graspin.quasistatic.QuasiStaticSolver` reports them).
+            as :class:`graspin.mechanics.quasistatic.QuasiStaticSolver` reports them).
         allow_unresisted: return even if a wrench has an unresisted component (the
             :attr:`PassiveResponse.unresisted` basis says which).
         balance_tol: relative tolerance of the balance check of ``forces`` (see
@@ -131,7 +131,7 @@ def passive_response(
     Raises:
         SingularGraspError: a wrench pushes along a motion that the grasp does not resist.
     """
-    from graspin.geometric import geometric_terms
+    from graspin.mechanics.geometric import geometric_terms
 
     if frame not in ("object", "finger"):
         raise InvalidInputError(f"frame must be 'object' or 'finger', got {frame!r}")
@@ -387,7 +387,7 @@ def active_slip(
     """The largest load along ``direction`` a hand that re-optimises its forces can hold.
 
     The LP max s s.t. G f + W₀ + s d = 0 and the limits of
-    :func:`graspin.internal_forces.select_internal_forces`. ``load`` is inf when s reaches
+    :func:`graspin.forces.selection.select_internal_forces`. ``load`` is inf when s reaches
     ``max_load`` (the cones alone can hold any load along d, e.g. force closure without
     torque limits).
 
@@ -398,7 +398,7 @@ def active_slip(
         min_normal: smallest pressing force [N].
         facets: faces of the friction pyramids.
         friction_scale: use s·μ in the cones (see
-            :func:`graspin.internal_forces.build_internal_force_qp`).
+            :func:`graspin.forces.selection.build_internal_force_qp`).
         torque_limits: None, "urdf" or τ_max (nv,).
         planar: moment limits of planar contacts.
         max_load: the cap on s that counts as unbounded.
@@ -409,8 +409,8 @@ def active_slip(
         ConvergenceError: HiGHS gave no checked optimum of the LP (W₀ being feasible, it is
             never infeasible).
     """
-    from graspin.internal_forces import select_internal_forces
-    from graspin.lp import solve_lp
+    from graspin.forces.lp import solve_lp
+    from graspin.forces.selection import select_internal_forces
 
     d = finite_array("direction", direction, (6,))
     if not np.any(d):

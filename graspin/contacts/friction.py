@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graspin.contact_models import ContactModel, PlanarContact, SoftFinger
+from graspin.contacts.models import ContactModel, PlanarContact, SoftFinger
 from graspin.exceptions import InvalidInputError
 from graspin.validation import nonnegative, readonly
 

@@ -1,6 +1,6 @@
 """Shapes of grasped objects (and of fingertips): spheres, boxes, cylinders and capsules.
 
-A shape has a pose in the hand's base frame and answers what :func:`graspin.contact_finder.
+A shape has a pose in the hand's base frame and answers what :func:`graspin.contacts.finder.
 find_contacts` needs: a coal collision geometry, and at a point of its surface the outward
 normal and the curvature. Curvatures are given as the shape operator S (3, 3) [1/m] in base
 axes: S t is the rate at which the outward normal turns as the point moves along a tangent t,

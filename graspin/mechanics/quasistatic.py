@@ -6,8 +6,8 @@ q₀ holds the given contact forces λ₀: Kq (q_ref ⊖ q₀) = J(q₀)ᵗ λ�
 
     Kq (q ⊖ q_ref) + Aq(q, x)ᵗ λ = 0,        ζ(q, x) − [Kc]⁻¹ (λ − λ₀) = 0,
 
-for q and λ, with ζ the transmitted contact displacements of :mod:`graspin.geometric` computed
-exactly from Pinocchio placements and frame Jacobians. Only first derivatives enter the
+for q and λ, with ζ the transmitted contact displacements of :mod:`graspin.mechanics.geometric`
+computed exactly from Pinocchio placements and frame Jacobians. Only first derivatives enter the
 equations, so central differences of the returned wrench are an independent check of the
 stiffness, which uses second derivatives.
 """

@@ -1,0 +1,1 @@
+"""Contacts: where and how fingers touch the object (models, friction, shapes)."""

@@ -1,0 +1,1 @@
+"""The compiled fast path: stiffness of many grasps of one layout."""

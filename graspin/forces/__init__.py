@@ -1,0 +1,1 @@
+"""Forces: internal-force selection (QP/LP), force limits, stability and slip."""

@@ -1,0 +1,1 @@
+"""Files: grasp files and configuration tables."""

@@ -1,0 +1,1 @@
+"""Mechanics: the linearised grasp equations, the stiffness and the quasi-static solver."""
