@@ -21,17 +21,21 @@ from graspin.contacts.friction import friction_used
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
 from graspin.hands.hand import Hand
 from graspin.spatial import wrench_transform
+from graspin.tolerances import (
+    DEFAULT_BALANCE_TOL,
+    FRICTION_TOL,
+    MIN_LINK_SIZE,
+    NORMAL_TOLERANCE,
+    balance_residual,
+    forces_balance,
+    pulling_threshold,
+)
 from graspin.validation import finite_array, positive, readonly, spd_matrix
 
 logger = logging.getLogger(__name__)
 
 #: A contact point farther than this from its link's geometry chain draws a warning [m].
 GEOMETRY_TOLERANCE = 0.02
-#: Default relative tolerance of the force-balance check (see Grasp.contact_forces).
-DEFAULT_BALANCE_TOL = 1e-6
-#: Used friction α above 1 + this draws the outside-the-cone warning (rounding of QP forces on
-#: the cone's boundary stays far below it).
-FRICTION_TOL = 1e-6
 #: Two contacts on the same link closer than this are the same contact [m].
 DUPLICATE_TOLERANCE = 1e-9
 
@@ -209,7 +213,7 @@ class Grasp:
     @property
     def link_size(self) -> float:
         """A length scale of the grasp [m]: the largest distance from O to a contact (≥ 1 mm)."""
-        return max(float(np.max(np.linalg.norm(self.arms, axis=1))), 1e-3)
+        return max(float(np.max(np.linalg.norm(self.arms, axis=1))), MIN_LINK_SIZE)
 
     # -- forces -----------------------------------------------------------------------------
     def contact_forces(
@@ -266,12 +270,8 @@ class Grasp:
         )
         if project:
             f = self._project_balanced(f, w_ext)
-        residual = self.G @ f + w_ext
-        scale_f = float(np.abs(f).sum() + np.abs(w_ext[:3]).sum())
-        scale_m = scale_f * self.link_size + float(np.abs(w_ext[3:]).sum())
-        if np.linalg.norm(residual[:3]) > balance_tol * max(scale_f, 1e-300) or np.linalg.norm(
-            residual[3:]
-        ) > balance_tol * max(scale_m, 1e-300):
+        residual, scale_f, scale_m = balance_residual(self.G, f, w_ext, self.link_size)
+        if not forces_balance(residual, scale_f, scale_m, balance_tol):
             hint = (
                 "no change of the contact forces removes it (the grasp cannot resist it)"
                 if project
@@ -286,7 +286,7 @@ class Grasp:
         outside = []
         for i, (c, s) in enumerate(zip(self.contacts, self.slices)):
             normal_force = -f[s][2]  # f_n = −f·n: the frame's n is the object's outward normal
-            if normal_force < -balance_tol * max(scale_f, 1e-300):
+            if normal_force < pulling_threshold(scale_f, balance_tol):
                 warnings.warn(
                     f"contact {i} on {c.link!r} pulls the object (f_n = {normal_force:.6g} N "
                     "< 0); it is treated as a bilateral contact (is its normal the object's "
@@ -426,7 +426,3 @@ def _check_normals(contacts: Sequence[Contact]) -> None:
             GraspinWarning,
             stacklevel=3,
         )
-
-
-#: A normal with n·(p − c) below −this × the grasp's size is taken to point inward.
-NORMAL_TOLERANCE = 1e-6

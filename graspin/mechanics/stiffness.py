@@ -26,17 +26,8 @@ from functools import cached_property
 import numpy as np
 
 from graspin.exceptions import GraspinWarning, SingularGraspError
+from graspin.tolerances import ILL_CONDITIONED, RANK_TOL, STRUCTURAL_ZERO
 from graspin.validation import readonly
-
-#: Relative tolerance for ranks and for zero eigenvalues.
-RANK_TOL = 1e-9
-#: A finger whose rigid contacts' Jacobian has a singular value σ with
-#: STRUCTURAL_ZERO < σ/σ_max ≤ ILL_CONDITIONED is near a singular configuration: K grows like
-#: 1/σ² along the motion it nearly blocks (1e12 times its joint stiffness at the threshold), and
-#: a slightly different q crosses RANK_TOL and turns that motion rigid. Exact zeros (a planar
-#: finger's out-of-plane direction, σ/σ_max at rounding level) are structural, not warned about.
-ILL_CONDITIONED = 1e-6
-STRUCTURAL_ZERO = 1e-12
 
 
 @dataclass(frozen=True)
