@@ -39,18 +39,17 @@ A grasp file names everything :class:`graspin.Grasp` needs (README, "Grasp files
 Every mistake raises a graspin error whose message starts with the file and the key
 (``grasp.toml: contacts[1].model.mu: ...``); unknown keys are errors that list the known ones.
 
-The parser is one small function per section, each declaring its keys in a :class:`_Table`; a new
+The parser is one small function per section, each declaring its keys in a :class:`Table`; a new
 key or section is one entry in that section's ``KEYS`` and a line that reads it.
 """
 
 from __future__ import annotations
 
 import importlib.resources
-import math
 import os
 import stat
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -74,6 +73,21 @@ from graspin.forces.selection import OBJECTIVES, InternalForces, select_internal
 from graspin.grasp import DEFAULT_BALANCE_TOL, Grasp
 from graspin.hands.catalog import EXAMPLE_HANDS, example_hands
 from graspin.hands.hand import Hand
+from graspin.io._schema import (
+    Table,
+    boolean_of,
+    context,
+    nonnegative_of,
+    number,
+    number_of,
+    positive_of,
+    prefix,
+    short,
+    source_of,
+    split,
+    string,
+    vector,
+)
 from graspin.validation import readonly, spd_matrix
 
 
@@ -258,7 +272,7 @@ def grasp_from_dict(
     Raises:
         The errors of :func:`load_grasp_file`.
     """
-    top = _Table(data, source, "", TOP_LEVEL_KEYS)
+    top = Table(data, source, "", TOP_LEVEL_KEYS)
     geometry = top.take("geometry", lambda v, at: _geometry(v, at, base_dir), default=None)
     hand = top.take("hand", lambda v, at: _hand(v, at, base_dir, top.get("tips"), geometry))
     q = top.take("q", lambda v, at: _configuration(v, at, hand), default=None)
@@ -275,13 +289,13 @@ def grasp_from_dict(
         contacts = top.take("contacts", lambda v, at: _contacts(v, at, hand))
     else:
         shape, found, tip_shapes = _object(
-            _Table(data["object"], source, "object", OBJECT_KEYS), hand, q
+            Table(data["object"], source, "object", OBJECT_KEYS), hand, q
         )
         contacts = [f.contact for f in found]
-    origin = top.take("object_origin", lambda v, at: _vector(v, at, 3), default=None)
+    origin = top.take("object_origin", lambda v, at: vector(v, at, 3), default=None)
     if origin is None and shape is not None:
         origin = np.array(shape.position)  # the object's frame origin (a primitive's centre)
-    with _context(source, ""):
+    with context(source, ""):
         grasp = Grasp(
             hand,
             q,
@@ -294,7 +308,7 @@ def grasp_from_dict(
     balance_tol, change = DEFAULT_BALANCE_TOL, None
     if "forces" in data:
         forces, wrench, selection, options, balance_tol, change = _forces(
-            _Table(data["forces"], source, "forces", FORCES_KEYS), grasp
+            Table(data["forces"], source, "forces", FORCES_KEYS), grasp
         )
     return GraspSpec(
         grasp=grasp,
@@ -428,13 +442,13 @@ QP_KEYS = ("min_normal", "facets", "friction_scale", "torque_limits", "objective
 
 
 def _geometry(value, at: str, base_dir) -> Path:
-    file = Path(_string(value, at, TOP_LEVEL_KEYS["geometry"]))
+    file = Path(string(value, at, TOP_LEVEL_KEYS["geometry"]))
     return Path(base_dir) / file if not file.is_absolute() and base_dir is not None else file
 
 
 def _hand(value, at: str, base_dir, tips, geometry: Path | None = None) -> Hand:
-    name = _string(value, at, TOP_LEVEL_KEYS["hand"])
-    source = _source(at)
+    name = string(value, at, TOP_LEVEL_KEYS["hand"])
+    source = source_of(at)
     tips_value = None if tips is None else _tips(tips, f"{source}: tips")
     if name in EXAMPLE_HANDS:
         if geometry is not None:
@@ -461,10 +475,10 @@ def _load_hand(loader, name, tips, source: str, **kwargs) -> Hand:
     try:
         return loader(name, tips=tips, **kwargs)
     except UnknownNameError as exc:  # the only names looked up here are the tips
-        _prefix(exc, source, "tips")
+        prefix(exc, source, "tips")
         raise
     except GraspinError as exc:
-        _prefix(exc, source, "hand")
+        prefix(exc, source, "hand")
         raise
 
 
@@ -472,9 +486,9 @@ def _tips(value, at: str):
     if isinstance(value, list) and not value:
         raise InvalidInputError(f"{at}: expected at least one link name, got []")
     if isinstance(value, list):
-        return [_string(v, f"{at}[{i}]", "a link name") for i, v in enumerate(value)]
+        return [string(v, f"{at}[{i}]", "a link name") for i, v in enumerate(value)]
     if isinstance(value, dict):
-        return {str(k): _string(v, f"{at}.{k}", "a link name") for k, v in value.items()}
+        return {str(k): string(v, f"{at}.{k}", "a link name") for k, v in value.items()}
     raise InvalidInputError(
         f"{at}: expected a list of link names or a table finger -> link, got {value!r}"
     )
@@ -483,7 +497,7 @@ def _tips(value, at: str):
 def _configuration(value, at: str, hand: Hand) -> np.ndarray:
     if isinstance(value, dict):
         return hand.configuration(_by_joint(value, at, hand, required=False))
-    return _vector(value, at, hand.nq, what=f"{hand.nq} numbers (Pinocchio order) or a table")
+    return vector(value, at, hand.nq, what=f"{hand.nq} numbers (Pinocchio order) or a table")
 
 
 def _joint_stiffness(value, at: str, hand: Hand) -> np.ndarray:
@@ -491,10 +505,10 @@ def _joint_stiffness(value, at: str, hand: Hand) -> np.ndarray:
         values = _by_joint(value, at, hand, required=True)
         stiffness = np.array([values[name] for name in hand.joint_names])
     elif isinstance(value, list):
-        stiffness = _vector(value, at, hand.nv, what=f"{hand.nv} numbers (velocity order)")
+        stiffness = vector(value, at, hand.nv, what=f"{hand.nv} numbers (velocity order)")
     else:
-        stiffness = _number(value, at, "a number, a list of nv numbers or a table by joint name")
-    with _context(*_split(at)):
+        stiffness = number(value, at, "a number, a list of nv numbers or a table by joint name")
+    with context(*split(at)):
         return spd_matrix("joint_stiffness", stiffness, hand.nv, "N·m/rad, N/m")
 
 
@@ -505,7 +519,7 @@ def _by_joint(value: dict, at: str, hand: Hand, *, required: bool) -> dict[str, 
             raise InvalidInputError(
                 f"{at}: unknown joint {name!r}; expected one of: {', '.join(hand.joint_names)}"
             )
-        joints[name] = _number(v, f"{at}.{name}", "a number")
+        joints[name] = number(v, f"{at}.{name}", "a number")
     missing = [name for name in hand.joint_names if name not in joints]
     if required and missing:
         raise InvalidInputError(f"{at}: expected a value for every joint, missing {missing}")
@@ -518,24 +532,24 @@ def _contacts(value, at: str, hand: Hand) -> list[Contact]:
             f"{at}: expected at least one [[contacts]] table (link, point, normal, model), "
             f"got {value!r}"
         )
-    source, key = _split(at)
+    source, key = split(at)
     return [_contact(item, source, f"{key}[{i}]", hand) for i, item in enumerate(value)]
 
 
 def _contact(item, source: str, key: str, hand: Hand) -> Contact:
-    table = _Table(item, source, key, CONTACT_KEYS)
+    table = Table(item, source, key, CONTACT_KEYS)
     link = table.take("link", lambda v, at: _link(v, at, hand))
-    point = table.take("point", lambda v, at: _vector(v, at, 3))
-    normal = table.take("normal", lambda v, at: _vector(v, at, 3))
-    tangent = table.take("tangent", lambda v, at: _vector(v, at, 3), default=None)
+    point = table.take("point", lambda v, at: vector(v, at, 3))
+    normal = table.take("normal", lambda v, at: vector(v, at, 3))
+    tangent = table.take("tangent", lambda v, at: vector(v, at, 3), default=None)
     model = table.take("model", lambda v, at: _model(v, at))
-    with _context(source, key):
+    with context(source, key):
         return Contact(link, point, normal, model, tangent=tangent)
 
 
 def _link(value, at: str, hand: Hand) -> str:
-    link = _string(value, at, "a link name")
-    with _context(*_split(at)):
+    link = string(value, at, "a link name")
+    with context(*split(at)):
         hand.link_frame_id(link)  # UnknownNameError listing the links
     return link
 
@@ -546,9 +560,9 @@ def _model(value, at: str, *, curvatures_found: bool = False) -> ContactModel | 
     With ``curvatures_found`` (an ``[object]`` model) a "rolling" model without finger_radius
     is allowed: None is returned and each found contact gets its curvatures (see _object).
     """
-    source, key = _split(at)
-    table = _Table(value, source, key, MODEL_KEYS)
-    kind = table.take("type", lambda v, a: _string(v, a, MODEL_KEYS["type"]))
+    source, key = split(at)
+    table = Table(value, source, key, MODEL_KEYS)
+    kind = table.take("type", lambda v, a: string(v, a, MODEL_KEYS["type"]))
     if kind not in MODEL_TYPES:
         raise InvalidInputError(
             f"{at}.type: expected one of {', '.join(map(repr, MODEL_TYPES))}, got {kind!r}"
@@ -571,17 +585,17 @@ def _model(value, at: str, *, curvatures_found: bool = False) -> ContactModel | 
         if name == "stiffness":
             parse = _stiffness_value
         else:
-            parse = _number_of(MODEL_KEYS[name], infinite=name in model.may_be_infinite)
+            parse = number_of(MODEL_KEYS[name], infinite=name in model.may_be_infinite)
         required = name in model.required and not (from_geometry and name == "finger_radius")
-        value = table.take(name, parse, default=_Table.REQUIRED if required else None)
+        value = table.take(name, parse, default=Table.REQUIRED if required else None)
         if value is not None:
             kwargs[name] = value
     if from_geometry:
         # checked now, built per contact once its curvatures are known
-        with _context(source, key):
+        with context(source, key):
             RollingContact(finger_radius=1.0, **kwargs)
         return _RollingFromGeometry(kwargs)
-    with _context(source, key):
+    with context(source, key):
         return model.cls(**kwargs)
 
 
@@ -600,23 +614,23 @@ class _RollingFromGeometry:
         )
 
 
-def _object(table: _Table, hand: Hand, q: np.ndarray):
+def _object(table: Table, hand: Hand, q: np.ndarray):
     """The ``[object]`` shape, the contacts found on it (tuple of FoundContact), tip shapes."""
     source = table.source
     shape_table = {k: v for k, v in table.data.items() if k in _SHAPE_KEYS}
     if "shape" not in shape_table:
         raise InvalidInputError(f"{table.at('shape')}: missing; expected {OBJECT_KEYS['shape']}")
-    _string(shape_table["shape"], table.at("shape"), OBJECT_KEYS["shape"])
-    with _context(source, "object"):
+    string(shape_table["shape"], table.at("shape"), OBJECT_KEYS["shape"])
+    with context(source, "object"):
         shape = shape_from_mapping(shape_table)
     model = table.take("model", lambda v, at: _model(v, at, curvatures_found=True))
     tips = table.take("tips", lambda v, at: _tip_links(v, at, hand), default=None)
     tolerance = table.take(
-        "tolerance", _number_of(OBJECT_KEYS["tolerance"]), default=_DEFAULT_TOLERANCE
+        "tolerance", number_of(OBJECT_KEYS["tolerance"]), default=_DEFAULT_TOLERANCE
     )
     tip_shapes = table.take("tip_shapes", lambda v, at: _tip_shapes(v, at, hand), default=None)
     first = PointContact(model.kwargs["mu"]) if isinstance(model, _RollingFromGeometry) else model
-    with _context(source, "object"):
+    with context(source, "object"):
         found = find_contacts(
             hand, q, shape, model=first, tips=tips, tolerance=tolerance, tip_shapes=tip_shapes
         )
@@ -629,7 +643,7 @@ def _object(table: _Table, hand: Hand, q: np.ndarray):
                     "the object, where the surface has no curvature; give finger_radius and "
                     "object_radius"
                 )
-            with _context(source, "object.model"):
+            with context(source, "object.model"):
                 contact = Contact(
                     fc.link,
                     fc.contact.point,
@@ -657,16 +671,16 @@ _DEFAULT_TOLERANCE = 1e-3
 def _tip_shapes(value, at: str, hand: Hand) -> dict[str, Shape]:
     """``[object].tip_shapes``: link -> shape table (keys of an object), in the link's frame."""
     if not isinstance(value, dict) or not value:
-        raise InvalidInputError(f"{at}: expected {OBJECT_KEYS['tip_shapes']}, got {_short(value)}")
+        raise InvalidInputError(f"{at}: expected {OBJECT_KEYS['tip_shapes']}, got {short(value)}")
     shapes = {}
     for link, table in value.items():
         _link(link, f"{at}.{link}", hand)
         if not isinstance(table, dict):
             raise InvalidInputError(
                 f"{at}.{link}: expected a table such as {{ shape = \"sphere\", radius = 0.01 }}, "
-                f"got {_short(table)}"
+                f"got {short(table)}"
             )
-        with _context(*_split(f"{at}.{link}")):
+        with context(*split(f"{at}.{link}")):
             shapes[link] = shape_from_mapping(table)
     return shapes
 
@@ -677,43 +691,35 @@ def _tip_links(value, at: str, hand: Hand) -> list[str]:
     return [_link(v, f"{at}[{i}]", hand) for i, v in enumerate(value)]
 
 
-def _number_of(what: str, *, infinite: bool = False):
-    if infinite:
-        return lambda value, at: (
-            math.inf if isinstance(value, float) and value == math.inf else _number(value, at, what)
-        )
-    return lambda value, at: _number(value, at, what)
-
-
 def _stiffness_value(value, at: str):
     if isinstance(value, list):
         if value and all(isinstance(row, list) for row in value):
             n = len(value)
             # a square matrix: a ragged or non-square one is refused here, naming the row
             what = f"{n} numbers (a row of an {n}x{n} matrix)"
-            rows = [_vector(row, f"{at}[{i}]", n, what=what) for i, row in enumerate(value)]
+            rows = [vector(row, f"{at}[{i}]", n, what=what) for i, row in enumerate(value)]
             return np.array(rows)
         if not value:
             raise InvalidInputError(f"{at}: expected {MODEL_KEYS['stiffness']}, got []")
-        return _vector(value, at, len(value))
-    return _number(value, at, MODEL_KEYS["stiffness"])
+        return vector(value, at, len(value))
+    return number(value, at, MODEL_KEYS["stiffness"])
 
 
-def _forces(table: _Table, grasp: Grasp):
+def _forces(table: Table, grasp: Grasp):
     """The [forces] table read against ``grasp``.
 
     Returns:
         (forces, external wrench, InternalForces or None, QP options or None, balance_tol,
         change by the projection or None).
     """
-    method = table.take("method", lambda v, at: _string(v, at, FORCES_KEYS["method"]), default=None)
+    method = table.take("method", lambda v, at: string(v, at, FORCES_KEYS["method"]), default=None)
     if method is not None and method != "qp":
         raise InvalidInputError(
             f'{table.at("method")}: expected "qp" (or no method and the forces\' values), '
             f"got {method!r}"
         )
-    wrench = table.take("external_wrench", lambda v, at: _vector(v, at, 6), default=None)
-    balance_tol = table.take("balance_tol", _positive_of(FORCES_KEYS["balance_tol"]), default=None)
+    wrench = table.take("external_wrench", lambda v, at: vector(v, at, 6), default=None)
+    balance_tol = table.take("balance_tol", positive_of(FORCES_KEYS["balance_tol"]), default=None)
     balance_tol = DEFAULT_BALANCE_TOL if balance_tol is None else balance_tol
     balance = {"balance_tol": balance_tol}
     if method is None:
@@ -723,10 +729,10 @@ def _forces(table: _Table, grasp: Grasp):
                     f'{table.at(name)}: only read with method = "qp" (not with values)'
                 )
         values = table.take(
-            "values", lambda v, at: _vector(v, at, grasp.nc, what=_forces_shape(grasp))
+            "values", lambda v, at: vector(v, at, grasp.nc, what=_forces_shape(grasp))
         )
-        project = table.take("project", _boolean_of(FORCES_KEYS["project"]), default=False)
-        with _context(table.source, "forces"):
+        project = table.take("project", boolean_of(FORCES_KEYS["project"]), default=False)
+        with context(table.source, "forces"):
             forces = grasp.contact_forces(
                 values, external_wrench=wrench, project=project, **balance
             )
@@ -742,7 +748,7 @@ def _forces(table: _Table, grasp: Grasp):
             "balance already)"
         )
     options = {
-        "min_normal": table.take("min_normal", _nonnegative_of(FORCES_KEYS["min_normal"])),
+        "min_normal": table.take("min_normal", nonnegative_of(FORCES_KEYS["min_normal"])),
         "facets": table.take("facets", _facets, default=8),
         "friction_scale": table.take("friction_scale", _friction_scale, default=1.0),
         "torque_limits": table.take(
@@ -750,7 +756,7 @@ def _forces(table: _Table, grasp: Grasp):
         ),
         "objective": table.take("objective", _objective, default="min_squeeze"),
     }
-    with _context(table.source, "forces"):
+    with context(table.source, "forces"):
         selection = select_internal_forces(grasp, wrench, **options)
         forces = grasp.contact_forces(selection.forces, external_wrench=wrench, **balance)
     return (
@@ -763,35 +769,6 @@ def _forces(table: _Table, grasp: Grasp):
     )
 
 
-def _nonnegative_of(what: str):
-    def parse(value, at):
-        x = _number(value, at, what)
-        if x < 0:
-            raise InvalidInputError(f"{at}: expected {what}, got {value!r}")
-        return x
-
-    return parse
-
-
-def _positive_of(what: str):
-    def parse(value, at):
-        x = _number(value, at, what)
-        if not x > 0:
-            raise InvalidInputError(f"{at}: expected {what}, got {value!r}")
-        return x
-
-    return parse
-
-
-def _boolean_of(what: str):
-    def parse(value, at):
-        if not isinstance(value, bool):
-            raise InvalidInputError(f"{at}: expected {what} (true or false), got {value!r}")
-        return value
-
-    return parse
-
-
 def _facets(value, at: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < 3:
         raise InvalidInputError(f"{at}: expected {FORCES_KEYS['facets']}, got {value!r}")
@@ -799,7 +776,7 @@ def _facets(value, at: str) -> int:
 
 
 def _friction_scale(value, at: str) -> float:
-    x = _number(value, at, FORCES_KEYS["friction_scale"])
+    x = number(value, at, FORCES_KEYS["friction_scale"])
     if not 0 < x <= 1:
         raise InvalidInputError(f"{at}: expected {FORCES_KEYS['friction_scale']}, got {value!r}")
     return x
@@ -809,7 +786,7 @@ def _torque_limits(value, at: str, grasp: Grasp):
     if value == "urdf":
         return "urdf"
     if isinstance(value, list):
-        tau = _vector(value, at, grasp.hand.nv, what=f"{grasp.hand.nv} numbers (velocity order)")
+        tau = vector(value, at, grasp.hand.nv, what=f"{grasp.hand.nv} numbers (velocity order)")
         if np.any(tau <= 0):
             raise InvalidInputError(f"{at}: expected torque limits > 0, got {value!r}")
         return tau
@@ -824,120 +801,3 @@ def _objective(value, at: str) -> str:
 
 def _forces_shape(grasp: Grasp) -> str:
     return f"{grasp.nc} numbers, one per column of grasp.G ({', '.join(grasp.component_labels())})"
-
-
-# -- values -------------------------------------------------------------------------------------
-
-
-def _number(value, at: str, what: str) -> float:
-    # TOML booleans are Python ints: a number must not be true/false.
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InvalidInputError(f"{at}: expected {what}, got {value!r}")
-    if not math.isfinite(value):
-        raise InvalidInputError(f"{at}: expected a finite number (no nan or inf), got {value!r}")
-    return float(value)
-
-
-def _vector(value, at: str, n: int, *, what: str | None = None) -> np.ndarray:
-    what = what or f"{n} numbers"
-    if not isinstance(value, list) or len(value) != n:
-        raise InvalidInputError(f"{at}: expected a list of {what}, got {_short(value)}")
-    return np.array([_number(v, f"{at}[{i}]", "a number") for i, v in enumerate(value)])
-
-
-def _string(value, at: str, what: str) -> str:
-    if not isinstance(value, str):
-        raise InvalidInputError(f"{at}: expected {what} (a string), got {value!r}")
-    return value
-
-
-def _short(value, limit: int = 100) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-# -- tables and error context -------------------------------------------------------------------
-
-
-class _Table:
-    """A TOML table being read: rejects unknown keys, parses the known ones on demand.
-
-    ``keys`` maps every key the table may hold to a description, so that errors for unknown
-    and missing keys say what is expected.
-    """
-
-    def __init__(self, data, source: str, key: str, keys: Mapping[str, str]):
-        if not isinstance(data, dict):
-            where = key or "the file"
-            raise InvalidInputError(
-                f"{source}: {where}: expected a table with keys {', '.join(keys)}, got "
-                f"{_short(data)}"
-            )
-        self.data, self.source, self.key, self.keys = data, source, key, keys
-        unknown = [k for k in data if k not in keys]
-        if unknown:
-            raise InvalidInputError(
-                f"{source}: {_join(key, unknown[0])}: unknown key; expected one of: "
-                f"{', '.join(keys)}"
-            )
-
-    def at(self, name: str) -> str:
-        """The error-message prefix of key ``name``: 'file: table.name'."""
-        return f"{self.source}: {_join(self.key, name)}"
-
-    def get(self, name: str):
-        """The raw value of ``name`` (None when absent), without taking it."""
-        return self.data.get(name)
-
-    def present(self) -> list[str]:
-        """The keys the table holds."""
-        return list(self.data)
-
-    #: ``take``'s default meaning "the key must be there".
-    REQUIRED = object()
-
-    def take(self, name: str, parse: Callable[[Any, str], Any], default=REQUIRED):
-        """Parse key ``name`` with ``parse(value, at)``; absent: ``default`` or an error."""
-        if name not in self.data:
-            if default is _Table.REQUIRED:
-                raise InvalidInputError(f"{self.at(name)}: missing; expected {self.keys[name]}")
-            return default
-        return parse(self.data[name], self.at(name))
-
-
-def _join(table: str, key: str) -> str:
-    return f"{table}.{key}" if table else key
-
-
-def _split(at: str) -> tuple[str, str]:
-    source, _, key = at.rpartition(": ")
-    return source, key
-
-
-def _source(at: str) -> str:
-    return _split(at)[0]
-
-
-def _prefix(exc: GraspinError, source: str, key: str) -> None:
-    """Start the message of ``exc`` with 'file: key: ' unless it already names the file."""
-    prefix = f"{source}: {key}: " if key else f"{source}: "
-    if exc.args and isinstance(exc.args[0], str) and not exc.args[0].startswith(f"{source}:"):
-        exc.args = (prefix + exc.args[0], *exc.args[1:])
-
-
-class _context:  # noqa: N801 (used as a statement: `with _context(...)`)
-    """Prefix the message of a graspin error raised inside with 'file: key: '.
-
-    The error keeps its class (and data such as an UnknownNameError's list of names).
-    """
-
-    def __init__(self, source: str, key: str):
-        self.source, self.key = source, key
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, kind, exc, traceback):
-        if isinstance(exc, GraspinError):
-            _prefix(exc, self.source, self.key)
-        return False
