@@ -80,9 +80,9 @@ def trifinger_grasp():
     return grasp, np.tile([0.0, 0.0, -2.0], 3)  # pressing: n component −2 N
 
 
-def seed_grasp():
+def two_finger_grasp():
     """Cutkosky & Wright's two planar fingers squeezing the rectangle (w = 0.05 m) with 1 N each."""
-    hand = Hand.from_example("seed_two_finger")
+    hand = Hand.from_example("cutkosky_two_finger")
     w = 0.05
     model = PointContact(0.5, stiffness=1e3)
     contacts = [
@@ -94,7 +94,7 @@ def seed_grasp():
 
 
 HANDS = {"allegro_right": allegro_grasp, "trifinger_edu": trifinger_grasp,
-         "seed_two_finger": seed_grasp}
+         "cutkosky_two_finger": two_finger_grasp}
 
 
 def perturbed_grasps(grasp, forces, n, seed=0, spread=0.05):

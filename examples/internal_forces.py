@@ -42,7 +42,7 @@ def square_grip() -> Grasp:
     )
 
 
-def seed_square() -> None:
+def section_2_4_square() -> None:
     grasp = square_grip()
     squeeze = np.tile([0.0, 0.0, -FN], 4)  # f_n = 3 N at every finger, no tangential force
     moment = passive_slip(grasp, squeeze, moment_about([0, 0, 1]), geometric=False)
@@ -138,6 +138,6 @@ def allegro() -> None:
 
 
 if __name__ == "__main__":
-    seed_square()
+    section_2_4_square()
     square_against_gravity()
     allegro()

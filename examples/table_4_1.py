@@ -56,15 +56,15 @@ def main() -> None:
         print(f"{label:44s}{cells}")
     print()
     print("Largest bending moment without tension (w f_n / 6), f_n = 4.0 N:")
-    for name, pad, seed in (("1 cm²", small, 0.67), ("4 cm²", large, 1.33)):
+    for name, pad, paper in (("1 cm²", small, 0.67), ("4 cm²", large, 1.33)):
         moment = pad.rolling_moments(LOAD)[0] / NCM
-        print(f"  {name}: {moment:.2f} Ncm  (Cutkosky & Wright: {seed})")
+        print(f"  {name}: {moment:.2f} Ncm  (Cutkosky & Wright: {paper})")
     print("Torque of complete torsional slip (4/3 of the onset at the periphery), f_n = 4.0 N:")
-    for name, pad, seed in (("1 cm²", small, 1.7), ("4 cm²", large, 5.3)):
+    for name, pad, paper in (("1 cm²", small, 1.7), ("4 cm²", large, 5.3)):
         print(
             f"  {name}: shear strength {pad.slip_stress(LOAD) / 1e4:.1f} N/cm², onset "
             f"{pad.torsion_slip_onset(LOAD) / NCM:.2f} Ncm, complete slip "
-            f"{pad.torsion_slip_limit(LOAD) / NCM:.2f} Ncm  (Cutkosky & Wright: {seed})"
+            f"{pad.torsion_slip_limit(LOAD) / NCM:.2f} Ncm  (Cutkosky & Wright: {paper})"
         )
 
 

@@ -49,7 +49,7 @@ from graspin import (
 from graspin.__main__ import main
 from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 
-SEED = Hand.from_example("seed_two_finger")
+TWO = Hand.from_example("cutkosky_two_finger")
 W = 0.05
 
 
@@ -105,7 +105,7 @@ PY_BAD = {
 
 # -- grasp files ---------------------------------------------------------------------------------
 
-SEED_CONTACT = {"link": '"{link}"', "point": "[{x}, 0.0, 0.0]", "normal": "[{n}, 0.0, 0.0]"}
+TWO_CONTACT = {"link": '"{link}"', "point": "[{x}, 0.0, 0.0]", "normal": "[{n}, 0.0, 0.0]"}
 
 MODELS = {
     "point": {"mu": "0.5"},
@@ -122,7 +122,7 @@ MODELS = {
 }
 
 
-def seed_text(
+def two_text(
     *,
     top: dict | None = None,
     contact: dict | None = None,
@@ -131,9 +131,9 @@ def seed_text(
     forces: dict | None = None,
     extra_contact_keys: dict | None = None,
 ) -> str:
-    """A ``seed_two_finger`` grasp file with the given overrides (None values drop a key)."""
+    """A ``cutkosky_two_finger`` grasp file with the given overrides (None values drop a key)."""
     keys = {
-        "hand": '"seed_two_finger"',
+        "hand": '"cutkosky_two_finger"',
         "joint_stiffness": "[1000.0, 500.0, 2.0, 1000.0, 500.0, 2.0]",
         "q": "[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
         "object_origin": "[0.0, 0.0, 0.0]",
@@ -143,7 +143,7 @@ def seed_text(
     params = {"type": f'"{model}"', **MODELS[model], **(model_params or {})}
     inline = ", ".join(f"{k} = {v}" for k, v in params.items() if v is not None)
     for i, (link, x, n) in enumerate((("left_tip", -W / 2, -1.0), ("right_tip", W / 2, 1.0))):
-        table = {k: v.format(link=link, x=x, n=n) for k, v in SEED_CONTACT.items()}
+        table = {k: v.format(link=link, x=x, n=n) for k, v in TWO_CONTACT.items()}
         table["model"] = "{ " + inline + " }"
         if i == 0:
             table.update(contact or {})
@@ -193,63 +193,63 @@ def file_rows() -> list[Row]:
 
     for key in ("hand", "joint_stiffness", "q", "object_origin", "tips"):
         for kind, value in TOML_BAD.items():
-            add(key, kind, seed_text(top={key: value}))
+            add(key, kind, two_text(top={key: value}))
     for key in ("link", "point", "normal", "tangent", "model"):
         for kind, value in TOML_BAD.items():
-            add(f"contacts[0].{key}", kind, seed_text(contact={key: value}))
+            add(f"contacts[0].{key}", kind, two_text(contact={key: value}))
     for model, params in MODELS.items():
         for param in ["type", *params] + (["stiffness"] if "stiffness" not in params else []):
             for kind, value in TOML_BAD.items():
                 if param == "type" and model != "point":
                     continue  # one model's type is enough
-                text = seed_text(model=model, model_params={param: value})
+                text = two_text(model=model, model_params={param: value})
                 # a model's own check names the table and the parameter: "contacts[0].model:
                 # SoftFinger torsion_mu must be >= 0"
                 names = ("contacts[0].model", param)
                 add(f"contacts[0].model.{param}", kind, text, names, tag=f"({model})")
     for key in VALUES_FORCES:
         for kind, value in TOML_BAD.items():
-            add(f"forces.{key}", kind, seed_text(forces={**VALUES_FORCES, key: value}))
+            add(f"forces.{key}", kind, two_text(forces={**VALUES_FORCES, key: value}))
     for key in QP_FORCES:
         for kind, value in TOML_BAD.items():
-            add(f"forces.{key}", kind, seed_text(forces={**QP_FORCES, key: value}))
+            add(f"forces.{key}", kind, two_text(forces={**QP_FORCES, key: value}))
     # structure: unknown keys, missing keys, a section of the wrong kind
     for where, text in {
-        "colour": seed_text(top={"colour": "1"}),
-        "contacts[0].colour": seed_text(contact={"colour": "1"}),
-        "contacts[0].model.colour": seed_text(model_params={"colour": "1"}),
-        "forces.colour": seed_text(forces={**VALUES_FORCES, "colour": "1"}),
-        "hand": seed_text(top={"hand": None}),
-        "joint_stiffness": seed_text(top={"joint_stiffness": None}),
-        "contacts[0].point": seed_text(contact={"point": None}),
-        "contacts[0].model.mu": seed_text(model_params={"mu": None}),
-        "forces.values": seed_text(forces={**VALUES_FORCES, "values": None}),
-        "forces.project": seed_text(forces={**QP_FORCES, "project": "true"}),
-        "forces": seed_text(forces={**VALUES_FORCES, "method": '"qp"'}),
+        "colour": two_text(top={"colour": "1"}),
+        "contacts[0].colour": two_text(contact={"colour": "1"}),
+        "contacts[0].model.colour": two_text(model_params={"colour": "1"}),
+        "forces.colour": two_text(forces={**VALUES_FORCES, "colour": "1"}),
+        "hand": two_text(top={"hand": None}),
+        "joint_stiffness": two_text(top={"joint_stiffness": None}),
+        "contacts[0].point": two_text(contact={"point": None}),
+        "contacts[0].model.mu": two_text(model_params={"mu": None}),
+        "forces.values": two_text(forces={**VALUES_FORCES, "values": None}),
+        "forces.project": two_text(forces={**QP_FORCES, "project": "true"}),
+        "forces": two_text(forces={**VALUES_FORCES, "method": '"qp"'}),
     }.items():
         rows.append(Row(f"file:structure:{where}", "file", lambda _, t=text: t, (where,)))
     # silent wrong answers of issue 12, now errors
     for where, names, text in (
-        ("zero normal", ("contacts[0]", "normal"), seed_text(contact={"normal": "[0, 0, 0]"})),
+        ("zero normal", ("contacts[0]", "normal"), two_text(contact={"normal": "[0, 0, 0]"})),
         (
             "tangent along the normal",
             ("contacts[0]", "tangent"),
-            seed_text(contact={"tangent": "[-1.0, 0.0, 0.0]"}),
+            two_text(contact={"tangent": "[-1.0, 0.0, 0.0]"}),
         ),
         (
             "subnormal stiffness",
             ("contacts[0].model", "stiffness"),
-            seed_text(model_params={"stiffness": "1e-310"}),
+            two_text(model_params={"stiffness": "1e-310"}),
         ),
         (
             "unbalanced forces",
             ("forces",),
-            seed_text(forces={**VALUES_FORCES, "values": "[0, 0, -5, 0, 0, -4]"}),
+            two_text(forces={**VALUES_FORCES, "values": "[0, 0, -5, 0, 0, -4]"}),
         ),
         (
             "a zero torque limit",
             ("forces.torque_limits",),
-            seed_text(forces={**QP_FORCES, "torque_limits": "[0.0, 5.0, 5.0, 5.0, 5.0, 5.0]"}),
+            two_text(forces={**QP_FORCES, "torque_limits": "[0.0, 5.0, 5.0, 5.0, 5.0, 5.0]"}),
         ),
         ("duplicate contacts", ("contacts 0 and 2",), duplicate_contact_text()),
     ):
@@ -259,7 +259,7 @@ def file_rows() -> list[Row]:
 
 
 def duplicate_contact_text() -> str:
-    text = seed_text()
+    text = two_text()
     start = text.index("[[contacts]]")
     first = text[start : text.index("[[contacts]]", start + 1)]
     return text + "\n" + first
@@ -297,7 +297,7 @@ def object_rows() -> list[Row]:
 # -- the Python API ------------------------------------------------------------------------------
 
 
-def seed_contacts(model=None):
+def two_contacts(model=None):
     model = PointContact(0.5) if model is None else model
     return [
         Contact("left_tip", [-W / 2, 0, 0], [-1, 0, 0], model),
@@ -305,8 +305,8 @@ def seed_contacts(model=None):
     ]
 
 
-def seed_grasp():
-    return Grasp(SEED, SEED.neutral(), seed_contacts(), joint_stiffness=1.0)
+def two_grasp():
+    return Grasp(TWO, TWO.neutral(), two_contacts(), joint_stiffness=1.0)
 
 
 PRESSING = np.array([0, 0, -5.0, 0, 0, -5.0])
@@ -348,16 +348,16 @@ API_CALLS: dict[str, tuple[Callable, dict, dict[str, set]]] = {
     ),
     "Grasp": (
         Grasp,
-        {"hand": SEED, "q": np.zeros(6), "contacts": seed_contacts(), "joint_stiffness": 1.0},
+        {"hand": TWO, "q": np.zeros(6), "contacts": two_contacts(), "joint_stiffness": 1.0},
         {},
     ),
     "Grasp.stiffness": (
-        lambda **kw: seed_grasp().stiffness(**kw),
+        lambda **kw: two_grasp().stiffness(**kw),
         {"forces": PRESSING, "external_wrench": np.zeros(6), "balance_tol": 1e-6},
         {"external_wrench": {"none"}},
     ),
     "Grasp.internal_forces": (
-        lambda **kw: seed_grasp().internal_forces(**kw),
+        lambda **kw: two_grasp().internal_forces(**kw),
         {"min_normal": 1.0, "facets": 8, "friction_scale": 0.8, "torque_limits": [50.0] * 6},
         {"min_normal": {"zero"}, "torque_limits": {"none", "inf"}},
     ),
@@ -408,26 +408,26 @@ def api_rows() -> list[Row]:
     # the mistakes of issue 12 that used to give a number
     more = {
         "duplicate contacts": lambda: Grasp(
-            SEED, SEED.neutral(), seed_contacts() + seed_contacts()[:1], joint_stiffness=1.0
+            TWO, TWO.neutral(), two_contacts() + two_contacts()[:1], joint_stiffness=1.0
         ),
-        "torque_limits zero": lambda: seed_grasp().internal_forces(
+        "torque_limits zero": lambda: two_grasp().internal_forces(
             min_normal=1.0, torque_limits=[0.0] * 6
         ),
-        "balance_tol nan with 4 N net force": lambda: seed_grasp().stiffness(
+        "balance_tol nan with 4 N net force": lambda: two_grasp().stiffness(
             [0, 0, -4.0, 0, 0, 0], balance_tol=float("nan")
         ),
         "a non-symmetric joint stiffness": lambda: Grasp(
-            SEED, SEED.neutral(), seed_contacts(), joint_stiffness=np.triu(np.ones((6, 6)))
+            TWO, TWO.neutral(), two_contacts(), joint_stiffness=np.triu(np.ones((6, 6)))
         ),
         "unknown example hand": lambda: Hand.from_example("leap_hand"),
         "unknown contact link": lambda: Grasp(
-            SEED,
-            SEED.neutral(),
-            [Contact("no_such_link", [0, 0, 0], [1, 0, 0], PointContact(0.5))] + seed_contacts(),
+            TWO,
+            TWO.neutral(),
+            [Contact("no_such_link", [0, 0, 0], [1, 0, 0], PointContact(0.5))] + two_contacts(),
             joint_stiffness=1.0,
         ),
-        "compliance at the critical load": lambda: seed_grasp()
-        .stiffness(PRESSING * seed_grasp().stiffness(PRESSING).critical_load)
+        "compliance at the critical load": lambda: two_grasp()
+        .stiffness(PRESSING * two_grasp().stiffness(PRESSING).critical_load)
         .compliance,
     }
     for name, call in more.items():
@@ -450,7 +450,7 @@ def not_grasp_files(tmp: Path, suffix: str = ".toml") -> dict[str, Path]:
     paths["latin-1"].write_bytes('hand = "caf\xe9"\n'.encode("latin-1"))
     paths["empty"] = tmp / f"empty{suffix}"
     paths["empty"].write_text("")
-    paths["not toml"] = tmp / f"notes{suffix}"
+    paths["not toml"] = tmp / f"memo{suffix}"
     paths["not toml"].write_text("this is not toml\n")
     paths["a URDF"] = tmp / f"hand{suffix}"
     paths["a URDF"].write_text('<robot name="r"><link name="a"/></robot>\n')
@@ -572,7 +572,7 @@ def child_results(tmp_path_factory) -> dict[str, tuple[list[str], tuple[int, str
 
 # -- batch configuration files and hand files (fixed by the batch and hands work) ----------------
 
-SEED_URDF = Path(__file__).resolve().parents[1] / "urdf" / "seed_two_finger.urdf"
+TWO_URDF = Path(__file__).resolve().parents[1] / "urdf" / "cutkosky_two_finger.urdf"
 
 
 def batch_rows() -> list[Row]:
@@ -580,7 +580,7 @@ def batch_rows() -> list[Row]:
 
     def argv(tmp: Path, name: str, content) -> list[str]:
         grasp = tmp / "grasp.toml"
-        grasp.write_text(seed_text())
+        grasp.write_text(two_text())
         configs = tmp / name
         if isinstance(content, bytes):
             configs.write_bytes(content)
@@ -622,7 +622,7 @@ def batch_rows() -> list[Row]:
 
 def hand_rows() -> list[Row]:
     """Hand files that are not hands, through Hand.load (API) and ``graspin hand`` (CLI)."""
-    urdf = SEED_URDF.read_text()
+    urdf = TWO_URDF.read_text()
     cases = {
         "urdf binary": bytes(range(256)) * 16,
         "urdf latin-1": urdf.replace('name="palm"', 'name="p\xe4lm"').encode("latin-1"),
@@ -734,10 +734,10 @@ def test_the_values_that_look_bad_but_are_right_load(key, kind, tmp_path):
     parts = key.split(".")
     if parts[0] == "forces":
         base = VALUES_FORCES if parts[1] in VALUES_FORCES else QP_FORCES
-        text = seed_text(forces={**base, parts[1]: value})
+        text = two_text(forces={**base, parts[1]: value})
     elif key.startswith("contacts[0].model."):
         model = "rolling" if parts[-1] == "object_radius" else "soft_finger"
-        text = seed_text(model=model, model_params={parts[-1]: value})
+        text = two_text(model=model, model_params={parts[-1]: value})
     path = tmp_path / "grasp.toml"
     path.write_text(text)
     load_grasp_file(path)

@@ -13,13 +13,13 @@ def test_benchmark_script_writes_json_and_markdown(tmp_path, monkeypatch, capsys
     import run
 
     out_json, out_md = tmp_path / "b.json", tmp_path / "b.md"
-    argv = ["--quick", "--hands", "seed_two_finger", "--batch", "20", "--json", str(out_json),
+    argv = ["--quick", "--hands", "cutkosky_two_finger", "--batch", "20", "--json", str(out_json),
             "--markdown", str(out_md)]
     assert run.main(argv) == 0
     result = json.loads(out_json.read_text())
     assert set(result["machine"]["versions"]) >= {"graspin", "numpy", "numba", "pin", "proxsuite"}
     (row,) = result["results"]
-    assert row["hand"] == "seed_two_finger" and row["batch_n"] == 20
+    assert row["hand"] == "cutkosky_two_finger" and row["batch_n"] == 20
     for key in ("c_floor", "a1_user_full", "a2_eval_full", "a3_batch_full", "b3_batch_structural",
                 "d_quasistatic_fd", "e_qp_cold", "e_qp_warm"):
         assert row["seconds"][key] > 0, key

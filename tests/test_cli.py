@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_grasp_file import ROOT, SEED_FILE, bad_file, seed_structural_K, write
+from test_grasp_file import ROOT, TWO_FILE, bad_file, two_structural_K, write
 
 from graspin.__main__ import default_grasp_path, main
 from graspin.hands.catalog import example_hands
@@ -82,11 +82,11 @@ def test_principal_directions_diagonalise_K(default_json):
 
 
 def test_stiffness_of_a_file_matches_the_closed_form(tmp_path, capsys):
-    path = write(tmp_path, SEED_FILE)
+    path = write(tmp_path, TWO_FILE)
     status, out, err = run(capsys, "stiffness", str(path), "--json")
     assert status == 0 and err == ""
     report = json.loads(out)
-    np.testing.assert_allclose(report["K"], seed_structural_K(), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(report["K"], two_structural_K(), rtol=1e-9, atol=1e-9)
     rigid, free = np.array(report["rigid"]), np.array(report["free"])
     np.testing.assert_allclose(rigid.T @ rigid, np.diag([0, 0, 1, 0, 1, 0.0]), atol=1e-9)
     np.testing.assert_allclose(free.T @ free, np.diag([0, 0, 0, 1, 0, 0.0]), atol=1e-9)
@@ -99,7 +99,7 @@ def test_stiffness_of_a_file_matches_the_closed_form(tmp_path, capsys):
 
 def test_infinite_critical_load_is_written_as_a_string(tmp_path, capsys):
     # squeezing the two-finger hand's point fingers: the text states whether it is finite
-    path = write(tmp_path, SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n")
+    path = write(tmp_path, TWO_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n")
     status, out, _ = run(capsys, "stiffness", str(path), "--json")
     assert status == 0
     report = json.loads(out)
@@ -113,13 +113,17 @@ def test_infinite_critical_load_is_written_as_a_string(tmp_path, capsys):
 
 BAD = [
     # (replace, with, text the one error line must hold)
-    ('hand = "seed_two_finger"', 'hand = "seed_two_finger"\ncolour = 1', "colour: unknown key"),
+    (
+        'hand = "cutkosky_two_finger"',
+        'hand = "cutkosky_two_finger"\ncolour = 1',
+        "colour: unknown key",
+    ),
     ("left_b = 500.0", 'left_b = "stiff"', "joint_stiffness.left_b: expected a number"),
     ('link = "left_tip"', 'link = "thumb"', "contacts[0].link: unknown link 'thumb'"),
     ("point = [-0.025, 0.0, 0.0]", "point = [-0.025, nan, 0.0]", "point[1]: expected a finite"),
     ("values = [0, 0, -5, 0, 0, -5]", "values = [0, 0, -5]", "forces.values: expected a list"),
     ("values = [0, 0, -5, 0, 0, -5]", "values = [0, 0, -5, 0, 0, -4]", "do not balance"),
-    ('hand = "seed_two_finger"', 'hand = "broken.urdf"', "does not parse"),
+    ('hand = "cutkosky_two_finger"', 'hand = "broken.urdf"', "does not parse"),
     ("point = [0.025", "point = [0.025 0", "not a valid TOML file"),
 ]
 
@@ -153,7 +157,7 @@ def test_verbose_shows_the_traceback(tmp_path, capsys):
 
 
 def test_verbose_logs_to_stderr(tmp_path, capsys):
-    path = write(tmp_path, SEED_FILE)
+    path = write(tmp_path, TWO_FILE)
     status, out, err = run(capsys, "stiffness", str(path), "-v")
     assert status == 0 and "grasp stiffness K" in out
     assert f"graspin: INFO: graspin.cli: reading grasp file {path}" in err.splitlines()
@@ -166,7 +170,7 @@ def test_verbose_logs_to_stderr(tmp_path, capsys):
 
 def test_warnings_print_one_line_each(tmp_path, capsys):
     path = write(
-        tmp_path, SEED_FILE.replace("point = [-0.025, 0.0, 0.0]", "point = [-0.025, 0.2, 0.0]")
+        tmp_path, TWO_FILE.replace("point = [-0.025, 0.0, 0.0]", "point = [-0.025, 0.2, 0.0]")
     )
     status, out, err = run(capsys, "stiffness", str(path))
     assert status == 0 and "grasp stiffness K" in out
@@ -175,7 +179,7 @@ def test_warnings_print_one_line_each(tmp_path, capsys):
 
 
 def test_hand_lists_links_fingers_and_joints(capsys):
-    status, out, err = run(capsys, "hand", "seed_two_finger")
+    status, out, err = run(capsys, "hand", "cutkosky_two_finger")
     assert status == 0 and err == ""
     lines = out.splitlines()
     assert "  left_tip" in lines and "  right_c_link" in lines
@@ -189,7 +193,7 @@ def test_hand_by_path_and_unknown_hand(tmp_path, capsys):
     from graspin.hands.catalog import example_hand_path
 
     urdf = tmp_path / "two.urdf"
-    shutil.copy(example_hand_path("seed_two_finger"), urdf)
+    shutil.copy(example_hand_path("cutkosky_two_finger"), urdf)
     status, out, _ = run(capsys, "hand", str(urdf))
     assert status == 0 and "right_tip" in out
     status, out, err = run(capsys, "hand", "no_such_hand")
@@ -216,7 +220,7 @@ def test_the_installed_console_script_runs(tmp_path):
     K = load_grasp_file(default_grasp_path()).stiffness().K
     np.testing.assert_allclose(report["K"], K, rtol=1e-12)
     # outside pytest nothing captures log records: a broken URDF must still give one line
-    broken = bad_file(tmp_path, 'hand = "seed_two_finger"', 'hand = "broken.urdf"')
+    broken = bad_file(tmp_path, 'hand = "cutkosky_two_finger"', 'hand = "broken.urdf"')
     done = subprocess.run(
         [script, "stiffness", str(broken)], capture_output=True, text=True, timeout=300
     )
@@ -391,7 +395,7 @@ def test_the_default_command_is_quick():
 def test_a_direction_the_grasp_does_not_resist_is_named(tmp_path, capsys):
     # the two-finger hand's two point contacts do not resist a moment about their line (x); forces
     # given, so there is no re-optimising column
-    path = write(tmp_path, SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n")
+    path = write(tmp_path, TWO_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n")
     status, out, _ = run(capsys, "stiffness", str(path))
     assert status == 0
     assert "contact forces: given, |f| = 7.071 N" in out
@@ -412,14 +416,14 @@ def test_a_direction_the_grasp_does_not_resist_is_named(tmp_path, capsys):
 
 
 def test_an_object_file_and_its_errors_on_the_command_line(tmp_path, capsys):
-    from test_grasp_file import seed_object_file
+    from test_grasp_file import two_object_file
 
-    path = write(tmp_path, seed_object_file())
+    path = write(tmp_path, two_object_file())
     status, out, _ = run(capsys, "stiffness", str(path))
     assert status == 0 and "2 contacts found on a box (PointContact)" in out
     missing = write(
         tmp_path,
-        seed_object_file(extra='tips = ["left_tip", "right_tip"]').replace(
+        two_object_file(extra='tips = ["left_tip", "right_tip"]').replace(
             "size = [0.048", "size = [0.038"
         ),
         "miss.toml",
@@ -635,7 +639,7 @@ def test_slip_margins_use_the_files_balance_tolerance(tmp_path, capsys):
     # hand-typed forces 1e-5 (relative) out of balance, accepted by the file's balance_tol: the
     # passive slip margins check the balance with the same tolerance as K, and do not fail
     forces = "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5.0001]\nbalance_tol = 1e-3\n"
-    path = write(tmp_path, SEED_FILE + forces)
+    path = write(tmp_path, TWO_FILE + forces)
     status, out, err = run(capsys, "stiffness", str(path), "--json")
     assert status == 0 and err == "", err
     report = json.loads(out)

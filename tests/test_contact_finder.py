@@ -19,7 +19,7 @@ from graspin.hands.hand import Hand
 from graspin.hands.synthetic import cartesian_fingers_urdf
 
 ALLEGRO = Hand.from_example("allegro_right")
-SEED = Hand.from_example("seed_two_finger")
+TWO = Hand.from_example("cutkosky_two_finger")
 TIP_RADIUS = 0.012  # Allegro fingertip collision spheres [m]
 SMALL_TIP = 0.001  # the two-finger hand's and Cartesian fingers' tip spheres [m]
 W = 0.05  # the two-finger hand's tip spacing at q = 0 [m]
@@ -138,10 +138,10 @@ def test_per_fingertip_models():
 
 
 # -- boxes -------------------------------------------------------------------------------------
-def test_seed_fingers_squeezing_a_box_touch_its_faces():
+def test_two_fingers_squeezing_a_box_touch_its_faces():
     # The tips sit at x = ∓w/2 with 1 mm spheres: a box w − 2 mm wide touches both.
     box = Box((W - 2 * SMALL_TIP, 0.03, 0.02))
-    found = find_contacts(SEED, SEED.neutral(), box, model=MODEL)
+    found = find_contacts(TWO, TWO.neutral(), box, model=MODEL)
     for fc, side in zip(found, (-1, 1), strict=True):
         assert fc.contact.point == pytest.approx([side * (W / 2 - SMALL_TIP), 0, 0], abs=1e-12)
         assert fc.contact.normal == pytest.approx([side, 0, 0], abs=1e-12)

@@ -44,7 +44,7 @@ def assert_pngs(tmp_path, *names):
 @pytest.fixture(scope="module")
 def five_grips(tmp_path_factory):
     out = tmp_path_factory.mktemp("five_grips")
-    return (*run("seed_section2_five_grips", out), out)
+    return (*run("section2_five_grips", out), out)
 
 
 def test_five_grips_claims_hold_and_the_figure_is_written(five_grips, capsys):
@@ -61,7 +61,7 @@ def test_five_grips_claims_hold_and_the_figure_is_written(five_grips, capsys):
         "grip 3 offers the most nearly constant resistance to slipping",
     ):
         assert sum(key.startswith(text) for key in claims) == 1, text
-    assert_pngs(out, "seed_2_4_1_five_grips.png")
+    assert_pngs(out, "section_2_4_1_five_grips.png")
 
 
 def test_five_grips_numbers_are_the_closed_forms(five_grips):
@@ -100,7 +100,7 @@ def test_five_grips_numbers_are_the_closed_forms(five_grips):
 
 def test_an_example_runs_without_matplotlib(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib raises ImportError
-    module = load("seed_section2_five_grips")
+    module = load("section2_five_grips")
     result = module.main(["--out", str(tmp_path)])
     assert "matplotlib is not installed: plots skipped" in capsys.readouterr().out
     assert not list(tmp_path.iterdir())
@@ -129,10 +129,10 @@ def bisect(g, lo, hi, n=200):
 
 
 def test_squeezed_rectangle_and_coin(tmp_path):
-    module, result = run("seed_section2_unstable", tmp_path)
+    module, result = run("section2_unstable", tmp_path)
     claims = result["claims"]
     assert len(claims) == 7 and all(claims.values()), claims
-    assert_pngs(tmp_path, "seed_2_4_2_rectangle_and_coin.png")
+    assert_pngs(tmp_path, "section_2_4_2_rectangle_and_coin.png")
     p = module.RECT
     for w, r in result["rectangle"].items():
         k = [w**2 / 2 * k1_by_hand(p["rf"], p["kb"], p["kc"], f) - w * f for f in module.SQUEEZES]
@@ -200,9 +200,9 @@ def pad_lateral_by_hand(w, rf, kb, kc, kp, f):
 
 
 def test_rounded_and_soft_tables(tmp_path):
-    module, result = run("seed_section5_rounded_soft", tmp_path)
+    module, result = run("section5_rounded_soft", tmp_path)
     claims = result["claims"]
-    assert_pngs(tmp_path, "seed_5_rounded_soft.png")
+    assert_pngs(tmp_path, "section_5_rounded_soft.png")
     failed = [k for k, v in claims.items() if not v]
     # the one documented difference: rounded tips keep K_yy = 2β under the squeeze
     assert len(failed) == 1 and failed[0].startswith(

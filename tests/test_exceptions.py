@@ -29,11 +29,11 @@ W = 0.05  # the two-finger hand's object width [m]
 
 
 @pytest.fixture(scope="module")
-def seed_hand():
-    return Hand.from_example("seed_two_finger")
+def two_hand():
+    return Hand.from_example("cutkosky_two_finger")
 
 
-def seed_contacts(model=None):
+def two_contacts(model=None):
     model = PointContact(0.5) if model is None else model
     return [
         Contact("left_tip", [-W / 2, 0, 0], [-1, 0, 0], model),
@@ -85,66 +85,66 @@ def test_graspin_warning_is_a_user_warning_not_an_error():
 
 
 # -- the "Bad input" list ---------------------------------------------------------------
-def _missing_urdf(tmp_path, seed_hand):
+def _missing_urdf(tmp_path, two_hand):
     Hand.from_urdf(tmp_path / "no_such_hand.urdf")
 
 
-def _unparsable_urdf(tmp_path, seed_hand):
+def _unparsable_urdf(tmp_path, two_hand):
     path = tmp_path / "broken.urdf"
     path.write_text("<robot name='broken'><link name='a'></robot")
     Hand.from_urdf(path)
 
 
-def _unknown_link(tmp_path, seed_hand):
+def _unknown_link(tmp_path, two_hand):
     Grasp(
-        seed_hand,
-        seed_hand.neutral(),
+        two_hand,
+        two_hand.neutral(),
         [Contact("left_thumb", [0, 0, 0], [1, 0, 0], PointContact(0.5))],
         joint_stiffness=1.0,
     )
 
 
-def _zero_normal(tmp_path, seed_hand):
+def _zero_normal(tmp_path, two_hand):
     Contact("left_tip", [0, 0, 0], [0, 0, 0], PointContact(0.5))
 
 
-def _negative_mu(tmp_path, seed_hand):
+def _negative_mu(tmp_path, two_hand):
     PointContact(-0.2)
 
 
-def _negative_torsion_mu(tmp_path, seed_hand):
+def _negative_torsion_mu(tmp_path, two_hand):
     SoftFinger(0.5, -0.01)
 
 
-def _joint_stiffness_wrong_shape(tmp_path, seed_hand):
-    Grasp(seed_hand, seed_hand.neutral(), seed_contacts(), joint_stiffness=np.ones(5))
+def _joint_stiffness_wrong_shape(tmp_path, two_hand):
+    Grasp(two_hand, two_hand.neutral(), two_contacts(), joint_stiffness=np.ones(5))
 
 
-def _joint_stiffness_not_pd(tmp_path, seed_hand):
-    Grasp(seed_hand, seed_hand.neutral(), seed_contacts(), joint_stiffness=[1, 1, -1, 1, 1, 1])
+def _joint_stiffness_not_pd(tmp_path, two_hand):
+    Grasp(two_hand, two_hand.neutral(), two_contacts(), joint_stiffness=[1, 1, -1, 1, 1, 1])
 
 
-def _nan_in_q(tmp_path, seed_hand):
-    q = seed_hand.neutral()
+def _nan_in_q(tmp_path, two_hand):
+    q = two_hand.neutral()
     q[2] = np.nan
-    Grasp(seed_hand, q, seed_contacts(), joint_stiffness=1.0)
+    Grasp(two_hand, q, two_contacts(), joint_stiffness=1.0)
 
 
-def _nan_in_point(tmp_path, seed_hand):
+def _nan_in_point(tmp_path, two_hand):
     Contact("left_tip", [np.nan, 0, 0], [1, 0, 0], PointContact(0.5))
 
 
-def _nan_in_stiffness(tmp_path, seed_hand):
+def _nan_in_stiffness(tmp_path, two_hand):
     PlanarContact(0.5, stiffness=[1, 1, np.nan, 1, 1, 1])
 
 
-def _nan_in_forces(tmp_path, seed_hand):
-    grasp = Grasp(seed_hand, seed_hand.neutral(), seed_contacts(), joint_stiffness=1.0)
+def _nan_in_forces(tmp_path, two_hand):
+    grasp = Grasp(two_hand, two_hand.neutral(), two_contacts(), joint_stiffness=1.0)
     grasp.stiffness([0, 0, np.nan, 0, 0, 0])
 
 
-def _unbalanced_forces(tmp_path, seed_hand):
-    grasp = Grasp(seed_hand, seed_hand.neutral(), seed_contacts(), joint_stiffness=1.0)
+def _unbalanced_forces(tmp_path, two_hand):
+    grasp = Grasp(two_hand, two_hand.neutral(), two_contacts(), joint_stiffness=1.0)
     grasp.stiffness([0, 0, -1.0, 0, 0, 0])
 
 
@@ -169,19 +169,19 @@ BAD_INPUTS = [
     ("make", "error", "message"), BAD_INPUTS, ids=[b[0].__name__.strip("_") for b in BAD_INPUTS]
 )
 def test_bad_input_raises_a_graspin_error_naming_value_and_expectation(
-    make, error, message, tmp_path, seed_hand
+    make, error, message, tmp_path, two_hand
 ):
     with pytest.raises(error, match=message) as info:
-        make(tmp_path, seed_hand)
+        make(tmp_path, two_hand)
     assert isinstance(info.value, GraspinError)
     assert "\n" not in str(info.value).strip(), "the CLI prints errors as one line"
 
 
-def test_a_contact_far_from_its_link_warns_with_the_distance(seed_hand):
+def test_a_contact_far_from_its_link_warns_with_the_distance(two_hand):
     far = [Contact("left_tip", [-W / 2, 0.1, 0], [-1, 0, 0], PointContact(0.5))]
     # 0.1 m from the tip's centre, whose collision sphere has a radius of 1 mm
     with pytest.warns(GraspinWarning, match=r"contact 0 .* 0\.099 m from the geometry of link"):
-        Grasp(seed_hand, seed_hand.neutral(), far, joint_stiffness=1.0)
+        Grasp(two_hand, two_hand.neutral(), far, joint_stiffness=1.0)
 
 
 def test_every_error_class_is_reachable_from_the_package_namespace():

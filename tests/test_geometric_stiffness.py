@@ -292,7 +292,7 @@ def test_fingers_pulling_on_a_frames_inner_faces_never_destabilise():
 
     The preload puts the fingers in tension, like hanging pendulums.
 
-    Closed form (same derivation as tests/test_seed_section2.py with f → −f):
+    Closed form (same derivation as tests/test_paper_section2.py with f → −f):
     K_yy = 2 k_b (k_c + f r_f)/(k_b r_f² + k_c + f r_f) and
     K_θθ = (w²/2) K_yy/2 + w f, both growing with f: every geometric term stabilises, so
     squeezing harder never makes the grasp unstable and the critical load is infinite.

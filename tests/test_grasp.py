@@ -25,7 +25,7 @@ from graspin import (
 )
 
 ALLEGRO = Hand.from_example("allegro_right")
-SEED = Hand.from_example("seed_two_finger")
+TWO = Hand.from_example("cutkosky_two_finger")
 TIP_RADIUS = 0.012  # radius of the Allegro fingertips' collision spheres [m]
 W = 0.05  # the two-finger hand's object width [m]
 # The documented component order [f_l, f_m, f_n, m_l, m_m, m_n] and each model's components.
@@ -62,14 +62,14 @@ def allegro_grasp(seed, models=MIXED, **kwargs):
     return Grasp(ALLEGRO, q, allegro_contacts(q, models), **kwargs)
 
 
-def seed_grasp(model=None, **kwargs):
+def two_grasp(model=None, **kwargs):
     model = PointContact(0.5) if model is None else model
     contacts = [
         Contact("left_tip", [-W / 2, 0, 0], [-1, 0, 0], model),
         Contact("right_tip", [W / 2, 0, 0], [1, 0, 0], model),
     ]
     kwargs.setdefault("joint_stiffness", 1.0)
-    return Grasp(SEED, SEED.neutral(), contacts, **kwargs)
+    return Grasp(TWO, TWO.neutral(), contacts, **kwargs)
 
 
 def contact_placement(grasp, contact, q):
@@ -241,7 +241,7 @@ def test_joint_torques_equal_the_virtual_work_of_the_contact_forces():
 
 
 def test_pressing_forces_that_balance_are_accepted():
-    grasp = seed_grasp()
+    grasp = two_grasp()
     f = np.array([0, 0, -2.0, 0, 0, -2.0])  # both fingers press 2 N toward each other
     np.testing.assert_allclose(grasp.G @ f, 0, atol=1e-15)
     out = grasp.contact_forces(f)
@@ -250,7 +250,7 @@ def test_pressing_forces_that_balance_are_accepted():
 
 
 def test_unbalanced_forces_raise_with_the_residual():
-    grasp = seed_grasp()
+    grasp = two_grasp()
     f = np.array([0, 0, -2.0, 0, 0, -1.0])
     with pytest.raises(UnbalancedForcesError, match="do not balance") as info:
         grasp.stiffness(f)
@@ -259,7 +259,7 @@ def test_unbalanced_forces_raise_with_the_residual():
 
 
 def test_external_wrench_enters_the_balance():
-    grasp = seed_grasp()
+    grasp = two_grasp()
     f = np.array([0, 0, -2.0, 0, 0, -1.0])
     grasp.contact_forces(f, external_wrench=[-1.0, 0, 0, 0, 0, 0])
     with pytest.raises(InvalidInputError, match="external_wrench needs contact forces"):
@@ -267,7 +267,7 @@ def test_external_wrench_enters_the_balance():
 
 
 def test_pulling_contact_warns():
-    grasp = seed_grasp()
+    grasp = two_grasp()
     with pytest.warns(GraspinWarning) as record:
         grasp.contact_forces(np.array([0, 0, 1.0, 0, 0, 1.0]))  # balanced, but both pull
     messages = sorted(str(w.message) for w in record)
@@ -278,7 +278,7 @@ def test_pulling_contact_warns():
 
 @pytest.mark.parametrize("length", [5, 7])
 def test_forces_of_the_wrong_length_are_rejected(length):
-    grasp = seed_grasp()
+    grasp = two_grasp()
     with pytest.raises(InvalidInputError, match=rf"6 components .*c0\.f_l.*shape \({length},\)"):
         grasp.stiffness(np.zeros(length))
     with pytest.raises(InvalidInputError, match="shape"):
@@ -287,12 +287,12 @@ def test_forces_of_the_wrong_length_are_rejected(length):
 
 # -- construction and bad input -------------------------------------------------------------------
 def test_joint_stiffness_as_scalar_vector_or_matrix():
-    np.testing.assert_array_equal(seed_grasp(joint_stiffness=3.0).joint_stiffness, 3 * np.eye(6))
+    np.testing.assert_array_equal(two_grasp(joint_stiffness=3.0).joint_stiffness, 3 * np.eye(6))
     k = np.array([100.0, 200, 1, 100, 200, 1])
-    np.testing.assert_array_equal(seed_grasp(joint_stiffness=k).joint_stiffness, np.diag(k))
+    np.testing.assert_array_equal(two_grasp(joint_stiffness=k).joint_stiffness, np.diag(k))
     A = np.random.default_rng(0).normal(size=(6, 6))
     Kq = A @ A.T + np.eye(6)
-    np.testing.assert_allclose(seed_grasp(joint_stiffness=Kq).joint_stiffness, Kq, rtol=1e-15)
+    np.testing.assert_allclose(two_grasp(joint_stiffness=Kq).joint_stiffness, Kq, rtol=1e-15)
 
 
 @pytest.mark.parametrize(
@@ -309,7 +309,7 @@ def test_joint_stiffness_as_scalar_vector_or_matrix():
 )
 def test_bad_joint_stiffness_is_rejected(value, message):
     with pytest.raises(InvalidInputError, match="joint_stiffness.*" + message):
-        seed_grasp(joint_stiffness=value)
+        two_grasp(joint_stiffness=value)
 
 
 @pytest.mark.parametrize(
@@ -317,27 +317,27 @@ def test_bad_joint_stiffness_is_rejected(value, message):
     [([0, 0, np.nan, 0, 0, 0], "finite.*nan"), ([0, 0, 0], r"shape \(6,\), got shape \(3,\)")],
 )
 def test_bad_configuration_is_rejected(q, message):
-    contacts = seed_grasp().contacts
+    contacts = two_grasp().contacts
     with pytest.raises(InvalidInputError, match="joint configuration q.*" + message):
-        Grasp(SEED, q, contacts, joint_stiffness=1.0)
+        Grasp(TWO, q, contacts, joint_stiffness=1.0)
 
 
 def test_bad_grasp_arguments_are_rejected():
-    contacts = seed_grasp().contacts
+    contacts = two_grasp().contacts
     with pytest.raises(InvalidInputError, match="at least one contact"):
-        Grasp(SEED, SEED.neutral(), [], joint_stiffness=1.0)
+        Grasp(TWO, TWO.neutral(), [], joint_stiffness=1.0)
     with pytest.raises(InvalidInputError, match="graspin.Contact"):
-        Grasp(SEED, SEED.neutral(), [contacts[0], "right_tip"], joint_stiffness=1.0)
+        Grasp(TWO, TWO.neutral(), [contacts[0], "right_tip"], joint_stiffness=1.0)
     with pytest.raises(InvalidInputError, match="graspin.Hand"):
-        Grasp("seed_two_finger", SEED.neutral(), contacts, joint_stiffness=1.0)
+        Grasp("cutkosky_two_finger", TWO.neutral(), contacts, joint_stiffness=1.0)
     with pytest.raises(InvalidInputError, match=r"object_origin .*shape \(3,\)"):
-        Grasp(SEED, SEED.neutral(), contacts, joint_stiffness=1.0, object_origin=[0, 0])
+        Grasp(TWO, TWO.neutral(), contacts, joint_stiffness=1.0, object_origin=[0, 0])
 
 
 def test_contact_on_an_unknown_link_lists_the_links():
     bad = [Contact("left_finger", [-W / 2, 0, 0], [-1, 0, 0], PointContact(0.5))]
     with pytest.raises(UnknownNameError, match="unknown link 'left_finger'.*left_tip.*right_tip"):
-        Grasp(SEED, SEED.neutral(), bad, joint_stiffness=1.0)
+        Grasp(TWO, TWO.neutral(), bad, joint_stiffness=1.0)
 
 
 def test_contact_far_from_its_links_geometry_warns():
@@ -390,20 +390,20 @@ def test_flipped_normals_warn_naming_the_contacts():
         Contact("right_tip", [W / 2, 0, 0], [1, 0, 0], model),
     ]
     with pytest.warns(GraspinWarning, match=r"toward the centroid .* contact 0 on 'left_tip'"):
-        Grasp(SEED, SEED.neutral(), flipped, joint_stiffness=1.0)
-    both = [Contact(c.link, c.point, -c.normal, model) for c in seed_grasp().contacts]
+        Grasp(TWO, TWO.neutral(), flipped, joint_stiffness=1.0)
+    both = [Contact(c.link, c.point, -c.normal, model) for c in two_grasp().contacts]
     with pytest.warns(GraspinWarning, match=r"contact 0 on 'left_tip' .*contact 1 on 'right_tip'"):
-        Grasp(SEED, SEED.neutral(), both, joint_stiffness=1.0)
+        Grasp(TWO, TWO.neutral(), both, joint_stiffness=1.0)
 
 
 def test_outward_normals_do_not_warn():
-    seed_grasp()  # an unexpected GraspinWarning is an error in this suite
+    two_grasp()  # an unexpected GraspinWarning is an error in this suite
     allegro_grasp(3)
 
 
 @pytest.mark.parametrize("tol", [np.nan, np.inf, 0.0, -1e-6, "1e-3", True, None])
 def test_a_bad_balance_tolerance_is_refused(tol):
-    grasp = seed_grasp()
+    grasp = two_grasp()
     with pytest.raises(InvalidInputError, match="balance_tol"):
         grasp.contact_forces([0, 0, -4.0, 0, 0, 0], balance_tol=tol)  # 4 N unbalanced
     with pytest.raises(InvalidInputError, match="balance_tol"):
@@ -411,7 +411,7 @@ def test_a_bad_balance_tolerance_is_refused(tol):
 
 
 def test_a_raised_balance_tolerance_accepts_rounded_forces():
-    grasp = seed_grasp()
+    grasp = two_grasp()
     rounded = [0, 0, -5.0, 0, 0, -5.001]
     with pytest.raises(UnbalancedForcesError, match="raise balance_tol or project"):
         grasp.stiffness(rounded)
@@ -419,7 +419,7 @@ def test_a_raised_balance_tolerance_accepts_rounded_forces():
 
 
 def test_projection_balances_the_forces_with_the_least_norm_change_and_reports_it():
-    grasp = seed_grasp()
+    grasp = two_grasp()
     rounded = np.array([0, 0, -5.0, 0, 0, -5.001])
     with pytest.warns(GraspinWarning, match=r"projected onto the balanced set: changed by 0.0007"):
         f = grasp.contact_forces(rounded, project=True)
@@ -432,7 +432,7 @@ def test_projection_balances_the_forces_with_the_least_norm_change_and_reports_i
 
 
 def test_projection_cannot_balance_a_wrench_the_grasp_cannot_resist():
-    grasp = seed_grasp()  # contacts on the x axis: no contact force has a moment about x
+    grasp = two_grasp()  # contacts on the x axis: no contact force has a moment about x
     with pytest.raises(UnbalancedForcesError, match="no change of the contact forces removes it"):
         grasp.contact_forces(np.zeros(6), external_wrench=[0, 0, 0, 1.0, 0, 0], project=True)
     with pytest.raises(InvalidInputError, match="project must be True or False"):
@@ -440,13 +440,13 @@ def test_projection_cannot_balance_a_wrench_the_grasp_cannot_resist():
 
 
 def test_duplicate_contacts_are_refused_naming_both():
-    contacts = list(seed_grasp().contacts)
+    contacts = list(two_grasp().contacts)
     with pytest.raises(InvalidInputError, match=r"contacts 0 and 2 are both on link 'left_tip'"):
-        Grasp(SEED, SEED.neutral(), contacts + [contacts[0]], joint_stiffness=1.0)
+        Grasp(TWO, TWO.neutral(), contacts + [contacts[0]], joint_stiffness=1.0)
 
 
 def test_forces_outside_the_friction_cone_warn_with_alpha():
-    grasp = seed_grasp()  # mu = 0.5; 10 N tangential on 1 N pressing: alpha = 20
+    grasp = two_grasp()  # mu = 0.5; 10 N tangential on 1 N pressing: alpha = 20
     f = [0, -10.0, -1.0, 0, 10.0, -1.0]
     wrench = [0, 0, -20.0, 0, 0, 0]
     with pytest.warns(GraspinWarning, match=r"outside the friction cone .*'left_tip' \(alpha = 20"):
@@ -457,7 +457,7 @@ def test_forces_outside_the_friction_cone_warn_with_alpha():
 def test_torque_limits_of_zero_or_less_are_refused_not_read_as_no_limit():
     from graspin.forces.selection import torque_limit_vector
 
-    grasp = seed_grasp()
+    grasp = two_grasp()
     for bad in ([0.0] * 6, [-1.0] + [5.0] * 5, [np.nan] * 6, -np.inf, ["5"] * 6, [True] * 6):
         with pytest.raises(InvalidInputError, match="torque_limits"):
             torque_limit_vector(grasp, bad)
@@ -469,7 +469,7 @@ def test_torque_limits_of_zero_or_less_are_refused_not_read_as_no_limit():
 
 
 def test_compliance_at_the_critical_load_raises_instead_of_a_huge_number():
-    grasp = seed_grasp()
+    grasp = two_grasp()
     f = np.array([0, 0, -5.0, 0, 0, -5.0])
     alpha = grasp.stiffness(f).critical_load
     assert 0 < alpha < np.inf
@@ -492,7 +492,7 @@ def test_nearly_straight_fingers_warn_that_the_equations_are_ill_conditioned(q_v
 def test_bent_or_exactly_straight_fingers_do_not_warn(q_value):
     # exactly straight: the blocked motions are reported as rigid, a structural answer
     trifinger_grasp(q_value).stiffness()
-    seed_grasp().stiffness()  # the planar fingers' out-of-plane zero is structural
+    two_grasp().stiffness()  # the planar fingers' out-of-plane zero is structural
 
 
 def test_the_conditioning_test_is_a_function_of_singular_values():

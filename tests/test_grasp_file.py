@@ -39,7 +39,7 @@ from graspin.io.grasp_file import grasp_from_dict, load_grasp_file
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# Cutkosky & Wright's two planar fingers (urdf/seed_two_finger.urdf): w = 0.05 m, r_f = 0.03 m.
+# Cutkosky & Wright's two planar fingers (urdf/cutkosky_two_finger.urdf): w = 0.05 m, r_f = 0.03 m.
 W, RF = 0.05, 0.03
 K_A, K_B, K_C = 1000.0, 500.0, 2.0  # [N/m, N/m, N·m/rad]
 
@@ -49,9 +49,9 @@ JOINT_STIFFNESS_TABLE = (
 )
 
 
-def seed_file(joint_stiffness: str = JOINT_STIFFNESS_TABLE, extra: str = "") -> str:
+def two_file(joint_stiffness: str = JOINT_STIFFNESS_TABLE, extra: str = "") -> str:
     """A grasp file for the two-finger hand at q = 0: point contacts at x = ∓w/2, normals ∓x."""
-    return f"""hand = "seed_two_finger"
+    return f"""hand = "cutkosky_two_finger"
 {joint_stiffness}
 {extra}
 
@@ -69,7 +69,7 @@ model = {{ type = "point", mu = 0.5 }}
 """
 
 
-SEED_FILE = seed_file()
+TWO_FILE = two_file()
 
 
 def write(tmp_path: Path, text: str, name: str = "grasp.toml") -> Path:
@@ -79,7 +79,7 @@ def write(tmp_path: Path, text: str, name: str = "grasp.toml") -> Path:
     return path
 
 
-def seed_structural_K() -> np.ndarray:
+def two_structural_K() -> np.ndarray:
     """The two-finger hand's structural K about the contacts' midpoint, derived by hand.
 
     Each finger is a spring k_a along x and, along y, joint b in series with joint c seen at the
@@ -94,13 +94,13 @@ def seed_structural_K() -> np.ndarray:
 # -- the format ---------------------------------------------------------------------------------
 
 
-def test_seed_file_gives_the_closed_form_structural_stiffness(tmp_path):
-    spec = load_grasp_file(write(tmp_path, SEED_FILE))
+def test_two_finger_file_gives_the_closed_form_structural_stiffness(tmp_path):
+    spec = load_grasp_file(write(tmp_path, TWO_FILE))
     assert spec.forces is None and spec.external_wrench is None
     assert spec.path == tmp_path / "grasp.toml"
     np.testing.assert_allclose(spec.grasp.object_origin, [0, 0, 0], atol=1e-15)
     result = spec.stiffness()
-    np.testing.assert_allclose(result.K, seed_structural_K(), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(result.K, two_structural_K(), rtol=1e-9, atol=1e-9)
     # rigid: z and θy; free: θx (rotation about the line through the two contacts)
     rigid = result.rigid @ result.rigid.T
     np.testing.assert_allclose(rigid, np.diag([0, 0, 1, 0, 1, 0.0]), atol=1e-9)
@@ -110,15 +110,15 @@ def test_seed_file_gives_the_closed_form_structural_stiffness(tmp_path):
 
 
 def test_joint_stiffness_and_configuration_forms_agree(tmp_path):
-    by_name = load_grasp_file(write(tmp_path, SEED_FILE, "a.toml")).grasp
-    listed = seed_file(
+    by_name = load_grasp_file(write(tmp_path, TWO_FILE, "a.toml")).grasp
+    listed = two_file(
         f"joint_stiffness = {[K_A, K_B, K_C, K_A, K_B, K_C]}", "q = [0, 0, 0, 0, 0, 0]"
     )
     listed = load_grasp_file(write(tmp_path, listed, "b.toml")).grasp
     np.testing.assert_array_equal(by_name.joint_stiffness, listed.joint_stiffness)
     np.testing.assert_array_equal(by_name.joint_stiffness, np.diag([K_A, K_B, K_C] * 2))
     np.testing.assert_array_equal(by_name.q, listed.q)
-    scalar = seed_file("joint_stiffness = 7.5", "[q]\nleft_c = 0.1")
+    scalar = two_file("joint_stiffness = 7.5", "[q]\nleft_c = 0.1")
     grasp = load_grasp_file(write(tmp_path, scalar, "c.toml")).grasp
     np.testing.assert_array_equal(grasp.joint_stiffness, 7.5 * np.eye(6))
     expected_q = grasp.hand.neutral()
@@ -129,16 +129,16 @@ def test_joint_stiffness_and_configuration_forms_agree(tmp_path):
 def test_a_relative_urdf_path_is_read_from_the_files_folder(tmp_path, monkeypatch):
     sub = tmp_path / "grasps"
     sub.mkdir()
-    shutil.copy(example_hand_path("seed_two_finger"), sub / "two.urdf")
-    path = write(sub, SEED_FILE.replace('"seed_two_finger"', '"two.urdf"'))
+    shutil.copy(example_hand_path("cutkosky_two_finger"), sub / "two.urdf")
+    path = write(sub, TWO_FILE.replace('"cutkosky_two_finger"', '"two.urdf"'))
     monkeypatch.chdir(tmp_path)  # the path must not be taken relative to the working directory
     spec = load_grasp_file(path)
     assert spec.grasp.hand.path == sub / "two.urdf"
-    np.testing.assert_allclose(spec.stiffness().K, seed_structural_K(), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(spec.stiffness().K, two_structural_K(), rtol=1e-9, atol=1e-9)
 
 
 def test_models_tangents_tips_origin_and_forces_are_read(tmp_path):
-    text = SEED_FILE.replace(
+    text = TWO_FILE.replace(
         'model = { type = "point", mu = 0.5 }',
         'model = { type = "soft_finger", mu = 0.4, torsion_mu = 0.002, stiffness = [1e4, 1e4, '
         "2e4, 1.5] }\ntangent = [0.0, 0.0, 1.0]",
@@ -163,7 +163,7 @@ def test_models_tangents_tips_origin_and_forces_are_read(tmp_path):
 
 
 def test_a_stiffness_matrix_may_be_given_in_full(tmp_path):
-    text = SEED_FILE.replace(
+    text = TWO_FILE.replace(
         'model = { type = "point", mu = 0.5 }',
         'model = { type = "point", mu = 0.5, stiffness = [[2e3, 1e2, 0], [1e2, 2e3, 0], '
         "[0, 0, 4e3]] }",
@@ -177,7 +177,7 @@ def test_a_stiffness_matrix_may_be_given_in_full(tmp_path):
 
 
 def test_a_parsed_dict_is_accepted():
-    data = tomllib.loads(SEED_FILE)
+    data = tomllib.loads(TWO_FILE)
     spec = grasp_from_dict(data, source="mine")
     assert spec.path is None
     data["colour"] = "red"
@@ -187,7 +187,7 @@ def test_a_parsed_dict_is_accepted():
 
 def test_external_wrench_is_balanced_by_the_forces(tmp_path):
     # the world pushes the object with 1 N along -x: the left finger presses 1 N harder
-    text = SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -4]\n"
+    text = TWO_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -4]\n"
     spec = load_grasp_file(write(tmp_path, text + "external_wrench = [-1, 0, 0, 0, 0, 0]\n"))
     np.testing.assert_array_equal(spec.external_wrench, [-1, 0, 0, 0, 0, 0])
     assert not spec.external_wrench.flags.writeable
@@ -201,34 +201,34 @@ CONTACT0 = 'link = "left_tip"'
 
 BAD_FILES = [
     # (replace this, with that, expected error, message pattern after "FILE: ")
-    ('hand = "seed_two_finger"', "", InvalidInputError, r"hand: missing; expected"),
+    ('hand = "cutkosky_two_finger"', "", InvalidInputError, r"hand: missing; expected"),
     (
-        'hand = "seed_two_finger"',
-        'hand = "seed_two_finger"\ncolour = 1',
+        'hand = "cutkosky_two_finger"',
+        'hand = "cutkosky_two_finger"\ncolour = 1',
         InvalidInputError,
         r"colour: unknown key; expected one of: hand, tips, q, joint_stiffness",
     ),
     (
-        'hand = "seed_two_finger"',
+        'hand = "cutkosky_two_finger"',
         "hand = 3",
         InvalidInputError,
         r"hand: expected .* \(a string\), got 3",
     ),
     (
-        'hand = "seed_two_finger"',
+        'hand = "cutkosky_two_finger"',
         'hand = "no_such_hand"',
         InvalidInputError,
         r"hand: expected a bundled example hand \(allegro_left, .*\) or the path of a URDF file",
     ),
     (  # the XML parser's own message, with line and column
-        'hand = "seed_two_finger"',
+        'hand = "cutkosky_two_finger"',
         'hand = "broken.urdf"',
         URDFError,
         r"hand: URDF .* does not parse: unclosed token: line 1, column 7",
     ),
     (
-        'hand = "seed_two_finger"',
-        'hand = "seed_two_finger"\ntips = ["nail"]',
+        'hand = "cutkosky_two_finger"',
+        'hand = "cutkosky_two_finger"\ntips = ["nail"]',
         UnknownNameError,
         r"tips: unknown link 'nail'; expected one of: palm, ",
     ),
@@ -269,20 +269,20 @@ BAD_FILES = [
         r"joint_stiffness.left_b: expected a number, got True",
     ),
     (
-        'hand = "seed_two_finger"',
-        'hand = "seed_two_finger"\nq = [0, 0]',
+        'hand = "cutkosky_two_finger"',
+        'hand = "cutkosky_two_finger"\nq = [0, 0]',
         InvalidInputError,
         r"q: expected a list of 6 numbers \(Pinocchio order\) or a table, got \[0, 0\]",
     ),
     (
-        'hand = "seed_two_finger"',
-        'hand = "seed_two_finger"\nq = {knee = 1}',
+        'hand = "cutkosky_two_finger"',
+        'hand = "cutkosky_two_finger"\nq = {knee = 1}',
         InvalidInputError,
         r"q: unknown joint 'knee'",
     ),
     (
-        'hand = "seed_two_finger"',
-        'hand = "seed_two_finger"\nobject_origin = [0, inf, 0]',
+        'hand = "cutkosky_two_finger"',
+        'hand = "cutkosky_two_finger"\nobject_origin = [0, inf, 0]',
         InvalidInputError,
         r"object_origin\[1\]: expected a finite number",
     ),
@@ -369,14 +369,14 @@ BAD_FILES = [
 ]
 
 
-SEED_FILE_FORCES = SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n"
+TWO_FILE_FORCES = TWO_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n"
 
 
 def bad_file(tmp_path, old, new):
     """The two-finger file with forces, ``old`` replaced by ``new`` (once), a broken URDF beside."""
-    assert old in SEED_FILE_FORCES, old
+    assert old in TWO_FILE_FORCES, old
     (tmp_path / "broken.urdf").write_text("<robot><link")
-    text = SEED_FILE_FORCES.replace(old, new, 1)
+    text = TWO_FILE_FORCES.replace(old, new, 1)
     if new.startswith("forces = "):
         text = text.replace("[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n", "")
     return write(tmp_path, text)
@@ -409,8 +409,8 @@ BAD_FORCES = [
     ),
     ("[forces]\n", "[nothing]\n", InvalidInputError, r"nothing: unknown key"),
     (
-        'hand = "seed_two_finger"',
-        'forces = 5\nhand = "seed_two_finger"',
+        'hand = "cutkosky_two_finger"',
+        'forces = 5\nhand = "cutkosky_two_finger"',
         InvalidInputError,
         r"forces: expected a table with keys values, method, min_normal, .*, got 5",
     ),
@@ -493,7 +493,7 @@ def test_bad_balance_options_and_quoted_numbers_name_the_file_and_the_key(
         load_grasp_file(path)
 
 
-ROUNDED_FORCES = SEED_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5.001]\n"
+ROUNDED_FORCES = TWO_FILE + "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5.001]\n"
 
 
 def test_a_balance_tol_key_accepts_hand_typed_forces(tmp_path):
@@ -556,7 +556,7 @@ def test_a_missing_file_is_one_clear_error_naming_it_and_still_an_os_error(tmp_p
 
 def test_a_contact_far_from_its_link_warns(tmp_path):
     path = write(
-        tmp_path, SEED_FILE.replace("point = [-0.025, 0.0, 0.0]", "point = [-0.025, 0.2, 0.0]")
+        tmp_path, TWO_FILE.replace("point = [-0.025, 0.0, 0.0]", "point = [-0.025, 0.2, 0.0]")
     )
     with pytest.warns(GraspinWarning, match="from the geometry of link 'left_tip'"):
         load_grasp_file(path)
@@ -674,13 +674,13 @@ def test_default_forces_hold_the_balls_weight_with_friction_in_reserve(default):
 SMALL_TIP = 0.001  # [m], the two-finger hand's tip collision spheres
 
 
-def seed_object_file(model: str = 'model = { type = "point", mu = 0.5 }', extra: str = "") -> str:
+def two_object_file(model: str = 'model = { type = "point", mu = 0.5 }', extra: str = "") -> str:
     """The two-finger hand at q = 0 holding a box between its tips, contacts found from geometry.
 
     The box is w - 2·0.001 m wide, so each tip sphere (radius 0.001 m) touches a face at
     x = ∓(w/2 - 0.001); it is offset by 2 mm along y, which moves O but not the contacts.
     """
-    return f"""hand = "seed_two_finger"
+    return f"""hand = "cutkosky_two_finger"
 {JOINT_STIFFNESS_TABLE}
 
 [object]
@@ -693,9 +693,9 @@ position = [0.0, 0.002, 0.0]
 
 
 def listed_file(model: str) -> str:
-    """The contacts of :func:`seed_object_file` written out by hand, O at the box's centre."""
+    """The contacts of :func:`two_object_file` written out by hand, O at the box's centre."""
     x = W / 2 - SMALL_TIP
-    return f"""hand = "seed_two_finger"
+    return f"""hand = "cutkosky_two_finger"
 {JOINT_STIFFNESS_TABLE}
 object_origin = [0.0, 0.002, 0.0]
 
@@ -717,7 +717,7 @@ SQUEEZE = "\n[forces]\nvalues = [0, 0, -5, 0, 0, -5]\n"
 
 
 def test_an_object_gives_the_contacts_written_out_by_hand(tmp_path):
-    found = load_grasp_file(write(tmp_path, seed_object_file(), "found.toml"))
+    found = load_grasp_file(write(tmp_path, two_object_file(), "found.toml"))
     listed = load_grasp_file(write(tmp_path, listed_file('model = { type = "point", mu = 0.5 }')))
     assert found.object is not None and list(found.object.size) == [
         W - 2 * SMALL_TIP,
@@ -736,7 +736,7 @@ def test_an_object_gives_the_contacts_written_out_by_hand(tmp_path):
 
 
 def test_object_origin_and_tips_and_tolerance_are_read(tmp_path):
-    text = seed_object_file(extra='tips = ["right_tip"]\ntolerance = 2e-3')
+    text = two_object_file(extra='tips = ["right_tip"]\ntolerance = 2e-3')
     text = text.replace("[object]", "object_origin = [0.0, 0.0, 0.01]\n\n[object]")
     spec = load_grasp_file(write(tmp_path, text))
     assert [c.link for c in spec.grasp.contacts] == ["right_tip"]
@@ -747,7 +747,7 @@ def test_rolling_contacts_on_an_object_take_the_curvatures_found(tmp_path):
     # tip spheres of radius 1 mm on the box's flat faces: finger radius 1 mm, object flat
     found = load_grasp_file(
         write(
-            tmp_path, seed_object_file('model = { type = "rolling", mu = 0.5 }') + SQUEEZE, "a.toml"
+            tmp_path, two_object_file('model = { type = "rolling", mu = 0.5 }') + SQUEEZE, "a.toml"
         )
     )
     listed = load_grasp_file(
@@ -791,7 +791,7 @@ def test_forces_by_qp_hold_the_load_as_gently_as_allowed(tmp_path):
     # a 1 N load along -y on the two-finger hand's two point contacts: each takes 0.5 N
     # tangentially, which needs f_n >= 0.5 / (mu cos(pi/8)) = 1.08 N < min_normal: both press
     # exactly 2 N
-    text = SEED_FILE + (
+    text = TWO_FILE + (
         '\n[forces]\nmethod = "qp"\nmin_normal = 2.0\nfacets = 8\nfriction_scale = 1.0\n'
         'objective = "min_squeeze"\ntorque_limits = [100, 100, 10, 100, 100, 10]\n'
         "external_wrench = [0, -1, 0, 0, 0, 0]\n"
@@ -810,7 +810,7 @@ def test_forces_by_qp_hold_the_load_as_gently_as_allowed(tmp_path):
     }
     np.testing.assert_array_equal(spec.force_options["torque_limits"], [100, 100, 10] * 2)
     # the defaults: facets 8, friction_scale 1, no torque limits, min_squeeze
-    short = SEED_FILE + '\n[forces]\nmethod = "qp"\nmin_normal = 2.0\n'
+    short = TWO_FILE + '\n[forces]\nmethod = "qp"\nmin_normal = 2.0\n'
     spec = load_grasp_file(write(tmp_path, short, "short.toml"))
     assert spec.force_options == {
         "min_normal": 2.0,
@@ -827,51 +827,51 @@ QP = '[forces]\nmethod = "qp"\nmin_normal = 1.0\n'
 BAD_OBJECT_FILES = [
     # (file text, expected error, message pattern after "FILE: ")
     (
-        seed_object_file()
+        two_object_file()
         + "\n"
-        + SEED_FILE.split("\n", 2)[2].split("[[contacts]]", 1)[0]
+        + TWO_FILE.split("\n", 2)[2].split("[[contacts]]", 1)[0]
         + "[[contacts]]"
-        + SEED_FILE.split("[[contacts]]", 1)[1],
+        + TWO_FILE.split("[[contacts]]", 1)[1],
         InvalidInputError,
         r"expected either \[\[contacts\]\] tables or an \[object\] table .*, got both",
     ),
     (
-        'hand = "seed_two_finger"\njoint_stiffness = 1.0\n',
+        'hand = "cutkosky_two_finger"\njoint_stiffness = 1.0\n',
         InvalidInputError,
         r"expected either \[\[contacts\]\] tables or an \[object\] table .*, got neither",
     ),
     (
-        seed_object_file(extra="colour = 1"),
+        two_object_file(extra="colour = 1"),
         InvalidInputError,
         r"object.colour: unknown key; expected one of: shape, radius, size",
     ),
     (
-        seed_object_file().replace('shape = "box"', ""),
+        two_object_file().replace('shape = "box"', ""),
         InvalidInputError,
         r"object.shape: missing; expected \"sphere\", \"box\"",
     ),
     (
-        seed_object_file().replace('shape = "box"', 'shape = "cone"'),
+        two_object_file().replace('shape = "box"', 'shape = "cone"'),
         InvalidInputError,
         r"object: object shape must be one of \['box', 'capsule', 'cylinder', 'sphere'\]",
     ),
     (
-        seed_object_file(extra="radius = 0.01"),
+        two_object_file(extra="radius = 0.01"),
         InvalidInputError,
         r"object: unknown keys \['radius'\] for a box object",
     ),
     (
-        seed_object_file().replace("size = [", "size = [-"),
+        two_object_file().replace("size = [", "size = [-"),
         InvalidInputError,
         r"object: ",
     ),
     (
-        seed_object_file(model=""),
+        two_object_file(model=""),
         InvalidInputError,
         r"object.model: missing; expected the contact model of every contact found",
     ),
     (  # a fingertip that misses: the box 1 cm narrower
-        seed_object_file(extra='tips = ["left_tip", "right_tip"]').replace(
+        two_object_file(extra='tips = ["left_tip", "right_tip"]').replace(
             f"size = [{W - 2 * SMALL_TIP}", f"size = [{W - 2 * SMALL_TIP - 0.01}"
         ),
         ContactGapError,
@@ -879,32 +879,32 @@ BAD_OBJECT_FILES = [
         r"0.005 m, 'right_tip' misses it by 0.005 m",
     ),
     (
-        seed_object_file().replace(f"size = [{W - 2 * SMALL_TIP}", "size = [0.08"),
+        two_object_file().replace(f"size = [{W - 2 * SMALL_TIP}", "size = [0.08"),
         ContactGapError,
         r"object: fingertips do not touch the object within 0.001 m: 'left_tip' penetrates",
     ),
     (
-        seed_object_file(extra='tips = ["nail"]'),
+        two_object_file(extra='tips = ["nail"]'),
         UnknownNameError,
         r"object.tips\[0\]: unknown link 'nail'",
     ),
     (
-        seed_object_file(extra="tips = []"),
+        two_object_file(extra="tips = []"),
         InvalidInputError,
         r"object.tips: expected a non-empty list of link names",
     ),
     (
-        seed_object_file(extra="tolerance = -1e-3"),
+        two_object_file(extra="tolerance = -1e-3"),
         InvalidInputError,
         r"object: tolerance \[m\] must be",
     ),
     (
-        seed_object_file('model = { type = "rolling", mu = 0.5, object_radius = 0.1 }'),
+        two_object_file('model = { type = "rolling", mu = 0.5, object_radius = 0.1 }'),
         InvalidInputError,
         r"object.model.object_radius: give it with finger_radius, or neither",
     ),
     (
-        seed_object_file('model = { type = "soft_curved", mu = 0.5, stiffness = 1e3 }'),
+        two_object_file('model = { type = "soft_curved", mu = 0.5, stiffness = 1e3 }'),
         InvalidInputError,
         r"object.model.finger_radius: missing; expected the fingertip's radius of curvature",
     ),
@@ -942,56 +942,56 @@ BAD_OBJECT_FILES = [
         r"mu, finger_radius, object_radius, stiffness",
     ),
     # [forces] by QP
-    (SEED_FILE + '[forces]\nmethod = "qp"\n', InvalidInputError, r"forces.min_normal: missing"),
+    (TWO_FILE + '[forces]\nmethod = "qp"\n', InvalidInputError, r"forces.min_normal: missing"),
     (
-        SEED_FILE + '[forces]\nmethod = "lp"\nmin_normal = 1.0\n',
+        TWO_FILE + '[forces]\nmethod = "lp"\nmin_normal = 1.0\n',
         InvalidInputError,
         r"forces.method: expected \"qp\" \(or no method and the forces' values\), got 'lp'",
     ),
     (
-        SEED_FILE + QP + "values = [0, 0, -1, 0, 0, -1]\n",
+        TWO_FILE + QP + "values = [0, 0, -1, 0, 0, -1]\n",
         InvalidInputError,
         r'forces.values: give either values or method = "qp", not both',
     ),
     (
-        SEED_FILE + "[forces]\nvalues = [0, 0, -1, 0, 0, -1]\nmin_normal = 1.0\n",
+        TWO_FILE + "[forces]\nvalues = [0, 0, -1, 0, 0, -1]\nmin_normal = 1.0\n",
         InvalidInputError,
         r'forces.min_normal: only read with method = "qp"',
     ),
     (
-        SEED_FILE + '[forces]\nmethod = "qp"\nmin_normal = -1.0\n',
+        TWO_FILE + '[forces]\nmethod = "qp"\nmin_normal = -1.0\n',
         InvalidInputError,
         r"forces.min_normal: expected the smallest pressing normal force .*, got -1.0",
     ),
     (
-        SEED_FILE + QP + "torque_limits = [1, 1, 1, 1, 1, -1]\n",
+        TWO_FILE + QP + "torque_limits = [1, 1, 1, 1, 1, -1]\n",
         InvalidInputError,
         r"forces.torque_limits: expected torque limits > 0",
     ),
-    (SEED_FILE + QP + "facets = 2\n", InvalidInputError, r"forces.facets: expected .* got 2"),
-    (SEED_FILE + QP + "facets = 8.0\n", InvalidInputError, r"forces.facets: expected .* 8.0"),
+    (TWO_FILE + QP + "facets = 2\n", InvalidInputError, r"forces.facets: expected .* got 2"),
+    (TWO_FILE + QP + "facets = 8.0\n", InvalidInputError, r"forces.facets: expected .* 8.0"),
     (
-        SEED_FILE + QP + "friction_scale = 1.5\n",
+        TWO_FILE + QP + "friction_scale = 1.5\n",
         InvalidInputError,
         r"forces.friction_scale: expected the fraction s of mu .* got 1.5",
     ),
     (
-        SEED_FILE + QP + 'torque_limits = "max"\n',
+        TWO_FILE + QP + 'torque_limits = "max"\n',
         InvalidInputError,
         r"forces.torque_limits: expected joint torque limits: \"urdf\" or nv numbers",
     ),
     (
-        SEED_FILE + QP + "torque_limits = [1, 2]\n",
+        TWO_FILE + QP + "torque_limits = [1, 2]\n",
         InvalidInputError,
         r"forces.torque_limits: expected a list of 6 numbers \(velocity order\)",
     ),
     (
-        SEED_FILE + QP + 'objective = "max_grip"\n',
+        TWO_FILE + QP + 'objective = "max_grip"\n',
         InvalidInputError,
         r"forces.objective: expected the objective: 'min_squeeze' or 'sum_normal'",
     ),
     (  # the prismatic joints a cannot press 1 N with 0.001 N: no forces within the limits
-        SEED_FILE + QP + "torque_limits = [0.001, 0.001, 0.001, 0.001, 0.001, 0.001]\n",
+        TWO_FILE + QP + "torque_limits = [0.001, 0.001, 0.001, 0.001, 0.001, 0.001]\n",
         InfeasibleError,
         r"forces: ",
     ),
@@ -1008,11 +1008,11 @@ def test_object_and_qp_mistakes_name_the_file_and_the_key(tmp_path, text, error,
 def test_a_qp_infeasible_file_says_why(tmp_path):
     from graspin.forces.selection import select_internal_forces
 
-    text = SEED_FILE + QP + "torque_limits = [0.001, 0.001, 0.001, 0.001, 0.001, 0.001]\n"
+    text = TWO_FILE + QP + "torque_limits = [0.001, 0.001, 0.001, 0.001, 0.001, 0.001]\n"
     path = write(tmp_path, text)
     with pytest.raises(InfeasibleError) as caught:
         load_grasp_file(path)
-    grasp = load_grasp_file(write(tmp_path, SEED_FILE, "plain.toml")).grasp
+    grasp = load_grasp_file(write(tmp_path, TWO_FILE, "plain.toml")).grasp
     with pytest.raises(InfeasibleError) as direct:
         select_internal_forces(grasp, None, min_normal=1.0, torque_limits=[0.001] * 6)
     assert str(caught.value) == f"{path}: forces: {direct.value}"
@@ -1021,7 +1021,7 @@ def test_a_qp_infeasible_file_says_why(tmp_path):
 def test_rolling_from_geometry_on_an_edge_is_an_error(tmp_path):
     # the box turned 45° about z, its vertical edges on the tips: no curvature there
     side = (W / 2 - SMALL_TIP) * math.sqrt(2)
-    text = seed_object_file('model = { type = "rolling", mu = 0.5 }').replace(
+    text = two_object_file('model = { type = "rolling", mu = 0.5 }').replace(
         f"size = [{W - 2 * SMALL_TIP}, 0.03, 0.02]\nposition = [0.0, 0.002, 0.0]",
         f"size = [{side}, {side}, 0.02]\nrpy = [0.0, 0.0, {math.pi / 4}]",
     )
@@ -1041,7 +1041,7 @@ def test_rolling_from_geometry_on_an_edge_is_an_error(tmp_path):
     [(OSError(27, "File too large"), "File too large"), (MemoryError(), "out of memory")],
 )
 def test_a_read_that_fails_names_the_file_and_the_reason(tmp_path, monkeypatch, error, reason):
-    path = write(tmp_path, SEED_FILE)
+    path = write(tmp_path, TWO_FILE)
 
     def failing_open(*args, **kwargs):
         raise error

@@ -48,7 +48,7 @@ def chain_from_urdf(hand, tip):
         ("allegro_right", 16, 4),
         ("allegro_left", 16, 4),
         ("finger_edu", 3, 1),
-        ("seed_two_finger", 6, 2),
+        ("cutkosky_two_finger", 6, 2),
     ],
 )
 def test_example_hands_load_by_name_offline(name, nq, fingers):
@@ -81,9 +81,9 @@ def test_allegro_fingers_are_the_four_tip_links_with_four_joints_each(name):
     assert every == list(range(hand.nv))  # each joint belongs to exactly one finger
 
 
-def test_seed_and_finger_edu_chains_match_the_urdf():
-    seed = Hand.from_example("seed_two_finger")
-    assert [(f.tip, f.joints) for f in seed.fingers] == [
+def test_two_finger_and_finger_edu_chains_match_the_urdf():
+    two = Hand.from_example("cutkosky_two_finger")
+    assert [(f.tip, f.joints) for f in two.fingers] == [
         ("left_tip", ("left_a", "left_b", "left_c")),
         ("right_tip", ("right_a", "right_b", "right_c")),
     ]
@@ -351,10 +351,10 @@ def test_graspin_hand_of_an_unknown_name_lists_the_example_hands(capsys):
 def test_graspin_hand_shows_the_effort_limits_that_torque_limits_urdf_uses(capsys):
     from graspin.__main__ import main
 
-    assert main(["hand", "seed_two_finger"]) == 0
+    assert main(["hand", "cutkosky_two_finger"]) == 0
     lines = capsys.readouterr().out.splitlines()
     start = lines.index('effort limits (torque_limits = "urdf") [N·m or N]:')
-    hand = Hand.from_example("seed_two_finger")
+    hand = Hand.from_example("cutkosky_two_finger")
     assert lines[start + 1 :] == [
         f"  {name:<16} {effort:.4g}" for name, effort in zip(hand.joint_names, hand.effort_limits)
     ]
@@ -396,7 +396,7 @@ def test_joints_outside_their_limits_warn_with_name_value_and_limits():
 
 
 def test_a_grasp_outside_the_joint_limits_warns_at_the_callers_line():
-    hand = Hand.from_example("seed_two_finger")
+    hand = Hand.from_example("cutkosky_two_finger")
     q = hand.configuration({"left_a": 0.051})  # 1 mm beyond the slide's travel
     data = hand.model.createData()
     pin.framesForwardKinematics(hand.model, data, q)
@@ -420,7 +420,7 @@ def test_geometry_distance_is_exact_on_a_box_and_counts_the_links_joints():
 
 
 def test_hand_urdf_is_kept_but_the_geometry_comes_from_pinocchio():
-    hand = Hand.from_example("seed_two_finger")
+    hand = Hand.from_example("cutkosky_two_finger")
     assert hand.format == "urdf" and "left_c" in hand.urdf.joint_map
     assert isinstance(hand.geometry_model, pin.GeometryModel)
     assert hand.geometry_model.ngeoms == len(
@@ -437,7 +437,7 @@ def test_loading_a_urdf_needs_no_yourdfpy_until_hand_urdf_is_read(tmp_path):
 
     code = (
         "import sys, graspin\n"
-        "hand = graspin.Hand.from_example('seed_two_finger')\n"
+        "hand = graspin.Hand.from_example('cutkosky_two_finger')\n"
         "assert 'yourdfpy' not in sys.modules, 'yourdfpy imported by the load'\n"
         "assert 'left_c' in hand.urdf.joint_map\n"
     )

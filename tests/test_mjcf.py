@@ -202,7 +202,7 @@ def test_urdf_and_mjcf_given_to_the_other_loader_say_what_they_are(tmp_path):
     with pytest.raises(URDFError, match=r"is MJCF \(root element <mujoco>\), not URDF.*from_mjcf"):
         Hand.from_urdf(example_hand_path("three_finger_mjcf"))
     with pytest.raises(URDFError, match=r"is URDF \(root element <robot>\), not MJCF"):
-        Hand.from_mjcf(example_hand_path("seed_two_finger"))
+        Hand.from_mjcf(example_hand_path("cutkosky_two_finger"))
     with pytest.raises(URDFError, match="does not parse: the root element is <html>, expected"):
         Hand.from_mjcf("<html/>")
     other = tmp_path / "scene.xml"

@@ -145,7 +145,7 @@ def test_rolling_rotation_stiffness_equals_the_closed_form(r, k_b, k_c, f):
 @pytest.mark.parametrize("k_c", [1e-6, 1e-3, 1.0, 1e3])
 @pytest.mark.parametrize("k_b", [1.0, 1000.0])
 @pytest.mark.parametrize("r", [0.025, 0.03, 0.05])
-def test_seed_5_2_large_radii_are_stabilised_by_the_squeeze_whatever_the_finger_stiffness(
+def test_section_5_2_large_radii_are_stabilised_by_the_squeeze_whatever_the_finger_stiffness(
     k_c, k_b, r
 ):
     # Section 5.2: for r_f ≥ w/2 the rolling cancels the destabilising effect of the squeeze:
@@ -157,7 +157,7 @@ def test_seed_5_2_large_radii_are_stabilised_by_the_squeeze_whatever_the_finger_
     assert abs(grasp.stiffness(squeeze(grasp, eps)).K[1, 5]) < 1e-9  # rotation decoupled
 
 
-def test_seed_5_2_holds_only_to_first_order_in_the_squeeze():
+def test_section_5_2_holds_only_to_first_order_in_the_squeeze():
     # Exactly, K_θz = 2(f D − f²/k_b) for free pivots: a squeeze beyond k_b·D destabilises
     # even rounded fingers (docs/contact_models.md).
     k_b, r, width = 10.0, 0.03, 0.05
@@ -169,7 +169,7 @@ def test_seed_5_2_holds_only_to_first_order_in_the_squeeze():
     assert not S.is_stable
 
 
-def test_seed_5_2_small_radii_squeezed_hard_on_soft_pivots_are_unstable_in_rotation():
+def test_section_5_2_small_radii_squeezed_hard_on_soft_pivots_are_unstable_in_rotation():
     grasp = two_finger_grasp(RollingContact(0.5, 0.01), width=0.05, k=(1000.0, 1000.0, 1e-3))
     assert grasp.stiffness(squeeze(grasp, 0.01)).K[5, 5] > 0
     S = grasp.stiffness(squeeze(grasp, 10.0))
@@ -285,8 +285,8 @@ def test_asking_only_for_K_skips_the_stability_analysis(monkeypatch):
     expected = grasp.stiffness(forces)
     expected_critical = expected.critical_load
     calls = []
-    original = stiffness._critical_load
-    monkeypatch.setattr(stiffness, "_critical_load", lambda *a: calls.append(1) or original(*a))
+    original = stiffness.critical_load
+    monkeypatch.setattr(stiffness, "critical_load", lambda *a: calls.append(1) or original(*a))
     result = grasp.stiffness(forces)
     np.testing.assert_array_equal(result.K, expected.K)
     assert calls == []

@@ -59,7 +59,7 @@ def squeeze(grasp, fn):
     return f
 
 
-def seed_motions(grasp, twist):
+def paper_motions(grasp, twist):
     """(δn_i, δl_i) of each contact for an object twist, from the geometry."""
     out = []
     for c in grasp.contacts:
@@ -72,7 +72,7 @@ def planar_angle(a, b):
     return np.arctan2(np.cross(a, b)[2], a @ b)
 
 
-def test_the_seeds_rotational_and_translational_stiffness_formulas_hold_on_any_planar_grip():
+def test_the_papers_rotational_and_translational_stiffness_formulas_hold_on_any_planar_grip():
     # three fingers at arbitrary places and angles (Figure 2-1)
     points = np.array([[0.04, 0.01, 0], [-0.03, 0.035, 0], [-0.01, -0.05, 0]])
     normals = np.array([[1.0, 0.3, 0], [-0.6, 1.0, 0], [0.2, -1.0, 0]])
@@ -90,7 +90,7 @@ def test_the_seeds_rotational_and_translational_stiffness_formulas_hold_on_any_p
         assert np.isclose(q @ K[:3, :3] @ q, k_q, rtol=1e-12)
 
 
-def test_a_moment_slips_the_square_at_the_seeds_m_e_max():
+def test_a_moment_slips_the_square_at_the_papers_m_e_max():
     mu, fn = 0.5, 3.0
     grasp = pinwheel(0.0, mu)  # fingers at the face centres: β = 0
     k_theta = 4 * R0**2 * KL
@@ -106,7 +106,7 @@ def test_a_moment_slips_the_square_at_the_seeds_m_e_max():
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_a_moment_on_an_offset_grip_adds_the_normal_force_change_the_seed_leaves_out(sign):
+def test_a_moment_on_an_offset_grip_adds_the_normal_force_change_the_paper_leaves_out(sign):
     mu, fn, offset = 0.5, 3.0, 0.02
     grasp = pinwheel(offset, mu)
     k_theta = grasp.stiffness().K_structural[5, 5]
@@ -115,26 +115,26 @@ def test_a_moment_on_an_offset_grip_adds_the_normal_force_change_the_seed_leaves
         grasp, f0, sign * moment_about(Z), external_wrench=-grasp.G @ f0, geometric=False
     )
     # per unit moment the object turns 1/k_θ (the pinwheel's symmetry decouples translation)
-    dn, dl = seed_motions(grasp, sign * np.array([0, 0, 0, 0, 0, 1 / k_theta])).T
+    dn, dl = paper_motions(grasp, sign * np.array([0, 0, 0, 0, 0, 1 / k_theta])).T
     # slip: k_l |δl| s = μ (f_n + k_n δn s); their α_i uses f_n alone
     rate = KL * np.abs(dl) - mu * KN * dn
     expected = np.where(rate > 0, mu * fn / np.where(rate > 0, rate, 1.0), np.inf)
     assert np.isclose(result.load, expected.min(), rtol=1e-10)
     beta = planar_angle(np.array([1.0, 0, 0]), np.array([R0, offset, 0]))
-    seed = k_theta * mu * fn / (KL * np.hypot(R0, offset) * abs(np.cos(beta)))
+    paper = k_theta * mu * fn / (KL * np.hypot(R0, offset) * abs(np.cos(beta)))
     ratio = 1 / (1 - mu * KN * dn[0] / (KL * abs(dl[0])))
-    assert np.isclose(result.load, seed * ratio, rtol=1e-10)
-    assert not np.isclose(result.load, seed, rtol=1e-3)
+    assert np.isclose(result.load, paper * ratio, rtol=1e-10)
+    assert not np.isclose(result.load, paper, rtol=1e-3)
 
 
 @pytest.mark.parametrize("theta_q", np.linspace(0, np.pi / 2, 5))
-def test_a_force_slips_the_square_at_the_seeds_f_e_max_extended_by_the_normal_change(theta_q):
+def test_a_force_slips_the_square_at_the_papers_f_e_max_extended_by_the_normal_change(theta_q):
     mu, fn = 0.4, 3.0
     grasp = pinwheel(0.0, mu)
     k_q = 2 * KN + 2 * KL  # the square's translational stiffness is isotropic
     q = np.array([np.cos(theta_q), np.sin(theta_q), 0])
     result = passive_slip(grasp, squeeze(grasp, fn), force_along(q), geometric=False)
-    dn, dl = seed_motions(grasp, np.concatenate([q / k_q, np.zeros(3)])).T
+    dn, dl = paper_motions(grasp, np.concatenate([q / k_q, np.zeros(3)])).T
     with np.errstate(divide="ignore"):
         slip = np.where(
             KL * np.abs(dl) - mu * KN * dn > 0, mu * fn / (KL * np.abs(dl) - mu * KN * dn), np.inf

@@ -15,7 +15,7 @@ from graspin import Contact, Grasp, GraspinWarning, Hand, PlanarContact, PointCo
 from graspin.hands.synthetic import cartesian_fingers_urdf
 
 ALLEGRO = Hand.from_example("allegro_right")
-SEED = Hand.from_example("seed_two_finger")
+TWO = Hand.from_example("cutkosky_two_finger")
 TIP_RADIUS = 0.012  # radius of the Allegro fingertips' collision spheres [m]
 W, RF = 0.05, 0.03  # the two-finger hand's object width and tip offset r_f [m]
 KA, KB, KC = 300.0, 200.0, 0.5  # its joint servos a, b [N/m] and c [N·m/rad]
@@ -45,13 +45,13 @@ def allegro_grasp(seed, models, joint_stiffness=None, **kwargs):
     return Grasp(ALLEGRO, q, contacts, joint_stiffness=joint_stiffness, **kwargs)
 
 
-def seed_grasp(model, **kwargs):
+def two_grasp(model, **kwargs):
     contacts = [
         Contact("left_tip", [-W / 2, 0, 0], [-1, 0, 0], model),
         Contact("right_tip", [W / 2, 0, 0], [1, 0, 0], model),
     ]
     kwargs.setdefault("joint_stiffness", [KA, KB, KC, KA, KB, KC])
-    return Grasp(SEED, SEED.neutral(), contacts, **kwargs)
+    return Grasp(TWO, TWO.neutral(), contacts, **kwargs)
 
 
 def random_spd(n, seed, scale=1.0):
@@ -174,7 +174,7 @@ def test_moving_the_object_origin_is_a_congruence():
 
 def test_origin_change_with_rigid_directions_maps_blocked_wrenches_and_free_twists():
     d = np.array([0.01, 0.02, -0.015])
-    a, b = seed_grasp(PointContact(0.5)), seed_grasp(PointContact(0.5), object_origin=d)
+    a, b = two_grasp(PointContact(0.5)), two_grasp(PointContact(0.5), object_origin=d)
     sa, sb = a.stiffness(), b.stiffness()
     X = origin_shift(d)
     # rigid directions are combinations of contact-force directions (wrenches): they map by X;
@@ -190,7 +190,7 @@ def test_origin_change_with_rigid_directions_maps_blocked_wrenches_and_free_twis
 
 
 # -- Cutkosky & Wright's two planar fingers (Section 3.3's cases) -------------------------------
-def seed_closed_form(k_contact=None):
+def two_closed_form(k_contact=None):
     """K of the two planar fingers at q = 0, in (x, y, z, θx, θy, θz).
 
     Per finger: joint a alone moves the tip along x; b and c (tip r_f ahead of c) both move it
@@ -205,34 +205,34 @@ def seed_closed_form(k_contact=None):
     return np.diag([2 * kx, 2 * ky, 2 * kz, 0.0, 2 * kz * (W / 2) ** 2, 2 * ky * (W / 2) ** 2])
 
 
-def test_seed_fingers_with_rigid_point_contacts():
-    s = seed_grasp(PointContact(0.5)).stiffness()
+def test_two_fingers_with_rigid_point_contacts():
+    s = two_grasp(PointContact(0.5)).stiffness()
     e = np.eye(6)
     # out-of-plane translation and tilt about y are blocked rigidly (no joint moves along z);
     # rotation about the line through the contacts (x) moves neither contact
     np.testing.assert_allclose(projector(s.rigid), projector(e[:, [2, 4]]), atol=1e-12)
     np.testing.assert_allclose(projector(s.free), projector(e[:, [3]]), atol=1e-12)
-    assert_close(s.K, seed_closed_form())
+    assert_close(s.K, two_closed_form())
     np.testing.assert_allclose(np.sort(s.eigenvalues), np.sort([2 * KA, *np.diag(s.K)[[1, 5]]]))
 
 
-def test_seed_fingers_with_compliant_contacts_make_z_and_tilt_finite():
+def test_two_fingers_with_compliant_contacts_make_z_and_tilt_finite():
     k = 1000.0
-    grasp = seed_grasp(PointContact(0.5, stiffness=k))
+    grasp = two_grasp(PointContact(0.5, stiffness=k))
     s = grasp.stiffness()
     assert s.rigid.shape == (6, 0)
     np.testing.assert_allclose(projector(s.free), projector(np.eye(6)[:, [3]]), atol=1e-12)
-    assert_close(s.K, seed_closed_form(k))
+    assert_close(s.K, two_closed_form(k))
     assert s.K[2, 2] == pytest.approx(2 * k) and s.K[4, 4] == pytest.approx(k * W**2 / 2)
     assert_close(s.K, formula(grasp, np.eye(6) / k))
 
 
-def test_seed_fingers_with_rigid_soft_finger_contacts_also_block_rotation_about_x():
+def test_two_fingers_with_rigid_soft_finger_contacts_also_block_rotation_about_x():
     # the torsion m_n about the normal (x) is transmitted, and no joint turns about x
-    s = seed_grasp(SoftFinger(0.5, 0.005)).stiffness()
+    s = two_grasp(SoftFinger(0.5, 0.005)).stiffness()
     np.testing.assert_allclose(projector(s.rigid), projector(np.eye(6)[:, [2, 3, 4]]), atol=1e-12)
     assert s.free.shape == (6, 0)
-    assert_close(s.K, seed_closed_form())
+    assert_close(s.K, two_closed_form())
 
 
 # -- exactly determined ---------------------------------------------------------------------------

@@ -36,7 +36,7 @@ from graspin.exceptions import GraspinWarning, InvalidInputError
 from graspin.validation import finite_array, positive, readonly, spd_matrix
 
 #: Torsion stiffness choices, see :attr:`SoftPad.torsion`.
-TORSION_MODELS = ("seed", "polar", "elliptic")
+TORSION_MODELS = ("cutkosky_wright", "polar", "elliptic")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -56,10 +56,10 @@ class SoftPad:
         mu: Coulomb friction coefficient of the pad on the object (τ_slip = μ f_n / A).
         shear_strength: interface shear strength τ_slip [Pa] (Cutkosky & Wright's β·τ_yield),
             instead of ``mu``.
-        torsion: the torsion stiffness Kc_θn: ``"seed"`` (default) ⅔·B·k_p = E A²/(18 t), the
-            value of Cutkosky & Wright's Figure C-3; ``"polar"`` G I_p / t, the upper bound of
-            equation 4.15 (exact for a round pad); ``"elliptic"`` G A⁴/(4π² I_p t), its lower
-            bound (exact for an elliptical pad).
+        torsion: the torsion stiffness Kc_θn: ``"cutkosky_wright"`` (default) ⅔·B·k_p =
+            E A²/(18 t), the value of Cutkosky & Wright's Figure C-3; ``"polar"`` G I_p / t, the
+            upper bound of equation 4.15 (exact for a round pad); ``"elliptic"``
+            G A⁴/(4π² I_p t), its lower bound (exact for an elliptical pad).
 
     Raises:
         InvalidInputError: a non-positive dimension or modulus, ν outside (−1, 1/2], E, ν and G
@@ -78,7 +78,7 @@ class SoftPad:
     shear_modulus: float | None = None
     mu: float | None = None
     shear_strength: float | None = None
-    torsion: str = "seed"
+    torsion: str = "cutkosky_wright"
 
     def __post_init__(self):
         E = positive("SoftPad young_modulus [Pa]", self.young_modulus)
@@ -164,7 +164,7 @@ class SoftPad:
     def torsion_stiffness(self) -> float:
         """Kc_θn [N·m/rad] of the chosen :attr:`torsion` model (equation 4.15)."""
         A, t, G = self.area, self.thickness, self.shear_modulus
-        if self.torsion == "seed":
+        if self.torsion == "cutkosky_wright":
             return 2.0 / 3.0 * (A / 12.0) * self.compression_stiffness  # ⅔ B k_p, B = A/12
         if self.torsion == "polar":
             return G * self.polar_moment / t

@@ -19,7 +19,7 @@ EXAMPLE_HANDS: dict[str, tuple[str, str]] = {
     "allegro_left": ("erd", "allegro_hand_description/urdf/allegro_left_hand.urdf"),
     "allegro_right": ("erd", "allegro_hand_description/urdf/allegro_right_hand.urdf"),
     "finger_edu": ("erd", "finger_edu_description/robots/finger_edu.urdf"),
-    "seed_two_finger": ("graspin", "seed_two_finger.urdf"),
+    "cutkosky_two_finger": ("graspin", "cutkosky_two_finger.urdf"),
     "three_finger_mjcf": ("graspin", "three_finger.xml"),
     "trifinger_edu": ("graspin", "trifinger_edu.urdf"),
     "two_finger_slide_mjcf": ("graspin", "two_finger_slide.xml"),

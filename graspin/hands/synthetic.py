@@ -31,7 +31,7 @@ def planar_two_finger_urdf(width: float, tip_offset: float) -> str:
     return (
         '<?xml version="1.0"?>\n'
         f"<!-- Cutkosky & Wright Section 5 fingers: width {w} m, tip offset r_f {rf} m -->\n"
-        f'<robot name="seed_two_finger">\n  <link name="palm"/>{fingers}\n</robot>\n'
+        f'<robot name="cutkosky_two_finger">\n  <link name="palm"/>{fingers}\n</robot>\n'
     )
 
 

@@ -2,7 +2,7 @@
 
 Their Tables 5-4 to 5-7, through graspin's planar URDF of the paper's two fingers
 (``graspin.hands.synthetic.planar_two_finger_urdf``; the pointed case, Tables 5-1 to 5-3, is
-``examples/seed_section5_pointed.py``). Each entry is printed as the paper gives it, as graspin's
+``examples/section5_pointed.py``). Each entry is printed as the paper gives it, as graspin's
 exact value (``Grasp.stiffness``) and as the central difference of the nonlinear quasi-static
 solver, with K = −[Kb] (δg_b = [Kb] d_b).
 
@@ -21,20 +21,20 @@ solver, with K = −[Kb] (δg_b = [Kb] d_b).
 
 What it should be close to: graspin and the finite differences agree to about 1e-8 relative;
 the paper equals graspin without squeeze (the structural stiffness is exact). With a squeeze it
-keeps first-order preload terms only (docs/seed_section5.md, docs/examples.md): rounded
+keeps first-order preload terms only (docs/section5.md, docs/examples.md): rounded
 tips' K_yy is exactly 2β (the normal passes through the pivot; the paper keeps the pointed
 tips' 2(β − αf)); a pad's preload turns with the fingertip, so the small-area K_yy is neither the
 paper's nor the exact pointed K_1 in series with k_p/3; glued tips lose 2 f (w/2 + r_f) of K_θθ,
 a term Table 5-7 does not have.
 
-Run: python examples/seed_section5_rounded_soft.py [--out DIR]
+Run: python examples/section5_rounded_soft.py [--out DIR]
 """
 
 from __future__ import annotations
 
 import numpy as np
 from _common import Claims, parse_args, pyplot, save, squeeze, two_fingers
-from seed_section5_pointed import IN_PLANE, LABELS, alpha_beta, graspin_and_fd
+from section5_pointed import IN_PLANE, LABELS, alpha_beta, graspin_and_fd
 
 from graspin.contacts.models import PlanarContact, PointContact, RollingContact
 
@@ -69,7 +69,7 @@ def pad(kp: float, B: float | None):
 # -- Cutkosky & Wright's tables ------------------------------------------------------------
 
 
-def seed_table_5_5(w, rf, ka, kb, kc, f):
+def paper_table_5_5(w, rf, ka, kb, kc, f):
     """Diagonal of K = −[Kb] (x, y, θz): two fingers of Table 5-4."""
     a, b = alpha_beta(rf, kb, kc)
     g = a * f - b
@@ -78,7 +78,7 @@ def seed_table_5_5(w, rf, ka, kb, kc, f):
     )
 
 
-def seed_table_5_6(w, rf, kb, kc, kp, f):
+def paper_table_5_6(w, rf, kb, kc, kp, f):
     """Diagonal of K = −[Kb] (x, y, θz) for a small contact area; δg_x doubled (two fingers)."""
     den = kb * kp * rf**2 + kc * kp + 3 * kb * kc
     return np.array(
@@ -90,7 +90,7 @@ def seed_table_5_6(w, rf, kb, kc, kp, f):
     )
 
 
-def seed_table_5_7(w, rf, kb, kc):
+def paper_table_5_7(w, rf, kb, kc):
     """Diagonal of K = −[Kb] (x, y, θz) for a large contact area (glued), "w/l" read as w/2."""
     return np.array([2 * kb, 2 * kb, 2 * (kc + (w / 2 + rf) ** 2 * kb)])
 
@@ -119,30 +119,30 @@ def glued_closed_form(w, rf, kb, kc, f) -> float:
 # -- rows ----------------------------------------------------------------------------------
 
 
-def _rows(seed, grasp, f):
+def _rows(paper, grasp, f):
     K, fd = graspin_and_fd(grasp, squeeze(grasp, f))
-    return [(LABELS[i], seed[i], K[i, i], fd[i, i]) for i in range(3)]
+    return [(LABELS[i], paper[i], K[i, i], fd[i, i]) for i in range(3)]
 
 
 def rounded_rows(case):
     """(label, Cutkosky & Wright, graspin, finite difference) of Table 5-5 for one case."""
     _, w, rf, ka, kb, kc, f = case
     grasp = two_fingers(w, rf, ka, kb, kc, RollingContact(MU, rf))
-    return _rows(seed_table_5_5(w, rf, ka, kb, kc, f), grasp, f)
+    return _rows(paper_table_5_5(w, rf, ka, kb, kc, f), grasp, f)
 
 
 def small_area_rows(case):
     """The same for Table 5-6 (compliant pointed pad, k_a = k_b)."""
     _, w, rf, kb, kc, kp, f = case
     grasp = two_fingers(w, rf, kb, kb, kc, PointContact(MU, stiffness=pad(kp, None)))
-    return _rows(seed_table_5_6(w, rf, kb, kc, kp, f), grasp, f)
+    return _rows(paper_table_5_6(w, rf, kb, kc, kp, f), grasp, f)
 
 
 def large_area_rows(case):
     """The same for Table 5-7 (glued: rigid planar contact, k_a = k_b)."""
     _, w, rf, kb, kc, _, f = case
     grasp = two_fingers(w, rf, kb, kb, kc, PlanarContact(MU))
-    return _rows(seed_table_5_7(w, rf, kb, kc), grasp, f)
+    return _rows(paper_table_5_7(w, rf, kb, kc), grasp, f)
 
 
 def area_sweep(case):
@@ -160,9 +160,9 @@ def area_sweep(case):
 
 def _print(rows):
     print(f"    {'entry':18s}{'C&W':>14s}{'graspin':>14s}{'finite diff.':>14s}{'C&W/exact':>12s}")
-    for label, seed, exact, fd in rows:
-        ratio = f"{seed / exact:12.4f}" if abs(exact) > 1e-12 * max(abs(seed), 1) else " " * 12
-        print(f"    {label:18s}{seed:14.6g}{exact:14.6g}{fd:14.6g}{ratio}")
+    for label, paper, exact, fd in rows:
+        ratio = f"{paper / exact:12.4f}" if abs(exact) > 1e-12 * max(abs(paper), 1) else " " * 12
+        print(f"    {label:18s}{paper:14.6g}{exact:14.6g}{fd:14.6g}{ratio}")
 
 
 def _plot(plt, args, sweeps):
@@ -174,11 +174,11 @@ def _plot(plt, args, sweeps):
         kb = 800.0
         a, b = alpha_beta(rf, kb, kc)
         exact = [rolling_closed_form(w, rf, kb, kc, f) for f in fs]
-        seed = [seed_table_5_5(w, rf, 1000.0, kb, kc, f)[2] for f in fs]
+        paper = [paper_table_5_5(w, rf, 1000.0, kb, kc, f)[2] for f in fs]
         pointed = [w**2 / 2 * kb * (kc - f * rf) / (kb * rf**2 + kc - f * rf) - w * f for f in fs]
         label = f"w = {w}, r_f = {rf} m, k_c = {kc:g}"
         axes[0].plot(fs, exact, colour, label=f"rounded, {label}")
-        axes[0].plot(fs, seed, colour, ls="--", lw=0.8)
+        axes[0].plot(fs, paper, colour, ls="--", lw=0.8)
         axes[0].plot(fs, pointed, colour, ls=":", lw=0.8)
     axes[0].axhline(0, color="k", lw=0.5)
     axes[0].set(
@@ -199,7 +199,7 @@ def _plot(plt, args, sweeps):
     for ax in axes:
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
-    save(plt, fig, args, "seed_5_rounded_soft.png")
+    save(plt, fig, args, "section_5_rounded_soft.png")
 
 
 def main(argv=None) -> dict:
@@ -259,7 +259,7 @@ def main(argv=None) -> dict:
     unloaded = [tables[key] for key in tables if key[1] == "no preload"]
     claims.check(
         "without squeeze the paper's Tables 5-5, 5-6 and 5-7 are exact",
-        all(np.isclose(seed, ours, rtol=1e-9) for rows in unloaded for _, seed, ours, _ in rows),
+        all(np.isclose(paper, ours, rtol=1e-9) for rows in unloaded for _, paper, ours, _ in rows),
     )
     claims.check(
         "rounded tips: K_θθ is the exact closed form 2(A − B²/C)",

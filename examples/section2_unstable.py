@@ -23,7 +23,7 @@ quasi-static solver (about 1e-9 relative, printed); the critical squeeze is the 
 paper's criterion f = k_l r with k_l = K_1(f), the finger's lateral stiffness at that squeeze, and
 tends to k_b w/2 for stiff pivots. Each of the text's claims is printed with whether it holds.
 
-Run: python examples/seed_section2_unstable.py [--out DIR]
+Run: python examples/section2_unstable.py [--out DIR]
 """
 
 from __future__ import annotations
@@ -72,10 +72,10 @@ def rectangle_curves() -> dict:
         stiff = [grasp.stiffness(squeeze(grasp, f)) for f in SQUEEZES]
         out[w] = {
             "K": np.array([s.K[5, 5] for s in stiff]),
-            "seed": w**2 / 2 * p["kb"] - w * SQUEEZES,  # 2r(k_l r − f), r = w/2, k_l = k_b
+            "paper": w**2 / 2 * p["kb"] - w * SQUEEZES,  # 2r(k_l r − f), r = w/2, k_l = k_b
             "critical": stiff[1].critical_load * SQUEEZES[1],  # a factor on the forces
             "critical_by_hand": critical_squeeze_by_hand(w, p["rf"], p["kb"], p["kc"]),
-            "seed_critical": p["kb"] * w / 2,
+            "paper_critical": p["kb"] * w / 2,
         }
     return out
 
@@ -142,7 +142,7 @@ def _plot(plt, args, rect, coin):
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     for w, colour in zip(LENGTHS, ("C0", "C1", "C2"), strict=True):
         axes[0].plot(SQUEEZES, rect[w]["K"], colour, label=f"w = {100 * w:g} cm (graspin)")
-        axes[0].plot(SQUEEZES, rect[w]["seed"], colour, ls="--", lw=0.8)
+        axes[0].plot(SQUEEZES, rect[w]["paper"], colour, ls="--", lw=0.8)
     axes[0].axhline(0, color="k", lw=0.5)
     axes[0].set(
         xlabel="squeeze f [N]",
@@ -183,7 +183,7 @@ def _plot(plt, args, rect, coin):
     for ax in axes:
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
-    save(plt, fig, args, "seed_2_4_2_rectangle_and_coin.png")
+    save(plt, fig, args, "section_2_4_2_rectangle_and_coin.png")
 
 
 def main(argv=None) -> dict:
@@ -203,8 +203,8 @@ def main(argv=None) -> dict:
     i10 = int(np.argmin(np.abs(SQUEEZES - 10)))
     for w, r in rect.items():
         print(
-            f"  {w:<8g}{r['K'][0]:10.5g}{r['K'][i10]:12.5g}{r['seed'][i10]:10.5g}"
-            f"{r['critical']:12.6g}{r['critical_by_hand']:12.6g}{r['seed_critical']:14.6g}"
+            f"  {w:<8g}{r['K'][0]:10.5g}{r['K'][i10]:12.5g}{r['paper'][i10]:10.5g}"
+            f"{r['critical']:12.6g}{r['critical_by_hand']:12.6g}{r['paper_critical']:14.6g}"
         )
     claims.check(
         "pressing harder makes the grip less stable (K_θθ falls with f at every length)",

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-EXAMPLE = Path(__file__).parents[1] / "examples" / "seed_section5_pointed.py"
+EXAMPLE = Path(__file__).parents[1] / "examples" / "section5_pointed.py"
 
 
 @pytest.fixture(scope="module")
@@ -18,7 +18,7 @@ def example():
 
 
 def k1_by_hand(rf, kb, kc, f):
-    """K_1 = k_b (k_c − f r_f)/(k_b r_f² + k_c − f r_f), tests/test_seed_section2.py."""
+    """K_1 = k_b (k_c − f r_f)/(k_b r_f² + k_c − f r_f), tests/test_paper_section2.py."""
     return kb * (kc - f * rf) / (kb * rf**2 + kc - f * rf)
 
 
@@ -37,7 +37,7 @@ def test_table_5_3_columns(example):
     for case in example["CASES"]:
         _, w, rf, ka, kb, kc, f = case
         rows = example["table_5_3_rows"](case)
-        seed = np.array([r[1] for r in rows])
+        paper = np.array([r[1] for r in rows])
         ours = np.array([r[2] for r in rows])
         fd = np.array([r[3] for r in rows])
         assert np.abs(fd - ours).max() < 1e-6 * np.abs(ours).max()
@@ -45,10 +45,10 @@ def test_table_5_3_columns(example):
         np.testing.assert_allclose(ours, [2 * ka, 2 * k1, w**2 / 2 * k1 - w * f], rtol=1e-10)
         a, b = kb * rf / (kb * rf**2 + kc), kb * kc / (kb * rf**2 + kc)
         np.testing.assert_allclose(
-            seed, [2 * ka, 2 * (b - a * f), w**2 / 2 * (b - a * f) - w * f], rtol=1e-12
+            paper, [2 * ka, 2 * (b - a * f), w**2 / 2 * (b - a * f) - w * f], rtol=1e-12
         )
         if f == 0:
-            np.testing.assert_allclose(seed, ours, rtol=1e-10)
+            np.testing.assert_allclose(paper, ours, rtol=1e-10)
 
 
 def test_table_5_2_columns(example):
@@ -66,13 +66,13 @@ def test_table_5_2_columns(example):
 
 def test_stability_limits(example):
     limits = example["boundaries"](("", 0.05, 0.03, 1000.0, 800.0, 0.5, 0.0))
-    lateral, seed_rotation, exact_rotation = limits.values()
+    lateral, paper_rotation, exact_rotation = limits.values()
     assert lateral == pytest.approx(0.5 / 0.03)
     r = 0.025
     assert r * k1_by_hand(0.03, 800.0, 0.5, exact_rotation) == pytest.approx(exact_rotation)
-    assert seed_rotation < exact_rotation
+    assert paper_rotation < exact_rotation
 
 
 def test_table_5_1(example):
-    for name, seed, ours in example["table_5_1"]():
-        assert ours == pytest.approx(seed, abs=1e-15), name
+    for name, paper, ours in example["table_5_1"]():
+        assert ours == pytest.approx(paper, abs=1e-15), name

@@ -91,15 +91,15 @@ def test_rotational_stiffness_matches_the_solver(width, kc, f):
     assert fd[5, 0] == pytest.approx(k_theta_closed_form(width, f, kc), rel=1e-6)
 
 
-def test_stiff_pivots_give_the_seed_result():
+def test_stiff_pivots_give_the_paper_result():
     """k_c → ∞: K_θθ → 2r(k_l r − f), the difference falling like 1/k_c."""
     width, f = 0.05, 8.0
     r = width / 2
-    seed = 2 * r * (KB * r - f)
+    paper = 2 * r * (KB * r - f)
     errors = []
     for kc in (1e2, 1e3, 1e4):
         K = squeezed_rectangle(width, kc).stiffness(squeeze(f)).K
-        errors.append(abs(K[5, 5] - seed) / abs(seed))
+        errors.append(abs(K[5, 5] - paper) / abs(paper))
     assert errors[2] < 1e-3
     assert errors[0] / errors[1] == pytest.approx(10, rel=0.05)
     assert errors[1] / errors[2] == pytest.approx(10, rel=0.05)

@@ -24,7 +24,7 @@ normal force drops as the object turns (their α_i keeps f_n fixed), equal where
 (grip 3's moment, a force along a face). The script prints each of the text's claims with whether
 it holds.
 
-Run: python examples/seed_section2_five_grips.py [--out DIR]
+Run: python examples/section2_five_grips.py [--out DIR]
 """
 
 from __future__ import annotations
@@ -97,7 +97,7 @@ def _angle(a, b) -> float:
     return float(np.arctan2(np.cross(a, b)[2], a @ b))
 
 
-def seed_formulas(number: int, kn: float, kl: float) -> dict:
+def paper_formulas(number: int, kn: float, kl: float) -> dict:
     """The paper's k_θ, m_e,max, k_q(θ_q) and f_e,max(θ_q) (Section 2.4), from the geometry."""
     points, normals = (np.asarray(x, dtype=float) for x in GRIPS[number])
     r = np.linalg.norm(points, axis=1)
@@ -148,7 +148,7 @@ def _spread(values) -> float:
     return float(v.max() / v.min()) if np.all(np.isfinite(v)) and v.min() > 0 else np.inf
 
 
-def _plot(plt, args, ours, seed):
+def _plot(plt, args, ours, paper):
     deg = np.degrees(ANGLES)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     for number, colour in zip(GRIPS, ("C0", "C1", "C2", "C3", "C4"), strict=True):
@@ -157,7 +157,7 @@ def _plot(plt, args, ours, seed):
         label = "grips 1, 4, 5" if number == 1 else f"grip {number}"
         axes[0].plot(deg, ours[number]["k_q"] / 1e3, colour, label=label)
         axes[1].plot(deg, ours[number]["f_max"], colour, label=label)
-        axes[1].plot(deg, np.minimum(seed[number]["f_max"], 1e3), colour, ls="--", lw=0.8)
+        axes[1].plot(deg, np.minimum(paper[number]["f_max"], 1e3), colour, ls="--", lw=0.8)
     axes[0].set(xlabel="θ_q [deg]", ylabel="k_q [kN/m]", title="Figure 2-4: k_q(θ_q), k_n = 2 k_l")
     axes[1].set(
         xlabel="θ_q [deg]",
@@ -172,7 +172,7 @@ def _plot(plt, args, ours, seed):
     for ax in axes:
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
-    save(plt, fig, args, "seed_2_4_1_five_grips.png")
+    save(plt, fig, args, "section_2_4_1_five_grips.png")
 
 
 def main(argv=None) -> dict:
@@ -182,8 +182,8 @@ def main(argv=None) -> dict:
     results = {}
     for kn, kl in ((2 * KL, KL), (KL, 2 * KL)):
         ours = {n: analyse(n, kn, kl) for n in GRIPS}
-        seed = {n: seed_formulas(n, kn, kl) for n in GRIPS}
-        results[(kn, kl)] = {"graspin": ours, "seed": seed}
+        paper = {n: paper_formulas(n, kn, kl) for n in GRIPS}
+        results[(kn, kl)] = {"graspin": ours, "paper": paper}
         print(f"k_n = {kn:g} N/m, k_l = {kl:g} N/m, μ = {MU}, f_n = {FN} N per finger")
         print(
             f"  {'grip':6s}{'k_θ C&W':>10s}{'structural':>12s}{'with f_n':>10s}"
@@ -192,7 +192,7 @@ def main(argv=None) -> dict:
         )
         i0, i45, i90 = (int(np.argmin(np.abs(ANGLES - np.radians(a)))) for a in (0, 45, 90))
         for n in GRIPS:
-            o, s = ours[n], seed[n]
+            o, s = ours[n], paper[n]
             print(
                 f"  {n:<6d}{s['k_theta']:10.4g}{o['k_theta_structural']:12.4g}{o['k_theta']:10.4g}"
                 f"{s['m_max']:14.4g}{o['m_max']:10.4g}  {o['k_q'][i0]:9.0f}{o['k_q'][i90]:9.0f}"
@@ -203,18 +203,18 @@ def main(argv=None) -> dict:
         claims.check(
             f"highest k_θ with {'k_n > k_l' if kn > kl else 'k_l > k_n'} is grip {expected}'s "
             f"(graspin: grip {best_k})",
-            best_k == expected and max(GRIPS, key=lambda n: seed[n]["k_theta"]) == expected,
+            best_k == expected and max(GRIPS, key=lambda n: paper[n]["k_theta"]) == expected,
         )
         if kn > kl:
-            figure = (ours, seed)
-    ours, seed = figure
+            figure = (ours, paper)
+    ours, paper = figure
     print("claims of Section 2.4.1 for k_n = 2 k_l:")
     kq3 = ours[3]["k_q"]
     claims.check(
         f"grip 3's k_q is the same in every direction ({kq3.min():.6g} to {kq3.max():.6g} N/m)",
         np.ptp(kq3) <= 1e-9 * kq3.max(),
     )
-    for source, table in (("graspin", ours), ("C&W's formula", seed)):
+    for source, table in (("graspin", ours), ("C&W's formula", paper)):
         worst_145 = min(table[n]["m_max"] for n in (1, 4, 5))
         best_23 = max(table[n]["m_max"] for n in (2, 3))
         claims.check(
@@ -237,7 +237,7 @@ def main(argv=None) -> dict:
     )
     plt = pyplot(args)
     if plt is not None:
-        _plot(plt, args, ours, seed)
+        _plot(plt, args, ours, paper)
     return {"results": results, "claims": claims.results, "out": args.out}
 
 

@@ -11,10 +11,10 @@ What they should be close to: graspin and the finite differences agree to about 
 the paper equals them at zero preload; otherwise its K_1 = β − αf = k_b (k_c − f r_f)/
 (k_b r_f² + k_c) lacks the −f r_f of the exact denominator, k_b (k_c − f r_f)/(k_b r_f² + k_c −
 f r_f): the preload acting through the finger's pivot as it turns, which the paper does not model
-(see docs/seed_section5.md). Both vanish at k_c = f r_f, so the lateral stability boundary is
+(see docs/section5.md). Both vanish at k_c = f r_f, so the lateral stability boundary is
 the same.
 
-Run: python examples/seed_section5_pointed.py
+Run: python examples/section5_pointed.py
 """
 
 from __future__ import annotations
@@ -59,13 +59,13 @@ def alpha_beta(rf, kb, kc):
     return kb * rf / (kb * rf**2 + kc), kb * kc / (kb * rf**2 + kc)
 
 
-def seed_table_5_3(w, rf, ka, kb, kc, f):
+def paper_table_5_3(w, rf, ka, kb, kc, f):
     """Diagonal of K = −[Kb] from Table 5-3 (x, y, θz); the off-diagonal terms cancel."""
     a, b = alpha_beta(rf, kb, kc)
     return np.array([2 * ka, 2 * (b - a * f), w**2 / 2 * (b - a * f) - w * f])
 
 
-def seed_table_5_2(w, rf, ka, kb, kc, f):
+def paper_table_5_2(w, rf, ka, kb, kc, f):
     """K = −[Kb] of the left finger alone from Table 5-2, body axes, (x, y, θz) × (x, y, θz)."""
     a, b = alpha_beta(rf, kb, kc)
     g = a * f - b
@@ -92,8 +92,8 @@ def table_5_3_rows(case):
     """(label, Cutkosky & Wright, graspin, finite difference) for the entries of Table 5-3."""
     _, w, rf, ka, kb, kc, f = case
     K, fd = graspin_and_fd(two_fingers(w, rf, ka, kb, kc), np.array([0, 0, -f, 0, 0, -f]))
-    seed = seed_table_5_3(w, rf, ka, kb, kc, f)
-    return [(LABELS[i], seed[i], K[i, i], fd[i, i]) for i in range(3)]
+    paper = paper_table_5_3(w, rf, ka, kb, kc, f)
+    return [(LABELS[i], paper[i], K[i, i], fd[i, i]) for i in range(3)]
 
 
 def table_5_2_rows(case):
@@ -105,9 +105,9 @@ def table_5_2_rows(case):
     # δF_body = δF − δθ × F with F = (f, 0, 0): −∂g_y/∂θz gains f in body axes
     for M in (K, fd):
         M[1, 2] += f
-    seed = seed_table_5_2(w, rf, ka, kb, kc, f)
+    paper = paper_table_5_2(w, rf, ka, kb, kc, f)
     names = {(1, 1): "y, dy", (1, 2): "y, dθz", (2, 1): "θz, dy", (2, 2): "θz, dθz"}
-    return [(f"−δg_{n}", seed[ij], K[ij], fd[ij]) for ij, n in names.items()]
+    return [(f"−δg_{n}", paper[ij], K[ij], fd[ij]) for ij, n in names.items()]
 
 
 def boundaries(case):
@@ -131,23 +131,23 @@ def table_5_1(w=0.05, rf=0.03, twist=(1e-3, 2e-3, 0.03)):
     motion = grasp.G.T @ np.array([dx, dy, 0, 0, 0, dtheta])
     # graspin's frames: left (l, m, n) = (y, −z, −x), right (y, z, x); the paper's left is
     # (z, y, −x) and its right (y, z, x): its dm_1 is graspin's l_1, its dl_2 is graspin's l_2
-    seed = [dy - w / 2 * dtheta, -dx, dy + w / 2 * dtheta, dx]
-    return list(zip(("dm_1", "dn_1", "dl_2", "dn_2"), seed, motion[[0, 2, 3, 5]], strict=True))
+    paper = [dy - w / 2 * dtheta, -dx, dy + w / 2 * dtheta, dx]
+    return list(zip(("dm_1", "dn_1", "dl_2", "dn_2"), paper, motion[[0, 2, 3, 5]], strict=True))
 
 
 def _print_rows(rows):
     print(f"    {'entry':18s}{'C&W':>14s}{'graspin':>14s}{'finite diff.':>14s}{'C&W/exact':>12s}")
-    for label, seed, exact, fd in rows:
-        ratio = f"{seed / exact:12.4f}" if abs(exact) > 1e-12 * max(abs(seed), 1) else " " * 12
-        print(f"    {label:18s}{seed:14.6g}{exact:14.6g}{fd:14.6g}{ratio}")
+    for label, paper, exact, fd in rows:
+        ratio = f"{paper / exact:12.4f}" if abs(exact) > 1e-12 * max(abs(paper), 1) else " " * 12
+        print(f"    {label:18s}{paper:14.6g}{exact:14.6g}{fd:14.6g}{ratio}")
 
 
 def main() -> None:
     """Print Tables 5-1 to 5-3 as Cutkosky & Wright give them, graspin's values and the solver's."""
     print("Table 5-1: contact motions for dx = 1 mm, dy = 2 mm, dθz = 0.03 rad [m]")
     print(f"    {'motion':18s}{'C&W':>14s}{'graspin':>14s}")
-    for name, seed, ours in table_5_1():
-        print(f"    {name:18s}{seed:14.6g}{ours:14.6g}")
+    for name, paper, ours in table_5_1():
+        print(f"    {name:18s}{paper:14.6g}{ours:14.6g}")
     print("  should be equal (only the contact frames' tangent names differ)")
     print()
     print("Table 5-3: K = −[Kb] of the two-finger grasp")

@@ -3,7 +3,7 @@
      graspin.hands.synthetic.planar_two_finger_urdf(width=0.05, tip_offset=0.03): prismatic a toward the
      object, prismatic b along its face, revolute c about z, tip r_f = 0.03 m in front of c; at q = 0
      the tips touch the faces x = -0.025 and x = +0.025 m of a rectangle centred on the palm. -->
-<robot name="seed_two_finger">
+<robot name="cutkosky_two_finger">
   <link name="palm"/>
   <joint name="left_mount" type="fixed">
     <parent link="palm"/><child link="left_base"/>

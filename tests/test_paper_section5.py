@@ -11,7 +11,7 @@ The paper writes δg_b = [Kb] d_b with g_b the force on the body, so Kb = −K.
 Cutkosky & Wright, Table 5-3:  K_xx = 2k_a,  K_yy = 2(β − αf),  K_θθ = (w²/2)(β − αf) − w f, with
 α = k_b r_f/(k_b r_f² + k_c), β = k_b k_c/(k_b r_f² + k_c).
 
-Exact for this URDF (derivation in tests/test_seed_section2.py, same energy with dy added,
+Exact for this URDF (derivation in tests/test_paper_section2.py, same energy with dy added,
 q_b = dy − w/2 θ − r_f sin c):  K_xx = 2k_a,  K_yy = 2K_1,  K_θθ = (w²/2) K_1 − w f, with
 
     K_1 = k_b (k_c − f r_f)/(k_b r_f² + k_c − f r_f),
@@ -69,13 +69,13 @@ def alpha_beta(rf, kb, kc):
     return kb * rf / (kb * rf**2 + kc), kb * kc / (kb * rf**2 + kc)
 
 
-def seed_table_5_3(w, rf, ka, kb, kc, f):
+def paper_table_5_3(w, rf, ka, kb, kc, f):
     """K = −[Kb] from Table 5-3, in-plane (x, y, θz)."""
     a, b = alpha_beta(rf, kb, kc)
     return np.diag([2 * ka, 2 * (b - a * f), w**2 / 2 * (b - a * f) - w * f])
 
 
-def seed_table_5_2(w, rf, ka, kb, kc, f):
+def paper_table_5_2(w, rf, ka, kb, kc, f):
     """K = −[Kb] of the left finger alone from Table 5-2 (body axes), in-plane (x, y, θz)."""
     a, b = alpha_beta(rf, kb, kc)
     g = a * f - b
@@ -96,12 +96,12 @@ def exact_first_order(w, rf, ka, kb, kc):
     return np.diag([0.0, -2 * rf * a**2, -(w**2) / 2 * rf * a**2 - w])
 
 
-def seed_first_order(w, rf, ka, kb, kc):
+def paper_first_order(w, rf, ka, kb, kc):
     a, _ = alpha_beta(rf, kb, kc)
     return np.diag([0.0, -2 * a, -(w**2) / 2 * a - w])
 
 
-def test_urdf_joints_are_the_seeds_a_b_c():
+def test_urdf_joints_are_the_papers_a_b_c():
     """The left finger at q = 0 has the paper's Figure C-1 matrices.
 
     [P] (dm = dq_b + r_f dq_c, dn = −dq_a, dθl = dq_c), the tip compliance [Cfp] restricted to
@@ -111,17 +111,17 @@ def test_urdf_joints_are_the_seeds_a_b_c():
     grasp = two_fingers(w, rf, ka, kb, kc)
     assert grasp.hand.joint_names[:3] == ("left_a", "left_b", "left_c")
     Jf = grasp.frame_jacobians[0][:, :3]  # world-aligned twist of the left tip, left joints
-    seed_rows = np.array([Jf[1], -Jf[0], Jf[5]])  # (m, n, θl) = (y, −x, θz)
-    np.testing.assert_allclose(seed_rows, [[0, 1, rf], [-1, 0, 0], [0, 0, 1]], atol=1e-15)
-    Cfp = seed_rows @ np.linalg.solve(grasp.joint_stiffness[:3, :3], seed_rows.T)
-    seed_Cfp = [
+    paper_rows = np.array([Jf[1], -Jf[0], Jf[5]])  # (m, n, θl) = (y, −x, θz)
+    np.testing.assert_allclose(paper_rows, [[0, 1, rf], [-1, 0, 0], [0, 0, 1]], atol=1e-15)
+    Cfp = paper_rows @ np.linalg.solve(grasp.joint_stiffness[:3, :3], paper_rows.T)
+    paper_Cfp = [
         [(kb * rf**2 + kc) / (kb * kc), 0, rf / kc],
         [0, 1 / ka, 0],
         [rf / kc, 0, 1 / kc],
     ]
-    np.testing.assert_allclose(Cfp, seed_Cfp, rtol=1e-12)
-    seed_Kfc = [[kb, 0, -kb * rf], [0, ka, 0], [-kb * rf, 0, kb * rf**2 + kc]]
-    np.testing.assert_allclose(np.linalg.inv(Cfp), seed_Kfc, rtol=1e-9)
+    np.testing.assert_allclose(Cfp, paper_Cfp, rtol=1e-12)
+    paper_Kfc = [[kb, 0, -kb * rf], [0, ka, 0], [-kb * rf, 0, kb * rf**2 + kc]]
+    np.testing.assert_allclose(np.linalg.inv(Cfp), paper_Kfc, rtol=1e-9)
 
 
 def test_table_5_1_contact_motions():
@@ -137,7 +137,7 @@ def test_table_5_1_contact_motions():
 @pytest.mark.parametrize("params", PARAMETERS)
 def test_zero_preload_entries_are_exact(params):
     grasp = two_fingers(*params)
-    expected = seed_table_5_3(*params, 0.0)
+    expected = paper_table_5_3(*params, 0.0)
     np.testing.assert_allclose(in_plane_K(grasp, 0.0), expected, rtol=1e-10, atol=1e-9)
 
 
@@ -170,15 +170,15 @@ def test_first_order_in_the_preload(params):
     derivative = (-3 * K0 + 4 * K1 - K2) / (2 * h)
     first = exact_first_order(*params)
     np.testing.assert_allclose(derivative, first, rtol=1e-6, atol=1e-9 * np.abs(first).max())
-    seed = seed_first_order(*params)
+    paper = paper_first_order(*params)
     a, _ = alpha_beta(rf, kb, kc)
     rounding = 1e-12 * np.abs(K0).max() / h  # K's rounding, amplified by the differences
-    assert derivative[0, 0] == pytest.approx(seed[0, 0], abs=rounding)
-    assert (seed[1, 1] / first[1, 1]) == pytest.approx(1 / (a * rf), rel=1e-12)
-    assert (seed[2, 2] + w) / (first[2, 2] + w) == pytest.approx(1 / (a * rf), rel=1e-12)
+    assert derivative[0, 0] == pytest.approx(paper[0, 0], abs=rounding)
+    assert (paper[1, 1] / first[1, 1]) == pytest.approx(1 / (a * rf), rel=1e-12)
+    assert (paper[2, 2] + w) / (first[2, 2] + w) == pytest.approx(1 / (a * rf), rel=1e-12)
 
 
-def test_seed_first_order_is_right_for_free_pivots():
+def test_paper_first_order_is_right_for_free_pivots():
     """k_c → 0: α r_f → 1 and the paper's first-order terms become the exact ones."""
     w, rf, ka, kb = 0.05, 0.03, 1000.0, 800.0
     for kc, tol in ((1e-3 * kb * rf**2, 2e-3), (1e-5 * kb * rf**2, 2e-5)):
@@ -187,8 +187,8 @@ def test_seed_first_order_is_right_for_free_pivots():
         h = 1e-4 * kc / rf
         K0, K1, K2 = (in_plane_K(grasp, f) for f in (0.0, h, 2 * h))
         derivative = (-3 * K0 + 4 * K1 - K2) / (2 * h)
-        seed = seed_first_order(*params)
-        np.testing.assert_allclose(np.diag(derivative)[1:], np.diag(seed)[1:], rtol=tol)
+        paper = paper_first_order(*params)
+        np.testing.assert_allclose(np.diag(derivative)[1:], np.diag(paper)[1:], rtol=tol)
         assert abs(derivative[0, 0]) < 1e-12 * np.abs(K0).max() / h  # K_xx: no f at all
 
 
@@ -203,7 +203,7 @@ def test_lateral_stability_boundary_is_k_c_equal_f_r_f(params):
     k_above = in_plane_K(grasp, boundary * (1 + 1e-6))[1, 1]
     assert k_below > 0 > k_above
     assert abs(k_at) < 1e-9 * kb
-    assert seed_table_5_3(*params, boundary)[1, 1] == pytest.approx(0.0, abs=1e-9 * kb)
+    assert paper_table_5_3(*params, boundary)[1, 1] == pytest.approx(0.0, abs=1e-9 * kb)
     # y mode eigenvalue of graspin past the boundary is negative: the rectangle slides away
     stiffness = grasp.stiffness(squeeze(boundary * 1.01))
     assert not stiffness.is_stable
@@ -212,7 +212,7 @@ def test_lateral_stability_boundary_is_k_c_equal_f_r_f(params):
 
 
 @pytest.mark.parametrize("params", PARAMETERS)
-def test_rotational_boundary_is_later_than_the_seed_predicts(params):
+def test_rotational_boundary_is_later_than_the_paper_predicts(params):
     """Cutkosky & Wright: unstable in θz once (w/2)β < f + (w/2)αf; exact: once (w/2)K_1(f) < f.
 
     For k_c > f r_f the exact K_1 exceeds β − αf (smaller denominator), so the paper is
@@ -220,11 +220,11 @@ def test_rotational_boundary_is_later_than_the_seed_predicts(params):
     """
     w, rf, ka, kb, kc = params
     a, b = alpha_beta(rf, kb, kc)
-    f_seed = (w / 2) * b / (1 + (w / 2) * a)
+    f_paper = (w / 2) * b / (1 + (w / 2) * a)
     grasp = two_fingers(*params)
-    f_exact = grasp.stiffness(squeeze(f_seed)).critical_load * f_seed
-    assert f_exact > f_seed
-    assert in_plane_K(grasp, f_seed)[2, 2] > 0  # still stable where the paper says unstable
+    f_exact = grasp.stiffness(squeeze(f_paper)).critical_load * f_paper
+    assert f_exact > f_paper
+    assert in_plane_K(grasp, f_paper)[2, 2] > 0  # still stable where the paper says unstable
     assert abs(in_plane_K(grasp, f_exact)[2, 2]) < 1e-9 * kb * w**2
     r = w / 2
     k1 = kb * (kc - f_exact * rf) / (kb * rf**2 + kc - f_exact * rf)
@@ -280,8 +280,8 @@ def test_table_5_2_single_finger_in_body_axes():
     # body axes: the paper's form with K_1 in place of β − αf
     K_body = K.copy()
     K_body[1, 2] += f
-    seed = seed_table_5_2(w, rf, ka, kb, kc, f)
-    seed_with_exact_k1 = seed.copy()
+    paper = paper_table_5_2(w, rf, ka, kb, kc, f)
+    paper_with_exact_k1 = paper.copy()
     a, b = alpha_beta(rf, kb, kc)
-    seed_with_exact_k1[1:, 1:] += (k1 - (b - a * f)) * np.array([[1, -w / 2], [-w / 2, w**2 / 4]])
-    np.testing.assert_allclose(K_body, seed_with_exact_k1, rtol=1e-10, atol=1e-10 * ka)
+    paper_with_exact_k1[1:, 1:] += (k1 - (b - a * f)) * np.array([[1, -w / 2], [-w / 2, w**2 / 4]])
+    np.testing.assert_allclose(K_body, paper_with_exact_k1, rtol=1e-10, atol=1e-10 * ka)
