@@ -709,7 +709,7 @@ def _run_batch(args: argparse.Namespace) -> int:
     # announced on stderr (-v logs them too)
     announce = logging.StreamHandler(sys.stderr)
     announce.setFormatter(logging.Formatter("graspin: %(message)s"))
-    logs = [logging.getLogger("graspin.fast.kernels"), logging.getLogger("graspin.fast.evaluator")]
+    logs = [logging.getLogger("graspin.fast._cache"), logging.getLogger("graspin.fast.evaluator")]
     if not args.verbose:
         for log in logs:
             log.addHandler(announce)

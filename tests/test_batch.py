@@ -26,7 +26,7 @@ from graspin.grasp import Grasp
 from graspin.hands.hand import Hand
 
 ALLEGRO = Hand.from_example("allegro_right")
-SEED = Hand.from_example("seed_two_finger")
+TWO = Hand.from_example("cutkosky_two_finger")
 TRIFINGER = Hand.from_example("trifinger_edu")
 RTOL = 1e-12
 KQ = np.linspace(1.0, 3.0, ALLEGRO.nv)  # [N·m/rad], distinct per joint
@@ -157,10 +157,10 @@ def test_rigid_planar_contacts_block_motions_and_take_the_exact_path(monkeypatch
 
 
 @pytest.mark.parametrize("loaded", [True, False])
-def test_batch_equals_single_grasps_on_the_seed_hand_with_a_free_rotation(loaded):
+def test_batch_equals_single_grasps_on_the_two_finger_hand_with_a_free_rotation(loaded):
     models = [PointContact(0.5, stiffness=1e3)] * 2
-    qs, points, normals, forces, grasps = random_grasps(SEED, models, 4, seed=5, loaded=loaded)
-    ev = StiffnessEvaluator(SEED, grasps[0].contacts, joint_stiffness=KQ[: SEED.nv])
+    qs, points, normals, forces, grasps = random_grasps(TWO, models, 4, seed=5, loaded=loaded)
+    ev = StiffnessEvaluator(TWO, grasps[0].contacts, joint_stiffness=KQ[: TWO.nv])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
         out = ev.batch(qs, points, normals, forces)
@@ -230,7 +230,7 @@ def test_lie_bracket_hessians_equal_pinocchio():
     for grasp in grasps:
         H = serial_chain_hessians(grasp.frame_jacobians)
         np.testing.assert_allclose(H, grasp.kinematic_hessians, rtol=0, atol=1e-12)
-    _, _, _, _, grasps = random_grasps(SEED, [PointContact(0.5)] * 2, 1, seed=19)
+    _, _, _, _, grasps = random_grasps(TWO, [PointContact(0.5)] * 2, 1, seed=19)
     # prismatic joints: their columns are constant, their Hessian columns vanish
     H = serial_chain_hessians(grasps[0].frame_jacobians)
     np.testing.assert_allclose(H, grasps[0].kinematic_hessians, rtol=0, atol=1e-12)
@@ -794,17 +794,17 @@ def test_a_continuous_joint_off_the_unit_circle_is_refused_on_the_fast_path(tmp_
 
 
 def test_the_cli_announces_the_kernel_compile_on_stderr(tmp_path, capsys, monkeypatch):
-    # The kernel's cache announces a compile through the graspin.fast.kernels logger; the CLI
+    # The kernel's cache announces a compile through the graspin.fast._cache logger; the CLI
     # shows it without -v (tests/test_batch_faults.py checks it in a real compile).
     import graspin.fast.evaluator
     from graspin.__main__ import main
-    from graspin.fast import kernels
+    from graspin.fast import _cache
 
     def compiling(*args, **kwargs):
-        kernels._announce_compile(cached=True)
+        _cache._announce_compile(cached=True)
         return 0
 
-    monkeypatch.setattr(kernels, "_compile_announced", False)
+    monkeypatch.setattr(_cache, "_compile_announced", False)
     monkeypatch.setattr(graspin.fast.evaluator, "run_batch_file", compiling)
     assert main(["batch", "g.toml", "q.npz", "-o", str(tmp_path / "out.npz")]) == 0
     assert capsys.readouterr().err == (

@@ -232,9 +232,9 @@ def only_cache_dir(folder: Path) -> dict:
 CHOLESKY = (  # a small kernel's first call, checked
     "import warnings, numpy as np\n"
     "warnings.simplefilter('default')\n"
-    "from graspin.fast import kernels\n"
+    "from graspin.fast import _linalg\n"
     "A = np.array([[4.0, 2.0], [2.0, 3.0]])\n"
-    "assert kernels._cholesky(A, 2)\n"
+    "assert _linalg._cholesky(A, 2)\n"
     "np.testing.assert_allclose(A[1, 1], np.sqrt(2.0))\n"
 )
 
@@ -272,7 +272,7 @@ def test_a_damaged_cache_file_is_rebuilt_with_one_warning(tmp_path, damaged):
         return [line for line in result.stderr.splitlines() if "Warning" in line]
 
     assert run() == []  # compiled and cached
-    files = sorted((tmp_path / "cache").rglob(f"kernels._cholesky-*.{damaged}"))
+    files = sorted((tmp_path / "cache").rglob(f"_linalg._cholesky-*.{damaged}"))
     assert files
     for path in files:  # truncated, as by a full disk or a killed process
         path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])

@@ -1,9 +1,9 @@
 """The compiled kernels' small dense linear algebra and contact frames, one helper at a time.
 
-Each helper of :mod:`graspin.fast.kernels` is called directly (numba compiles it for float64
-arrays) on matrices placed in larger work arrays padded with NaN, so that a helper reading or
-writing outside its ``[:n, :n]`` block shows up, and is checked against an independent
-reference:
+Each helper of :mod:`graspin.fast._linalg` and :mod:`graspin.fast.kernels` is called directly
+(numba compiles it for float64 arrays) on matrices placed in larger work arrays padded with NaN,
+so that a helper reading or writing outside its ``[:n, :n]`` block shows up, and is checked
+against an independent reference:
 
 - ``_cholesky``: the lower factor equals ``np.linalg.cholesky``; False when not positive
   definite (indefinite, semidefinite, NaN);
@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_triangular
 
-from graspin.fast import kernels
+from graspin.fast import _linalg, kernels
 from graspin.spatial import frame_from_normal
 
 EPS_REL = 1e-13  # rounding of these O(n³) algorithms on n ≤ 16, with a wide margin
@@ -63,7 +63,7 @@ def test_cholesky_equals_lapack(n):
     M = rng.standard_normal((n, n))
     A = M @ M.T + 0.1 * np.eye(n)
     W = padded(A)
-    assert kernels._cholesky(W, n)
+    assert _linalg._cholesky(W, n)
     L = np.linalg.cholesky(A)
     np.testing.assert_allclose(np.tril(W[:n, :n]), L, rtol=0, atol=EPS_REL * np.abs(L).max())
     assert_padding_untouched(W, n, n)
@@ -83,7 +83,7 @@ def test_cholesky_equals_lapack(n):
 )
 def test_cholesky_rejects_not_positive_definite(A):
     A = np.array(A)
-    assert not kernels._cholesky(padded(A), A.shape[0])
+    assert not _linalg._cholesky(padded(A), A.shape[0])
 
 
 # -- _forward --------------------------------------------------------------------------------
@@ -95,7 +95,7 @@ def test_forward_equals_solve_triangular(n, m):
     WL = padded(L)
     WL[:n, :n][np.triu_indices(n, 1)] = np.nan  # the strict upper triangle is not read
     WB = padded(B)
-    kernels._forward(WL, n, WB, m)
+    _linalg._forward(WL, n, WB, m)
     X = solve_triangular(L, B, lower=True)
     np.testing.assert_allclose(WB[:n, :m], X, rtol=0, atol=EPS_REL * np.abs(X).max())
     assert_padding_untouched(WB, n, m)
@@ -129,7 +129,7 @@ def test_lu_solve_equals_lapack(A):
     m = 1 + n % 3
     B = rng.standard_normal((n, m))
     WA, WB = padded(A), padded(B)
-    assert kernels._lu_solve(WA, n, WB, m)
+    assert _linalg._lu_solve(WA, n, WB, m)
     X = np.linalg.solve(A, B)
     np.testing.assert_allclose(WB[:n, :m], X, rtol=0, atol=EPS_REL * np.abs(X).max())
     assert_padding_untouched(WB, n, m)
@@ -155,7 +155,7 @@ def test_lu_solve_pivot_tolerance(A, solvable):
     n = A.shape[0]
     B = np.arange(1.0, n + 1.0)[:, None]
     WB = padded(B)
-    assert kernels._lu_solve(padded(A), n, WB, 1) is solvable
+    assert _linalg._lu_solve(padded(A), n, WB, 1) is solvable
     if solvable:  # exactly representable cases: the solution is that of LAPACK
         X = np.linalg.solve(A, B)
         np.testing.assert_allclose(WB[:n, :1], X, rtol=EPS_REL, atol=0)
@@ -188,7 +188,7 @@ def test_eigenvalues_equal_lapack(A):
     n = A.shape[0]
     W = padded(A)
     out = np.full(n + 2, np.nan)
-    kernels._eigenvalues(W, n, out)
+    _linalg._eigenvalues(W, n, out)
     expected = np.linalg.eigvalsh(A)
     scale = max(np.linalg.norm(A, 2), 1e-300)
     np.testing.assert_allclose(out[:n], expected, rtol=0, atol=EPS_REL * scale)
@@ -224,7 +224,7 @@ def test_right_singular_equals_lapack(U):
     WU = padded(U)
     WV = np.full((cols + 2, cols + 3), np.nan)  # all of V[:cols, :cols] is written
     sigma = np.full(cols + 1, np.nan)
-    kernels._right_singular(WU, rows, cols, WV, sigma)
+    _linalg._right_singular(WU, rows, cols, WV, sigma)
     assert_padding_untouched(WU, rows, cols)
     assert_padding_untouched(WV, cols, cols)
     assert np.isnan(sigma[cols:]).all()
@@ -264,7 +264,7 @@ def test_null_basis_is_a_qr_of_the_transpose(A):
     WA = padded(A, extra=(1, 2))
     WQ = np.full((p + 1, p + 1), np.nan)
     v = np.full(p + 1, np.nan)
-    kernels._null_basis(WA, r, p, WQ, v)
+    _linalg._null_basis(WA, r, p, WQ, v)
     assert_padding_untouched(WQ, p, p)
     Q = WQ[:p, :p]
     np.testing.assert_allclose(Q.T @ Q, np.eye(p), rtol=0, atol=EPS_REL)
