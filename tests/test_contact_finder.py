@@ -18,8 +18,6 @@ from graspin.grasp import Grasp
 from graspin.hands.hand import Hand
 from graspin.hands.synthetic import cartesian_fingers_urdf
 
-ALLEGRO = Hand.from_example("allegro_right")
-TWO = Hand.from_example("cutkosky_two_finger")
 TIP_RADIUS = 0.012  # Allegro fingertip collision spheres [m]
 SMALL_TIP = 0.001  # the two-finger hand's and Cartesian fingers' tip spheres [m]
 W = 0.05  # the two-finger hand's tip spacing at q = 0 [m]
@@ -40,11 +38,11 @@ def circumsphere(points):
     return centre, float(np.linalg.norm(points[0] - centre))
 
 
-def allegro_sphere_grasp(seed=1):
+def allegro_sphere_grasp(hand, seed=1):
     """A configuration and a sphere that all four Allegro tip spheres touch."""
-    lo, hi = ALLEGRO.model.lowerPositionLimit, ALLEGRO.model.upperPositionLimit
-    q = lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, ALLEGRO.nq)
-    centre, reach = circumsphere(tip_centres(ALLEGRO, q))
+    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    q = lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, hand.nq)
+    centre, reach = circumsphere(tip_centres(hand, q))
     return q, centre, reach - TIP_RADIUS
 
 
@@ -57,11 +55,11 @@ def rotated_pose(seed, position):
 
 
 # -- spheres on the Allegro hand ---------------------------------------------------------------
-def test_allegro_tips_around_a_sphere_touch_it_at_the_radial_points():
-    q, centre, R = allegro_sphere_grasp()
-    found = find_contacts(ALLEGRO, q, Sphere(R, pose=centre), model=MODEL)
-    assert [fc.link for fc in found] == [f.tip for f in ALLEGRO.fingers]
-    for fc, c in zip(found, tip_centres(ALLEGRO, q), strict=True):
+def test_allegro_tips_around_a_sphere_touch_it_at_the_radial_points(allegro):
+    q, centre, R = allegro_sphere_grasp(allegro)
+    found = find_contacts(allegro, q, Sphere(R, pose=centre), model=MODEL)
+    assert [fc.link for fc in found] == [f.tip for f in allegro.fingers]
+    for fc, c in zip(found, tip_centres(allegro, q), strict=True):
         radial = (c - centre) / np.linalg.norm(c - centre)
         assert isinstance(fc, FoundContact) and fc.contact.model is MODEL
         assert np.linalg.norm(fc.contact.point - (centre + R * radial)) < 1e-6
@@ -72,76 +70,76 @@ def test_allegro_tips_around_a_sphere_touch_it_at_the_radial_points():
         assert fc.finger_curvature == pytest.approx(np.eye(2) / TIP_RADIUS, abs=1e-9)
 
 
-def test_found_contacts_make_the_grasp_of_the_same_contacts_given_by_hand():
-    q, centre, R = allegro_sphere_grasp()
-    found = find_contacts(ALLEGRO, q, Sphere(R, pose=centre), model=MODEL)
+def test_found_contacts_make_the_grasp_of_the_same_contacts_given_by_hand(allegro):
+    q, centre, R = allegro_sphere_grasp(allegro)
+    found = find_contacts(allegro, q, Sphere(R, pose=centre), model=MODEL)
     given = []
-    for finger, c in zip(ALLEGRO.fingers, tip_centres(ALLEGRO, q), strict=True):
+    for finger, c in zip(allegro.fingers, tip_centres(allegro, q), strict=True):
         radial = (c - centre) / np.linalg.norm(c - centre)
         given.append(Contact(finger.tip, centre + R * radial, radial, MODEL))
-    K_found = Grasp(ALLEGRO, q, [fc.contact for fc in found], joint_stiffness=2.0).stiffness().K
-    K_given = Grasp(ALLEGRO, q, given, joint_stiffness=2.0).stiffness().K
+    K_found = Grasp(allegro, q, [fc.contact for fc in found], joint_stiffness=2.0).stiffness().K
+    K_given = Grasp(allegro, q, given, joint_stiffness=2.0).stiffness().K
     assert K_found == pytest.approx(K_given, rel=1e-9, abs=1e-9)
 
 
-def test_the_gap_of_a_fingertip_that_misses_is_its_distance_to_the_sphere():
-    q, centre, R = allegro_sphere_grasp()
-    c = tip_centres(ALLEGRO, q)
+def test_the_gap_of_a_fingertip_that_misses_is_its_distance_to_the_sphere(allegro):
+    q, centre, R = allegro_sphere_grasp(allegro)
+    c = tip_centres(allegro, q)
     smaller = R - 0.002
     with pytest.raises(ContactGapError, match="no fingertip touches") as info:
-        find_contacts(ALLEGRO, q, Sphere(smaller, pose=centre), model=MODEL)
+        find_contacts(allegro, q, Sphere(smaller, pose=centre), model=MODEL)
     expected = np.linalg.norm(c - centre, axis=1) - smaller - TIP_RADIUS
     assert list(info.value.gaps.values()) == pytest.approx(expected, abs=1e-9)
     # named tips must touch: the error names the fingertip and its gap in metres
-    tip = ALLEGRO.fingers[2].tip
+    tip = allegro.fingers[2].tip
     with pytest.raises(ContactGapError, match=rf"'{tip}' misses it by 0.002 m"):
-        find_contacts(ALLEGRO, q, Sphere(smaller, pose=centre), model=MODEL, tips=[tip])
+        find_contacts(allegro, q, Sphere(smaller, pose=centre), model=MODEL, tips=[tip])
 
 
-def test_a_penetrating_fingertip_is_an_error_naming_the_depth():
-    q, centre, R = allegro_sphere_grasp()
+def test_a_penetrating_fingertip_is_an_error_naming_the_depth(allegro):
+    q, centre, R = allegro_sphere_grasp(allegro)
     with pytest.raises(ContactGapError, match=r"penetrates it by 0.0015 m") as info:
-        find_contacts(ALLEGRO, q, Sphere(R + 0.0015, pose=centre), model=MODEL)
+        find_contacts(allegro, q, Sphere(R + 0.0015, pose=centre), model=MODEL)
     assert list(info.value.gaps.values()) == pytest.approx([-0.0015] * 4, abs=1e-9)
     assert info.value.tolerance == 1e-3
     # within the tolerance it touches, with the signed gap reported
-    found = find_contacts(ALLEGRO, q, Sphere(R + 0.0005, pose=centre), model=MODEL)
+    found = find_contacts(allegro, q, Sphere(R + 0.0005, pose=centre), model=MODEL)
     assert [fc.gap for fc in found] == pytest.approx([-0.0005] * 4, abs=1e-9)
 
 
-def test_fingertips_that_do_not_reach_the_object_are_left_out_unless_named():
-    q, centre, R = allegro_sphere_grasp()
-    sphere, first = Sphere(R, pose=centre), ALLEGRO.fingers[0].tip
-    index = ALLEGRO.model.joints[ALLEGRO.joint_id("joint_0.0")].idx_q
+def test_fingertips_that_do_not_reach_the_object_are_left_out_unless_named(allegro):
+    q, centre, R = allegro_sphere_grasp(allegro)
+    sphere, first = Sphere(R, pose=centre), allegro.fingers[0].tip
+    index = allegro.model.joints[allegro.joint_id("joint_0.0")].idx_q
     for turn, kind in ((0.3, "misses"), (-0.3, "penetrates")):
         # turn the first finger's base joint: only its gap changes
         q_moved = q.copy()
         q_moved[index] += turn
-        gap = np.linalg.norm(tip_centres(ALLEGRO, q_moved)[0] - centre) - R - TIP_RADIUS
+        gap = np.linalg.norm(tip_centres(allegro, q_moved)[0] - centre) - R - TIP_RADIUS
         assert (gap > 0.02) if kind == "misses" else (gap < -0.02)  # 25 mm either way
         if kind == "misses":
-            found = find_contacts(ALLEGRO, q_moved, sphere, model=MODEL)
-            assert [fc.link for fc in found] == [f.tip for f in ALLEGRO.fingers[1:]]
-        tip_sets = [[f.tip for f in ALLEGRO.fingers]] + ([None] if kind == "penetrates" else [])
+            found = find_contacts(allegro, q_moved, sphere, model=MODEL)
+            assert [fc.link for fc in found] == [f.tip for f in allegro.fingers[1:]]
+        tip_sets = [[f.tip for f in allegro.fingers]] + ([None] if kind == "penetrates" else [])
         for tips in tip_sets:
             with pytest.raises(ContactGapError, match=f"'{first}' {kind} it by") as info:
-                find_contacts(ALLEGRO, q_moved, sphere, model=MODEL, tips=tips)
+                find_contacts(allegro, q_moved, sphere, model=MODEL, tips=tips)
             assert info.value.gaps == {first: pytest.approx(gap, abs=1e-9)}
 
 
-def test_per_fingertip_models():
-    q, centre, R = allegro_sphere_grasp()
-    models = {f.tip: PointContact(0.5) for f in ALLEGRO.fingers}
-    models[ALLEGRO.fingers[3].tip] = SoftFinger(0.5, 0.005)
-    found = find_contacts(ALLEGRO, q, Sphere(R, pose=centre), model=models)
-    assert [fc.contact.model for fc in found] == [models[f.tip] for f in ALLEGRO.fingers]
+def test_per_fingertip_models(allegro):
+    q, centre, R = allegro_sphere_grasp(allegro)
+    models = {f.tip: PointContact(0.5) for f in allegro.fingers}
+    models[allegro.fingers[3].tip] = SoftFinger(0.5, 0.005)
+    found = find_contacts(allegro, q, Sphere(R, pose=centre), model=models)
+    assert [fc.contact.model for fc in found] == [models[f.tip] for f in allegro.fingers]
 
 
 # -- boxes -------------------------------------------------------------------------------------
-def test_two_fingers_squeezing_a_box_touch_its_faces():
+def test_two_fingers_squeezing_a_box_touch_its_faces(two_finger):
     # The tips sit at x = ∓w/2 with 1 mm spheres: a box w − 2 mm wide touches both.
     box = Box((W - 2 * SMALL_TIP, 0.03, 0.02))
-    found = find_contacts(TWO, TWO.neutral(), box, model=MODEL)
+    found = find_contacts(two_finger, two_finger.neutral(), box, model=MODEL)
     for fc, side in zip(found, (-1, 1), strict=True):
         assert fc.contact.point == pytest.approx([side * (W / 2 - SMALL_TIP), 0, 0], abs=1e-12)
         assert fc.contact.normal == pytest.approx([side, 0, 0], abs=1e-12)
@@ -293,24 +291,24 @@ def test_bad_poses_are_errors():
         Sphere(0.1, pose=np.eye(3))
 
 
-def test_bad_find_contacts_input():
-    q, centre, R = allegro_sphere_grasp()
+def test_bad_find_contacts_input(allegro):
+    q, centre, R = allegro_sphere_grasp(allegro)
     sphere = Sphere(R, pose=centre)
     with pytest.raises(UnknownNameError, match="no_such_link"):
-        find_contacts(ALLEGRO, q, sphere, model=MODEL, tips=["no_such_link"])
+        find_contacts(allegro, q, sphere, model=MODEL, tips=["no_such_link"])
     with pytest.raises(InvalidInputError, match="no collision geometry"):
         hand = cartesian_hand([[0.0, 0.0, 0.0]], [[0, 0, 1]])
         find_contacts(hand, hand.neutral(), sphere, model=MODEL, tips=["finger0_n_link"])
     with pytest.raises(InvalidInputError, match="contact model"):
-        find_contacts(ALLEGRO, q, sphere, model=0.5)
+        find_contacts(allegro, q, sphere, model=0.5)
     with pytest.raises(InvalidInputError, match="no contact model"):
-        find_contacts(ALLEGRO, q, sphere, model={ALLEGRO.fingers[0].tip: MODEL})
+        find_contacts(allegro, q, sphere, model={allegro.fingers[0].tip: MODEL})
     with pytest.raises(InvalidInputError, match="object shape"):
-        find_contacts(ALLEGRO, q, "sphere", model=MODEL)
+        find_contacts(allegro, q, "sphere", model=MODEL)
     with pytest.raises(InvalidInputError, match="shape"):
-        find_contacts(ALLEGRO, q[:3], sphere, model=MODEL)
+        find_contacts(allegro, q[:3], sphere, model=MODEL)
     with pytest.raises(InvalidInputError, match="tolerance"):
-        find_contacts(ALLEGRO, q, sphere, model=MODEL, tolerance=0.0)
+        find_contacts(allegro, q, sphere, model=MODEL, tolerance=0.0)
 
 
 # -- tip_shapes reach the contact-to-geometry check ---------------------------------------------

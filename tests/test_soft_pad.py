@@ -35,7 +35,6 @@ LOAD = 4.0  # the table's load [N]
 SMALL = SoftPad(young_modulus=E_RUBBER, poisson_ratio=0.5, width=1 * CM, thickness=0.5 * CM, mu=1.0)
 LARGE = SoftPad(young_modulus=E_RUBBER, poisson_ratio=0.5, width=2 * CM, thickness=0.5 * CM, mu=1.5)
 
-ALLEGRO = Hand.from_example("allegro_right")
 TIP_RADIUS = 0.012  # Allegro fingertip collision spheres [m]
 
 
@@ -179,18 +178,18 @@ def test_interface_shear_strength_sets_the_slip_limits_and_the_contact_friction(
 
 
 # -- the pad in a grasp ------------------------------------------------------------------------
-def allegro_q(seed):
-    lo, hi = ALLEGRO.model.lowerPositionLimit, ALLEGRO.model.upperPositionLimit
-    return lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, ALLEGRO.nq)
+def allegro_q(hand, seed):
+    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    return lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, hand.nq)
 
 
-def allegro_contacts(q, models):
-    data = ALLEGRO.model.createData()
-    pin.framesForwardKinematics(ALLEGRO.model, data, q)
-    tips = np.array([data.oMf[ALLEGRO.link_frame_id(f.tip)].translation for f in ALLEGRO.fingers])
+def allegro_contacts(hand, q, models):
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q)
+    tips = np.array([data.oMf[hand.link_frame_id(f.tip)].translation for f in hand.fingers])
     centre = tips.mean(axis=0)
     contacts = []
-    for finger, p, model in zip(ALLEGRO.fingers, tips, models, strict=True):
+    for finger, p, model in zip(hand.fingers, tips, models, strict=True):
         n = (p - centre) / np.linalg.norm(p - centre)
         contacts.append(Contact(finger.tip, p - TIP_RADIUS * n, n, model))
     return contacts
@@ -202,19 +201,19 @@ def test_contact_model_is_a_planar_contact_with_the_pad_stiffness():
     assert np.array_equal(model.stiffness_matrix, SMALL.stiffness_matrix())
 
 
-def test_series_compliance_gives_the_nonlinear_solvers_stiffness_of_a_padded_finger():
-    q = allegro_q(3)
-    contact = allegro_contacts(q, [SMALL.contact_model()] * 4)[1]
+def test_series_compliance_gives_the_nonlinear_solvers_stiffness_of_a_padded_finger(allegro):
+    q = allegro_q(allegro, 3)
+    contact = allegro_contacts(allegro, q, [SMALL.contact_model()] * 4)[1]
     Kq = 0.5
-    grasp = Grasp(ALLEGRO, q, [contact], joint_stiffness=Kq)
-    Cf = series_compliance(grasp.J, Kq * np.ones(ALLEGRO.nv), SMALL.stiffness_matrix())
+    grasp = Grasp(allegro, q, [contact], joint_stiffness=Kq)
+    Cf = series_compliance(grasp.J, Kq * np.ones(allegro.nv), SMALL.stiffness_matrix())
     K = grasp.G @ np.linalg.solve(Cf, grasp.G.T)  # Δg_fp = Cf⁻¹ d_bp, mapped to the object
     K_fd = QuasiStaticSolver(grasp).wrench_jacobian()
     assert np.linalg.norm(K - K_fd) <= 1e-6 * np.linalg.norm(K)
 
 
-def allegro_pad_grasp(pad, q):
-    return Grasp(ALLEGRO, q, allegro_contacts(q, [pad.contact_model()] * 4), joint_stiffness=2.0)
+def allegro_pad_grasp(hand, pad, q):
+    return Grasp(hand, q, allegro_contacts(hand, q, [pad.contact_model()] * 4), joint_stiffness=2.0)
 
 
 def contact_compliance(grasp, compliance_blocks):
@@ -230,18 +229,19 @@ def structural_stiffness(grasp, compliance_blocks):
     return grasp.G @ np.linalg.solve(contact_compliance(grasp, compliance_blocks), grasp.G.T)
 
 
-def test_a_small_pad_tends_to_a_point_contact():
+def test_a_small_pad_tends_to_a_point_contact(allegro):
     # Section 4.3.1: bending and torsion stiffness shrink as A² and shear only as A, so the
     # padded grasp tends to point contacts with the pad's translational stiffness; the
     # difference shrinks at least as fast as the ratio of the two, ∝ w² (t = w/2 keeps the
     # proportions; here, where the fingers are softer than the pad, it shrinks as w³).
-    q = allegro_q(5)
+    q = allegro_q(allegro, 5)
     errors = []
     for w in (2e-3, 1e-3, 5e-4):
         pad = SoftPad(young_modulus=E_RUBBER, width=w, thickness=w / 2, mu=1.0)
-        K_pad = allegro_pad_grasp(pad, q).stiffness().K
+        K_pad = allegro_pad_grasp(allegro, pad, q).stiffness().K
         point = PointContact(1.0, stiffness=pad.stiffness_matrix()[:3, :3])
-        point_grasp = Grasp(ALLEGRO, q, allegro_contacts(q, [point] * 4), joint_stiffness=2.0)
+        contacts = allegro_contacts(allegro, q, [point] * 4)
+        point_grasp = Grasp(allegro, q, contacts, joint_stiffness=2.0)
         K_point = point_grasp.stiffness().K
         assert K_point == pytest.approx(
             structural_stiffness(point_grasp, [point.compliance()] * 4), rel=1e-9, abs=1e-9

@@ -16,8 +16,6 @@ from graspin.hands.catalog import example_hand_path, example_hands
 from graspin.hands.hand import Hand
 from graspin.hands.synthetic import trifinger_edu_urdf
 
-TRI = Hand.from_example("trifinger_edu")
-ONE = Hand.from_example("finger_edu")
 ANGLES = (0, 120, 240)
 
 
@@ -39,17 +37,19 @@ def tip_jacobian(hand, q, link):
     return pin.getFrameJacobian(hand.model, data, hand.link_frame_id(link), pin.LOCAL_WORLD_ALIGNED)
 
 
-def test_catalog_lists_trifinger_and_the_bundled_file_is_the_generator_output():
+def test_catalog_lists_trifinger_and_the_bundled_file_is_the_generator_output(
+    trifinger, finger_edu
+):
     assert "trifinger_edu" in example_hands()
     assert example_hand_path("trifinger_edu").read_text() == trifinger_edu_urdf()
-    assert TRI.nq == TRI.nv == 3 * ONE.nv
-    assert [f.tip for f in TRI.fingers] == [f"finger_tip_link_{a}" for a in ANGLES]
+    assert trifinger.nq == trifinger.nv == 3 * finger_edu.nv
+    assert [f.tip for f in trifinger.fingers] == [f"finger_tip_link_{a}" for a in ANGLES]
 
 
-def test_tips_hang_at_the_tip_radius_120_degrees_apart():
-    q0 = TRI.neutral()
-    z_single = tip(ONE, ONE.neutral(), "finger_tip_link")[2]
-    tips = np.array([tip(TRI, q0, f"finger_tip_link_{a}") for a in ANGLES])
+def test_tips_hang_at_the_tip_radius_120_degrees_apart(trifinger, finger_edu):
+    q0 = trifinger.neutral()
+    z_single = tip(finger_edu, finger_edu.neutral(), "finger_tip_link")[2]
+    tips = np.array([tip(trifinger, q0, f"finger_tip_link_{a}") for a in ANGLES])
     np.testing.assert_allclose(np.linalg.norm(tips[:, :2], axis=1), 0.04, atol=1e-12)
     np.testing.assert_allclose(tips[:, 2], z_single, atol=1e-12)
     for i, a in enumerate(ANGLES):
@@ -57,29 +57,31 @@ def test_tips_hang_at_the_tip_radius_120_degrees_apart():
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_each_copy_moves_like_the_single_finger_turned_about_z(seed):
+def test_each_copy_moves_like_the_single_finger_turned_about_z(seed, trifinger, finger_edu):
     rng = np.random.default_rng(seed)
-    q = rng.uniform(-1.2, 1.2, TRI.nq)
-    q0 = TRI.neutral()
+    q = rng.uniform(-1.2, 1.2, trifinger.nq)
+    q0 = trifinger.neutral()
     for i, a in enumerate(ANGLES):
         qf = q[3 * i : 3 * i + 3]
         link = f"finger_tip_link_{a}"
-        moved = tip(TRI, q, link) - tip(TRI, q0, link)
-        single = tip(ONE, qf, "finger_tip_link") - tip(ONE, ONE.neutral(), "finger_tip_link")
+        moved = tip(trifinger, q, link) - tip(trifinger, q0, link)
+        single = tip(finger_edu, qf, "finger_tip_link") - tip(
+            finger_edu, finger_edu.neutral(), "finger_tip_link"
+        )
         np.testing.assert_allclose(moved, rz(a) @ single, atol=1e-12)
-        J = tip_jacobian(TRI, q, link)
-        J1 = tip_jacobian(ONE, qf, "finger_tip_link")
-        cols = list(TRI.fingers[i].velocity_indices)
+        J = tip_jacobian(trifinger, q, link)
+        J1 = tip_jacobian(finger_edu, qf, "finger_tip_link")
+        cols = list(trifinger.fingers[i].velocity_indices)
         np.testing.assert_allclose(J[:3, cols], rz(a) @ J1[:3], atol=1e-12)
         np.testing.assert_allclose(J[3:, cols], rz(a) @ J1[3:], atol=1e-12)
-        others = [c for c in range(TRI.nv) if c not in cols]
+        others = [c for c in range(trifinger.nv) if c not in cols]
         assert not J[:, others].any()
 
 
-def test_symmetric_squeeze_has_three_fold_symmetric_stiffness():
+def test_symmetric_squeeze_has_three_fold_symmetric_stiffness(trifinger):
     # bend every finger alike; contacts at the tips, normals out from the hand's axis
     q = np.tile([0.2, 0.6, -1.3], 3)
-    points = np.array([tip(TRI, q, f"finger_tip_link_{a}") for a in ANGLES])
+    points = np.array([tip(trifinger, q, f"finger_tip_link_{a}") for a in ANGLES])
     centre = np.array([0.0, 0.0, points[0, 2]])
     normals = points - centre
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
@@ -89,7 +91,7 @@ def test_symmetric_squeeze_has_three_fold_symmetric_stiffness():
         Contact(f"finger_tip_link_{a}", p, n, model, tangent=t)
         for a, p, n, t in zip(ANGLES, points, normals, tangents)
     ]
-    grasp = Grasp(TRI, q, contacts, joint_stiffness=0.5, object_origin=centre)
+    grasp = Grasp(trifinger, q, contacts, joint_stiffness=0.5, object_origin=centre)
     # squeeze 2 N each: pressing, so the n component (outward normal) is −2 N; balanced
     forces = np.tile([0.0, 0.0, -2.0], 3)
     result = grasp.stiffness(forces)

@@ -1,0 +1,49 @@
+"""Shared fixtures: the example hands, loaded once per test session.
+
+Loading a hand parses its URDF or MJCF and builds its Pinocchio model (about 0.1 s for the
+Allegro hand); test files used to do it at import, once per file. A :class:`graspin.Hand` is
+read-only once built (a :class:`graspin.Grasp` adds its contact frames to its own copy of the
+model), so one instance serves every test of a session. A test that changes a model in place
+must load its own with ``Hand.from_example`` instead of taking one of these.
+
+Pinocchio models are not shared across processes: each pytest process (and each worker of a
+parallel run) loads its own.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+
+from graspin.hands.hand import Hand
+
+
+@functools.cache
+def example_hand(name: str) -> Hand:
+    """The example hand ``name`` (see ``graspin examples``), loaded once per process."""
+    return Hand.from_example(name)
+
+
+@pytest.fixture(scope="session")
+def allegro() -> Hand:
+    """The Allegro right hand of example-robot-data: 4 fingers, 16 revolute joints."""
+    return example_hand("allegro_right")
+
+
+@pytest.fixture(scope="session")
+def two_finger() -> Hand:
+    """Cutkosky & Wright's planar two-finger hand (Section 5): joints a, b, c per finger."""
+    return example_hand("cutkosky_two_finger")
+
+
+@pytest.fixture(scope="session")
+def trifinger() -> Hand:
+    """Three copies of finger_edu, 120° apart (urdf/trifinger_edu.urdf)."""
+    return example_hand("trifinger_edu")
+
+
+@pytest.fixture(scope="session")
+def finger_edu() -> Hand:
+    """example-robot-data's single TriFinger-style finger: 3 revolute joints."""
+    return example_hand("finger_edu")
