@@ -89,7 +89,7 @@ class SoftFinger(ContactModel):
     """Soft-finger contact: a point contact that also transmits the moment m_n about the normal.
 
     Attributes:
-        torsion_mu: torsional friction coefficient [m]: |m_n| ≤ torsion_mu · f_n.
+        torsion_mu: torsional friction coefficient [m]: ``|m_n| ≤ torsion_mu · f_n``.
     """
 
     indices: ClassVar[tuple[int, ...]] = (0, 1, 2, 5)
@@ -122,7 +122,7 @@ class RollingContact(ContactModel):
         mu: Coulomb friction coefficient.
         finger_radius: fingertip radius of curvature r_f [m], > 0.
         object_radius: object radius of curvature r_o [m] at the contact, > 0; inf for a flat
-            face. A concave object has a negative radius, with |r_o| > r_f.
+            face. A concave object has a negative radius, with ``|r_o| > r_f``.
         stiffness: as for :class:`ContactModel`; a compliant rolling contact keeps the axes of
             the contact frame at the grasp configuration for its force components.
 
