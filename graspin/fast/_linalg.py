@@ -11,10 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from graspin.fast._cache import _jit
-
-# A pivot of a group's KKT matrix this small relative to its largest entry sends the grasp
-# to the exact path (which decides whether the grasp is singular and says which finger).
-_PIVOT_TOL = 1e-13
+from graspin.tolerances import PIVOT_TOL
 
 
 @_jit
@@ -49,12 +46,16 @@ def _forward(L, n, B, m):
 
 @_jit
 def _lu_solve(A, n, B, m):
-    """B[:n, :m] ← A⁻¹ B by LU with partial pivoting (A destroyed); False if nearly singular."""
+    """B[:n, :m] ← A⁻¹ B by LU with partial pivoting (A destroyed); False if nearly singular.
+
+    Nearly singular: a pivot at or below PIVOT_TOL times A's largest entry (the exact path
+    then decides whether the grasp is singular and names the finger).
+    """
     scale = 0.0
     for i in range(n):
         for j in range(n):
             scale = max(scale, abs(A[i, j]))
-    tol = _PIVOT_TOL * scale
+    tol = PIVOT_TOL * scale
     for j in range(n):
         p, best = j, abs(A[j, j])
         for i in range(j + 1, n):

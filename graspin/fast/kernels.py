@@ -9,8 +9,9 @@ evaluated from the joint Jacobian instead of Pinocchio frames and kinematic Hess
 
 - contact i's frame Jacobian on the joints that carry its link, base-aligned axes:
   J_l = J_v + ω × p_i, J_a = J_ω (the joint twists shifted to the point p_i);
-- the kinematic Hessians of those serial chains are Lie brackets of the columns (see
-  :func:`graspin.fast.evaluator.serial_chain_hessians`), so the finger-side term contracts to
+- the kinematic Hessians of those serial chains are Lie brackets of the columns
+  (H[:, a, b] = [ω_b × v_a; ω_b × ω_a] for b ≤ a, checked against Pinocchio's in
+  tests/test_batch.py), so the finger-side term contracts to
   L_qq[a, b] = X[a, b] + ½ Y[a, b] for a ≥ b (joint b carries joint a), mirrored above, with
   X = Σ J_aᵗ [f]× J_l and Y = Σ J_aᵗ [m]× J_a;
 - K = L_xx − Bᵗ KKT⁻¹ B with KKT = [[Kq + L_qq, Jᵗ], [J, −C]] and B = [L_qx; −Gᵗ], which is
@@ -26,7 +27,11 @@ A grasp the kernel cannot take exactly gets ``FALLBACK`` in its status and is ev
 :class:`graspin.grasp.Grasp` instead, so results never depend on the path: rigid contacts
 whose rows might be dependent (those block object motions and need the SVD compression of
 :func:`graspin.mechanics.stiffness._constraints`), or linearised equations that are singular or
-nearly so. The kernels never raise; bad values are reported in the status.
+nearly so. The kernels never raise; bad values are reported in the status. Every threshold
+they share with the exact path (ranks, the 1 mm link size, balance and pulling scales, the
+tangent test of the contact frame, the LU pivot) is read from :mod:`graspin.tolerances`; numba
+compiles those module globals in as constants (its cache checks only the kernels' own files, so
+a changed tolerance needs the cache files in ``__pycache__`` removed).
 """
 
 from __future__ import annotations
@@ -42,8 +47,14 @@ from graspin.fast._linalg import (
     _null_basis,
     _right_singular,
 )
-from graspin.grasp import FRICTION_TOL, NORMAL_TOLERANCE
-from graspin.mechanics.stiffness import RANK_TOL
+from graspin.tolerances import (
+    FRICTION_TOL,
+    MIN_LINK_SIZE,
+    NORMAL_TOLERANCE,
+    PARALLEL_TOL,
+    RANK_TOL,
+    TINY,
+)
 
 #: Status bits per grasp.
 FALLBACK = 1  # take the exact path (graspin.grasp.Grasp)
@@ -83,7 +94,7 @@ def _cross(a0, a1, a2, b0, b1, b2):
 def _frame(normal, tangent, has_tangent, R):
     """R ← [l m n] as graspin.spatial.frame_from_normal builds it; False for a bad frame."""
     nn = np.sqrt(normal[0] ** 2 + normal[1] ** 2 + normal[2] ** 2)
-    if not nn >= 1e-12:  # also NaN
+    if not nn >= 1e-12:  # also NaN; graspin.validation.unit_vector refuses norms below 1e-12
         return False
     n0, n1, n2 = normal[0] / nn, normal[1] / nn, normal[2] / nn
     if has_tangent:
@@ -100,7 +111,7 @@ def _frame(normal, tangent, has_tangent, R):
     d = t0 * n0 + t1 * n1 + t2 * n2
     l0, l1, l2 = t0 - d * n0, t1 - d * n1, t2 - d * n2
     ln = np.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
-    if not ln > 1e-9 * max(np.sqrt(t0 * t0 + t1 * t1 + t2 * t2), 1.0):
+    if not ln > PARALLEL_TOL * max(np.sqrt(t0 * t0 + t1 * t1 + t2 * t2), 1.0):  # ‖t × n‖
         return False
     l0, l1, l2 = l0 / ln, l1 / ln, l2 / ln
     R[0, 0], R[1, 0], R[2, 0] = l0, l1, l2
@@ -175,7 +186,7 @@ def _inward(P, R):
     for i in range(k):
         size = max(size, np.sqrt((P[i, 0] - c0) ** 2 + (P[i, 1] - c1) ** 2
                                  + (P[i, 2] - c2) ** 2))
-    size = max(size, 1e-300)
+    size = max(size, TINY)
     for i in range(k):
         d = R[i, 0, 2] * (P[i, 0] - c0) + R[i, 1, 2] * (P[i, 1] - c1) + R[i, 2, 2] * (
             P[i, 2] - c2)
@@ -232,9 +243,9 @@ def _balance(lam, wext, GT, comp_contact, comp_index, mu, torsion_mu, size, bala
     scale_m += scale_f * size
     res_f = np.sqrt(residual[0] ** 2 + residual[1] ** 2 + residual[2] ** 2)
     res_m = np.sqrt(residual[3] ** 2 + residual[4] ** 2 + residual[5] ** 2)
-    if res_f > balance_tol * max(scale_f, 1e-300) or res_m > balance_tol * max(scale_m, 1e-300):
+    if res_f > balance_tol * max(scale_f, TINY) or res_m > balance_tol * max(scale_m, TINY):
         status |= UNBALANCED
-    pull = balance_tol * max(scale_f, 1e-300)
+    pull = balance_tol * max(scale_f, TINY)  # −tolerances.pulling_threshold
     for row in range(nc):  # f_n = −f·n < 0 beyond the tolerance: pulling
         if comp_index[row] == 2 and lam[row] > pull:
             status |= PULLING
@@ -543,7 +554,7 @@ def _fingers_stable(Kq, Lqq, J, Kc, rigid, grp_jptr, grp_j, grp_rptr, grp_r, oth
         hi = max(hi, max(abs(ev[0]), abs(ev[z - 1])))
     if lo == np.inf:
         return True  # no finger motion is free to buckle
-    return lo > RANK_TOL * max(hi, 1e-300)
+    return lo > RANK_TOL * max(hi, TINY)
 
 
 @_jit
@@ -584,7 +595,7 @@ def _analyse(K, K_s, GT, U, V, sigma, E, ev, eigenvalues):
         for b in range(6):
             E[a, b] = K_s[a, b]
     _eigenvalues(E, 6, ev)
-    return rank, max(max(abs(ev[0]), abs(ev[5])), 1e-300)
+    return rank, max(max(abs(ev[0]), abs(ev[5])), TINY)
 
 
 # -- the contact layout ------------------------------------------------------------------------
@@ -790,7 +801,7 @@ def evaluate(
             status[grasp] |= FALLBACK  # the exact path names the bad value
             continue
         status[grasp] |= _inward(Pg, Rg)  # on the normals used (also riding on links)
-        size = 1e-3  # Grasp.link_size: the largest arm, at least 1 mm
+        size = MIN_LINK_SIZE  # Grasp.link_size: the largest arm, at least 1 mm
         for i in range(k):
             for a in range(3):
                 r[i, a] = Pg[i, a] - origin[a]
