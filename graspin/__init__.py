@@ -41,12 +41,10 @@ from graspin.forces.selection import (
     wrench_box_vertices,
 )
 from graspin.forces.slip import (
-    PassiveResponse,
     SlipResult,
     active_slip,
     force_along,
     moment_about,
-    passive_response,
     passive_slip,
 )
 from graspin.grasp import Grasp
@@ -54,6 +52,7 @@ from graspin.hands.catalog import example_hand_path, example_hands
 from graspin.hands.hand import Finger, Hand
 from graspin.io.grasp_file import default_grasp_path
 from graspin.mechanics.quasistatic import QuasiStaticResult, QuasiStaticSolver
+from graspin.mechanics.response import PassiveResponse, passive_response
 from graspin.mechanics.stiffness import GraspStiffness
 
 __version__ = "0.1.0"

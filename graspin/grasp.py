@@ -20,7 +20,8 @@ from graspin.contacts.finder import checked_tip_shapes
 from graspin.contacts.friction import friction_used
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
 from graspin.hands.hand import Hand
-from graspin.spatial import wrench_transform
+from graspin.mechanics.stiffness import grasp_stiffness
+from graspin.spatial import frame_kinematic_hessian, wrench_transform
 from graspin.tolerances import (
     DEFAULT_BALANCE_TOL,
     FRICTION_TOL,
@@ -42,6 +43,11 @@ DUPLICATE_TOLERANCE = 1e-9
 
 class Grasp:
     """A hand holding an object through contacts, with joint servos of stiffness Kq.
+
+    A Grasp is state: the hand at q, its contact frames, G, J and the compliances, computed
+    once. Analyses take it as their argument (:func:`graspin.select_internal_forces`,
+    :func:`graspin.passive_response`, ...); :meth:`stiffness` is the one analysis it offers
+    itself, a delegate of :func:`graspin.mechanics.stiffness.grasp_stiffness`.
 
     Args:
         hand: the hand.
@@ -174,11 +180,16 @@ class Grasp:
         return np.vstack(rows)
 
     # -- derived data -----------------------------------------------------------------------
+    @property
+    def contact_blocks(self) -> tuple[tuple[Contact, slice], ...]:
+        """Each contact with its slice of the columns of :attr:`G` (rows of :attr:`J`)."""
+        return tuple(zip(self.contacts, self.slices))
+
     @cached_property
     def compliance(self) -> np.ndarray:
         """Block-diagonal contact compliance [Kc]⁻¹ of shape (nc, nc); zero blocks are rigid."""
         C = np.zeros((self.nc, self.nc))
-        for c, s in zip(self.contacts, self.slices):
+        for c, s in self.contact_blocks:
             C[s, s] = c.model.compliance()
         return readonly(C)
 
@@ -186,7 +197,7 @@ class Grasp:
     def rigid_components(self) -> np.ndarray:
         """Boolean mask of shape (nc,): the components of rigid contacts."""
         mask = np.zeros(self.nc, dtype=bool)
-        for c, s in zip(self.contacts, self.slices):
+        for c, s in self.contact_blocks:
             mask[s] = c.model.is_rigid
         return readonly(mask)
 
@@ -197,12 +208,7 @@ class Grasp:
         H[i, :, a, b] = ∂J_i[:, a]/∂q_b, base-aligned axes (LOCAL_WORLD_ALIGNED).
         """
         pin.computeJointKinematicHessians(self.model, self.data, self.q)
-        hessians = []
-        for fid in self.frame_ids:
-            H = pin.getFrameKinematicHessian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
-            # pin 4.1 hands back Eigen's column-major buffer under a C-ordered header; checked
-            # against finite differences in tests/test_grasp.py.
-            hessians.append(H.reshape(-1).reshape(H.shape, order="F"))
+        hessians = [frame_kinematic_hessian(self.model, self.data, fid) for fid in self.frame_ids]
         return readonly(np.stack(hessians))
 
     @property
@@ -284,7 +290,7 @@ class Grasp:
                 residual,
             )
         outside = []
-        for i, (c, s) in enumerate(zip(self.contacts, self.slices)):
+        for i, (c, s) in enumerate(self.contact_blocks):
             normal_force = -f[s][2]  # f_n = −f·n: the frame's n is the object's outward normal
             if normal_force < pulling_threshold(scale_f, balance_tol):
                 warnings.warn(
@@ -337,49 +343,11 @@ class Grasp:
             f"c{i}.{name}" for i, c in enumerate(self.contacts) for name in c.model.component_names
         ]
 
-    def internal_forces(self, external_wrench=None, **options):
-        """Contact forces chosen by QP: see :func:`graspin.forces.selection.select_internal_forces`.
-
-        The forces balance ``external_wrench`` (the wrench the world applies to the object,
-        [N; N·m about O]), stay inside the linearised friction cones and above ``min_normal``,
-        respect the joint torque limits when asked, and squeeze as little as possible.
-        """
-        from graspin.forces.selection import select_internal_forces
-
-        return select_internal_forces(self, external_wrench, **options)
-
     # -- stiffness ---------------------------------------------------------------------------
-    def stiffness(
-        self,
-        forces=None,
-        *,
-        external_wrench=None,
-        balance_tol: float = DEFAULT_BALANCE_TOL,
-        project: bool = False,
-    ):
-        """The grasp stiffness K = −∂W/∂δx at the given contact forces.
-
-        Args:
-            forces: contact forces of shape (nc,) (see :attr:`G`), or None for none.
-            external_wrench: the wrench the world applies to the object [N; N·m about O];
-                the forces must balance it.
-            balance_tol: relative tolerance of the balance check (see :meth:`contact_forces`).
-            project: replace the forces by the nearest balanced ones, with a warning giving
-                the change (see :meth:`contact_forces`).
-
-        Returns:
-            A :class:`graspin.GraspStiffness`.
-        """
-        from graspin.mechanics.stiffness import grasp_stiffness
-
-        f = None
-        if forces is not None:
-            f = self.contact_forces(
-                forces, external_wrench=external_wrench, balance_tol=balance_tol, project=project
-            )
-        elif external_wrench is not None:
-            raise InvalidInputError("an external_wrench needs contact forces that balance it")
-        return grasp_stiffness(self, f)
+    # The one analysis a Grasp offers itself (grasp.stiffness(forces, ...)); the others take
+    # the grasp as their argument. As a class attribute the function is the method, so its
+    # warnings point at the caller's line either way.
+    stiffness = grasp_stiffness
 
     def __repr__(self) -> str:
         links = [c.link for c in self.contacts]

@@ -6,6 +6,7 @@ Twists and wrenches are ordered [linear; angular] throughout graspin.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -56,6 +57,18 @@ def wrench_transform(rotation: np.ndarray, arm: np.ndarray) -> np.ndarray:
     X[3:, 3:] = rotation
     X[3:, :3] = skew(arm) @ rotation
     return X
+
+
+def frame_kinematic_hessian(model: pin.Model, data: pin.Data, frame_id: int) -> np.ndarray:
+    """H[:, a, b] = ∂J[:, a]/∂q_b of a frame (6, nv, nv), base-aligned axes.
+
+    Needs ``pin.computeJointKinematicHessians(model, data, q)`` first (and the frame
+    placements updated). pin 4.1 hands back Eigen's column-major buffer under a C-ordered
+    header, so the array is reread in Fortran order; checked against finite differences in
+    tests/test_grasp.py.
+    """
+    H = pin.getFrameKinematicHessian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+    return H.reshape(-1).reshape(H.shape, order="F")
 
 
 def so3_exp(theta: np.ndarray) -> np.ndarray:

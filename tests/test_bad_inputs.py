@@ -45,6 +45,7 @@ from graspin import (
     SoftFinger,
     SoftPad,
     Sphere,
+    select_internal_forces,
 )
 from graspin.__main__ import main
 from graspin.io.grasp_file import default_grasp_path, load_grasp_file
@@ -356,8 +357,8 @@ API_CALLS: dict[str, tuple[Callable, dict, dict[str, set]]] = {
         {"forces": PRESSING, "external_wrench": np.zeros(6), "balance_tol": 1e-6},
         {"external_wrench": {"none"}},
     ),
-    "Grasp.internal_forces": (
-        lambda **kw: two_grasp().internal_forces(**kw),
+    "select_internal_forces": (
+        lambda **kw: select_internal_forces(two_grasp(), limits=ForceLimits(**kw)),
         {"min_normal": 1.0, "facets": 8, "friction_scale": 0.8, "torque_limits": [50.0] * 6},
         {"min_normal": {"zero"}, "torque_limits": {"none", "inf"}},
     ),
@@ -410,8 +411,8 @@ def api_rows() -> list[Row]:
         "duplicate contacts": lambda: Grasp(
             TWO, TWO.neutral(), two_contacts() + two_contacts()[:1], joint_stiffness=1.0
         ),
-        "torque_limits zero": lambda: two_grasp().internal_forces(
-            min_normal=1.0, torque_limits=[0.0] * 6
+        "torque_limits zero": lambda: select_internal_forces(
+            two_grasp(), limits=ForceLimits(min_normal=1.0, torque_limits=[0.0] * 6)
         ),
         "balance_tol nan with 4 N net force": lambda: two_grasp().stiffness(
             [0, 0, -4.0, 0, 0, 0], balance_tol=float("nan")

@@ -22,6 +22,7 @@ from graspin import (
     SoftFinger,
     UnbalancedForcesError,
     UnknownNameError,
+    select_internal_forces,
 )
 
 ALLEGRO = Hand.from_example("allegro_right")
@@ -462,7 +463,9 @@ def test_torque_limits_of_zero_or_less_are_refused_not_read_as_no_limit():
         with pytest.raises(InvalidInputError, match="torque_limits"):
             torque_limit_vector(grasp, bad)
     with pytest.raises(InvalidInputError, match="torque_limits must be > 0"):
-        grasp.internal_forces(min_normal=1.0, torque_limits=[5.0] * 5 + [0.0])
+        select_internal_forces(
+            grasp, limits=ForceLimits(min_normal=1.0, torque_limits=[5.0] * 5 + [0.0])
+        )
     np.testing.assert_array_equal(
         torque_limit_vector(grasp, [np.inf] + [5.0] * 5), [np.inf] + [5.0] * 5
     )
@@ -511,7 +514,7 @@ def test_the_critical_load_is_where_a_non_symmetric_k_stops_being_stable():
     tests, loses definiteness slightly before K itself turns singular (here 0.065 % before).
     """
     grasp = allegro_grasp(2, models=[RollingContact(0.8, 0.012, 0.04)] * 4)
-    f = grasp.internal_forces(min_normal=2.0).forces
+    f = select_internal_forces(grasp, limits=ForceLimits(min_normal=2.0)).forces
     stiffness = grasp.stiffness(f)
     K, Q = stiffness.K, stiffness.modes
     assert np.abs(Q.T @ (K - K.T) @ Q).max() > 1e-5 * np.abs(K).max()  # non-symmetric

@@ -6,6 +6,7 @@ import pytest
 import quadprog
 from scipy.optimize import linprog
 
+import graspin
 from graspin.contacts.contact import Contact
 from graspin.contacts.friction import friction_used
 from graspin.contacts.models import PlanarContact, PointContact, SoftFinger
@@ -361,10 +362,10 @@ def test_the_example_prints_values_next_to_their_closed_forms(capsys):
     assert "[1.352990 1.352990 1.352990 1.352990] N   (w / (4 μ cos(π/8)) = 1.352990)" in out
 
 
-def test_grasp_internal_forces_is_the_qp_selection():
+def test_graspin_select_internal_forces_is_the_qp_selection():
     grasp = allegro_grasp()
     weight = np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0])
-    by_method = grasp.internal_forces(weight, min_normal=0.5)
+    by_method = graspin.select_internal_forces(grasp, weight, min_normal=0.5)
     by_function = select_internal_forces(grasp, weight, min_normal=0.5)
     np.testing.assert_allclose(by_method.forces, by_function.forces, atol=1e-9)
     assert_feasible(grasp, by_method, weight, 0.5)

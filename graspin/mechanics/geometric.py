@@ -27,12 +27,20 @@ the wrench, which differs from it by ½[W]× when the object carries an external
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from graspin.spatial import skew, skew_stack
 
+if TYPE_CHECKING:
+    from graspin.contacts.contact import Contact
+    from graspin.grasp import Grasp
 
-def geometric_terms(grasp, forces: np.ndarray):
+
+def geometric_terms(
+    grasp: Grasp, forces: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The force-dependent blocks (L_qq, L_xq, L_qx, L_xx) at contact forces ``forces`` (nc,).
 
     Returns:
@@ -42,7 +50,7 @@ def geometric_terms(grasp, forces: np.ndarray):
     """
     k = len(grasp.contacts)
     full = np.zeros((k, 6))
-    for i, (c, s) in enumerate(zip(grasp.contacts, grasp.slices)):
+    for i, (c, s) in enumerate(grasp.contact_blocks):
         full[i, list(c.model.indices)] = forces[s]
     R = np.stack([c.rotation for c in grasp.contacts])  # (k, 3, 3)
     f = np.einsum("kab,kb->ka", R, full[:, :3])
@@ -84,7 +92,9 @@ def geometric_terms(grasp, forces: np.ndarray):
     return L_qq, L_xq, L_qx, L_xx
 
 
-def _rolling_terms(contact, f, r, Jl, Ja):
+def _rolling_terms(
+    contact: Contact, f: np.ndarray, r: np.ndarray, Jl: np.ndarray, Ja: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Terms of a rolling contact, beyond f·H_l (already in L_qq), in world-fixed force axes.
 
     The contact point p, taken on the fingertip's surface, slides along the link relative to

@@ -15,13 +15,17 @@ stiffness, which uses second derivatives.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from graspin.exceptions import ConvergenceError, InvalidInputError
-from graspin.spatial import skew, so3_exp
+from graspin.spatial import frame_kinematic_hessian, skew, so3_exp
 from graspin.validation import finite_array, positive, readonly
+
+if TYPE_CHECKING:
+    from graspin.grasp import Grasp
 
 
 @dataclass(frozen=True)
@@ -52,7 +56,13 @@ class QuasiStaticSolver:
         external_wrench: optional external wrench [N; N·m about O] that ``forces`` balance.
     """
 
-    def __init__(self, grasp, forces=None, *, external_wrench=None):
+    def __init__(
+        self,
+        grasp: Grasp,
+        forces: np.ndarray | None = None,
+        *,
+        external_wrench: np.ndarray | None = None,
+    ):
         self.grasp = grasp
         if forces is None:
             self.forces0 = np.zeros(grasp.nc)
@@ -77,7 +87,9 @@ class QuasiStaticSolver:
                     f"{c.link!r} is given by curvature matrices"
                 )
 
-    def solve(self, twist, *, max_iter: int = 60, tol: float = 1e-13) -> QuasiStaticResult:
+    def solve(
+        self, twist: np.ndarray, *, max_iter: int = 60, tol: float = 1e-13
+    ) -> QuasiStaticResult:
         """Equilibrium with the object displaced by ``twist`` = [δp; θ] [m; rad], shape (6,).
 
         Raises:
@@ -116,7 +128,9 @@ class QuasiStaticSolver:
             residual=norm,
         )
 
-    def wrench_jacobian(self, directions=None, step: float | None = None) -> np.ndarray:
+    def wrench_jacobian(
+        self, directions: np.ndarray | None = None, step: float | None = None
+    ) -> np.ndarray:
         """Central-difference estimate of K = −∂W/∂δx from :meth:`solve`.
 
         Args:
@@ -178,7 +192,7 @@ class QuasiStaticSolver:
         Bq = np.zeros((g.nc, nv))  # joint torques per unit force: E1 += Bqᵗ λ
         force, moment = np.zeros(3), np.zeros(3)
         full = np.zeros(6)
-        for i, (c, s, fid) in enumerate(zip(g.contacts, g.slices, g.frame_ids)):
+        for i, ((c, s), fid) in enumerate(zip(g.contact_blocks, g.frame_ids)):
             placement = data.oMf[fid]
             R_f, p_f = placement.rotation, placement.translation
             Jf = np.reshape(
@@ -285,13 +299,12 @@ class QuasiStaticSolver:
         pin.computeJointKinematicHessians(model, data, q)
         total = np.zeros((g.hand.nv, g.hand.nv))
         full = np.zeros(6)
-        for c, s, fid in zip(g.contacts, g.slices, g.frame_ids):
+        for (c, s), fid in zip(g.contact_blocks, g.frame_ids):
             R_f = data.oMf[fid].rotation
             full[:] = 0.0
             full[list(c.model.indices)] = lam[s]
             f, m = R_f @ full[:3], R_f @ full[3:]
-            H = pin.getFrameKinematicHessian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-            H = H.reshape(-1).reshape(H.shape, order="F")
+            H = frame_kinematic_hessian(model, data, fid)
             Jf = np.reshape(
                 pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED), (6, nv)
             )

@@ -1,19 +1,10 @@
 """Grasp stiffness: the Schur complement of the linearised grasp equations, and its analysis.
 
-The linearised equations in the finger motion δq, the contact-force change δλ and the object
-twist δx = [δp; δθ] (world axes, about O) are
-
-    [L_qq  Aqᵗ] [δq]     [L_qx]                                [δq]
-    [Aq   −C  ] [δλ] = − [Ax  ] δx,      δW = −L_xx δx − [L_xq  Axᵗ] [δλ],
-
-with Aq = J, Ax = −Gᵗ, C = [Kc]⁻¹ (zero for rigid contacts), L_qq = Kq + geometric terms and
-L_xq, L_xx the geometric terms of :mod:`graspin.mechanics.geometric`. So
-
-    K = −∂W/∂δx = L_xx − [L_xq  Axᵗ] [[L_qq, Aqᵗ], [Aq, −C]]⁻¹ [L_qx; Ax],
-
-which at zero force is the structural stiffness G (Kc⁻¹ + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ. Rigid contacts whose
-rows of J are dependent (over-determined fingers) block some object motions rigidly: those rows
-are compressed to an independent set first, and K is the stiffness on the motions they allow.
+K = −∂W/∂δx = L_xx − [L_xq  Axᵗ] [[L_qq, Aqᵗ], [Aq, −C]]⁻¹ [L_qx; Ax], assembled and solved by
+:mod:`graspin.mechanics.equations`, which at zero force is the structural stiffness
+G (Kc⁻¹ + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ. This module holds the result type (:class:`GraspStiffness`: K, its
+rigid, free and resisted motions, stability and critical load) and the conditioning
+diagnostics of the fingers.
 """
 
 from __future__ import annotations
@@ -22,12 +13,26 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from graspin.exceptions import GraspinWarning, SingularGraspError
-from graspin.tolerances import ILL_CONDITIONED, RANK_TOL, STRUCTURAL_ZERO
+from graspin.exceptions import GraspinWarning, InvalidInputError, SingularGraspError
+from graspin.mechanics.equations import (
+    complement,
+    critical_load,
+    fingers_stable,
+    null_space,
+    reduce_constraints,
+    schur_complement,
+    singular_fingers,
+)
+from graspin.mechanics.geometric import geometric_terms
+from graspin.tolerances import DEFAULT_BALANCE_TOL, ILL_CONDITIONED, RANK_TOL, STRUCTURAL_ZERO
 from graspin.validation import readonly
+
+if TYPE_CHECKING:
+    from graspin.grasp import Grasp
 
 
 @dataclass(frozen=True)
@@ -150,43 +155,68 @@ class GraspStiffness:
         return self.modes @ np.linalg.solve(Kmm, self.modes.T)
 
 
-@dataclass(frozen=True)
-class _Constraints:
-    """The independent linearised contact constraints and the motions they allow."""
+def grasp_stiffness(
+    grasp: Grasp,
+    forces: np.ndarray | None = None,
+    *,
+    external_wrench: np.ndarray | None = None,
+    balance_tol: float = DEFAULT_BALANCE_TOL,
+    project: bool = False,
+) -> GraspStiffness:
+    """The grasp stiffness K = −∂W/∂δx at the given contact forces (also ``Grasp.stiffness``).
 
-    Aq: np.ndarray  # (nr, nv)
-    Ax: np.ndarray  # (nr, 6)
-    C: np.ndarray  # (nr, nr)
-    rigid: np.ndarray  # (6, r)
-    feasible: np.ndarray  # (6, 6 - r)
+    Args:
+        grasp: the grasp.
+        forces: contact forces of shape (nc,) (see ``Grasp.G``), or None for none.
+        external_wrench: the wrench the world applies to the object [N; N·m about O];
+            the forces must balance it.
+        balance_tol: relative tolerance of the balance check (see
+            :meth:`graspin.Grasp.contact_forces`).
+        project: replace the forces by the nearest balanced ones, with a warning giving
+            the change (see :meth:`graspin.Grasp.contact_forces`).
 
+    Returns:
+        A :class:`graspin.GraspStiffness`.
 
-def grasp_stiffness(grasp, forces: np.ndarray | None) -> GraspStiffness:
-    """Assemble and analyse the stiffness of ``grasp`` at contact ``forces`` (nc,) or None."""
-    from graspin.mechanics.geometric import geometric_terms
-
+    Raises:
+        InvalidInputError: bad forces, or an external wrench without forces.
+        UnbalancedForcesError: the forces do not balance the external wrench.
+        SingularGraspError: the linearised grasp equations are singular (it names the fingers).
+    """
+    f = None
+    if forces is not None:
+        f = grasp.contact_forces(
+            forces, external_wrench=external_wrench, balance_tol=balance_tol, project=project
+        )
+    elif external_wrench is not None:
+        raise InvalidInputError("an external_wrench needs contact forces that balance it")
     _warn_ill_conditioned(grasp)
-    cons = _constraints(grasp.J, -grasp.G.T, grasp.compliance, grasp.rigid_components)
+    return _assemble(grasp, f)
+
+
+def _assemble(grasp: Grasp, forces: np.ndarray | None) -> GraspStiffness:
+    """Assemble and analyse the stiffness at checked contact ``forces`` (nc,) or None."""
+    cons = reduce_constraints(grasp.J, -grasp.G.T, grasp.compliance, grasp.rigid_components)
     Kq = grasp.joint_stiffness
     nv = Kq.shape[0]
     zero_xq, zero_xx = np.zeros((6, nv)), np.zeros((6, 6))
-    K_s = _schur(zero_xx, zero_xq, zero_xq.T, Kq, cons, cons.feasible)
-    free = _null_space(grasp.G.T)
-    modes_basis = _complement(np.hstack([cons.rigid, free]))
+    K_s = schur_complement(zero_xx, zero_xq, zero_xq.T, Kq, cons, cons.feasible)
+    free = null_space(grasp.G.T)
+    modes_basis = complement(np.hstack([cons.rigid, free]))
 
     scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), 1e-300)
     loaded = forces is not None and np.any(forces != 0)
     if loaded:
         Gqq, Gxq, Gqx, Gxx = geometric_terms(grasp, forces)
         try:
-            K = _schur(Gxx, Gxq, Gqx, Kq + Gqq, cons, cons.feasible)
+            K = schur_complement(Gxx, Gxq, Gqx, Kq + Gqq, cons, cons.feasible)
         except SingularGraspError as exc:
-            raise SingularGraspError(f"{exc}; {_singular_fingers(grasp, Kq + Gqq)}") from None
+            raise SingularGraspError(f"{exc}; {singular_fingers(grasp, Kq + Gqq)}") from None
         analysis = _Analysis(
             modes_basis,
             RANK_TOL * scale,
-            fingers_stable=lambda: _fingers_stable(Kq + Gqq, cons),
-            critical_load=lambda: _critical_load(
+            fingers_stable=lambda: fingers_stable(Kq + Gqq, cons),
+            critical_load=lambda: critical_load(
                 (Gxx, Gxq, Gqx, Gqq), Kq, cons, modes_basis, RANK_TOL * scale
             ),
         )
@@ -207,7 +237,7 @@ def grasp_stiffness(grasp, forces: np.ndarray | None) -> GraspStiffness:
     )
 
 
-def ill_conditioning(singular_values) -> float | None:
+def ill_conditioning(singular_values: np.ndarray) -> float | None:
     """The ratio σ/σ_max that makes a finger's rigid-contact Jacobian ill-conditioned, or None.
 
     ``singular_values`` are those of the rows of a finger's rigid contacts (transmitted
@@ -223,7 +253,7 @@ def ill_conditioning(singular_values) -> float | None:
     return float(near.min()) if near.size else None
 
 
-def finger_conditioning(grasp) -> dict[str, float]:
+def finger_conditioning(grasp: Grasp) -> dict[str, float]:
     """The ill-conditioned fingers of ``grasp``: finger name -> σ/σ_max (see ill_conditioning).
 
     Only rigid contacts count: a compliant contact's spring bounds the stiffness however
@@ -231,7 +261,7 @@ def finger_conditioning(grasp) -> dict[str, float]:
     """
     rows_of: dict[str, tuple] = {}
     rigid = grasp.rigid_components
-    for c, s in zip(grasp.contacts, grasp.slices):
+    for c, s in grasp.contact_blocks:
         finger = grasp.hand.finger_of(c.link)
         if finger is not None and c.model.is_rigid:
             rows_of.setdefault(finger.name, (finger, []))[1].extend(range(s.start, s.stop))
@@ -245,7 +275,7 @@ def finger_conditioning(grasp) -> dict[str, float]:
     return found
 
 
-def _warn_ill_conditioned(grasp) -> None:
+def _warn_ill_conditioned(grasp: Grasp) -> None:
     found = finger_conditioning(grasp)
     if found:
         fingers = ", ".join(
@@ -257,173 +287,5 @@ def _warn_ill_conditioned(grasp) -> None:
             "huge and changes by orders of magnitude with q, and a slightly different q "
             "reports it as rigid",
             GraspinWarning,
-            stacklevel=4,
+            stacklevel=3,  # the caller of grasp_stiffness (or of Grasp.stiffness, the same)
         )
-
-
-def _constraints(Aq, Ax, C, rigid_mask) -> _Constraints:
-    """Compress dependent rigid rows; find the object motions rigid contacts block."""
-    if not rigid_mask.any():
-        return _Constraints(Aq, Ax, C, np.zeros((6, 0)), np.eye(6))
-    compliant = ~rigid_mask
-    Ar, Xr = Aq[rigid_mask], Ax[rigid_mask]
-    U, s, _ = np.linalg.svd(Ar)
-    rank = int(np.sum(s > RANK_TOL * max(s.max(initial=0.0), 1.0)))
-    # Combinations of rigid rows that no finger motion can produce must not move the object.
-    blocked = U[:, rank:].T @ Xr
-    if blocked.size:
-        _, sb, Vt = np.linalg.svd(blocked)
-        nb = int(np.sum(sb > RANK_TOL * max(sb.max(initial=0.0), 1.0)))
-        rigid, feasible = Vt[:nb].T, Vt[nb:].T
-    else:
-        rigid, feasible = np.zeros((6, 0)), np.eye(6)
-    Ur = U[:, :rank]
-    Aq_red = np.vstack([Ur.T @ Ar, Aq[compliant]])
-    Ax_red = np.vstack([Ur.T @ Xr, Ax[compliant]])
-    nk = int(compliant.sum())
-    C_red = np.zeros((rank + nk, rank + nk))
-    C_red[rank:, rank:] = C[np.ix_(compliant, compliant)]
-    return _Constraints(Aq_red, Ax_red, C_red, rigid, feasible)
-
-
-def _kkt(Lqq, cons: _Constraints) -> np.ndarray:
-    nv, nr = Lqq.shape[0], cons.Aq.shape[0]
-    M = np.empty((nv + nr, nv + nr))
-    M[:nv, :nv] = Lqq
-    M[:nv, nv:] = cons.Aq.T
-    M[nv:, :nv] = cons.Aq
-    M[nv:, nv:] = -cons.C
-    return M
-
-
-def _schur(Lxx, Lxq, Lqx, Lqq, cons: _Constraints, P) -> np.ndarray:
-    """K = P (PᵗL_xxP − [PᵗL_xq, PᵗAxᵗ] KKT⁻¹ [L_qx P; Ax P]) Pᵗ."""
-    right = np.vstack([Lqx @ P, cons.Ax @ P])
-    left = np.hstack([P.T @ Lxq, P.T @ cons.Ax.T])
-    try:
-        solved = np.linalg.solve(_kkt(Lqq, cons), right)
-    except np.linalg.LinAlgError as exc:
-        raise SingularGraspError(
-            "the linearised grasp equations are singular: a finger is at a singular "
-            "configuration or its contact forces make it buckle"
-        ) from exc
-    return P @ (P.T @ Lxx @ P - left @ solved) @ P.T
-
-
-def _critical_load(geometric, Kq, cons: _Constraints, Q, tol: float = 0.0) -> float:
-    """The smallest α > 0 at which the grasp at α·forces stops being stable on Q.
-
-    K(α) is the Schur complement of B0 + αB1 (all blocks are linear in the forces), so K(α)
-    loses rank exactly where B0 + αB1 does: a generalised eigenproblem gives α_K. A symmetric
-    K loses definiteness there too. A non-symmetric K (rolling contacts under load) can lose
-    the definiteness of its symmetric part, which is what ``is_stable`` tests, at a smaller
-    α: then the first α in (0, α_K] where its smallest eigenvalue on Q falls to ``tol`` is
-    found by a scan and bisection of K(α).
-    """
-    alpha_K = _singular_load(geometric, Kq, cons, Q)
-    Gxx, Gxq, Gqx, Gqq = geometric
-    if Q.shape[1] == 0 or np.isnan(alpha_K):
-        return alpha_K
-
-    def smallest(alpha: float) -> tuple[float, float]:
-        """(λ_min of K(α)'s symmetric part on Q, asymmetry of K(α) on Q)."""
-        try:
-            K = Q.T @ _schur(alpha * Gxx, alpha * Gxq, alpha * Gqx, Kq + alpha * Gqq, cons, Q) @ Q
-        except SingularGraspError:
-            return -np.inf, 0.0
-        return float(np.linalg.eigvalsh(0.5 * (K + K.T))[0]), float(np.abs(K - K.T).max())
-
-    at_one, asymmetry = smallest(1.0)
-    K_scale = max(abs(at_one), tol / RANK_TOL if tol > 0 else 0.0, 1e-300)
-    if asymmetry <= RANK_TOL * K_scale:
-        return alpha_K  # symmetric: definiteness and rank are lost together
-    top = alpha_K if np.isfinite(alpha_K) else 1e6  # beyond a million times the forces: inf
-    grid = top * np.arange(1, 65) / 64
-    previous = 0.0
-    for alpha in grid:
-        if smallest(alpha)[0] <= tol:
-            lo, hi = previous, float(alpha)
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (lo, mid) if smallest(mid)[0] <= tol else (mid, hi)
-            return hi
-        previous = float(alpha)
-    return alpha_K
-
-
-def _singular_load(geometric, Kq, cons: _Constraints, Q) -> float:
-    """Smallest α > 0 with the bordered matrix B0 + α B1 singular (x restricted to Q)."""
-    Gxx, Gxq, Gqx, Gqq = geometric
-    m, nv, nr = Q.shape[1], Kq.shape[0], cons.Aq.shape[0]
-    if m == 0:
-        return np.inf
-    n = m + nv + nr
-    B0 = np.zeros((n, n))
-    B0[m:, m:] = _kkt(Kq, cons)
-    B0[:m, m + nv :] = Q.T @ cons.Ax.T
-    B0[m + nv :, :m] = cons.Ax @ Q
-    B1 = np.zeros((n, n))
-    B1[:m, :m] = Q.T @ Gxx @ Q
-    B1[:m, m : m + nv] = Q.T @ Gxq
-    B1[m : m + nv, :m] = Gqx @ Q
-    B1[m : m + nv, m : m + nv] = Gqq
-    try:
-        nu = np.linalg.eigvals(np.linalg.solve(B0, B1))
-    except np.linalg.LinAlgError:
-        return np.nan
-    # (B0 + αB1)v = 0  ⇔  B0⁻¹B1 v = −v/α
-    real = nu[np.abs(nu.imag) <= 1e-9 * np.abs(nu).max(initial=1.0)].real
-    alphas = -1.0 / real[real < -1e-14 * np.abs(nu).max(initial=1.0)]
-    return float(alphas.min()) if alphas.size else np.inf
-
-
-def _fingers_stable(Lqq, cons: _Constraints) -> bool:
-    """Whether the fingers are stable with the object held still.
-
-    That is L_qq plus the springs of compliant contacts, positive definite on the finger
-    motions that rigid contacts allow (a finger buckling about its pinned tip fails this).
-    """
-    rigid = np.all(cons.C == 0, axis=1)
-    H = 0.5 * (Lqq + Lqq.T)
-    if (~rigid).any():
-        Ac = cons.Aq[~rigid]
-        H = H + Ac.T @ np.linalg.solve(cons.C[np.ix_(~rigid, ~rigid)], Ac)
-    Z = _null_space(cons.Aq[rigid]) if rigid.any() else np.eye(H.shape[0])
-    if Z.shape[1] == 0:
-        return True
-    ev = np.linalg.eigvalsh(Z.T @ H @ Z)
-    return bool(ev[0] > RANK_TOL * max(np.abs(ev).max(), 1e-300))
-
-
-def _singular_fingers(grasp, Lqq) -> str:
-    """Name the fingers whose own linearised equations are singular (for error messages)."""
-    names = []
-    rows_of = {}
-    for c, s in zip(grasp.contacts, grasp.slices):
-        finger = grasp.hand.finger_of(c.link)
-        if finger is not None:
-            rows_of.setdefault(finger.name, (finger, []))[1].extend(range(s.start, s.stop))
-    for name, (finger, rows) in rows_of.items():
-        v = list(finger.velocity_indices)
-        A, C = grasp.J[np.ix_(rows, v)], grasp.compliance[np.ix_(rows, rows)]
-        M = np.block([[Lqq[np.ix_(v, v)], A.T], [A, -C]])
-        s = np.linalg.svd(M, compute_uv=False)
-        if s[-1] <= 1e-9 * s[0]:
-            names.append(name)
-    if not names:
-        return "no single finger is singular: the fingers' contacts are dependent together"
-    return "singular: finger " + ", finger ".join(repr(n) for n in names)
-
-
-def _null_space(A: np.ndarray) -> np.ndarray:
-    """Orthonormal basis (n, k) of the null space of A (m, n)."""
-    _, s, Vt = np.linalg.svd(A)
-    rank = int(np.sum(s > RANK_TOL * max(s.max(initial=0.0), 1.0)))
-    return Vt[rank:].T
-
-
-def _complement(B: np.ndarray) -> np.ndarray:
-    """Orthonormal basis of the orthogonal complement of the columns of B (6, k)."""
-    if B.shape[1] == 0:
-        return np.eye(6)
-    return _null_space(B.T)

@@ -1,0 +1,168 @@
+"""The passive response of a grasp: how finger, forces and object move under a wrench change.
+
+The hand keeps its servo set points; the contact forces change by the grasp's stiffness. The
+linearised equations in the finger motion δq, the contact-force change δλ and the object twist
+δx (those of :mod:`graspin.mechanics.equations`, with the external wrench on the right) are
+
+    [L_qq   Jᵗ   L_qx] [δq]   [0   ]
+    [J     −C   −Gᵗ  ] [δλ] = [0   ]        (C = [Kc]⁻¹, zero for rigid contacts)
+    [L_xq  −G    L_xx] [δx]   [δW_ext]
+
+whose solution for δW_ext = d gives δx = K⁻¹ d on the resisted motions and the force change
+per unit load. At zero force (``geometric=False``, Cutkosky & Wright's first-order model,
+Section 2.4) it is δλ = −(C + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ δx. Where rigid contacts make the internal forces
+indeterminate (an over-constrained finger), the system is singular and δλ is its least-squares
+(minimum-norm) solution; a load along a motion that no contact resists (e.g. a rotation about
+the line through two point contacts) cannot be carried passively and is reported. With
+``geometric=True`` (default) the terms of the preload enter, and with ``frame="object"``
+(default) the forces are taken in the object's contact frames (the friction cone lies on the
+object's surface, as for Cutkosky & Wright's pointed fingers); the object turning relative to
+the finger then tilts the force by δf_obj = δλ_f + ρ × f, ρ = R_cᵗ(ω_finger − δθ), and the
+moment by δm_obj = δλ_m + ½ ρ × m (the moment is Jlogᵗλ_m, see
+:mod:`graspin.mechanics.quasistatic`). ``frame="finger"`` gives the multipliers λ themselves, as
+:class:`graspin.mechanics.quasistatic.QuasiStaticSolver` reports them. Rolling contacts are not
+covered by the frame correction (their force axes follow the rolling point).
+
+The external wrench is fixed in world axes and acts at O (it moves with the object).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from graspin.exceptions import InvalidInputError, SingularGraspError
+from graspin.mechanics.equations import bordered_matrix, indeterminate_forces, solve_bordered
+from graspin.mechanics.geometric import geometric_terms
+from graspin.tolerances import DEFAULT_BALANCE_TOL
+from graspin.validation import finite_array, readonly
+
+if TYPE_CHECKING:
+    from graspin.grasp import Grasp
+
+
+@dataclass(frozen=True)
+class PassiveResponse:
+    """Linear response of a passive grasp to external wrenches (columns of ``wrenches``).
+
+    Attributes:
+        wrenches: the external wrench changes δW_ext (6, k) [N; N·m about O].
+        forces: contact-force changes δλ (nc, k) [N, N·m] (frame as asked).
+        displacement: object twists δx (6, k) [m; rad].
+        joints: finger motions δq (nv, k) [rad or m].
+        unresisted: orthonormal basis (6, u) of the wrenches no deformation resists; the
+            columns above are meaningless for the components of a wrench along it.
+    """
+
+    wrenches: np.ndarray
+    forces: np.ndarray
+    displacement: np.ndarray
+    joints: np.ndarray
+    unresisted: np.ndarray
+
+    def unresisted_component(self, wrench: np.ndarray, tol: float = 1e-9) -> np.ndarray | None:
+        """The component of ``wrench`` (6,) along :attr:`unresisted`, or None if negligible."""
+        w = np.asarray(wrench, dtype=float)
+        if self.unresisted.shape[1] == 0:
+            return None
+        part = self.unresisted @ (self.unresisted.T @ w)
+        return part if np.linalg.norm(part) > tol * max(np.linalg.norm(w), 1e-300) else None
+
+
+def passive_response(
+    grasp: Grasp,
+    forces: np.ndarray | None = None,
+    wrenches: np.ndarray | None = None,
+    *,
+    external_wrench: np.ndarray | None = None,
+    geometric: bool = True,
+    frame: str = "object",
+    allow_unresisted: bool = False,
+    balance_tol: float = DEFAULT_BALANCE_TOL,
+) -> PassiveResponse:
+    """Solve the linearised grasp equations for external-wrench changes (see the module text).
+
+    Args:
+        grasp: the grasp.
+        forces: contact forces λ₀ (nc,) (balancing ``external_wrench``), or None for zero.
+        wrenches: δW_ext (6,) or (6, k); default the identity (k = 6).
+        external_wrench: W₀ that ``forces`` balance (for the balance check).
+        geometric: include the terms of the preload (False: the structural response).
+        frame: "object" (forces in the object's contact frames) or "finger" (in the finger's,
+            as :class:`graspin.mechanics.quasistatic.QuasiStaticSolver` reports them).
+        allow_unresisted: return even if a wrench has an unresisted component (the
+            :attr:`PassiveResponse.unresisted` basis says which).
+        balance_tol: relative tolerance of the balance check of ``forces`` (see
+            :meth:`graspin.Grasp.contact_forces`).
+
+    Raises:
+        SingularGraspError: a wrench pushes along a motion that the grasp does not resist.
+    """
+    if frame not in ("object", "finger"):
+        raise InvalidInputError(f"frame must be 'object' or 'finger', got {frame!r}")
+    nc, nv = grasp.nc, grasp.hand.nv
+    W = np.eye(6) if wrenches is None else finite_array("wrenches", wrenches)
+    single = W.ndim == 1
+    W = W.reshape(6, -1) if not single else W[:, None]
+    if W.shape[0] != 6:
+        raise InvalidInputError(f"wrenches must have shape (6,) or (6, k), got {W.shape}")
+    lam0 = np.zeros(nc)
+    if forces is not None:
+        lam0 = np.array(
+            grasp.contact_forces(forces, external_wrench=external_wrench, balance_tol=balance_tol)
+        )
+    Kq = np.asarray(grasp.joint_stiffness)
+    if geometric and np.any(lam0 != 0):
+        Gqq, Gxq, Gqx, Gxx = geometric_terms(grasp, lam0)
+    else:
+        Gqq, Gxq, Gqx, Gxx = (
+            np.zeros((nv, nv)),
+            np.zeros((6, nv)),
+            np.zeros((nv, 6)),
+            np.zeros((6, 6)),
+        )
+    J, G, C = np.asarray(grasp.J), np.asarray(grasp.G), np.asarray(grasp.compliance)
+    z, unresisted = solve_bordered(bordered_matrix(Kq + Gqq, Gqx, Gxq, Gxx, J, C, G), W)
+    dq, dlam, dx = z[:nv], z[nv : nv + nc], z[nv + nc :]
+    # indeterminate internal forces (Jᵗδλ = 0, Gδλ = 0 on rigid components): minimum norm
+    null = indeterminate_forces(J, G, grasp.rigid_components)
+    if null.shape[1]:
+        dlam = dlam - null @ (null.T @ dlam)
+    if frame == "object" and geometric and np.any(lam0 != 0):
+        dlam = dlam + _frame_tilt(grasp, lam0, dq, dx)
+    if not allow_unresisted and unresisted.shape[1]:
+        for k in range(W.shape[1]):
+            part = unresisted @ (unresisted.T @ W[:, k])
+            if np.linalg.norm(part) > 1e-9 * max(np.linalg.norm(W[:, k]), 1e-300):
+                raise SingularGraspError(
+                    f"the grasp does not resist the external wrench {W[:, k].tolist()}: its "
+                    f"component {np.array2string(part, precision=4)} pushes along a motion "
+                    "no contact deforms against"
+                )
+    return PassiveResponse(
+        wrenches=readonly(W),
+        forces=readonly(dlam),
+        displacement=readonly(dx),
+        joints=readonly(dq),
+        unresisted=readonly(unresisted),
+    )
+
+
+def _frame_tilt(grasp: Grasp, lam0: np.ndarray, dq: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """δλ_obj − δλ_finger: components of λ₀ turned by ρ = R_cᵗ(ω_finger − δθ) (nc, k)."""
+    out = np.zeros((grasp.nc, dq.shape[1]))
+    for (c, s), Jf in zip(grasp.contact_blocks, grasp.frame_jacobians):
+        if getattr(c.model, "rolls", False):
+            continue  # not covered (module text)
+        full = np.zeros(6)
+        full[list(c.model.indices)] = lam0[s]
+        R = np.asarray(c.rotation)
+        rho = R.T @ (Jf[3:] @ dq - dx[3:])  # (3, k), contact axes
+        # force: R_Oᵗ R_F f ≈ f + ρ × f. Moment: the physical moment is Jlog(R_rel)ᵗ λ_m
+        # (the multiplier of the log-map constraint), Jlogᵗ ≈ I − ½[ρ]×, so in the object
+        # frame it changes by ρ × m − ½ ρ × m = ½ ρ × m beyond δλ_m.
+        tilt = np.vstack([np.cross(rho.T, full[:3]).T, 0.5 * np.cross(rho.T, full[3:]).T])
+        out[s] = tilt[list(c.model.indices)]
+    return out
