@@ -652,7 +652,7 @@ def test_slip_margins_use_the_files_balance_tolerance(tmp_path, capsys):
 def test_bases_of_several_directions_are_canonical_whatever_basis_lapack_returns():
     from scipy.stats import special_ortho_group
 
-    from graspin.__main__ import canonical_basis
+    from graspin.report import canonical_basis
 
     axes = np.eye(6)[:, [2, 4]]  # the two-finger grip's rigid z and θy
     rng = np.random.default_rng(5)

@@ -69,8 +69,10 @@ from graspin.contacts.models import (
 )
 from graspin.contacts.shapes import Shape, shape_from_mapping
 from graspin.exceptions import GraspFileError, GraspinError, InvalidInputError, UnknownNameError
+from graspin.forces.limits import ForceLimits
+from graspin.forces.margins import SlipMargin, slip_margins
 from graspin.forces.selection import OBJECTIVES, InternalForces, select_internal_forces
-from graspin.grasp import DEFAULT_BALANCE_TOL, Grasp
+from graspin.grasp import Grasp
 from graspin.hands.catalog import EXAMPLE_HANDS, example_hands
 from graspin.hands.hand import Hand
 from graspin.io._schema import (
@@ -88,14 +90,16 @@ from graspin.io._schema import (
     string,
     vector,
 )
+from graspin.mechanics.stiffness import GraspStiffness
+from graspin.tolerances import DEFAULT_BALANCE_TOL
 from graspin.validation import readonly, spd_matrix
+
+__all__ = ["GraspSpec", "default_grasp_path", "grasp_from_dict", "load_grasp_file"]
 
 
 def default_grasp_path() -> Path:
     """The bundled default grasp file: the Allegro right hand holding a sphere."""
     return Path(str(importlib.resources.files("graspin.data").joinpath("default_grasp.toml")))
-
-__all__ = ["GraspSpec", "grasp_from_dict", "load_grasp_file"]
 
 
 @dataclass(frozen=True)
@@ -134,10 +138,31 @@ class GraspSpec:
     balance_tol: float = DEFAULT_BALANCE_TOL
     force_change: np.ndarray | None = None
 
-    def stiffness(self):
+    def stiffness(self) -> GraspStiffness:
         """``grasp.stiffness(forces, external_wrench=...)``: a :class:`graspin.GraspStiffness`."""
         return self.grasp.stiffness(
             self.forces, external_wrench=self.external_wrench, balance_tol=self.balance_tol
+        )
+
+    def slip_margins(self) -> list[SlipMargin]:
+        """:func:`graspin.forces.margins.slip_margins` of the file's forces.
+
+        With the file's external wrench and balance tolerance; the re-optimising hand keeps
+        the limits of the file's QP (none when the forces are given by value).
+
+        Raises:
+            InvalidInputError: the file gives no forces.
+        """
+        if self.forces is None:
+            raise InvalidInputError(
+                f"{self.path or '<grasp>'}: slip margins need contact forces ([forces])"
+            )
+        return slip_margins(
+            self.grasp,
+            self.forces,
+            external_wrench=self.external_wrench,
+            balance_tol=self.balance_tol,
+            limits=self.force_options,
         )
 
 
@@ -756,8 +781,11 @@ def _forces(table: Table, grasp: Grasp):
         ),
         "objective": table.take("objective", _objective, default="min_squeeze"),
     }
+    limits = {key: value for key, value in options.items() if key != "objective"}
     with context(table.source, "forces"):
-        selection = select_internal_forces(grasp, wrench, **options)
+        selection = select_internal_forces(
+            grasp, wrench, limits=ForceLimits(**limits), objective=options["objective"]
+        )
         forces = grasp.contact_forces(selection.forces, external_wrench=wrench, **balance)
     return (
         forces,
