@@ -54,6 +54,7 @@ from graspin.io.grasp_file import default_grasp_path
 from graspin.mechanics.quasistatic import QuasiStaticResult, QuasiStaticSolver
 from graspin.mechanics.response import PassiveResponse, passive_response
 from graspin.mechanics.stiffness import GraspStiffness
+from graspin.view.api import view
 
 __version__ = "0.1.0"
 
@@ -116,5 +117,6 @@ __all__ = [
     "series_compliance",
     "solve_internal_force_qp",
     "stability_margin",
+    "view",
     "wrench_box_vertices",
 ]

@@ -36,7 +36,7 @@ class Contact:
     tangent: np.ndarray | None = None
     rotation: np.ndarray = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not isinstance(self.link, str):
             raise InvalidInputError(f"contact link must be a link name, got {self.link!r}")
         if not isinstance(self.model, ContactModel):

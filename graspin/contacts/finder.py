@@ -14,6 +14,7 @@ import logging
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import coal
 import numpy as np
@@ -30,6 +31,9 @@ from graspin.exceptions import (
 )
 from graspin.hands.hand import Hand
 from graspin.validation import finite_array, positive, readonly
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 logger = logging.getLogger(__name__)
 
@@ -64,7 +68,7 @@ class FoundContact:
 
 def find_contacts(
     hand: Hand,
-    q,
+    q: ArrayLike,
     obj: Shape,
     *,
     model: ContactModel | Mapping[str, ContactModel],
@@ -200,7 +204,7 @@ def find_contacts(
     return found
 
 
-def checked_tip_shapes(hand: Hand, tip_shapes) -> dict[str, Shape]:
+def checked_tip_shapes(hand: Hand, tip_shapes: Mapping[str, Shape] | None) -> dict[str, Shape]:
     """``tip_shapes`` checked: a mapping link of ``hand`` -> graspin shape; None gives {}."""
     if tip_shapes is None:
         return {}
@@ -248,7 +252,9 @@ def _link_shapes(hand: Hand, link: str, oMl: np.ndarray) -> list[Shape]:
     return [shape_from_coal(name, g, pose, link).moved(oMl) for name, g, pose in geometry]
 
 
-def shape_from_coal(name: str, geometry, pose: np.ndarray, link: str = "?") -> Shape:
+def shape_from_coal(
+    name: str, geometry: coal.CollisionGeometry, pose: np.ndarray, link: str = "?"
+) -> Shape:
     """The :class:`graspin.contacts.shapes.Shape` of a coal primitive placed at ``pose`` (4×4).
 
     Raises:

@@ -8,12 +8,15 @@ its ``stiffness`` [Kc] acts on the transmitted components (None: rigid).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar, Self
 
 import numpy as np
 
 from graspin.exceptions import InvalidInputError
 from graspin.validation import finite_array, nonnegative, readonly, real_number, spd_matrix
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 COMPONENTS = ("f_l", "f_m", "f_n", "m_l", "m_m", "m_n")
 
@@ -33,10 +36,10 @@ class ContactModel:
     #: True for models whose contact point moves on the surfaces as the finger rolls.
     rolls: ClassVar[bool] = False
     mu: float
-    stiffness: object = None
+    stiffness: ArrayLike | None = None
     _stiffness_matrix: np.ndarray | None = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "mu", nonnegative(f"{type(self).__name__} mu", self.mu))
         matrix = None
         if self.stiffness is not None:
@@ -94,9 +97,9 @@ class SoftFinger(ContactModel):
 
     indices: ClassVar[tuple[int, ...]] = (0, 1, 2, 5)
     torsion_mu: float = 0.0
-    stiffness: object = None
+    stiffness: ArrayLike | None = None
 
-    def __init__(self, mu: float, torsion_mu: float, stiffness=None):
+    def __init__(self, mu: float, torsion_mu: float, stiffness: ArrayLike | None = None) -> None:
         object.__setattr__(self, "mu", mu)
         object.__setattr__(self, "torsion_mu", nonnegative("SoftFinger torsion_mu", torsion_mu))
         object.__setattr__(self, "stiffness", stiffness)
@@ -136,8 +139,12 @@ class RollingContact(ContactModel):
     rolls: ClassVar[bool] = True
 
     def __init__(
-        self, mu: float, finger_radius: float, object_radius: float = np.inf, stiffness=None
-    ):
+        self,
+        mu: float,
+        finger_radius: float,
+        object_radius: float = np.inf,
+        stiffness: ArrayLike | None = None,
+    ) -> None:
         r_f = finite_array("RollingContact finger_radius", finger_radius, ())
         if not r_f > 0:
             raise InvalidInputError(
@@ -156,7 +163,13 @@ class RollingContact(ContactModel):
         object.__setattr__(self, "object_radius", r_o)
 
     @classmethod
-    def from_curvatures(cls, mu: float, finger_curvature, object_curvature, stiffness=None):
+    def from_curvatures(
+        cls,
+        mu: float,
+        finger_curvature: ArrayLike,
+        object_curvature: ArrayLike,
+        stiffness: ArrayLike | None = None,
+    ) -> Self:
         """A rolling contact from the surfaces' curvature matrices (2, 2) [1/m] in (l, m) axes.
 
         Scalars give isotropic curvatures. Their sum must be positive definite (else the
@@ -173,7 +186,13 @@ class RollingContact(ContactModel):
         object.__setattr__(self, "object_radius", None)
         return self
 
-    def _init(self, mu, finger_curvature, object_curvature, stiffness):
+    def _init(
+        self,
+        mu: float,
+        finger_curvature: np.ndarray,
+        object_curvature: np.ndarray,
+        stiffness: ArrayLike | None,
+    ) -> None:
         object.__setattr__(self, "mu", mu)
         object.__setattr__(self, "stiffness", stiffness)
         self.__post_init__()
@@ -250,10 +269,10 @@ class SoftCurvedContact(RollingContact):
         self,
         mu: float,
         finger_radius: float,
-        stiffness,
+        stiffness: ArrayLike,
         object_radius: float = np.inf,
         torsion_mu: float = 0.0,
-    ):
+    ) -> None:
         if stiffness is None:
             raise InvalidInputError(
                 "SoftCurvedContact needs the pad's stiffness (6 components); use "

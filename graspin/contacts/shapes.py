@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import coal
 import numpy as np
@@ -21,11 +22,15 @@ import pinocchio as pin
 from graspin.exceptions import InvalidInputError
 from graspin.validation import finite_array, positive, readonly
 
+if TYPE_CHECKING:
+    import yourdfpy
+    from numpy.typing import ArrayLike
+
 #: Points this close to an edge [m, relative to the shape's size] count as on the edge.
 EDGE_TOLERANCE = 1e-9
 
 
-def pose_matrix(name: str, pose) -> np.ndarray:
+def pose_matrix(name: str, pose: pin.SE3 | ArrayLike | None) -> np.ndarray:
     """A 4×4 homogeneous transform from a pin.SE3, a 4×4 matrix, a position (3,) or None."""
     if pose is None:
         return np.eye(4)
@@ -60,7 +65,7 @@ class Shape:
             matrix or a position (3,) on input, identity by default.
     """
 
-    def __eq__(self, other) -> bool:
+    def __eq__(self, other: object) -> bool:
         if type(other) is not type(self):
             return NotImplemented
         return all(
@@ -69,7 +74,7 @@ class Shape:
 
     __hash__ = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(
             self, "pose", readonly(pose_matrix(f"{type(self).__name__} pose", self.pose))
         )
@@ -89,7 +94,7 @@ class Shape:
         """A length scale of the shape [m] (for tolerances)."""
         raise NotImplementedError
 
-    def coal_geometry(self):
+    def coal_geometry(self) -> coal.CollisionGeometry:
         """The coal collision geometry, in the shape's own frame."""
         raise NotImplementedError
 
@@ -97,12 +102,12 @@ class Shape:
         """The shape's pose as a coal transform."""
         return coal.Transform3s(np.array(self.rotation), np.array(self.position))
 
-    def moved(self, pose) -> Shape:
+    def moved(self, pose: pin.SE3 | ArrayLike | None) -> Shape:
         """This shape with its pose premultiplied by ``pose`` (e.g. a link's placement)."""
         fields = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "pose"}
         return type(self)(**fields, pose=pose_matrix("pose", pose) @ self.pose)
 
-    def surface(self, point) -> tuple[np.ndarray | None, np.ndarray | None]:
+    def surface(self, point: ArrayLike) -> tuple[np.ndarray | None, np.ndarray | None]:
         """Outward normal (3,) and shape operator S (3, 3) [1/m] at a surface ``point`` [m].
 
         Both are in base axes; both are None where the surface is not smooth (an edge or a
@@ -126,7 +131,7 @@ class Sphere(Shape):
     radius: float
     pose: np.ndarray | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "radius", positive("Sphere radius [m]", self.radius))
         super().__post_init__()
 
@@ -134,7 +139,7 @@ class Sphere(Shape):
     def scale(self) -> float:  # noqa: D102
         return self.radius
 
-    def coal_geometry(self):  # noqa: D102
+    def coal_geometry(self) -> coal.CollisionGeometry:  # noqa: D102
         return coal.Sphere(self.radius)
 
     def _surface_local(self, x):
@@ -149,7 +154,7 @@ class Box(Shape):
     size: tuple[float, float, float]
     pose: np.ndarray | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         sides = finite_array("Box size [m]", self.size, (3,))
         if np.any(sides <= 0):
             raise InvalidInputError(f"Box size must be three lengths > 0 [m], got {sides.tolist()}")
@@ -165,7 +170,7 @@ class Box(Shape):
     def scale(self) -> float:  # noqa: D102
         return max(self.size)
 
-    def coal_geometry(self):  # noqa: D102
+    def coal_geometry(self) -> coal.CollisionGeometry:  # noqa: D102
         return coal.Box(*self.size)
 
     def _surface_local(self, x):
@@ -185,7 +190,7 @@ class Cylinder(Shape):
     length: float
     pose: np.ndarray | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "radius", positive("Cylinder radius [m]", self.radius))
         object.__setattr__(self, "length", positive("Cylinder length [m]", self.length))
         super().__post_init__()
@@ -194,7 +199,7 @@ class Cylinder(Shape):
     def scale(self) -> float:  # noqa: D102
         return max(self.radius, self.length)
 
-    def coal_geometry(self):  # noqa: D102
+    def coal_geometry(self) -> coal.CollisionGeometry:  # noqa: D102
         return coal.Cylinder(self.radius, self.length)
 
     def _surface_local(self, x):
@@ -223,7 +228,7 @@ class Capsule(Shape):
     length: float
     pose: np.ndarray | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "radius", positive("Capsule radius [m]", self.radius))
         object.__setattr__(self, "length", positive("Capsule length [m]", self.length))
         super().__post_init__()
@@ -232,7 +237,7 @@ class Capsule(Shape):
     def scale(self) -> float:  # noqa: D102
         return self.radius + 0.5 * self.length
 
-    def coal_geometry(self):  # noqa: D102
+    def coal_geometry(self) -> coal.CollisionGeometry:  # noqa: D102
         return coal.Capsule(self.radius, self.length)
 
     def _surface_local(self, x):
@@ -248,7 +253,7 @@ class Capsule(Shape):
 SHAPES = {"sphere": Sphere, "box": Box, "cylinder": Cylinder, "capsule": Capsule}
 
 
-def shape_from_urdf(geometry, origin=None) -> Shape:
+def shape_from_urdf(geometry: yourdfpy.Geometry, origin: ArrayLike | None = None) -> Shape:
     """The shape of a URDF collision ``geometry`` (yourdfpy) placed at ``origin`` (4×4) in its link.
 
     Raises:

@@ -28,12 +28,16 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from graspin.contacts.models import PlanarContact
 from graspin.exceptions import GraspinWarning, InvalidInputError
 from graspin.validation import finite_array, positive, readonly, spd_matrix
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 #: Torsion stiffness choices, see :attr:`SoftPad.torsion`.
 TORSION_MODELS = ("cutkosky_wright", "polar", "elliptic")
@@ -80,7 +84,7 @@ class SoftPad:
     shear_strength: float | None = None
     torsion: str = "cutkosky_wright"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         E = positive("SoftPad young_modulus [Pa]", self.young_modulus)
         t = positive("SoftPad thickness [m]", self.thickness)
         w = positive("SoftPad width [m]", self.width)
@@ -270,7 +274,9 @@ class SoftPad:
         return 4.0 / 3.0 * self.torsion_slip_onset(normal_force)
 
 
-def series_compliance(finger_jacobian, joint_stiffness, pad_stiffness) -> np.ndarray:
+def series_compliance(
+    finger_jacobian: ArrayLike, joint_stiffness: ArrayLike, pad_stiffness: ArrayLike
+) -> np.ndarray:
     """Compliance of a finger and its pad in series: Cf = Jfq Kq⁻¹ Jfqᵗ + Kc⁻¹ (Section 4.3).
 
     The contact force Δg_fp = Cf⁻¹ d_bp then follows from the object's motion at the contact.

@@ -844,7 +844,7 @@ def check_geometry_fits(geometry: pin.GeometryModel, model: pin.Model, path: Pat
             )
 
 
-def load_archive(path: Path, text: str, kind: str):
+def load_archive(path: Path, text: str, kind: str) -> pin.Model | pin.GeometryModel:
     """A ``pin.Model`` or ``pin.GeometryModel`` read from a Pinocchio XML archive.
 
     Args:

@@ -22,13 +22,14 @@ import xml.etree.ElementTree as ElementTree
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import coal
 import numpy as np
 import pinocchio as pin
 
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnknownNameError, URDFError
-from graspin.hands.catalog import example_hand_path, example_hands
+from graspin.hands.catalog import EXAMPLE_HANDS, example_hand_path, example_hands
 from graspin.hands.files import (
     ARCHIVE_ROOT,
     _angles_in_degrees,
@@ -53,6 +54,12 @@ from graspin.hands.files import (
     read_hand_file,
 )
 from graspin.validation import finite_array
+
+if TYPE_CHECKING:
+    import yourdfpy
+    from numpy.typing import ArrayLike
+
+    from graspin.contacts.shapes import Shape
 
 logger = logging.getLogger(__name__)
 
@@ -106,12 +113,12 @@ class Hand:
         path: Path,
         *,
         geometry_model: pin.GeometryModel | None = None,
-        urdf=None,
+        urdf: yourdfpy.URDF | None = None,
         urdf_text: str | None = None,
         format: str = "model",  # noqa: A002 (the attribute's name)
         mesh_origins: Mapping[str, Sequence[np.ndarray]] | None = None,
         link_order: Sequence[str] | None = None,
-    ):
+    ) -> None:
         self.model = model
         self.geometry_model = pin.GeometryModel() if geometry_model is None else geometry_model
         self._urdf, self._urdf_text = urdf, urdf_text
@@ -445,15 +452,13 @@ class Hand:
         return cls.from_file(example_hand_path(name), tips=tips)
 
     @classmethod
-    def load(cls, name_or_path: str | Path, **kwargs) -> Hand:
+    def load(cls, name_or_path: str | Path, **kwargs: Any) -> Hand:
         """Load an example hand by name, or else a hand file by path (see :meth:`from_file`).
 
         Raises:
             UnknownNameError: a name that is neither an example hand nor a file (the error
                 lists the example hands).
         """
-        from graspin.hands.catalog import EXAMPLE_HANDS
-
         if isinstance(name_or_path, str) and name_or_path in EXAMPLE_HANDS:
             if kwargs.get("geometry") is not None:
                 raise URDFError(
@@ -469,7 +474,7 @@ class Hand:
         return cls.from_file(path, **kwargs)
 
     @property
-    def urdf(self):
+    def urdf(self) -> yourdfpy.URDF | None:
         """The parsed URDF (a ``yourdfpy.URDF``, without meshes), or None if not from URDF.
 
         Parsed on first use: graspin itself needs only the Pinocchio models, and importing
@@ -510,7 +515,9 @@ class Hand:
         """The neutral configuration (all joints at zero), of shape (nq,)."""
         return pin.neutral(self.model)
 
-    def configuration(self, joints: Mapping[str, float], base: np.ndarray | None = None):
+    def configuration(
+        self, joints: Mapping[str, float], base: ArrayLike | None = None
+    ) -> np.ndarray:
         """A configuration vector from joint values by name [rad or m]; others from ``base``."""
         q = self.neutral() if base is None else np.array(base, dtype=float)
         for name, value in joints.items():
@@ -520,7 +527,7 @@ class Hand:
             q[joint.idx_q] = float(value)
         return q
 
-    def check_configuration(self, q, *, stacklevel: int = 2) -> np.ndarray:
+    def check_configuration(self, q: ArrayLike, *, stacklevel: int = 2) -> np.ndarray:
         """Check a configuration and return it as a float array of shape (nq,).
 
         Raises for a wrong size, non-finite values, or a continuous joint whose (cos θ, sin θ)
@@ -611,7 +618,9 @@ class Hand:
         self.link_frame_id(link)
         return list(self._link_geometry.get(link, ()))
 
-    def geometry_distance(self, link: str, point_in_link: np.ndarray, *, tip_shape=None) -> float:
+    def geometry_distance(
+        self, link: str, point_in_link: ArrayLike, *, tip_shape: Shape | None = None
+    ) -> float:
         """Distance [m] from a point in the link's frame to the link's geometry chain.
 
         The chain is the link's collision primitives (exact distances by coal), its origin,
@@ -622,8 +631,8 @@ class Hand:
             link: the link.
             point_in_link: the point (3,) [m] in the link's frame.
             tip_shape: a :class:`graspin.contacts.shapes.Shape` posed in the link's frame that
-            replaces
-                the link's collision geometry (a fingertip shape given as ``tip_shapes``).
+                replaces the link's collision geometry (a fingertip shape given as
+                ``tip_shapes``).
         """
         frame_id = self.link_frame_id(link)
         point = np.asarray(point_in_link, dtype=float)

@@ -205,7 +205,10 @@ def _random_unit(rng: np.random.Generator) -> np.ndarray:
 
 
 def trifinger_edu_urdf(
-    finger_urdf: str | None = None, *, tip_radius: float = 0.04, angles_deg=(0.0, 120.0, 240.0)
+    finger_urdf: str | None = None,
+    *,
+    tip_radius: float = 0.04,
+    angles_deg: Sequence[float] = (0.0, 120.0, 240.0),
 ) -> str:
     """A three-finger hand: example-robot-data's ``finger_edu`` finger mounted three times.
 
