@@ -4,6 +4,7 @@
     graspin hand NAME_OR_PATH                      a hand's links, fingers and joints
     graspin examples                               the bundled example hands (alias: hands)
     graspin batch GRASP.toml CONFIGS -o OUT.npz    K, eigenvalues, verdicts of many configurations
+    graspin view [GRASP.toml] [-o grasp.html]      the grasp's 3-D view, one HTML file (offline)
 
 Errors print one line ``graspin: error: ...`` on stderr and exit with status 2 (``-v`` adds the
 traceback); warnings print one line each. ``graspin stiffness`` fails (status 2) only when K
@@ -39,6 +40,7 @@ from graspin.hands.catalog import example_hands
 from graspin.hands.hand import Hand
 from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 from graspin.report import failed_analyses, hand_text, stiffness_report, stiffness_text
+from graspin.view.api import view_file
 
 logger = logging.getLogger("graspin.cli")
 
@@ -208,6 +210,32 @@ def _run_batch(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- graspin view --------------------------------------------------------------------------------
+
+
+def _view_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "grasp_file",
+        nargs="?",
+        type=Path,
+        metavar="GRASP.toml",
+        help="grasp file (default: the bundled Allegro hand holding a sphere)",
+    )
+    parser.add_argument(
+        "-o", "--output", type=Path, default=Path("grasp.html"), help="the HTML file to write"
+    )
+    parser.add_argument(
+        "--collision", action="store_true", help="draw the collision shapes, not the visual meshes"
+    )
+
+
+def _run_view(args: argparse.Namespace) -> int:
+    path = args.grasp_file if args.grasp_file is not None else default_grasp_path()
+    out = view_file(path, args.output, visual=not args.collision)
+    print(f"view written to {out} ({out.stat().st_size / 1e6:.1f} MB, works offline)")
+    return 0
+
+
 #: The subcommands, in the order ``graspin --help`` lists them.
 COMMANDS: list[Command] = [
     Command(
@@ -234,6 +262,12 @@ COMMANDS: list[Command] = [
         "stiffness of many configurations of a grasp file (.npz or .csv in, .npz out)",
         _batch_arguments,
         _run_batch,
+    ),
+    Command(
+        "view",
+        "the grasp's interactive 3-D view as one self-contained HTML file",
+        _view_arguments,
+        _run_view,
     ),
 ]
 

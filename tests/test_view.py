@@ -428,3 +428,17 @@ def test_the_live_session_sends_every_part_to_meshcat(spec, scene):
     log = live.viewer.log
     assert log[0] == ("delete", "graspin")
     assert len(log) == 1 + len(objects)
+
+
+# -- the command ----------------------------------------------------------------------------------
+
+
+def test_graspin_view_writes_the_file_of_a_grasp_file(tmp_path, capsys):
+    from graspin.__main__ import main
+
+    out = tmp_path / "default.html"
+    assert main(["view", "-o", str(out)]) == 0
+    assert f"view written to {out}" in capsys.readouterr().out
+    text = out.read_text(encoding="utf-8")
+    assert remote_references(text) == [] and "slip margin force -z" in text
+    assert main(["view", str(default_grasp_path()), "-o", str(out), "--collision"]) == 0
