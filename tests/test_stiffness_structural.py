@@ -14,44 +14,42 @@ from scipy.linalg import block_diag, null_space
 from graspin import Contact, Grasp, GraspinWarning, Hand, PlanarContact, PointContact, SoftFinger
 from graspin.hands.synthetic import cartesian_fingers_urdf
 
-ALLEGRO = Hand.from_example("allegro_right")
-TWO = Hand.from_example("cutkosky_two_finger")
 TIP_RADIUS = 0.012  # radius of the Allegro fingertips' collision spheres [m]
 W, RF = 0.05, 0.03  # the two-finger hand's object width and tip offset r_f [m]
 KA, KB, KC = 300.0, 200.0, 0.5  # its joint servos a, b [N/m] and c [N·m/rad]
 REL = 1e-10
 
 
-def allegro_q(seed):
-    lo, hi = ALLEGRO.model.lowerPositionLimit, ALLEGRO.model.upperPositionLimit
-    return lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, ALLEGRO.nq)
+def allegro_q(hand, seed):
+    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    return lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, hand.nq)
 
 
-def allegro_grasp(seed, models, joint_stiffness=None, **kwargs):
+def allegro_grasp(hand, seed, models, joint_stiffness=None, **kwargs):
     """Fingertip contacts on the sides of the tips that face each other, at a random q."""
-    q = allegro_q(seed)
-    data = ALLEGRO.model.createData()
-    pin.framesForwardKinematics(ALLEGRO.model, data, q)
+    q = allegro_q(hand, seed)
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q)
     tips = [
-        data.oMf[ALLEGRO.model.getFrameId(f.tip, pin.BODY)].translation for f in ALLEGRO.fingers
+        data.oMf[hand.model.getFrameId(f.tip, pin.BODY)].translation for f in hand.fingers
     ]
     centre = np.mean(tips, axis=0)
     contacts = []
-    for finger, p, model in zip(ALLEGRO.fingers, tips, models, strict=True):
+    for finger, p, model in zip(hand.fingers, tips, models, strict=True):
         n = (p - centre) / np.linalg.norm(p - centre)
         contacts.append(Contact(finger.tip, p - TIP_RADIUS * n, n, model))
     if joint_stiffness is None:
-        joint_stiffness = np.random.default_rng(seed + 100).uniform(1.0, 3.0, ALLEGRO.nv)
-    return Grasp(ALLEGRO, q, contacts, joint_stiffness=joint_stiffness, **kwargs)
+        joint_stiffness = np.random.default_rng(seed + 100).uniform(1.0, 3.0, hand.nv)
+    return Grasp(hand, q, contacts, joint_stiffness=joint_stiffness, **kwargs)
 
 
-def two_grasp(model, **kwargs):
+def two_grasp(hand, model, **kwargs):
     contacts = [
         Contact("left_tip", [-W / 2, 0, 0], [-1, 0, 0], model),
         Contact("right_tip", [W / 2, 0, 0], [1, 0, 0], model),
     ]
     kwargs.setdefault("joint_stiffness", [KA, KB, KC, KA, KB, KC])
-    return Grasp(TWO, TWO.neutral(), contacts, **kwargs)
+    return Grasp(hand, hand.neutral(), contacts, **kwargs)
 
 
 def random_spd(n, seed, scale=1.0):
@@ -104,9 +102,9 @@ COMPLIANT = {
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 @pytest.mark.parametrize("case", ["point", "mixed"])
-def test_compliant_fingertips_match_the_formula(case, seed):
+def test_compliant_fingertips_match_the_formula(case, seed, allegro):
     models, compliances = COMPLIANT[case]
-    grasp = allegro_grasp(seed, models)
+    grasp = allegro_grasp(allegro, seed, models)
     s = grasp.stiffness()
     assert_close(s.K, formula(grasp, block_diag(*compliances)))
     assert s.rigid.shape == (6, 0) and s.free.shape == (6, 0)
@@ -114,15 +112,15 @@ def test_compliant_fingertips_match_the_formula(case, seed):
 
 @pytest.mark.parametrize("seed", [0, 3])
 @pytest.mark.parametrize("models", [[PointContact(0.5)] * 4, [SoftFinger(0.5, 0.01)] * 4])
-def test_rigid_fingertips_match_the_formula(models, seed):
-    grasp = allegro_grasp(seed, models, joint_stiffness=random_spd(16, seed, 2.0))
+def test_rigid_fingertips_match_the_formula(models, seed, allegro):
+    grasp = allegro_grasp(allegro, seed, models, joint_stiffness=random_spd(16, seed, 2.0))
     s = grasp.stiffness()
     assert_close(s.K, formula(grasp, np.zeros((grasp.nc, grasp.nc))))
     assert s.rigid.shape == (6, 0)
 
 
-def test_structural_stiffness_is_symmetric_psd_with_no_geometric_part():
-    grasp = allegro_grasp(4, COMPLIANT["mixed"][0])
+def test_structural_stiffness_is_symmetric_psd_with_no_geometric_part(allegro):
+    grasp = allegro_grasp(allegro, 4, COMPLIANT["mixed"][0])
     s = grasp.stiffness()
     np.testing.assert_allclose(s.K, s.K.T, rtol=0, atol=1e-12 * np.abs(s.K).max())
     assert np.linalg.eigvalsh(s.K).min() > -1e-12 * np.abs(s.K).max()
@@ -137,12 +135,12 @@ def test_structural_stiffness_is_symmetric_psd_with_no_geometric_part():
 
 
 @pytest.mark.parametrize("case", ["compliant", "over-determined"])
-def test_modes_eigenvalues_and_compliance_are_consistent(case):
+def test_modes_eigenvalues_and_compliance_are_consistent(case, allegro):
     if case == "compliant":
         models = COMPLIANT["mixed"][0]
     else:
         models = [PlanarContact(0.5)] + [PointContact(0.5, stiffness=500.0)] * 3
-    s = allegro_grasp(5, models).stiffness()
+    s = allegro_grasp(allegro, 5, models).stiffness()
     basis = np.hstack([s.rigid, s.free, s.modes])
     assert basis.shape == (6, 6)
     np.testing.assert_allclose(basis.T @ basis, np.eye(6), atol=1e-12)  # one orthonormal split
@@ -157,13 +155,13 @@ def test_modes_eigenvalues_and_compliance_are_consistent(case):
 
 
 # -- frame covariance -----------------------------------------------------------------------------
-def test_moving_the_object_origin_is_a_congruence():
+def test_moving_the_object_origin_is_a_congruence(allegro):
     # δx' = Y δx with Y = X⁻ᵗ (O' = O + d moves by δp + δθ × d) and W' = X W, so
     # W' = −X K δx = −X K Xᵗ δx':  K' = X K Xᵗ.
     d = np.array([0.02, -0.03, 0.05])
     models = COMPLIANT["mixed"][0]
-    a = allegro_grasp(6, models)
-    b = allegro_grasp(6, models, object_origin=a.object_origin + d)
+    a = allegro_grasp(allegro, 6, models)
+    b = allegro_grasp(allegro, 6, models, object_origin=a.object_origin + d)
     X = origin_shift(d)
     Y = np.eye(6)
     Y[:3, 3:] = np.column_stack([np.cross(e, d) for e in np.eye(3)])  # δθ × d
@@ -172,9 +170,10 @@ def test_moving_the_object_origin_is_a_congruence():
     assert_close(b.stiffness().K, X @ a.stiffness().K @ X.T)
 
 
-def test_origin_change_with_rigid_directions_maps_blocked_wrenches_and_free_twists():
+def test_origin_change_with_rigid_directions_maps_blocked_wrenches_and_free_twists(two_finger):
     d = np.array([0.01, 0.02, -0.015])
-    a, b = two_grasp(PointContact(0.5)), two_grasp(PointContact(0.5), object_origin=d)
+    a = two_grasp(two_finger, PointContact(0.5))
+    b = two_grasp(two_finger, PointContact(0.5), object_origin=d)
     sa, sb = a.stiffness(), b.stiffness()
     X = origin_shift(d)
     # rigid directions are combinations of contact-force directions (wrenches): they map by X;
@@ -205,8 +204,8 @@ def two_closed_form(k_contact=None):
     return np.diag([2 * kx, 2 * ky, 2 * kz, 0.0, 2 * kz * (W / 2) ** 2, 2 * ky * (W / 2) ** 2])
 
 
-def test_two_fingers_with_rigid_point_contacts():
-    s = two_grasp(PointContact(0.5)).stiffness()
+def test_two_fingers_with_rigid_point_contacts(two_finger):
+    s = two_grasp(two_finger, PointContact(0.5)).stiffness()
     e = np.eye(6)
     # out-of-plane translation and tilt about y are blocked rigidly (no joint moves along z);
     # rotation about the line through the contacts (x) moves neither contact
@@ -216,9 +215,9 @@ def test_two_fingers_with_rigid_point_contacts():
     np.testing.assert_allclose(np.sort(s.eigenvalues), np.sort([2 * KA, *np.diag(s.K)[[1, 5]]]))
 
 
-def test_two_fingers_with_compliant_contacts_make_z_and_tilt_finite():
+def test_two_fingers_with_compliant_contacts_make_z_and_tilt_finite(two_finger):
     k = 1000.0
-    grasp = two_grasp(PointContact(0.5, stiffness=k))
+    grasp = two_grasp(two_finger, PointContact(0.5, stiffness=k))
     s = grasp.stiffness()
     assert s.rigid.shape == (6, 0)
     np.testing.assert_allclose(projector(s.free), projector(np.eye(6)[:, [3]]), atol=1e-12)
@@ -227,9 +226,9 @@ def test_two_fingers_with_compliant_contacts_make_z_and_tilt_finite():
     assert_close(s.K, formula(grasp, np.eye(6) / k))
 
 
-def test_two_fingers_with_rigid_soft_finger_contacts_also_block_rotation_about_x():
+def test_two_fingers_with_rigid_soft_finger_contacts_also_block_rotation_about_x(two_finger):
     # the torsion m_n about the normal (x) is transmitted, and no joint turns about x
-    s = two_grasp(SoftFinger(0.5, 0.005)).stiffness()
+    s = two_grasp(two_finger, SoftFinger(0.5, 0.005)).stiffness()
     np.testing.assert_allclose(projector(s.rigid), projector(np.eye(6)[:, [2, 3, 4]]), atol=1e-12)
     assert s.free.shape == (6, 0)
     assert_close(s.K, two_closed_form())
@@ -292,9 +291,9 @@ def minimum_energy_finger_motion(J, Kq, b):
 
 
 @pytest.mark.parametrize("seed", [0, 8])
-def test_redundant_fingers_with_rigid_contacts_take_the_minimum_energy_motion(seed):
+def test_redundant_fingers_with_rigid_contacts_take_the_minimum_energy_motion(seed, allegro):
     Kq = random_spd(16, seed, 2.0)
-    grasp = allegro_grasp(seed, [PointContact(0.5)] * 4, joint_stiffness=Kq)
+    grasp = allegro_grasp(allegro, seed, [PointContact(0.5)] * 4, joint_stiffness=Kq)
     assert grasp.J.shape == (12, 16) and np.linalg.matrix_rank(grasp.J) == 12
     s = grasp.stiffness()
     dq = minimum_energy_finger_motion(grasp.J, Kq, grasp.G.T)  # one column per unit δx
@@ -308,10 +307,10 @@ def test_redundant_fingers_with_rigid_contacts_take_the_minimum_energy_motion(se
 
 
 # -- over-determined: rigid planar contact on a 4-joint finger ------------------------------------
-def test_over_determined_planar_contact_blocks_exactly_the_unmatchable_motions():
+def test_over_determined_planar_contact_blocks_exactly_the_unmatchable_motions(allegro):
     k = 500.0
     models = [PlanarContact(0.5)] + [PointContact(0.5, stiffness=k)] * 3
-    grasp = allegro_grasp(9, models)
+    grasp = allegro_grasp(allegro, 9, models)
     s = grasp.stiffness()
     rigid_rows, compliant_rows = grasp.slices[0], slice(grasp.slices[1].start, grasp.nc)
     Jr, Gr = grasp.J[rigid_rows], grasp.G[:, rigid_rows]
@@ -349,34 +348,34 @@ def test_over_determined_planar_contact_blocks_exactly_the_unmatchable_motions()
     assert_close(s.K, feasible @ K_feasible @ feasible.T)
 
 
-def test_four_rigid_planar_contacts_block_every_motion():
+def test_four_rigid_planar_contacts_block_every_motion(allegro):
     # each 4-joint finger leaves 2 of its 6 contact components unmatched: 8 blocking
     # combinations for 6 object motions
-    s = allegro_grasp(0, [PlanarContact(0.5)] * 4).stiffness()
+    s = allegro_grasp(allegro, 0, [PlanarContact(0.5)] * 4).stiffness()
     np.testing.assert_allclose(s.rigid.T @ s.rigid, np.eye(6), atol=1e-12)
     assert s.free.shape == (6, 0) and s.modes.shape == (6, 0) and s.eigenvalues.shape == (0,)
     np.testing.assert_array_equal(s.K, np.zeros((6, 6)))
     np.testing.assert_array_equal(s.compliance, np.zeros((6, 6)))
 
 
-def test_straight_fingers_are_singular_and_over_determine_their_contacts():
+def test_straight_fingers_are_singular_and_over_determine_their_contacts(allegro):
     # at q = 0 the three Allegro fingers are straight: a rigid point contact at the tip centre
     # can only be moved along the flexion direction (J of rank 1), the thumb's along two
-    q = ALLEGRO.neutral()
-    data = ALLEGRO.model.createData()
-    pin.framesForwardKinematics(ALLEGRO.model, data, q)
+    q = allegro.neutral()
+    data = allegro.model.createData()
+    pin.framesForwardKinematics(allegro.model, data, q)
     tips = [
-        data.oMf[ALLEGRO.model.getFrameId(f.tip, pin.BODY)].translation for f in ALLEGRO.fingers
+        data.oMf[allegro.model.getFrameId(f.tip, pin.BODY)].translation for f in allegro.fingers
     ]
     centre = np.mean(tips, axis=0)
     contacts = [
         Contact(f.tip, p, (p - centre) / np.linalg.norm(p - centre), PointContact(0.5))
-        for f, p in zip(ALLEGRO.fingers, tips, strict=True)
+        for f, p in zip(allegro.fingers, tips, strict=True)
     ]
     Kq = random_spd(16, 11, 2.0)
     # the thumb's base joint cannot reach 0 on the real hand (lower limit 0.263 rad)
     with pytest.warns(GraspinWarning, match=r"'joint_12\.0' = 0 \(limits \[0\.263"):
-        grasp = Grasp(ALLEGRO, q, contacts, joint_stiffness=Kq)
+        grasp = Grasp(allegro, q, contacts, joint_stiffness=Kq)
     J, G = grasp.J, grasp.G
     ranks = [np.linalg.matrix_rank(J[s], tol=1e-10) for s in grasp.slices]
     assert sorted(ranks) == [1, 1, 1, 2]
