@@ -257,16 +257,17 @@ def bench_hand(name, quick, batch_n):
 def qp_rows(grasp, repeat, n):
     """(e): the internal-force QP, cold and warm; a bare proxsuite QP if graspin has none."""
     try:
+        from graspin.forces.limits import ForceLimits
         from graspin.forces.selection import select_internal_forces
     except ImportError:  # pragma: no cover - the module exists in this tree
         return {}
-    first = select_internal_forces(grasp, min_normal=0.5)
+    first = select_internal_forces(grasp, limits=ForceLimits(min_normal=0.5))
 
     def cold():
-        select_internal_forces(grasp, min_normal=0.5)
+        select_internal_forces(grasp, limits=ForceLimits(min_normal=0.5))
 
     def warm():
-        select_internal_forces(grasp, min_normal=0.5, warm_start=first)
+        select_internal_forces(grasp, limits=ForceLimits(min_normal=0.5), warm_start=first)
 
     return {"e_qp_cold": per_call(cold, repeat, n(50)), "e_qp_warm": per_call(warm, repeat, n(50))}
 

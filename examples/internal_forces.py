@@ -16,8 +16,10 @@ import numpy as np
 
 from graspin.contacts.contact import Contact
 from graspin.contacts.models import PointContact
-from graspin.forces.selection import select_internal_forces, select_stable_internal_forces
+from graspin.forces.limits import ForceLimits
+from graspin.forces.selection import select_internal_forces
 from graspin.forces.slip import active_slip, force_along, moment_about, passive_slip
+from graspin.forces.stability import select_stable_internal_forces
 from graspin.grasp import Grasp
 from graspin.hands.hand import Hand
 from graspin.hands.synthetic import cartesian_fingers_urdf
@@ -69,7 +71,9 @@ def section_2_4_square() -> None:
 def square_against_gravity() -> None:
     grasp = square_grip()
     weight = 2.0
-    result = select_internal_forces(grasp, [0, 0, -weight, 0, 0, 0], min_normal=0.1)
+    result = select_internal_forces(
+        grasp, [0, 0, -weight, 0, 0, 0], limits=ForceLimits(min_normal=0.1)
+    )
     print("2. the square against gravity (2 N), forces by QP")
     print(
         f"   normal forces {vector(result.normal_forces)} N   (w / (4 μ cos(π/8)) = "
@@ -84,16 +88,13 @@ def allegro() -> None:
 
     grasp = load_grasp_file(default_grasp_path()).grasp
     gravity = np.array([0, 0, -0.05 * 9.81, 0, 0, 0])  # a 50 g ball, O at its centre
-    start = time.perf_counter()
     # friction_scale 0.8: every contact keeps at least 20 % of its friction in reserve
-    cold = select_internal_forces(
-        grasp, gravity, min_normal=1.0, torque_limits="urdf", friction_scale=0.8
-    )
+    limits = ForceLimits(min_normal=1.0, torque_limits="urdf", friction_scale=0.8)
+    start = time.perf_counter()
+    cold = select_internal_forces(grasp, gravity, limits=limits)
     cold_wall = time.perf_counter() - start
     start = time.perf_counter()
-    warm = select_internal_forces(
-        grasp, gravity, min_normal=1.0, torque_limits="urdf", friction_scale=0.8, warm_start=cold
-    )
+    warm = select_internal_forces(grasp, gravity, limits=limits, warm_start=cold)
     warm_wall = time.perf_counter() - start
     print("3. bundled Allegro grasp, 50 g ball, min_normal 1 N, URDF torque limits, 0.8 μ")
     print(f"   normal forces {vector(cold.normal_forces, 4)} N, α = {vector(cold.alpha, 4)}")
@@ -116,21 +117,12 @@ def allegro() -> None:
         ("moment z", moment_about([0, 0, 1])),
     ):
         passive = passive_slip(grasp, cold.forces, d, external_wrench=gravity)
-        active = active_slip(
-            grasp,
-            d,
-            external_wrench=gravity,
-            min_normal=1.0,
-            torque_limits="urdf",
-            friction_scale=0.8,
-        )
+        active = active_slip(grasp, d, external_wrench=gravity, limits=limits)
         print(
             f"   {name}: passive hand holds {passive.load:.4g} more (contact {passive.contact} "
             f"{passive.event}s first), re-optimising hand {active.load:.4g}"
         )
-    stable = select_stable_internal_forces(
-        grasp, gravity, min_normal=1.0, max_normal=10.0, torque_limits="urdf", friction_scale=0.8
-    )
+    stable = select_stable_internal_forces(grasp, gravity, limits=limits, max_normal=10.0)
     print(
         f"   stability margin: {stable.start_margin:.4g} N/m at the gentlest forces, "
         f"{stable.margin:.4g} N/m at the most stable ones (f_n <= 10 N)"

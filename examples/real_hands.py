@@ -22,7 +22,7 @@ fingertips, it prints and plots
 1. K and its compliance ellipsoids at a moderate squeeze (``GraspStiffness.compliance``: the
    motion of the object's centre under a unit force and its rotation under a unit moment, as
    ellipses in the principal planes of the pointed grasp's ellipsoid);
-2. the stability margin (``graspin.forces.selection.stability_margin``, the smallest stiffness
+2. the stability margin (``graspin.stability_margin``, the smallest stiffness
    over the resisted motions [N/m]) and the critical squeeze against the squeeze, the squeeze
    being a multiple of the gentlest internal forces with f_n ≥ 1 N
    (``select_internal_forces``);
@@ -51,6 +51,7 @@ from make_default_grasp import JOINTS, TIPS, circumsphere
 from graspin import (
     Box,
     Contact,
+    ForceLimits,
     Grasp,
     Hand,
     PointContact,
@@ -61,11 +62,7 @@ from graspin import (
     Sphere,
     find_contacts,
 )
-from graspin.forces.selection import (
-    build_internal_force_qp,
-    select_internal_forces,
-    stability_margin,
-)
+from graspin.forces.selection import build_internal_force_qp, select_internal_forces
 from graspin.forces.slip import (
     active_slip,
     force_along,
@@ -73,6 +70,7 @@ from graspin.forces.slip import (
     passive_response,
     passive_slip,
 )
+from graspin.forces.stability import stability_margin
 
 MU = 0.5
 PAD = SoftPad(young_modulus=2.5e6, thickness=0.003, width=0.008, mu=MU)  # the paper's rubber
@@ -187,7 +185,7 @@ def analyse(name, hand, q, obj, centre, kq, shapes, tip_radius) -> dict:
     found = find_contacts(hand, q, obj, model=PointContact(MU), tip_shapes=shapes)
     gs = grasps(found, hand, q, centre, kq, tip_radius)
     pointed = gs["pointed"]
-    unit = select_internal_forces(pointed, None, min_normal=1.0).forces  # f_n ≥ 1 N
+    unit = select_internal_forces(pointed, None, limits=ForceLimits(min_normal=1.0)).forces
     margins = {
         k: np.array([stability_margin(g, expand(g, pointed, s * unit)) for s in SQUEEZES])
         for k, g in gs.items()
@@ -202,14 +200,17 @@ def analyse(name, hand, q, obj, centre, kq, shapes, tip_radius) -> dict:
     weight = np.array([0.0, 0.0, -MASS[which] * G0, 0.0, 0.0, 0.0])
     tau = np.full(hand.nv, TORQUE_LIMITS[which])
     held = select_internal_forces(
-        pointed, weight, min_normal=HELD_MIN_NORMAL, friction_scale=0.6, torque_limits=tau
+        pointed,
+        weight,
+        limits=ForceLimits(min_normal=HELD_MIN_NORMAL, friction_scale=0.6, torque_limits=tau),
     )
     # the loaded hand's limits: the pyramids, f_n ≥ 0 (a contact may unload), |Jᵗf| ≤ τ_max
-    limits = build_internal_force_qp(pointed, weight, min_normal=0.0, torque_limits=tau)
+    loaded = ForceLimits(min_normal=0.0, torque_limits=tau)
+    limits = build_internal_force_qp(pointed, weight, limits=loaded)
     slips = {}
     for label, d in SLIP_DIRECTIONS.items():
         passive = passive_slip(pointed, held.forces, d, external_wrench=weight)
-        active = active_slip(pointed, d, external_wrench=weight, min_normal=0.0, torque_limits=tau)
+        active = active_slip(pointed, d, external_wrench=weight, limits=loaded)
         within = passive_within(pointed, held.forces, d, weight, limits)
         slips[label] = (passive.load, passive.event, active.load, within)
     return {

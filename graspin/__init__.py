@@ -27,18 +27,13 @@ from graspin.exceptions import (
     URDFError,
 )
 from graspin.fast.evaluator import BatchStiffness, StiffnessEvaluator, batch_stiffness
+from graspin.forces.limits import ForceLimits
 from graspin.forces.selection import (
     InternalForceQP,
     InternalForces,
-    StableInternalForces,
-    TaskInternalForces,
     build_internal_force_qp,
     select_internal_forces,
-    select_internal_forces_for_wrenches,
-    select_stable_internal_forces,
     solve_internal_force_qp,
-    stability_margin,
-    wrench_box_vertices,
 )
 from graspin.forces.slip import (
     SlipResult,
@@ -46,6 +41,16 @@ from graspin.forces.slip import (
     force_along,
     moment_about,
     passive_slip,
+)
+from graspin.forces.stability import (
+    StableInternalForces,
+    select_stable_internal_forces,
+    stability_margin,
+)
+from graspin.forces.task_wrenches import (
+    TaskInternalForces,
+    select_internal_forces_for_wrenches,
+    wrench_box_vertices,
 )
 from graspin.grasp import Grasp
 from graspin.hands.catalog import example_hand_path, example_hands
@@ -68,6 +73,7 @@ __all__ = [
     "ConvergenceError",
     "Cylinder",
     "Finger",
+    "ForceLimits",
     "FoundContact",
     "Grasp",
     "GraspFileError",

@@ -697,7 +697,7 @@ def survey(seeds) -> dict[str, int]:
     """Counts of what the grasps of ``seeds`` meet: errors, rigid and free motions, QP, LPs."""
     from collections import Counter
 
-    from graspin import GraspinError, active_slip, select_internal_forces
+    from graspin import ForceLimits, GraspinError, active_slip, select_internal_forces
 
     weight = np.array([0.0, 0.0, -0.4905, 0.0, 0.0, 0.0])
     directions = np.vstack([np.eye(6)[:3], -np.eye(6)[:3], np.eye(6)[3:]])
@@ -719,16 +719,16 @@ def survey(seeds) -> dict[str, int]:
         except GraspinError as exc:
             counts[f"K refused: {type(exc).__name__}"] += 1
         for min_normal in (1.0, 30.0):
-            options = dict(min_normal=min_normal, torque_limits="urdf")
+            options = ForceLimits(min_normal=min_normal, torque_limits="urdf")
             try:
-                select_internal_forces(case.grasp, weight, **options)
+                select_internal_forces(case.grasp, weight, limits=options)
                 counts[f"QP {min_normal:g} N: solved"] += 1
             except GraspinError as exc:
                 counts[f"QP {min_normal:g} N: {type(exc).__name__}"] += 1
         for d in directions:
             try:
-                r = active_slip(case.grasp, d, external_wrench=weight, min_normal=1.0,
-                                torque_limits="urdf")  # fmt: skip
+                limits = ForceLimits(min_normal=1.0, torque_limits="urdf")
+                r = active_slip(case.grasp, d, external_wrench=weight, limits=limits)
                 counts["slip LP: " + ("unbounded" if np.isinf(r.load) else "finite")] += 1
             except GraspinError as exc:
                 counts[f"slip LP: {type(exc).__name__}"] += 1

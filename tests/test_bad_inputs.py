@@ -35,6 +35,7 @@ from graspin import (
     Capsule,
     Contact,
     Cylinder,
+    ForceLimits,
     Grasp,
     GraspinError,
     Hand,

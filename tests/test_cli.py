@@ -300,8 +300,8 @@ def test_default_json_equals_a_direct_api_computation(default_json):
         hand, q, [f.contact for f in found], joint_stiffness=3.0, object_origin=centre
     )
     weight = np.array([0, 0, -0.05 * 9.81, 0, 0, 0])
-    limits = dict(min_normal=1.0, friction_scale=0.8, torque_limits="urdf")
-    selected = graspin.select_internal_forces(grasp, weight, **limits)
+    limits = graspin.ForceLimits(min_normal=1.0, friction_scale=0.8, torque_limits="urdf")
+    selected = graspin.select_internal_forces(grasp, weight, limits=limits)
     result = grasp.stiffness(selected.forces, external_wrench=weight)
     close = dict(rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(default_json["K"], result.K, rtol=1e-9, atol=1e-9 * 2e4)
@@ -329,7 +329,7 @@ def test_default_json_equals_a_direct_api_computation(default_json):
         assert m["passive"]["contact"] == passive.contact
         assert m["passive"]["link"] == gen.TIPS[passive.contact]
         assert m["passive"]["event"] == passive.event == "slip"
-        active = graspin.active_slip(grasp, d, external_wrench=weight, **limits)
+        active = graspin.active_slip(grasp, d, external_wrench=weight, limits=limits)
         assert m["active"]["load"] == pytest.approx(active.load, rel=1e-6)  # LP tolerance
         # re-optimising holds far more than the passive hand
         assert active.load > 10 * passive.load
@@ -502,10 +502,12 @@ def test_the_three_finger_grippers_nine_slip_lps_solve(tmp_path, capsys):
     report = json.loads(out)
     assert report["errors"] == []
     spec = load_grasp_file(path)
-    limits = {k: v for k, v in spec.force_options.items() if k != "objective"}
+    limits = graspin.ForceLimits(
+        **{k: v for k, v in spec.force_options.items() if k != "objective"}
+    )
     for m in report["slip_margins"]:
         active = graspin.active_slip(
-            spec.grasp, np.array(m["wrench"]), external_wrench=spec.external_wrench, **limits
+            spec.grasp, np.array(m["wrench"]), external_wrench=spec.external_wrench, limits=limits
         )
         assert isinstance(m["active"]["load"], float) and m["active"]["load"] > 0
         assert m["active"]["load"] == pytest.approx(active.load, rel=1e-9)

@@ -11,6 +11,7 @@ import pytest
 
 from graspin import (
     Contact,
+    ForceLimits,
     Grasp,
     GraspinWarning,
     Hand,
@@ -456,7 +457,7 @@ def test_forces_outside_the_friction_cone_warn_with_alpha():
 
 
 def test_torque_limits_of_zero_or_less_are_refused_not_read_as_no_limit():
-    from graspin.forces.selection import torque_limit_vector
+    from graspin.forces.limits import torque_limit_vector
 
     grasp = two_grasp()
     for bad in ([0.0] * 6, [-1.0] + [5.0] * 5, [np.nan] * 6, -np.inf, ["5"] * 6, [True] * 6):

@@ -1006,6 +1006,7 @@ def test_object_and_qp_mistakes_name_the_file_and_the_key(tmp_path, text, error,
 
 
 def test_a_qp_infeasible_file_says_why(tmp_path):
+    from graspin.forces.limits import ForceLimits
     from graspin.forces.selection import select_internal_forces
 
     text = TWO_FILE + QP + "torque_limits = [0.001, 0.001, 0.001, 0.001, 0.001, 0.001]\n"
@@ -1014,7 +1015,9 @@ def test_a_qp_infeasible_file_says_why(tmp_path):
         load_grasp_file(path)
     grasp = load_grasp_file(write(tmp_path, TWO_FILE, "plain.toml")).grasp
     with pytest.raises(InfeasibleError) as direct:
-        select_internal_forces(grasp, None, min_normal=1.0, torque_limits=[0.001] * 6)
+        select_internal_forces(
+            grasp, None, limits=ForceLimits(min_normal=1.0, torque_limits=[0.001] * 6)
+        )
     assert str(caught.value) == f"{path}: forces: {direct.value}"
 
 

@@ -11,13 +11,10 @@ from graspin.contacts.contact import Contact
 from graspin.contacts.friction import friction_used
 from graspin.contacts.models import PlanarContact, PointContact, SoftFinger
 from graspin.exceptions import InfeasibleError
-from graspin.forces.selection import (
-    build_internal_force_qp,
-    select_internal_forces,
-    select_internal_forces_for_wrenches,
-    wrench_box_vertices,
-)
+from graspin.forces.limits import ForceLimits
+from graspin.forces.selection import build_internal_force_qp, select_internal_forces
 from graspin.forces.slip import passive_slip
+from graspin.forces.task_wrenches import select_internal_forces_for_wrenches, wrench_box_vertices
 from graspin.grasp import Grasp
 from graspin.hands.hand import Hand
 from graspin.hands.synthetic import cartesian_fingers_urdf
@@ -89,7 +86,7 @@ def test_a_square_held_against_gravity_squeezes_just_enough_for_the_inscribed_py
     grasp = square_grip(mu=0.5)
     weight = 2.0  # [N] along −z; each face carries a quarter along its m axis (±z)
     w_ext = np.array([0, 0, -weight, 0, 0, 0])
-    result = select_internal_forces(grasp, w_ext, min_normal=0.1, facets=8)
+    result = select_internal_forces(grasp, w_ext, limits=ForceLimits(min_normal=0.1, facets=8))
     assert result.status == "solved"
     assert_feasible(grasp, result, w_ext, 0.1)
     # the tangential load along m faces facet 2 of 8: |f_m| ≤ μ cos(π/8) f_n
@@ -102,7 +99,7 @@ def test_a_square_held_against_gravity_squeezes_just_enough_for_the_inscribed_py
 
 def test_with_no_load_every_contact_presses_with_the_minimum():
     grasp = square_grip()
-    result = select_internal_forces(grasp, min_normal=1.5)
+    result = select_internal_forces(grasp, limits=ForceLimits(min_normal=1.5))
     np.testing.assert_allclose(result.normal_forces, 1.5, rtol=1e-9)
     np.testing.assert_allclose(result.alpha, 0.0, atol=1e-9)
 
@@ -111,7 +108,7 @@ def test_with_no_load_every_contact_presses_with_the_minimum():
 def test_the_allegro_optimum_agrees_with_quadprog(seed):
     grasp = allegro_grasp(seed)
     w_ext = np.array([0.3, -0.2, -1.0, 0.01, 0.0, 0.005])
-    result = select_internal_forces(grasp, w_ext, min_normal=0.5, facets=6)
+    result = select_internal_forces(grasp, w_ext, limits=ForceLimits(min_normal=0.5, facets=6))
     assert_feasible(grasp, result, w_ext, 0.5)
     reference = quadprog_forces(result.problem)
     np.testing.assert_allclose(
@@ -122,7 +119,9 @@ def test_the_allegro_optimum_agrees_with_quadprog(seed):
 def test_the_sum_of_normal_forces_agrees_with_highs():
     grasp = allegro_grasp(4, models=[PointContact(0.6)] * 4)
     w_ext = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
-    result = select_internal_forces(grasp, w_ext, min_normal=0.2, objective="sum_normal")
+    result = select_internal_forces(
+        grasp, w_ext, limits=ForceLimits(min_normal=0.2), objective="sum_normal"
+    )
     assert_feasible(grasp, result, w_ext, 0.2)
     p = result.problem
     big = 1e19
@@ -146,7 +145,9 @@ def test_the_sum_of_normal_forces_is_an_lp_solved_by_highs_and_its_tie_broken_by
 
     grasp = square_grip(mu=0.5)
     w_ext = np.array([0, 0, -1.0, 0, 0, 0])  # 1 N down, well inside the pyramids
-    result = select_internal_forces(grasp, w_ext, min_normal=1.0, objective="sum_normal")
+    result = select_internal_forces(
+        grasp, w_ext, limits=ForceLimits(min_normal=1.0), objective="sum_normal"
+    )
     assert isinstance(result.qp, LPSolution) and result.status == "solved"
     assert result.qp.dual_residual < 1e-12
     assert_feasible(grasp, result, w_ext, 1.0)
@@ -161,20 +162,26 @@ def test_the_sum_of_normal_forces_is_an_lp_solved_by_highs_and_its_tie_broken_by
 def test_an_infeasible_sum_of_normal_forces_names_the_family():
     grasp = square_grip(mu=0.0)
     with pytest.raises(InfeasibleError, match="friction cones"):
-        select_internal_forces(grasp, [0, 0, -1.0, 0, 0, 0], min_normal=1.0, objective="sum_normal")
+        select_internal_forces(
+            grasp, [0, 0, -1.0, 0, 0, 0], limits=ForceLimits(min_normal=1.0), objective="sum_normal"
+        )
     with pytest.raises(InfeasibleError, match="joint torque limits"):
         select_internal_forces(
-            square_grip(), min_normal=150.0, torque_limits="urdf", objective="sum_normal"
+            square_grip(),
+            limits=ForceLimits(min_normal=150.0, torque_limits="urdf"),
+            objective="sum_normal",
         )
 
 
 def test_soft_finger_and_planar_limits_hold_and_torque_limits_bind():
     grasp = allegro_grasp(2)
     w_ext = np.array([0.0, 0.0, -2.0, 0.0, 0.02, 0.0])
-    free = select_internal_forces(grasp, w_ext, min_normal=0.5)
+    free = select_internal_forces(grasp, w_ext, limits=ForceLimits(min_normal=0.5))
     # a limit just below the free optimum's largest torque binds (at 0.97 it is infeasible)
     tau = 0.995 * np.abs(free.torques).max()
-    limited = select_internal_forces(grasp, w_ext, min_normal=0.5, torque_limits=tau)
+    limited = select_internal_forces(
+        grasp, w_ext, limits=ForceLimits(min_normal=0.5, torque_limits=tau)
+    )
     assert_feasible(grasp, limited, w_ext, 0.5)
     assert np.abs(limited.torques).max() <= tau * (1 + 1e-9)
     assert limited.objective >= free.objective - 1e-12
@@ -184,7 +191,9 @@ def test_soft_finger_and_planar_limits_hold_and_torque_limits_bind():
 
 def test_urdf_torque_limits_come_from_the_effort_limits():
     grasp = allegro_grasp(3)
-    problem = build_internal_force_qp(grasp, min_normal=0.1, torque_limits="urdf")
+    problem = build_internal_force_qp(
+        grasp, limits=ForceLimits(min_normal=0.1, torque_limits="urdf")
+    )
     rows = [i for i, fam in enumerate(problem.row_family) if fam == "torque"]
     np.testing.assert_allclose(problem.u[rows], ALLEGRO.model.effortLimit)
     np.testing.assert_allclose(problem.C[rows], grasp.J.T)
@@ -193,41 +202,45 @@ def test_urdf_torque_limits_come_from_the_effort_limits():
 def test_a_warm_start_gives_the_same_answer():
     grasp = allegro_grasp(5)
     w_ext = np.array([0.1, 0.0, -1.0, 0.0, 0.0, 0.0])
-    cold = select_internal_forces(grasp, w_ext, min_normal=0.5)
-    warm = select_internal_forces(grasp, w_ext, min_normal=0.5, warm_start=cold)
+    cold = select_internal_forces(grasp, w_ext, limits=ForceLimits(min_normal=0.5))
+    warm = select_internal_forces(grasp, w_ext, limits=ForceLimits(min_normal=0.5), warm_start=cold)
     np.testing.assert_allclose(warm.forces, cold.forces, rtol=0, atol=1e-9)
     assert warm.iterations <= cold.iterations
-    again = build_internal_force_qp(grasp, w_ext, min_normal=0.5).solve()
+    again = build_internal_force_qp(grasp, w_ext, limits=ForceLimits(min_normal=0.5)).solve()
     np.testing.assert_allclose(again.x, cold.qp.x, atol=1e-12)
 
 
 def test_a_wrench_no_contact_transmits_is_infeasible_at_equilibrium():
     grasp = square_grip(n_fingers=2)  # two opposed point contacts: no moment about their line
     with pytest.raises(InfeasibleError, match="equilibrium"):
-        select_internal_forces(grasp, [0, 0, 0, 0.1, 0, 0], min_normal=1.0)
+        select_internal_forces(grasp, [0, 0, 0, 0.1, 0, 0], limits=ForceLimits(min_normal=1.0))
 
 
 def test_weight_on_frictionless_contacts_is_infeasible_for_the_cones():
     grasp = square_grip(mu=0.0)
     with pytest.raises(InfeasibleError, match="friction cones"):
-        select_internal_forces(grasp, [0, 0, -1.0, 0, 0, 0], min_normal=1.0)
+        select_internal_forces(grasp, [0, 0, -1.0, 0, 0, 0], limits=ForceLimits(min_normal=1.0))
 
 
 def test_a_minimum_normal_force_beyond_the_torque_limits_is_infeasible():
     grasp = square_grip()
     with pytest.raises(InfeasibleError, match="joint torque limits"):
-        select_internal_forces(grasp, min_normal=150.0, torque_limits="urdf")  # effort 100 N
+        select_internal_forces(
+            grasp, limits=ForceLimits(min_normal=150.0, torque_limits="urdf")
+        )  # effort 100 N
     # a single finger cannot press at all without pushing the object away
     single = square_grip(n_fingers=1)
     with pytest.raises(InfeasibleError, match="minimum normal force"):
-        select_internal_forces(single, min_normal=1.0)
+        select_internal_forces(single, limits=ForceLimits(min_normal=1.0))
 
 
 def test_task_wrench_forces_keep_every_box_vertex_inside_the_cones():
     grasp = square_grip(mu=0.5)
     box = wrench_box_vertices([-1, -1, 0, 0, 0, -0.02], [1, 1, 0, 0, 0, 0.02])
     assert box.shape == (8, 6)
-    tasks = select_internal_forces_for_wrenches(grasp, box, min_normal=0.5, facets=8)
+    tasks = select_internal_forces_for_wrenches(
+        grasp, box, limits=ForceLimits(min_normal=0.5, facets=8)
+    )
     nominal = tasks.nominal.forces
     worst = np.inf
     for w in box:
@@ -241,14 +254,16 @@ def test_task_wrench_forces_keep_every_box_vertex_inside_the_cones():
         )
     assert abs(worst - 1.0) < 1e-7  # some vertex is at its limit: no more squeeze than needed
     assert np.all(tasks.task_alpha <= 1 + 1e-9)
-    plain = select_internal_forces(grasp, min_normal=0.5)
+    plain = select_internal_forces(grasp, limits=ForceLimits(min_normal=0.5))
     assert tasks.nominal.objective > plain.objective
 
 
 def test_task_wrenches_with_geometric_terms_converge_and_hold():
     grasp = square_grip(mu=0.5)
     box = wrench_box_vertices([-1, -1, 0, 0, 0, 0], [1, 1, 0, 0, 0, 0])
-    tasks = select_internal_forces_for_wrenches(grasp, box, min_normal=0.5, geometric=True)
+    tasks = select_internal_forces_for_wrenches(
+        grasp, box, limits=ForceLimits(min_normal=0.5), geometric=True
+    )
     for w in box:
         slip = passive_slip(grasp, tasks.nominal.forces, w, geometric=True, cone="pyramid")
         assert slip.load >= 1 - 1e-7
@@ -257,23 +272,29 @@ def test_task_wrenches_with_geometric_terms_converge_and_hold():
 def test_task_wrenches_along_an_unresisted_motion_are_infeasible():
     grasp = square_grip(n_fingers=2)
     with pytest.raises(InfeasibleError, match="does not resist"):
-        select_internal_forces_for_wrenches(grasp, [[0, 0, 0, 0.1, 0, 0]], min_normal=1.0)
+        select_internal_forces_for_wrenches(
+            grasp, [[0, 0, 0, 0.1, 0, 0]], limits=ForceLimits(min_normal=1.0)
+        )
 
 
 def test_friction_used_matches_the_reported_alpha():
     grasp = allegro_grasp(6)
-    result = select_internal_forces(grasp, [0, 0, -1.0, 0, 0, 0], min_normal=0.3)
+    result = select_internal_forces(
+        grasp, [0, 0, -1.0, 0, 0, 0], limits=ForceLimits(min_normal=0.3)
+    )
     for c, s, a in zip(grasp.contacts, grasp.slices, result.alpha):
         assert a == friction_used(c.model, result.forces[s])
 
 
 def test_the_most_stable_squeeze_of_two_fingers_is_the_gentlest_one_friction_allows():
     # Cutkosky & Wright, Section 2.4.2: across the grip the stiffness is 2r(k_l r − f_n)
-    from graspin.forces.selection import select_stable_internal_forces, stability_margin
+    from graspin.forces.stability import select_stable_internal_forces, stability_margin
 
     grasp = square_grip(mu=0.5, n_fingers=2)
     w_ext = np.array([0, -2.0, 0, 0, 0, 0])  # carried tangentially along l = ±y
-    result = select_stable_internal_forces(grasp, w_ext, min_normal=0.5, max_normal=30.0)
+    result = select_stable_internal_forces(
+        grasp, w_ext, limits=ForceLimits(min_normal=0.5), max_normal=30.0
+    )
     fn = 1.0 / (0.5 * np.cos(np.pi / 8))
     np.testing.assert_allclose(-result.forces[[2, 5]], fn, rtol=1e-8)
     # rotations count at the grasp size L = R: 2R(k_l R − f_n)/R² [N/m]
@@ -282,7 +303,7 @@ def test_the_most_stable_squeeze_of_two_fingers_is_the_gentlest_one_friction_all
 
 
 def test_the_most_stable_internal_forces_beat_every_sampled_feasible_choice():
-    from graspin.forces.selection import select_stable_internal_forces, stability_margin
+    from graspin.forces.stability import select_stable_internal_forces, stability_margin
 
     points = np.array([[0.04, 0.01, 0], [-0.03, 0.035, 0], [-0.01, -0.05, 0]])
     normals = np.array([[1.0, 0.3, 0], [-0.6, 1.0, 0], [0.2, -1.0, 0]])
@@ -300,7 +321,9 @@ def test_the_most_stable_internal_forces_beat_every_sampled_feasible_choice():
         object_origin=np.zeros(3),
     )
     w_ext = np.array([0, 0, -3.0, 0, 0, 0])
-    result = select_stable_internal_forces(grasp, w_ext, min_normal=0.5, max_normal=20.0)
+    result = select_stable_internal_forces(
+        grasp, w_ext, limits=ForceLimits(min_normal=0.5), max_normal=20.0
+    )
     assert result.margin > result.start_margin  # the gentlest forces are not the most stable
     p = result.start.problem
     upper = np.array(p.u)
@@ -322,7 +345,9 @@ def test_the_most_stable_internal_forces_beat_every_sampled_feasible_choice():
 def test_a_friction_scale_leaves_the_asked_friction_margin():
     grasp = square_grip(mu=0.5)
     w_ext = np.array([0, 0, -2.0, 0, 0, 0])
-    result = select_internal_forces(grasp, w_ext, min_normal=0.1, friction_scale=0.8)
+    result = select_internal_forces(
+        grasp, w_ext, limits=ForceLimits(min_normal=0.1, friction_scale=0.8)
+    )
     expected = 2.0 / 4 / (0.8 * 0.5 * np.cos(np.pi / 8))
     np.testing.assert_allclose(result.normal_forces, expected, rtol=1e-8)
     np.testing.assert_allclose(result.friction_margin, 1 - 0.8 * np.cos(np.pi / 8), rtol=1e-8)
@@ -332,7 +357,9 @@ def test_the_task_wrench_optimum_agrees_with_quadprog():
     grasp = allegro_grasp(2, models=[PointContact(0.6)] * 4)
     grasp = Grasp(grasp.hand, grasp.q, grasp.contacts, joint_stiffness=2.0)
     box = wrench_box_vertices([-0.2, -0.2, -0.2, 0, 0, 0], [0.2, 0.2, 0.2, 0, 0, 0])
-    tasks = select_internal_forces_for_wrenches(grasp, box, [0, 0, -1.0, 0, 0, 0], min_normal=0.5)
+    tasks = select_internal_forces_for_wrenches(
+        grasp, box, [0, 0, -1.0, 0, 0, 0], limits=ForceLimits(min_normal=0.5)
+    )
     reference = quadprog_forces(tasks.nominal.problem)
     np.testing.assert_allclose(
         tasks.nominal.forces, reference, rtol=0, atol=1e-6 * np.abs(reference).max()
@@ -345,9 +372,13 @@ def test_task_wrenches_too_large_for_the_torque_limits_are_infeasible():
     # ±200 N moves the square 33 mm: a face along the load gains 67 N, and to hold 33 N
     # tangentially under the crosswise load it needs 72 N of squeeze: 139 N > 100 N
     box = wrench_box_vertices([-200, -200, 0, 0, 0, 0], [200, 200, 0, 0, 0, 0])
-    select_internal_forces(grasp, min_normal=0.5, torque_limits=100.0)  # nominally fine
+    select_internal_forces(
+        grasp, limits=ForceLimits(min_normal=0.5, torque_limits=100.0)
+    )  # nominally fine
     with pytest.raises(InfeasibleError, match="task wrenches"):
-        select_internal_forces_for_wrenches(grasp, box, min_normal=0.5, torque_limits=100.0)
+        select_internal_forces_for_wrenches(
+            grasp, box, limits=ForceLimits(min_normal=0.5, torque_limits=100.0)
+        )
 
 
 def test_the_example_prints_values_next_to_their_closed_forms(capsys):
@@ -365,7 +396,7 @@ def test_the_example_prints_values_next_to_their_closed_forms(capsys):
 def test_graspin_select_internal_forces_is_the_qp_selection():
     grasp = allegro_grasp()
     weight = np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0])
-    by_method = graspin.select_internal_forces(grasp, weight, min_normal=0.5)
-    by_function = select_internal_forces(grasp, weight, min_normal=0.5)
+    by_method = graspin.select_internal_forces(grasp, weight, limits=ForceLimits(min_normal=0.5))
+    by_function = select_internal_forces(grasp, weight, limits=ForceLimits(min_normal=0.5))
     np.testing.assert_allclose(by_method.forces, by_function.forces, atol=1e-9)
     assert_feasible(grasp, by_method, weight, 0.5)

@@ -57,6 +57,7 @@ from scipy.optimize import linprog
 from graspin import (
     Contact,
     ConvergenceError,
+    ForceLimits,
     Grasp,
     GraspinError,
     GraspinWarning,
@@ -258,7 +259,9 @@ def test_forces_no_hand_can_hold_are_one_error_line_naming_the_file(seed, tmp_pa
     (tmp_path / "hand.urdf").write_text(urdf_text(c.spec))
     path = tmp_path / "grasp.toml"
     path.write_text(grasp_toml(c, "hand.urdf", min_normal=100.0))
-    problem = build_internal_force_qp(c.grasp, WEIGHT, min_normal=100.0, torque_limits="urdf")
+    problem = build_internal_force_qp(
+        c.grasp, WEIGHT, limits=ForceLimits(min_normal=100.0, torque_limits="urdf")
+    )
     status, out, errors = run_cli(["stiffness", str(path)], capsys)
     if feasible_by_highs(problem):
         assert status == 0 and errors == [], errors
@@ -411,7 +414,9 @@ QP_SETTINGS = [("min_squeeze", MIN_NORMAL), ("min_squeeze", 30.0), ("sum_normal"
 @pytest.mark.parametrize("seed, variant", [(seed, None) for seed in SEEDS] + LINKS)
 def test_the_internal_force_qp_agrees_with_quadprog_and_highs(seed, variant, objective, min_normal):
     grasp = built(seed, variant).grasp
-    options = dict(min_normal=min_normal, torque_limits="urdf", objective=objective)
+    options = dict(
+        limits=ForceLimits(min_normal=min_normal, torque_limits="urdf"), objective=objective
+    )
     problem = build_internal_force_qp(grasp, WEIGHT, **options)
     feasible = feasible_by_highs(problem)
     try:
@@ -471,7 +476,7 @@ def outside_range_of_G(G, d) -> bool:
 @pytest.mark.parametrize("seed", SEEDS)
 def test_every_slip_lp_agrees_with_highs(seed):
     grasp = built(seed).grasp
-    options = dict(min_normal=MIN_NORMAL, torque_limits="urdf")
+    options = dict(limits=ForceLimits(min_normal=MIN_NORMAL, torque_limits="urdf"))
     problem = build_internal_force_qp(grasp, WEIGHT, **options)
     if not feasible_by_highs(problem):
         # W₀ itself cannot be held (a load may still make room: that is not a margin)
@@ -521,7 +526,7 @@ def test_a_slip_lp_whose_load_cannot_be_held_at_all_is_infeasible(seed):
     starts from a held load, so graspin says infeasible.
     """
     grasp = built(seed).grasp
-    options = dict(min_normal=30.0, torque_limits="urdf")
+    options = dict(limits=ForceLimits(min_normal=30.0, torque_limits="urdf"))
     problem = build_internal_force_qp(grasp, WEIGHT, **options)
     d = np.array(SLIP_DIRECTIONS[5][1], dtype=float)  # force -z: the weight's direction
     if feasible_by_highs(problem):
@@ -539,7 +544,9 @@ def test_every_refused_grasp_is_a_graspin_error_and_most_are_not_refused():
             if c.error is not None:
                 raise c.error
             c.grasp.stiffness(c.forces, external_wrench=c.external_wrench)
-            select_internal_forces(c.grasp, WEIGHT, min_normal=MIN_NORMAL, torque_limits="urdf")
+            select_internal_forces(
+                c.grasp, WEIGHT, limits=ForceLimits(min_normal=MIN_NORMAL, torque_limits="urdf")
+            )
         except GraspinError as exc:
             outcomes[seed] = type(exc).__name__
         else:

@@ -8,6 +8,7 @@ from scipy.optimize import linprog
 from graspin.contacts.contact import Contact
 from graspin.contacts.models import PlanarContact, PointContact, SoftFinger
 from graspin.exceptions import SingularGraspError
+from graspin.forces.limits import ForceLimits
 from graspin.forces.selection import build_internal_force_qp, select_internal_forces
 from graspin.forces.slip import (
     active_slip,
@@ -245,7 +246,7 @@ def object_frame_forces(grasp, q, lam, twist):
 @pytest.mark.parametrize("frame", ["finger", "object"])
 def test_the_loaded_response_matches_central_differences_of_the_quasi_static_solver(frame):
     grasp = allegro_grasp()
-    forces = select_internal_forces(grasp, min_normal=1.0).forces
+    forces = select_internal_forces(grasp, limits=ForceLimits(min_normal=1.0)).forces
     d = np.array([0.3, -0.2, 0.5, 0.01, -0.02, 0.015])
     resp = passive_response(grasp, forces, d, frame=frame)
     dx = resp.displacement[:, 0]
@@ -269,7 +270,7 @@ def test_the_loaded_response_matches_central_differences_of_the_quasi_static_sol
 
 def highs_load(grasp, d, w0, limits, *, cap=1e6, method="highs-ipm"):
     """Largest s with G f + W₀ + s d = 0 within the force selection rows, by HiGHS directly."""
-    problem = build_internal_force_qp(grasp, w0, **limits)
+    problem = build_internal_force_qp(grasp, w0, limits=limits)
     nc, big = grasp.nc, 1e19
     lower, upper = problem.l > -big, problem.u < big
     C = np.hstack([problem.C, np.zeros((problem.C.shape[0], 1))])
@@ -289,14 +290,14 @@ def highs_load(grasp, d, w0, limits, *, cap=1e6, method="highs-ipm"):
 def test_the_re_optimising_hand_agrees_with_highs():
     grasp = pinwheel(0.01, mu=0.5)
     d = force_along([1.0, 0.4, 0.0])
-    result = active_slip(grasp, d, min_normal=1.0, torque_limits=40.0)
-    load, _ = highs_load(grasp, d, np.zeros(6), dict(min_normal=1.0, torque_limits=40.0),
+    result = active_slip(grasp, d, limits=ForceLimits(min_normal=1.0, torque_limits=40.0))
+    load, _ = highs_load(grasp, d, np.zeros(6), ForceLimits(min_normal=1.0, torque_limits=40.0),
                          cap=None, method="highs")
     assert np.isclose(result.load, load, rtol=1e-6)
     f = result.forces
     np.testing.assert_allclose(grasp.G @ f + result.load * d, 0, atol=1e-9 * result.load)
     # it holds at least what the passive hand at the same minimum squeeze holds (same pyramid)
-    f0 = select_internal_forces(grasp, min_normal=1.0).forces
+    f0 = select_internal_forces(grasp, limits=ForceLimits(min_normal=1.0)).forces
     passive = passive_slip(grasp, f0, d, geometric=False, cone="pyramid")
     assert result.load >= passive.load
 
@@ -364,13 +365,15 @@ SLIP_GRASPS = {
     "three-finger gripper": (
         gripper_grasp,
         np.array([0, 0, -0.5, 0, 0, 0]),
-        dict(min_normal=1.0, torque_limits="urdf"),
+        ForceLimits(min_normal=1.0, torque_limits="urdf"),
     ),
-    "pinwheel": (lambda: pinwheel(0.01), np.zeros(6), dict(min_normal=1.0, torque_limits=40.0)),
+    "pinwheel": (
+        lambda: pinwheel(0.01), np.zeros(6), ForceLimits(min_normal=1.0, torque_limits=40.0)
+    ),
     "allegro": (
         allegro_grasp,
         np.array([0, 0, -0.3, 0, 0, 0]),
-        dict(min_normal=0.5, friction_scale=0.8, torque_limits="urdf"),
+        ForceLimits(min_normal=0.5, friction_scale=0.8, torque_limits="urdf"),
     ),
 }
 
@@ -380,7 +383,7 @@ def test_every_slip_lp_optimum_is_feasible_and_matches_an_interior_point_solve(n
     make, w0, limits = SLIP_GRASPS[name]
     grasp = make()
     for d in UNIT_WRENCHES:
-        result = active_slip(grasp, d, external_wrench=w0, **limits)
+        result = active_slip(grasp, d, external_wrench=w0, limits=limits)
         reference, problem = highs_load(grasp, d, w0, limits)
         if np.isinf(result.load):
             assert reference >= 1e6 * (1 - 1e-9)  # the cap: no limit along d
@@ -402,16 +405,22 @@ def test_a_re_optimising_hand_cannot_hold_a_wrench_no_contact_transmits():
     # alone, which is "not resisted" (as for the passive hand), not a load limited by a contact
     grasp = cartesian_grip([[R0, 0, 0], [-R0, 0, 0]], [[1, 0, 0], [-1, 0, 0]], 0.5)
     with pytest.raises(SingularGraspError, match="do not transmit"):
-        active_slip(grasp, moment_about([1, 0, 0]), min_normal=1.0, torque_limits=40.0)
+        active_slip(
+            grasp, moment_about([1, 0, 0]), limits=ForceLimits(min_normal=1.0, torque_limits=40.0)
+        )
     with pytest.raises(SingularGraspError, match="do not transmit"):
-        active_slip(grasp, [0, 0, 0, 1.0, 0, 1e-3], min_normal=1.0, torque_limits=40.0)
-    held = active_slip(grasp, force_along([0, 1, 0]), min_normal=1.0, torque_limits=40.0)
+        active_slip(
+            grasp, [0, 0, 0, 1.0, 0, 1e-3], limits=ForceLimits(min_normal=1.0, torque_limits=40.0)
+        )
+    held = active_slip(
+        grasp, force_along([0, 1, 0]), limits=ForceLimits(min_normal=1.0, torque_limits=40.0)
+    )
     assert 0 < held.load < np.inf and held.tied_contacts
 
 
 def test_a_re_optimising_hand_without_torque_limits_holds_any_moment():
     grasp = pinwheel(0.0)
-    assert active_slip(grasp, moment_about(Z), min_normal=1.0).load == np.inf
+    assert active_slip(grasp, moment_about(Z), limits=ForceLimits(min_normal=1.0)).load == np.inf
 
 
 def test_a_force_path_through_the_cone_apex_is_no_slip():

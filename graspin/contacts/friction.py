@@ -95,12 +95,8 @@ def linearized_cone(
         friction_scale: factor s in (0, 1] on μ and torsion_mu (not on the patch sizes): the
             cone of s·μ leaves a friction margin of at least 1 − s.
     """
-    if not (_is_real(friction_scale) and 0 < friction_scale <= 1):
-        raise InvalidInputError(f"friction_scale must be in (0, 1], got {friction_scale!r}")
-    # an integer, not a bool, a string or a float that happens to be whole
-    if not isinstance(facets, (int, np.integer)) or isinstance(facets, bool) or facets < 3:
-        raise InvalidInputError(f"facets must be an integer >= 3, got {facets!r}")
-    facets = int(facets)
+    friction_scale = check_friction_scale(friction_scale)
+    facets = check_facets(facets)
     pos = {c: i for i, c in enumerate(model.indices)}
     size = model.size
     rows, labels = [], []
@@ -135,6 +131,29 @@ def linearized_cone(
                 labels.append(f"tilt {name} {s}")
     normal = row({_FN: -1.0})
     return FrictionCone(readonly(np.array(rows)), tuple(labels), readonly(normal))
+
+
+def check_facets(facets) -> int:
+    """``facets`` as the number of faces of a friction pyramid: an integer ≥ 3.
+
+    Raises:
+        InvalidInputError: ``facets`` is a bool, a string, a float (even a whole one) or < 3.
+    """
+    # an integer, not a bool, a string or a float that happens to be whole
+    if not isinstance(facets, (int, np.integer)) or isinstance(facets, bool) or facets < 3:
+        raise InvalidInputError(f"facets must be an integer >= 3, got {facets!r}")
+    return int(facets)
+
+
+def check_friction_scale(friction_scale):
+    """``friction_scale`` checked to be a real number s with 0 < s ≤ 1, returned unchanged.
+
+    Raises:
+        InvalidInputError: ``friction_scale`` is not a real number in (0, 1].
+    """
+    if not (_is_real(friction_scale) and 0 < friction_scale <= 1):
+        raise InvalidInputError(f"friction_scale must be in (0, 1], got {friction_scale!r}")
+    return friction_scale
 
 
 def _is_real(x) -> bool:

@@ -5,10 +5,9 @@ It solves
     minimise gᵗx   subject to   A x = b,   l ≤ C x ≤ u
 
 with keyword arguments only, in the shape of :func:`graspin.forces.qp.solve_qp` (H = 0), and
-returns an :class:`LPSolution` whose fields match :class:`graspin.forces.qp.QPSolution`'s.
-proxsuite, an interior QP solver, was seen to call feasible LPs infeasible and never to flag
-truly infeasible ones; LPs
-therefore belong to a simplex/interior-point LP code, and graspin uses HiGHS.
+returns the same :class:`graspin.forces.solution.Solution` as the QP wrapper. proxsuite, an
+interior QP solver, was seen to call feasible LPs infeasible and never to flag truly infeasible
+ones; LPs therefore belong to a simplex/interior-point LP code, and graspin uses HiGHS.
 
 A solver's verdict is checked before it is passed on:
 
@@ -17,9 +16,10 @@ A solver's verdict is checked before it is passed on:
   method, and the status "inaccurate" if none passes.
 - "infeasible": only when the *elastic* LP (every row given a non-negative slack, the sum of the
   slacks minimised) has a positive optimum. That problem is feasible and bounded by construction,
-  so its optimum is a measured distance to feasibility (:attr:`LPSolution.infeasibility`), not a
-  solver's verdict. If the elastic optimum is zero the claim is refuted and the LP is re-solved by
-  another method; "failed" if none solves it.
+  so its optimum is a measured distance to feasibility
+  (:attr:`~graspin.forces.solution.Solution.infeasibility`), not a solver's verdict. If the
+  elastic optimum is zero the claim is refuted and the LP is re-solved by another method;
+  "failed" if none solves it.
 - "unbounded": HiGHS's verdict, after the elastic LP confirmed that the problem is feasible
   (HiGHS's presolve may say "infeasible or unbounded").
 
@@ -34,10 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from graspin.exceptions import InvalidInputError
+from graspin.forces.solution import INFINITY, Solution
 from graspin.validation import readonly
 
-#: Magnitudes at or above this are "no bound" (:data:`graspin.forces.qp.INFINITY`'s convention).
-INFINITY = 1e20
 #: HiGHS's primal and dual feasibility tolerances (its smallest allowed values).
 HIGHS_TOL = 1e-10
 #: Largest row violation of an accepted solution, relative to the problem's scale.
@@ -54,47 +53,8 @@ _SCIPY_STATUS = {
 }
 
 
-@dataclass(frozen=True)
-class LPSolution:
-    """What HiGHS returned, checked (see the module text).
-
-    Attributes:
-        x: the primal solution (n,) (NaN when there is none).
-        y: multipliers of the equalities (n_eq,), with g + Aᵗy + Cᵗz = 0 at an optimum.
-        z: multipliers of the inequalities (n_in,); positive where the upper bound is active,
-            negative where the lower one is (:class:`graspin.forces.qp.QPSolution`'s convention).
-        status: "solved", "infeasible", "unbounded", "inaccurate", "failed",
-            "iteration_limit" or "numerical_difficulties".
-        iterations: HiGHS's iteration count (of the attempt that gave the answer).
-        setup_time: 0.0 (HiGHS's set-up is inside ``solve_time``) [s].
-        solve_time: wall-clock time of all attempts, checks included [s].
-        objective: gᵗx (NaN without a solution).
-        primal_residual: largest violation of an equality or a bound at ``x`` (absolute).
-        dual_residual: largest |g + Aᵗy + Cᵗz| (absolute).
-        infeasibility: the elastic LP's optimum, relative to the problem's scale (0 when the
-            problem is feasible; computed only when a solver claimed infeasibility).
-        method: the HiGHS method that gave the answer.
-        message: HiGHS's message.
-    """
-
-    x: np.ndarray
-    y: np.ndarray
-    z: np.ndarray
-    status: str
-    iterations: int
-    setup_time: float
-    solve_time: float
-    objective: float
-    primal_residual: float
-    dual_residual: float
-    infeasibility: float
-    method: str
-    message: str
-
-    @property
-    def solved(self) -> bool:
-        """True when a solution passed its checks."""
-        return self.status == "solved"
+#: The name of :class:`graspin.forces.solution.Solution` where an LP's answer is meant.
+LPSolution = Solution
 
 
 def solve_lp(
@@ -106,7 +66,7 @@ def solve_lp(
     l=None,  # noqa: E741 (the QP wrapper's name)
     u=None,
     method: str = "highs",
-) -> LPSolution:
+) -> Solution:
     """Solve min gᵗx s.t. A x = b, l ≤ C x ≤ u with HiGHS, and check the answer.
 
     Args:
@@ -120,8 +80,8 @@ def solve_lp(
             of :data:`FALLBACKS` follow when its answer fails a check.
 
     Returns:
-        An :class:`LPSolution`; check ``status`` (this function does not raise on
-        infeasibility: callers know what the constraints mean and say so).
+        A :class:`graspin.forces.solution.Solution`; check ``status`` (this function does not
+        raise on infeasibility: callers know what the constraints mean and say so).
     """
     if method not in ("highs", *FALLBACKS):
         raise InvalidInputError(
@@ -278,7 +238,7 @@ def _linprog(problem: _Problem, method: str):
     )
 
 
-def _solution(problem, res, status, method, start, infeasibility, message=None) -> LPSolution:
+def _solution(problem, res, status, method, start, infeasibility, message=None) -> Solution:
     n, r, m = problem.g.shape[0], problem.A.shape[0], problem.C.shape[0]
     if res is None or res.x is None:
         x, y, z = np.full(n, np.nan), np.full(r, np.nan), np.full(m, np.nan)
@@ -299,7 +259,7 @@ def _solution(problem, res, status, method, start, infeasibility, message=None) 
         primal = problem.violation(x)
         dual = float(np.max(np.abs(problem.g + problem.A.T @ y + problem.C.T @ z), initial=0.0))
         iterations = int(res.nit)
-    return LPSolution(
+    return Solution(
         x=readonly(x),
         y=readonly(y),
         z=readonly(z),

@@ -16,16 +16,12 @@ runs to ``max_iter``), so every LP of graspin goes to HiGHS through :mod:`graspi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import proxsuite
 
 from graspin.exceptions import InvalidInputError
+from graspin.forces.solution import INFINITY, Solution
 from graspin.validation import readonly
-
-#: proxsuite's "no bound" value; larger magnitudes are clipped to it.
-INFINITY = 1e20
 
 _STATUS = {
     proxsuite.proxqp.PROXQP_SOLVED: "solved",
@@ -37,39 +33,8 @@ _STATUS = {
 }
 
 
-@dataclass(frozen=True)
-class QPSolution:
-    """What the solver returned.
-
-    Attributes:
-        x: the primal solution (n,).
-        y: multipliers of the equalities (n_eq,).
-        z: multipliers of the inequalities (n_in,); positive where the upper bound is active,
-            negative where the lower one is.
-        status: "solved", "primal_infeasible", "dual_infeasible", "max_iter_reached", ...
-        iterations: proxsuite's iteration count (inner iterations, all outer ones together).
-        setup_time: time to set the problem up [s] (factorisation, preconditioning).
-        solve_time: time to solve it [s].
-        objective: ½ xᵗHx + gᵗx at ``x``.
-        primal_residual: proxsuite's primal residual (max-norm of the violation).
-        dual_residual: proxsuite's dual residual.
-    """
-
-    x: np.ndarray
-    y: np.ndarray
-    z: np.ndarray
-    status: str
-    iterations: int
-    setup_time: float
-    solve_time: float
-    objective: float
-    primal_residual: float
-    dual_residual: float
-
-    @property
-    def solved(self) -> bool:
-        """True when proxsuite reports a solution within its tolerances."""
-        return self.status == "solved"
+#: The name of :class:`graspin.forces.solution.Solution` where a QP's answer is meant.
+QPSolution = Solution
 
 
 def solve_qp(
@@ -81,12 +46,12 @@ def solve_qp(
     C=None,
     l=None,  # noqa: E741 (proxsuite's name)
     u=None,
-    warm_start: QPSolution | None = None,
+    warm_start: Solution | None = None,
     eps_abs: float = 1e-10,
     eps_rel: float = 0.0,
     max_iter: int = 300,
     max_iter_in: int = 100,
-) -> QPSolution:
+) -> Solution:
     """Solve min ½xᵗHx + gᵗx s.t. A x = b, l ≤ C x ≤ u with proxsuite (dense).
 
     Args:
@@ -108,8 +73,9 @@ def solve_qp(
         max_iter_in: limit of the inner iterations per outer one.
 
     Returns:
-        A :class:`QPSolution`; check ``status`` (this function does not raise on infeasibility:
-        callers know what the constraints mean and say so).
+        A :class:`graspin.forces.solution.Solution` (``method`` "proxsuite"); check
+        ``status`` (this function does not raise on infeasibility: callers know what the
+        constraints mean and say so).
     """
     H = np.ascontiguousarray(H, dtype=float)
     g = np.ascontiguousarray(g, dtype=float)
@@ -150,7 +116,7 @@ def solve_qp(
         qp.solve()
     res = qp.results
     x = np.array(res.x)
-    return QPSolution(
+    return Solution(
         x=readonly(x),
         y=readonly(np.array(res.y)),
         z=readonly(np.array(res.z)),
@@ -161,6 +127,7 @@ def solve_qp(
         objective=float(0.5 * x @ H @ x + g @ x),
         primal_residual=float(res.info.pri_res),
         dual_residual=float(res.info.dua_res),
+        method="proxsuite",
     )
 
 

@@ -44,6 +44,7 @@ The external wrench is fixed in world axes and acts at O (it moves with the obje
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -54,9 +55,18 @@ from graspin.exceptions import (
     InvalidInputError,
     SingularGraspError,
 )
-from graspin.grasp import DEFAULT_BALANCE_TOL
+
+# the LP wrapper is looked up on its module at call time (lp.solve_lp), so that a substitute set
+# there (a test counting the solves) is the one called
+from graspin.forces import lp
+from graspin.forces.selection import select_internal_forces
 from graspin.mechanics.response import passive_response
+from graspin.tolerances import DEFAULT_BALANCE_TOL, EQUILIBRATED_RANK_TOL, TINY
 from graspin.validation import finite_array, readonly, unit_vector
+
+if TYPE_CHECKING:
+    from graspin.forces.limits import ForceLimits
+    from graspin.grasp import Grasp
 
 #: Relative tolerance within which two contacts' limit loads count as tied (passive hand).
 TIE_TOL = 1e-9
@@ -116,7 +126,7 @@ class SlipResult:
 
 
 def passive_slip(
-    grasp,
+    grasp: Grasp,
     forces,
     direction,
     *,
@@ -207,15 +217,11 @@ def passive_slip(
 
 
 def active_slip(
-    grasp,
+    grasp: Grasp,
     direction,
     *,
+    limits: ForceLimits,
     external_wrench=None,
-    min_normal: float,
-    facets: int = 8,
-    friction_scale: float = 1.0,
-    torque_limits=None,
-    planar: PlanarLimits | None = None,
     max_load: float = 1e6,
 ) -> SlipResult:
     """The largest load along ``direction`` a hand that re-optimises its forces can hold.
@@ -228,13 +234,8 @@ def active_slip(
     Args:
         grasp: the grasp.
         direction: the wrench direction d (6,) [N; N·m about O].
+        limits: the limits the re-optimised forces obey (those of the selection of W₀'s forces).
         external_wrench: W₀ (6,), the wrench already applied.
-        min_normal: smallest pressing force [N].
-        facets: faces of the friction pyramids.
-        friction_scale: use s·μ in the cones (see
-            :func:`graspin.forces.selection.build_internal_force_qp`).
-        torque_limits: None, "urdf" or τ_max (nv,).
-        planar: moment limits of planar contacts.
         max_load: the cap on s that counts as unbounded.
 
     Raises:
@@ -243,21 +244,11 @@ def active_slip(
         ConvergenceError: HiGHS gave no checked optimum of the LP (W₀ being feasible, it is
             never infeasible).
     """
-    from graspin.forces.lp import solve_lp
-    from graspin.forces.selection import select_internal_forces
-
     d = finite_array("direction", direction, (6,))
     if not np.any(d):
         raise InvalidInputError("direction must be a non-zero wrench")
-    base = select_internal_forces(
-        grasp,
-        external_wrench,
-        min_normal=min_normal,
-        facets=facets,
-        friction_scale=friction_scale,
-        torque_limits=torque_limits,
-        planar=planar,
-    )  # raises InfeasibleError when s = 0 already fails
+    # raises InfeasibleError when s = 0 already fails
+    base = select_internal_forces(grasp, external_wrench, limits=limits)
     problem = base.problem  # the same limits, extended below by the load's scale s
     nc = grasp.nc
     G = np.asarray(grasp.G)
@@ -276,7 +267,7 @@ def active_slip(
     # s d must lie in G's range (G f = −W₀ − s d): a part outside it pins s to 0, and that is
     # "not resisted" (as for the passive hand), not a load of 0 limited by some contact
     U, sv, _ = np.linalg.svd(G)
-    rank = int(np.sum(sv > 1e-10 * max(sv.max(initial=0.0), 1e-300)))
+    rank = int(np.sum(sv > EQUILIBRATED_RANK_TOL * max(sv.max(initial=0.0), TINY)))
     outside = U[:, rank:] @ (U[:, rank:].T @ d)
     if np.linalg.norm(outside) > 1e-9 * np.linalg.norm(d):
         raise SingularGraspError(
@@ -294,7 +285,7 @@ def active_slip(
     hi = np.concatenate([problem.u, [max_load]])
     g = np.zeros(nc + 1)
     g[-1] = -1.0
-    sol = solve_lp(g=g, A=A, b=-w0, C=C, l=lo, u=hi)
+    sol = lp.solve_lp(g=g, A=A, b=-w0, C=C, l=lo, u=hi)
     if not sol.solved:
         # (base.forces, s = 0) meets every row, so no failure here means "infeasible"
         raise ConvergenceError(
@@ -324,7 +315,7 @@ def active_slip(
         event="limit",
         limit=problem.row_label[k],
         direction=readonly(d),
-        alpha=readonly(_alphas(grasp, f, planar)),
+        alpha=readonly(_alphas(grasp, f, limits.planar)),
         alpha_now=readonly(np.array(base.alpha)),
         forces=readonly(f),
         displacement=None,
@@ -400,7 +391,7 @@ def _quadratic_crossing(a, b, c, n0, n1) -> float:
     return float(min(valid)) if valid else np.inf
 
 
-def _alphas(grasp, lam, planar) -> np.ndarray:
+def _alphas(grasp: Grasp, lam: np.ndarray, planar: PlanarLimits | None) -> np.ndarray:
     return np.array(
         [
             friction_used(c.model, lam[s], planar=planar)

@@ -1,0 +1,71 @@
+"""What a QP or LP solver returned: one :class:`Solution` type for proxsuite and HiGHS.
+
+Both wrappers (:func:`graspin.forces.qp.solve_qp`, :func:`graspin.forces.lp.solve_lp`) solve
+
+    minimise ½ xᵗHx + gᵗx   subject to   A x = b,   l ≤ C x ≤ u
+
+(H = 0 for an LP) and hand back the same fields, with the multipliers in one sign convention
+(the Lagrangian ½xᵗHx + gᵗx + yᵗ(Ax − b) + zᵗ(Cx − ·), z > 0 where the upper bound is active,
+z < 0 where the lower one is), so callers read a solution without knowing which solver gave it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: The "no bound" magnitude of both wrappers (proxsuite's convention): bounds at or beyond
+#: ±INFINITY mean none; selection problems clip their ±inf bounds to it.
+INFINITY = 1e20
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A solver's answer to a QP or LP, checked by its wrapper.
+
+    Attributes:
+        x: the primal solution (n,) (NaN when HiGHS has none).
+        y: multipliers of the equalities (n_eq,), with Hx + g + Aᵗy + Cᵗz = 0 at an optimum.
+        z: multipliers of the inequalities (n_in,); positive where the upper bound is active,
+            negative where the lower one is.
+        status: "solved" or the reason there is no solution: proxsuite's "primal_infeasible",
+            "dual_infeasible", "max_iter_reached", "solved_closest_primal_feasible",
+            "not_run"; HiGHS's "infeasible", "unbounded", "inaccurate", "failed",
+            "iteration_limit", "numerical_difficulties".
+        iterations: the solver's iteration count (proxsuite: inner iterations of all outer
+            ones together; HiGHS: of the attempt that gave the answer).
+        setup_time: time to set the problem up [s] (proxsuite's factorisation and
+            preconditioning; 0.0 for HiGHS, whose set-up is inside ``solve_time``).
+        solve_time: time to solve it [s] (HiGHS: wall-clock time of all attempts, checks
+            included).
+        objective: ½ xᵗHx + gᵗx at ``x`` (NaN without a solution).
+        primal_residual: proxsuite's primal residual (max-norm of the violation); for HiGHS the
+            largest violation of an equality or a bound at ``x`` (absolute).
+        dual_residual: proxsuite's dual residual; for HiGHS the largest |g + Aᵗy + Cᵗz|.
+        method: the solver that gave the answer: "proxsuite", or the HiGHS method ("highs",
+            "highs-ds" or "highs-ipm").
+        infeasibility: HiGHS only: the elastic LP's optimum relative to the problem's scale,
+            computed when a method claimed infeasibility (0 when the problem is feasible); NaN
+            where it was not computed (always for proxsuite).
+        message: the solver's message (HiGHS), or "".
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    status: str
+    iterations: int
+    setup_time: float
+    solve_time: float
+    objective: float
+    primal_residual: float
+    dual_residual: float
+    method: str
+    infeasibility: float = np.nan
+    message: str = ""
+
+    @property
+    def solved(self) -> bool:
+        """True when the solver reports a solution within its tolerances (HiGHS: re-checked)."""
+        return self.status == "solved"
