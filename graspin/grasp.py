@@ -9,15 +9,17 @@ from __future__ import annotations
 
 import logging
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from graspin.contacts.contact import Contact
 from graspin.contacts.finder import checked_tip_shapes
 from graspin.contacts.friction import friction_used
+from graspin.contacts.shapes import Shape
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
 from graspin.hands.hand import Hand
 from graspin.mechanics.stiffness import grasp_stiffness
@@ -72,13 +74,13 @@ class Grasp:
     def __init__(
         self,
         hand: Hand,
-        q,
+        q: ArrayLike,
         contacts: Sequence[Contact],
         *,
-        joint_stiffness,
-        object_origin=None,
-        tip_shapes=None,
-    ):
+        joint_stiffness: ArrayLike,
+        object_origin: ArrayLike | None = None,
+        tip_shapes: Mapping[str, Shape] | None = None,
+    ) -> None:
         if not isinstance(hand, Hand):
             raise InvalidInputError(f"hand must be a graspin.Hand, got {hand!r}")
         self.hand = hand
@@ -132,7 +134,7 @@ class Grasp:
         _check_normals(contacts)
 
     # -- construction -----------------------------------------------------------------------
-    def _add_contact_frames(self):
+    def _add_contact_frames(self) -> tuple[pin.Model, tuple[int, ...]]:
         model = pin.Model(self.hand.model)
         data = model.createData()
         pin.framesForwardKinematics(model, data, self.q)
@@ -224,12 +226,12 @@ class Grasp:
     # -- forces -----------------------------------------------------------------------------
     def contact_forces(
         self,
-        forces,
+        forces: ArrayLike,
         *,
-        external_wrench=None,
+        external_wrench: ArrayLike | None = None,
         balance_tol: float = DEFAULT_BALANCE_TOL,
         project: bool = False,
-    ):
+    ) -> np.ndarray:
         """Check contact forces (shape (nc,)) against the grasp: length, balance and pressing.
 
         The forces with ``external_wrench`` (applied to the object by the world, [N; N·m] about
@@ -329,11 +331,11 @@ class Grasp:
             )
         return f + change
 
-    def wrench(self, forces) -> np.ndarray:
+    def wrench(self, forces: ArrayLike) -> np.ndarray:
         """W = G f [N; N·m], the wrench the contact forces apply to the object about O."""
         return self.G @ finite_array("contact forces", forces, (self.nc,))
 
-    def joint_torques(self, forces) -> np.ndarray:
+    def joint_torques(self, forces: ArrayLike) -> np.ndarray:
         """τ = Jᵗ f [N·m or N], the joint torques that hold the contact forces f, shape (nv,)."""
         return self.J.T @ finite_array("contact forces", forces, (self.nc,))
 
