@@ -25,11 +25,8 @@ from graspin.fast.evaluator import (
 from graspin.grasp import Grasp
 from graspin.hands.hand import Hand
 
-ALLEGRO = Hand.from_example("allegro_right")
-TWO = Hand.from_example("cutkosky_two_finger")
-TRIFINGER = Hand.from_example("trifinger_edu")
 RTOL = 1e-12
-KQ = np.linspace(1.0, 3.0, ALLEGRO.nv)  # [N·m/rad], distinct per joint
+KQ = np.linspace(1.0, 3.0, 16)  # [N·m/rad], distinct per joint of the Allegro hand's 16
 
 
 def tip_points(hand, q, offset=0.0):
@@ -124,14 +121,14 @@ ALLEGRO_MODELS = {
 
 @pytest.mark.parametrize("name", sorted(ALLEGRO_MODELS))
 @pytest.mark.parametrize("loaded", [True, False])
-def test_batch_equals_single_grasps_on_allegro(name, loaded):
+def test_batch_equals_single_grasps_on_allegro(name, loaded, allegro):
     models = ALLEGRO_MODELS[name]
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 6, seed=len(name))
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 6, seed=len(name))
     forces = forces if loaded else None
     template = grasps[0].contacts
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
-        out = batch_stiffness(ALLEGRO, qs, template, points, normals, joint_stiffness=KQ,
+        out = batch_stiffness(allegro, qs, template, points, normals, joint_stiffness=KQ,
                               forces=forces, critical_load=True)
     refs = reference(grasps, forces)
     check_batch(out, refs)
@@ -139,12 +136,12 @@ def test_batch_equals_single_grasps_on_allegro(name, loaded):
         assert out.critical_load[g] == pytest.approx(ref.critical_load, rel=1e-9)
 
 
-def test_rigid_planar_contacts_block_motions_and_take_the_exact_path(monkeypatch):
+def test_rigid_planar_contacts_block_motions_and_take_the_exact_path(monkeypatch, allegro):
     # four joints cannot follow six rigid components: rows are dependent, motions blocked
     calls = exact_calls(monkeypatch)
     models = [PlanarContact(0.5)] * 4
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 3, seed=3)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 3, seed=3)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
         out = ev.batch(qs, points, normals, forces)
@@ -157,10 +154,14 @@ def test_rigid_planar_contacts_block_motions_and_take_the_exact_path(monkeypatch
 
 
 @pytest.mark.parametrize("loaded", [True, False])
-def test_batch_equals_single_grasps_on_the_two_finger_hand_with_a_free_rotation(loaded):
+def test_batch_equals_single_grasps_on_the_two_finger_hand_with_a_free_rotation(
+    loaded, two_finger
+):
     models = [PointContact(0.5, stiffness=1e3)] * 2
-    qs, points, normals, forces, grasps = random_grasps(TWO, models, 4, seed=5, loaded=loaded)
-    ev = StiffnessEvaluator(TWO, grasps[0].contacts, joint_stiffness=KQ[: TWO.nv])
+    qs, points, normals, forces, grasps = random_grasps(
+        two_finger, models, 4, seed=5, loaded=loaded
+    )
+    ev = StiffnessEvaluator(two_finger, grasps[0].contacts, joint_stiffness=KQ[: two_finger.nv])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
         out = ev.batch(qs, points, normals, forces)
@@ -170,21 +171,21 @@ def test_batch_equals_single_grasps_on_the_two_finger_hand_with_a_free_rotation(
 
 
 @pytest.mark.parametrize("rigid", [True, False])
-def test_batch_equals_single_grasps_on_trifinger(rigid):
+def test_batch_equals_single_grasps_on_trifinger(rigid, trifinger):
     models = [PointContact(0.8, stiffness=None if rigid else 2e3)] * 3
-    qs, points, normals, forces, grasps = random_grasps(TRIFINGER, models, 5, seed=7,
+    qs, points, normals, forces, grasps = random_grasps(trifinger, models, 5, seed=7,
                                                         box=TRIFINGER_RANGE)
-    ev = StiffnessEvaluator(TRIFINGER, grasps[0].contacts, joint_stiffness=KQ[: TRIFINGER.nv])
+    ev = StiffnessEvaluator(trifinger, grasps[0].contacts, joint_stiffness=KQ[: trifinger.nv])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
         out = ev.batch(qs, points, normals, forces)
     check_batch(out, reference(grasps, forces))
 
 
-def test_single_re_evaluation_equals_grasp_stiffness():
+def test_single_re_evaluation_equals_grasp_stiffness(allegro):
     models = ALLEGRO_MODELS["mixed"]
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 4, seed=11)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 4, seed=11)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     refs = reference(grasps, forces)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
@@ -193,19 +194,19 @@ def test_single_re_evaluation_equals_grasp_stiffness():
             assert_close(ev.stiffness(qs[g], points[g], normals[g]), ref.K_structural)
 
 
-def test_contacts_attached_to_links_move_with_them():
+def test_contacts_attached_to_links_move_with_them(allegro):
     models = [PointContact(0.5, stiffness=800.0)] * 4
-    _, _, _, _, grasps = random_grasps(ALLEGRO, models, 1, seed=13)
+    _, _, _, _, grasps = random_grasps(allegro, models, 1, seed=13)
     grasp = grasps[0]
     ev = StiffnessEvaluator.from_grasp(grasp)
     assert_close(ev.stiffness(grasp.q), grasp.stiffness().K)
     # at a new q the contact frames ride on their links: rebuild them from link placements
     q_new = grasp.q + 0.05
-    model, data = ALLEGRO.model, ALLEGRO.model.createData()
+    model, data = allegro.model, allegro.model.createData()
     pin.framesForwardKinematics(model, data, grasp.q)
-    old = [data.oMf[ALLEGRO.link_frame_id(c.link)].copy() for c in grasp.contacts]
+    old = [data.oMf[allegro.link_frame_id(c.link)].copy() for c in grasp.contacts]
     pin.framesForwardKinematics(model, data, q_new)
-    new = [data.oMf[ALLEGRO.link_frame_id(c.link)] for c in grasp.contacts]
+    new = [data.oMf[allegro.link_frame_id(c.link)] for c in grasp.contacts]
     moved = []
     for c, a, b in zip(grasp.contacts, old, new):
         R = b.rotation @ a.rotation.T @ c.rotation
@@ -214,7 +215,7 @@ def test_contacts_attached_to_links_move_with_them():
     # the object origin stays where the grasp put it; the normals ride with their links and
     # need not stay outward (Grasp's flipped-normal warning), which is not what is tested here
     with pytest.warns(GraspinWarning, match=INWARD):
-        ref = Grasp(ALLEGRO, q_new, moved, joint_stiffness=grasp.joint_stiffness,
+        ref = Grasp(allegro, q_new, moved, joint_stiffness=grasp.joint_stiffness,
                     object_origin=grasp.object_origin).stiffness()
     # the fast path checks the normals it uses, those riding on the links, and warns alike
     with pytest.warns(GraspinWarning, match=INWARD):
@@ -225,21 +226,21 @@ def test_contacts_attached_to_links_move_with_them():
     assert out.is_stable[1] == ref.is_stable
 
 
-def test_lie_bracket_hessians_equal_pinocchio():
-    _, _, _, _, grasps = random_grasps(ALLEGRO, [PointContact(0.5)] * 4, 2, seed=17)
+def test_lie_bracket_hessians_equal_pinocchio(allegro, two_finger):
+    _, _, _, _, grasps = random_grasps(allegro, [PointContact(0.5)] * 4, 2, seed=17)
     for grasp in grasps:
         H = serial_chain_hessians(grasp.frame_jacobians)
         np.testing.assert_allclose(H, grasp.kinematic_hessians, rtol=0, atol=1e-12)
-    _, _, _, _, grasps = random_grasps(TWO, [PointContact(0.5)] * 2, 1, seed=19)
+    _, _, _, _, grasps = random_grasps(two_finger, [PointContact(0.5)] * 2, 1, seed=19)
     # prismatic joints: their columns are constant, their Hessian columns vanish
     H = serial_chain_hessians(grasps[0].frame_jacobians)
     np.testing.assert_allclose(H, grasps[0].kinematic_hessians, rtol=0, atol=1e-12)
 
 
-def test_chunks_and_processes_give_the_same_results():
+def test_chunks_and_processes_give_the_same_results(allegro):
     models = ALLEGRO_MODELS["compliant point"]
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 7, seed=23)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 7, seed=23)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
         whole = ev.batch(qs, points, normals, forces)
@@ -252,20 +253,20 @@ def test_chunks_and_processes_give_the_same_results():
     assert starts == [0, 3, 6]
 
 
-def test_progress_bar_only_when_asked(capsys):
+def test_progress_bar_only_when_asked(capsys, allegro):
     models = ALLEGRO_MODELS["compliant point"]
-    qs, points, normals, _, grasps = random_grasps(ALLEGRO, models, 3, seed=29, loaded=False)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, _, grasps = random_grasps(allegro, models, 3, seed=29, loaded=False)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     ev.batch(qs, points, normals)
     assert capsys.readouterr().err == ""
     ev.batch(qs, points, normals, progress=True, chunk_size=2)
     assert "3/3" in capsys.readouterr().err or "3/3" in capsys.readouterr().err
 
 
-def test_bad_input_is_named():
+def test_bad_input_is_named(allegro):
     models = ALLEGRO_MODELS["compliant point"]
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 3, seed=31)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 3, seed=31)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     with pytest.raises(InvalidInputError, match=r"configurations qs must have shape \(N, 16\)"):
         ev.batch(qs[:, :3], points, normals)
     with pytest.raises(InvalidInputError, match="contact points must have 3 rows"):
@@ -282,10 +283,10 @@ def test_bad_input_is_named():
         ev.batch(nan, points, normals)
 
 
-def test_pulling_contacts_warn_once():
+def test_pulling_contacts_warn_once(allegro):
     models = ALLEGRO_MODELS["compliant point"]
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 5, seed=37)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 5, seed=37)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     pulling = int((forces[:, 2::3] > 0).any(axis=1).sum())
     assert pulling > 0  # random internal forces pull somewhere
     with pytest.warns(GraspinWarning) as record:
@@ -294,17 +295,17 @@ def test_pulling_contacts_warn_once():
     assert len(warned(record, "pulling")) == 1
 
 
-def test_run_batch_file_writes_stiffness_of_every_configuration(tmp_path):
+def test_run_batch_file_writes_stiffness_of_every_configuration(tmp_path, allegro):
     from graspin.__main__ import default_grasp_path
     from graspin.io.grasp_file import load_grasp_file
 
     spec = load_grasp_file(default_grasp_path())
     grasp = spec.grasp
-    qs = grasp.q + np.array([[0.0], [0.02], [-0.03]]) * np.ones(ALLEGRO.nq)
-    header = ",".join(reversed(ALLEGRO.joint_names))
+    qs = grasp.q + np.array([[0.0], [0.02], [-0.03]]) * np.ones(allegro.nq)
+    header = ",".join(reversed(allegro.joint_names))
     csv = tmp_path / "q.csv"
     np.savetxt(csv, qs[:, ::-1], delimiter=",", header=header, comments="")
-    np.testing.assert_array_equal(read_configurations(csv, ALLEGRO)["q"], qs)
+    np.testing.assert_array_equal(read_configurations(csv, allegro)["q"], qs)
     out = tmp_path / "out.npz"
     # the file's QP forces hold at its own q only: dropping them must be asked for
     with pytest.raises(InvalidInputError, match=r"\[forces\].*--structural"):
@@ -338,7 +339,7 @@ def exact_calls(monkeypatch):
 
 
 @pytest.mark.parametrize("stiffness", [2e3, None])
-def test_soft_servos_with_indefinite_finger_terms_still_match(stiffness, monkeypatch):
+def test_soft_servos_with_indefinite_finger_terms_still_match(stiffness, monkeypatch, trifinger):
     # Soft servos (0.05 N·m/rad) and 2 N squeezes: Kq + L_qq is indefinite, so the kernel
     # cannot eliminate the joints by Cholesky; it solves each finger's KKT matrix by LU, and
     # no grasp needs the exact path. With rigid contacts the fingers buckle about their pinned
@@ -346,15 +347,15 @@ def test_soft_servos_with_indefinite_finger_terms_still_match(stiffness, monkeyp
     calls = exact_calls(monkeypatch)
     q = np.tile([0.2, 0.6, -1.3], 3)
     rng = np.random.default_rng(41)
-    qs = q + 0.03 * rng.uniform(-1, 1, (4, TRIFINGER.nq))
+    qs = q + 0.03 * rng.uniform(-1, 1, (4, trifinger.nq))
     model = PointContact(0.8, stiffness=stiffness)
     points, normals, forces, refs = [], [], [], []
     for qi in qs:
-        p = tip_points(TRIFINGER, qi)
+        p = tip_points(trifinger, qi)
         centre = np.array([0.0, 0.0, p[:, 2].mean()])
         nrm = (p - centre) / np.linalg.norm(p - centre, axis=1, keepdims=True)
-        contacts = [Contact(f.tip, pi, ni, model) for f, pi, ni in zip(TRIFINGER.fingers, p, nrm)]
-        grasp = Grasp(TRIFINGER, qi, contacts, joint_stiffness=0.05)
+        contacts = [Contact(f.tip, pi, ni, model) for f, pi, ni in zip(trifinger.fingers, p, nrm)]
+        grasp = Grasp(trifinger, qi, contacts, joint_stiffness=0.05)
         f0 = np.tile([0.0, 0.0, -2.0], 3)
         f = f0 - np.linalg.pinv(grasp.G) @ (grasp.G @ f0)  # balanced, still pressing
         ref = grasp.stiffness(f)
@@ -363,7 +364,7 @@ def test_soft_servos_with_indefinite_finger_terms_still_match(stiffness, monkeyp
         L_qq = geometric_terms(grasp, f)[0]
         assert np.linalg.eigvalsh(grasp.joint_stiffness + L_qq)[0] < 0  # indefinite
         points.append(p), normals.append(nrm), forces.append(f), refs.append(ref)
-    ev = StiffnessEvaluator(TRIFINGER, contacts, joint_stiffness=0.05)
+    ev = StiffnessEvaluator(trifinger, contacts, joint_stiffness=0.05)
     out = ev.batch(qs, np.array(points), np.array(normals), np.array(forces))
     check_batch(out, refs)
     assert_close(ev.stiffness(qs[0], points[0], normals[0], forces[0]), refs[0].K)
@@ -372,12 +373,12 @@ def test_soft_servos_with_indefinite_finger_terms_still_match(stiffness, monkeyp
         assert not any(ref.is_stable for ref in refs)
 
 
-def test_cli_batch_subcommand_writes_the_same_results(tmp_path, capsys):
+def test_cli_batch_subcommand_writes_the_same_results(tmp_path, capsys, allegro):
     from graspin.__main__ import default_grasp_path, main
     from graspin.io.grasp_file import load_grasp_file
 
     grasp = load_grasp_file(default_grasp_path()).grasp
-    qs = grasp.q + np.linspace(-0.02, 0.02, 4)[:, None] * np.ones(ALLEGRO.nq)
+    qs = grasp.q + np.linspace(-0.02, 0.02, 4)[:, None] * np.ones(allegro.nq)
     npz = tmp_path / "q.npz"
     np.savez(npz, q=qs)
     out = tmp_path / "out.npz"
@@ -395,11 +396,11 @@ def test_cli_batch_subcommand_writes_the_same_results(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name", ["mixed", "soft finger"])
-def test_a_batch_of_twenty_equals_single_grasps(name):
+def test_a_batch_of_twenty_equals_single_grasps(name, allegro):
     # 20 grasps, mixed models (fingers of different sizes) and soft fingers (with moments)
     models = ALLEGRO_MODELS[name]
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 20, seed=43)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 20, seed=43)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
         out = ev.batch(qs, points, normals, forces)
@@ -428,13 +429,13 @@ def test_run_batch_file_takes_points_normals_and_forces_from_npz(tmp_path):
         assert data["is_stable"][0] == spec.stiffness().is_stable
 
 
-def test_rigid_point_contacts_are_certified_in_the_kernel(monkeypatch):
+def test_rigid_point_contacts_are_certified_in_the_kernel(monkeypatch, allegro):
     # Rigid point contacts: three independent rows per four-joint finger, certified in the
     # kernel: no grasp needs the exact path (which compresses dependent rows).
     calls = exact_calls(monkeypatch)
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, ALLEGRO_MODELS["rigid point"],
+    qs, points, normals, forces, grasps = random_grasps(allegro, ALLEGRO_MODELS["rigid point"],
                                                         5, seed=47)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
         out = ev.batch(qs, points, normals, forces)
@@ -442,15 +443,15 @@ def test_rigid_point_contacts_are_certified_in_the_kernel(monkeypatch):
     assert calls == []  # dependent rows: test_rigid_planar_contacts_block_motions...
 
 
-def test_rolling_contacts_take_the_exact_path(monkeypatch):
+def test_rolling_contacts_take_the_exact_path(monkeypatch, allegro):
     # Rolling fingertips move their contact points on the links: every grasp goes through
     # Grasp, with given points and with contacts riding on their links alike.
     from graspin.contacts.models import RollingContact
 
     calls = exact_calls(monkeypatch)
     models = [RollingContact(0.5, finger_radius=0.012, object_radius=0.035)] * 4
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 2, seed=53)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 2, seed=53)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
         out = ev.batch(qs, points, normals, forces)
@@ -467,12 +468,12 @@ def test_rolling_contacts_take_the_exact_path(monkeypatch):
         assert_close(attached.batch(qs[:1]).K[0], grasps[0].stiffness().K)
 
 
-def test_bad_input_to_one_re_evaluation_is_named():
+def test_bad_input_to_one_re_evaluation_is_named(allegro):
     # The kernel sends non-finite or degenerate values to the exact path, whose checks name
     # them; shapes are checked before the kernel runs.
     models = ALLEGRO_MODELS["compliant point"]
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 1, seed=59)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 1, seed=59)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     q, p, n, f = qs[0], points[0], normals[0], forces[0]
     cases = [
         (dict(q=q[:3]), r"joint configuration q must have shape \(16,\)"),
@@ -502,14 +503,14 @@ def test_bad_input_to_one_re_evaluation_is_named():
         ev.stiffness(q)
 
 
-def test_a_pulling_contact_warns_at_the_callers_line_on_either_path(monkeypatch):
+def test_a_pulling_contact_warns_at_the_callers_line_on_either_path(monkeypatch, allegro):
     # Compliant contacts take the kernel, rigid planar ones (dependent rows) the exact path
     # after it, rolling ones the exact path alone (which warned nothing before): all warn
     # once, naming the contact, from the line that asked.
     rolling = [RollingContact(0.5, finger_radius=0.012, object_radius=0.035)] * 4
     for models in (ALLEGRO_MODELS["compliant point"], [PlanarContact(0.5)] * 4, rolling):
-        qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 1, seed=61)
-        ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+        qs, points, normals, forces, grasps = random_grasps(allegro, models, 1, seed=61)
+        ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
         f_n = -forces[0][np.concatenate([np.array(m.indices) == 2 for m in models])]
         assert f_n.min() < 0  # this seed pulls somewhere
         pulling = f"contact {int(np.argmin(f_n))} on .* pulls"
@@ -520,7 +521,7 @@ def test_a_pulling_contact_warns_at_the_callers_line_on_either_path(monkeypatch)
         assert all(w.filename == __file__ for w in rec)
 
 
-def test_one_evaluator_shared_by_threads_gives_the_serial_results():
+def test_one_evaluator_shared_by_threads_gives_the_serial_results(allegro):
     # A 10 µs switch interval interleaves the threads inside evaluations; before each thread
     # had its own Pinocchio data and buffers, a third of these results were wrong (by up to
     # 109 %) without an exception.
@@ -528,8 +529,8 @@ def test_one_evaluator_shared_by_threads_gives_the_serial_results():
     import threading
 
     models = ALLEGRO_MODELS["compliant point"]
-    qs, points, normals, _, grasps = random_grasps(ALLEGRO, models, 6, seed=61, loaded=False)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, _, grasps = random_grasps(allegro, models, 6, seed=61, loaded=False)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     attached = StiffnessEvaluator.from_grasp(grasps[0])
     serial = [ev.stiffness(qs[g], points[g], normals[g]) for g in range(6)]
     # grasp 0's contacts ride on their links to the other grasps' q, where some normals point
@@ -566,18 +567,18 @@ def test_one_evaluator_shared_by_threads_gives_the_serial_results():
 @pytest.mark.parametrize("name, value", [("chunk_size", 2.7), ("chunk_size", 0),
                                          ("chunk_size", True), ("n_jobs", True),
                                          ("n_jobs", 1.0), ("n_jobs", "2"), ("n_jobs", 0)])
-def test_chunk_size_and_n_jobs_must_be_true_integers(name, value):
+def test_chunk_size_and_n_jobs_must_be_true_integers(name, value, allegro):
     models = ALLEGRO_MODELS["compliant point"]
-    qs, points, normals, _, grasps = random_grasps(ALLEGRO, models, 2, seed=67, loaded=False)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, _, grasps = random_grasps(allegro, models, 2, seed=67, loaded=False)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     with pytest.raises(InvalidInputError, match=f"{name} must be an integer >= 1, got"):
         ev.batch(qs, points, normals, **{name: value})
 
 
-def test_configurations_outside_the_joint_limits_warn_once_for_the_batch():
+def test_configurations_outside_the_joint_limits_warn_once_for_the_batch(allegro):
     grasp = ALLEGRO_GRASP()
     qs = np.tile(grasp.q, (5, 1))
-    upper = ALLEGRO.model.upperPositionLimit
+    upper = allegro.model.upperPositionLimit
     qs[[1, 3, 4], 2] = upper[2] + 0.5
     ev = StiffnessEvaluator.from_grasp(grasp)
     with pytest.warns(GraspinWarning) as record:
@@ -589,7 +590,7 @@ def test_configurations_outside_the_joint_limits_warn_once_for_the_batch():
     assert len(record) == 2
 
 
-def test_one_configuration_outside_the_joint_limits_warns_as_grasp_does():
+def test_one_configuration_outside_the_joint_limits_warns_as_grasp_does(allegro):
     grasp = ALLEGRO_GRASP()
     q = np.array(grasp.q)
     points = [c.point for c in grasp.contacts]
@@ -598,11 +599,11 @@ def test_one_configuration_outside_the_joint_limits_warns_as_grasp_does():
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # inside the limits: no warning at all
         ev.stiffness(q, points, normals)
-    q[2] = ALLEGRO.model.upperPositionLimit[2] + 0.5
+    q[2] = allegro.model.upperPositionLimit[2] + 0.5
     with pytest.warns(GraspinWarning) as fast:
         ev.stiffness(q, points, normals)
     with pytest.warns(GraspinWarning) as exact:
-        Grasp(ALLEGRO, q, grasp.contacts, joint_stiffness=grasp.joint_stiffness)
+        Grasp(allegro, q, grasp.contacts, joint_stiffness=grasp.joint_stiffness)
     limits = [str(w.message) for w in exact if "outside their limits" in str(w.message)]
     assert len(limits) == 1 and "'joint_2.0'" in limits[0]
     assert [str(w.message) for w in fast] == limits
@@ -626,9 +627,9 @@ BAD_CSV = [
 
 
 @pytest.mark.parametrize("case, content, message", BAD_CSV, ids=[c[0] for c in BAD_CSV])
-def test_a_bad_csv_file_is_named_with_its_row_and_column(tmp_path, case, content, message):
+def test_a_bad_csv_file_is_named_with_its_row_and_column(tmp_path, case, content, message, allegro):
     path = tmp_path / f"{case}.csv"
-    row = ",".join(["0.1"] * ALLEGRO.nq)
+    row = ",".join(["0.1"] * allegro.nq)
     if case == "ragged":
         content = f"{row}\n{row}\n{','.join(['0.1'] * 15)}\n"
     elif case == "nan":
@@ -638,12 +639,12 @@ def test_a_bad_csv_file_is_named_with_its_row_and_column(tmp_path, case, content
     else:
         path.write_text(content)
     with pytest.raises(InvalidInputError, match=message) as error:
-        read_configurations(path, ALLEGRO)
+        read_configurations(path, allegro)
     assert str(error.value).startswith(str(path))
 
 
-def _npz_cases(tmp_path):
-    q = np.zeros((2, ALLEGRO.nq))
+def _npz_cases(hand, tmp_path):
+    q = np.zeros((2, hand.nq))
     good = tmp_path / "good.npz"
     np.savez(good, q=q)
     cases = {
@@ -660,7 +661,7 @@ def _npz_cases(tmp_path):
     np.savez(path, q=np.array([[object()]] * 2, dtype=object))
     out["object array"] = (path, r"array 'q' cannot be read \(Object arrays cannot be loaded")
     path = tmp_path / "strings.npz"
-    np.savez(path, q=np.full((2, ALLEGRO.nq), "0.1"))
+    np.savez(path, q=np.full((2, hand.nq), "0.1"))
     out["string q"] = (path, r"array 'q' must hold numbers, got dtype <U3")
     path = tmp_path / "rows.npz"
     np.savez(path, q=q, object_origins=np.zeros((3, 3)))
@@ -672,14 +673,14 @@ def _npz_cases(tmp_path):
     return out
 
 
-def test_a_bad_npz_file_is_named_with_its_key(tmp_path):
-    for name, (path, message) in _npz_cases(tmp_path).items():
+def test_a_bad_npz_file_is_named_with_its_key(tmp_path, allegro):
+    for name, (path, message) in _npz_cases(allegro, tmp_path).items():
         with pytest.raises(InvalidInputError, match=message) as error:
-            read_configurations(path, ALLEGRO)
+            read_configurations(path, allegro)
         assert str(error.value).startswith(str(path)), name
     (tmp_path / "folder.csv").mkdir()
     with pytest.raises(InvalidInputError, match="is not a regular file"):
-        read_configurations(tmp_path / "folder.csv", ALLEGRO)
+        read_configurations(tmp_path / "folder.csv", allegro)
 
 
 def test_run_batch_file_names_the_configurations_file_in_shape_errors(tmp_path):
@@ -735,7 +736,7 @@ def test_outputs_are_never_overwritten_unasked_nor_written_through_links(tmp_pat
                                                            "target.npz"]
 
 
-def test_an_ill_conditioned_finger_warns_on_the_fast_path_as_on_the_exact_one():
+def test_an_ill_conditioned_finger_warns_on_the_fast_path_as_on_the_exact_one(trifinger):
     # A nearly straight trifinger finger with a rigid tip contact: σ_min/σ_max ≈ 2e-8; the
     # evaluator warns as Grasp.stiffness does, once per batch, naming the finger.
     from graspin.mechanics.stiffness import finger_conditioning
@@ -744,17 +745,17 @@ def test_an_ill_conditioned_finger_warns_on_the_fast_path_as_on_the_exact_one():
     qs[0, 1:3] = [0.0, 1e-7]  # finger 0 nearly straight in grasp 0 only
     points, normals = [], []
     for q in qs:
-        p = tip_points(TRIFINGER, q)
+        p = tip_points(trifinger, q)
         centre = np.array([0.0, 0.0, p[:, 2].mean()])
         points.append(p)
         normals.append((p - centre) / np.linalg.norm(p - centre, axis=1, keepdims=True))
     contacts = [Contact(f.tip, p, n, PointContact(0.8))
-                for f, p, n in zip(TRIFINGER.fingers, points[0], normals[0])]
-    grasp = Grasp(TRIFINGER, qs[0], contacts, joint_stiffness=1.0)
+                for f, p, n in zip(trifinger.fingers, points[0], normals[0])]
+    grasp = Grasp(trifinger, qs[0], contacts, joint_stiffness=1.0)
     (finger,) = finger_conditioning(grasp)
     with pytest.warns(GraspinWarning, match="ill-conditioned") as exact:
         grasp.stiffness()
-    ev = StiffnessEvaluator(TRIFINGER, contacts, joint_stiffness=1.0)
+    ev = StiffnessEvaluator(trifinger, contacts, joint_stiffness=1.0)
     with pytest.warns(GraspinWarning, match=f"ill-conditioned: finger {finger!r}") as single:
         ev.stiffness(qs[0], points[0], normals[0])
     with pytest.warns(GraspinWarning, match=rf"ill-conditioned: 1 of 2 grasps \(first: grasp 0\): "
@@ -814,10 +815,10 @@ def test_the_cli_announces_the_kernel_compile_on_stderr(tmp_path, capsys, monkey
 
 
 @pytest.mark.parametrize("n_jobs", [1, 2])
-def test_an_unbalanced_grasp_is_named_by_its_index_in_the_batch_not_in_its_chunk(n_jobs):
+def test_an_unbalanced_grasp_is_named_by_its_index_in_the_batch_not_in_its_chunk(n_jobs, allegro):
     models = ALLEGRO_MODELS["compliant point"]
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 6, seed=71)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 6, seed=71)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     bad = forces.copy()
     bad[4, 2] += 1.0  # 1 N more along grasp 4's first normal
     with warnings.catch_warnings():
@@ -827,10 +828,10 @@ def test_an_unbalanced_grasp_is_named_by_its_index_in_the_batch_not_in_its_chunk
 
 
 @pytest.mark.parametrize("n_jobs", [1, 2])
-def test_pulling_contacts_warn_once_for_a_chunked_batch_also_from_workers(n_jobs):
+def test_pulling_contacts_warn_once_for_a_chunked_batch_also_from_workers(n_jobs, allegro):
     models = ALLEGRO_MODELS["compliant point"]
-    qs, points, normals, forces, grasps = random_grasps(ALLEGRO, models, 5, seed=37)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 5, seed=37)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     pulling = np.flatnonzero((forces[:, 2::3] > 0).any(axis=1))
     assert pulling.size > 1
     with pytest.warns(GraspinWarning) as record:
@@ -907,45 +908,47 @@ TILT_MODELS = {
 }
 
 
-def tilted_batch(models, n, seed, slip_p=0.1, flip_p=0.06):
+def tilted_batch(hand, models, n, seed, slip_p=0.1, flip_p=0.06):
     rng = np.random.default_rng(seed)
-    lo, hi = ALLEGRO.model.lowerPositionLimit, ALLEGRO.model.upperPositionLimit
+    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
     qs, points, normals, forces = [], [], [], []
     for _ in range(n):
-        q = lo + (hi - lo) * rng.uniform(0.25, 0.75, ALLEGRO.nq)
+        q = lo + (hi - lo) * rng.uniform(0.25, 0.75, hand.nq)
         # tan(0.4636) = 0.5 = μ: tilts above it slip
         tilts = np.where(rng.uniform(size=4) < slip_p, rng.uniform(0.5, 0.9, 4),
                          rng.uniform(0.0, 0.4, 4))
-        p, nrm, f = tilted_grasp(ALLEGRO, q, models, tilts, rng.uniform(size=4) < flip_p, rng)
+        p, nrm, f = tilted_grasp(hand, q, models, tilts, rng.uniform(size=4) < flip_p, rng)
         qs.append(q), points.append(p), normals.append(nrm), forces.append(f)
     contacts = [Contact(fi.tip, p, n, m) for fi, p, n, m in
-                zip(ALLEGRO.fingers, points[0], normals[0], models)]
+                zip(hand.fingers, points[0], normals[0], models)]
     return np.array(qs), np.array(points), np.array(normals), np.array(forces), contacts
 
 
 @pytest.mark.parametrize("path", sorted(TILT_MODELS))
-def test_flipped_normals_and_slipping_forces_warn_on_the_fast_path_as_on_the_exact_one(path):
+def test_flipped_normals_and_slipping_forces_warn_on_the_fast_path_as_on_the_exact_one(
+    path, allegro
+):
     # Grasp 0 is good, 1 has a flipped normal, 2 slips, 3 has both, 4 is good: the single
     # re-evaluation warns with Grasp's message exactly; a batch warns once per kind, counting
     # the grasps and naming the first by its index in the batch, also from worker processes.
     models = TILT_MODELS[path]
     rng = np.random.default_rng(83)
-    lo, hi = ALLEGRO.model.lowerPositionLimit, ALLEGRO.model.upperPositionLimit
+    lo, hi = allegro.model.lowerPositionLimit, allegro.model.upperPositionLimit
     qs, points, normals, forces = [], [], [], []
     for flip, slip in [(False, False), (True, False), (False, True), (True, True),
                        (False, False)]:
-        q = lo + (hi - lo) * rng.uniform(0.25, 0.75, ALLEGRO.nq)
+        q = lo + (hi - lo) * rng.uniform(0.25, 0.75, allegro.nq)
         tilts = [0.2, 0.7 if slip else 0.3, 0.1, 0.2]
-        p, n, f = tilted_grasp(ALLEGRO, q, models, tilts, [False, False, flip, False], rng,
+        p, n, f = tilted_grasp(allegro, q, models, tilts, [False, False, flip, False], rng,
                                torsion=0.5)
         qs.append(q), points.append(p), normals.append(n), forces.append(f)
     qs, points, normals, forces = map(np.array, (qs, points, normals, forces))
     contacts = [Contact(fi.tip, p, n, m) for fi, p, n, m in
-                zip(ALLEGRO.fingers, points[0], normals[0], models)]
-    ev = StiffnessEvaluator(ALLEGRO, contacts, joint_stiffness=KQ)
-    link = ALLEGRO.fingers[2].tip
+                zip(allegro.fingers, points[0], normals[0], models)]
+    ev = StiffnessEvaluator(allegro, contacts, joint_stiffness=KQ)
+    link = allegro.fingers[2].tip
     for g in range(5):
-        exact = exact_warnings(ALLEGRO, qs[g], contacts, points[g], normals[g], forces[g])
+        exact = exact_warnings(allegro, qs[g], contacts, points[g], normals[g], forces[g])
         assert [bool(m) for m in exact] == [g in (1, 3), g in (2, 3)]
         assert not exact[0] or f"contact 2 on '{link}'" in exact[0]
         fast = fast_warnings(ev.stiffness, qs[g], points[g], normals[g], forces[g])
@@ -961,20 +964,20 @@ def test_flipped_normals_and_slipping_forces_warn_on_the_fast_path_as_on_the_exa
                                  f"contact 2 on '{link}' (n·(p − c) = -")
         assert slipping.startswith("2 of 5 grasps have contact forces outside the friction "
                                    "cone (used friction alpha > 1; first: grasp 2, at contact "
-                                   f"1 on '{ALLEGRO.fingers[1].tip}' (alpha = ")
+                                   f"1 on '{allegro.fingers[1].tip}' (alpha = ")
         # good grasps alone: not a word
         assert fast_warnings(ev.batch, qs[[0, 4]], points[[0, 4]], normals[[0, 4]],
                              forces[[0, 4]], chunk_size=1, n_jobs=n_jobs) == ("", "")
 
 
 @pytest.mark.parametrize("path, n", [("kernel", 240), ("fallback", 40), ("rolling", 40)])
-def test_the_fast_path_and_grasp_agree_on_which_random_grasps_warn(path, n):
+def test_the_fast_path_and_grasp_agree_on_which_random_grasps_warn(path, n, allegro):
     # Random tilts (some beyond the friction angle), flipped normals and soft-finger torsion
     # beyond its limit: per grasp the same messages, per batch the same count and first grasp.
     models = TILT_MODELS[path]
-    qs, points, normals, forces, contacts = tilted_batch(models, n, seed=89 + n)
-    ev = StiffnessEvaluator(ALLEGRO, contacts, joint_stiffness=KQ)
-    exact = [exact_warnings(ALLEGRO, qs[g], contacts, points[g], normals[g], forces[g])
+    qs, points, normals, forces, contacts = tilted_batch(allegro, models, n, seed=89 + n)
+    ev = StiffnessEvaluator(allegro, contacts, joint_stiffness=KQ)
+    exact = [exact_warnings(allegro, qs[g], contacts, points[g], normals[g], forces[g])
              for g in range(n)]
     for g in range(n):
         assert fast_warnings(ev.stiffness, qs[g], points[g], normals[g], forces[g]) == exact[g]
@@ -986,10 +989,10 @@ def test_the_fast_path_and_grasp_agree_on_which_random_grasps_warn(path, n):
         assert f"first: grasp {bad[0]}, at " in message
 
 
-def test_balance_tol_of_the_fast_path_is_checked_as_grasps():
+def test_balance_tol_of_the_fast_path_is_checked_as_grasps(allegro):
     models = ALLEGRO_MODELS["compliant point"]
-    qs, points, normals, _, grasps = random_grasps(ALLEGRO, models, 2, seed=97, loaded=False)
-    ev = StiffnessEvaluator(ALLEGRO, grasps[0].contacts, joint_stiffness=KQ)
+    qs, points, normals, _, grasps = random_grasps(allegro, models, 2, seed=97, loaded=False)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
     f = np.zeros(ev.nc)
     for value, message in [(-1.0, "balance_tol must be > 0, got -1"),
                            (0.0, "balance_tol must be > 0, got 0"),
