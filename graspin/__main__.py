@@ -26,9 +26,11 @@ import sys
 import threading
 import traceback
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
+from typing import NoReturn, TextIO
 
 from graspin import __version__
 from graspin.exceptions import GraspinError, GraspinWarning
@@ -316,10 +318,18 @@ def build_parser() -> argparse.ArgumentParser:
 class _WarningPrinter:
     """Print each distinct GraspinWarning once, as one line on stderr."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.seen: set[str] = set()
 
-    def __call__(self, message, category, filename, lineno, file=None, line=None):
+    def __call__(
+        self,
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
         text = str(message)
         if text in self.seen:
             return
@@ -385,7 +395,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 @contextlib.contextmanager
-def _terminate_as_exit():
+def _terminate_as_exit() -> Iterator[None]:
     """SIGTERM ends the command as SystemExit(143), so that its cleanup code runs.
 
     Only in the main thread, where Python runs signal handlers; the previous handler is
@@ -395,7 +405,7 @@ def _terminate_as_exit():
         yield
         return
 
-    def terminate(signum, frame):
+    def terminate(signum: int, frame: FrameType | None) -> NoReturn:
         raise SystemExit(128 + signum)
 
     previous = signal.signal(signal.SIGTERM, terminate)
