@@ -26,8 +26,6 @@ from graspin import (
     select_internal_forces,
 )
 
-ALLEGRO = Hand.from_example("allegro_right")
-TWO = Hand.from_example("cutkosky_two_finger")
 TIP_RADIUS = 0.012  # radius of the Allegro fingertips' collision spheres [m]
 W = 0.05  # the two-finger hand's object width [m]
 # The documented component order [f_l, f_m, f_n, m_l, m_m, m_n] and each model's components.
@@ -35,10 +33,10 @@ INDICES = {PointContact: [0, 1, 2], SoftFinger: [0, 1, 2, 5], PlanarContact: [0,
 MIXED = [PointContact(0.5), SoftFinger(0.5, 0.01), PlanarContact(0.8), PointContact(0.3)]
 
 
-def allegro_q(seed):
+def allegro_q(hand, seed):
     """A random bent-finger configuration, in the middle half of the joint ranges."""
-    lo, hi = ALLEGRO.model.lowerPositionLimit, ALLEGRO.model.upperPositionLimit
-    return lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, ALLEGRO.nq)
+    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    return lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, hand.nq)
 
 
 def link_placement(hand, q, link):
@@ -47,31 +45,31 @@ def link_placement(hand, q, link):
     return data.oMf[hand.model.getFrameId(link, pin.BODY)].copy()
 
 
-def allegro_contacts(q, models):
+def allegro_contacts(hand, q, models):
     """Fingertip contacts on a sphere-like object: each at the side of the tip facing the others."""
-    tips = np.array([link_placement(ALLEGRO, q, f.tip).translation for f in ALLEGRO.fingers])
+    tips = np.array([link_placement(hand, q, f.tip).translation for f in hand.fingers])
     centre = tips.mean(axis=0)
     contacts = []
-    for finger, p, model in zip(ALLEGRO.fingers, tips, models, strict=True):
+    for finger, p, model in zip(hand.fingers, tips, models, strict=True):
         n = (p - centre) / np.linalg.norm(p - centre)
         contacts.append(Contact(finger.tip, p - TIP_RADIUS * n, n, model))
     return contacts
 
 
-def allegro_grasp(seed, models=MIXED, **kwargs):
-    q = allegro_q(seed)
+def allegro_grasp(hand, seed, models=MIXED, **kwargs):
+    q = allegro_q(hand, seed)
     kwargs.setdefault("joint_stiffness", 2.0)
-    return Grasp(ALLEGRO, q, allegro_contacts(q, models), **kwargs)
+    return Grasp(hand, q, allegro_contacts(hand, q, models), **kwargs)
 
 
-def two_grasp(model=None, **kwargs):
+def two_grasp(hand, model=None, **kwargs):
     model = PointContact(0.5) if model is None else model
     contacts = [
         Contact("left_tip", [-W / 2, 0, 0], [-1, 0, 0], model),
         Contact("right_tip", [W / 2, 0, 0], [1, 0, 0], model),
     ]
     kwargs.setdefault("joint_stiffness", 1.0)
-    return Grasp(TWO, TWO.neutral(), contacts, **kwargs)
+    return Grasp(hand, hand.neutral(), contacts, **kwargs)
 
 
 def contact_placement(grasp, contact, q):
@@ -83,9 +81,9 @@ def contact_placement(grasp, contact, q):
 
 # -- G --------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("seed", [0, 1])
-def test_grasp_matrix_matches_its_explicit_formula(seed):
+def test_grasp_matrix_matches_its_explicit_formula(seed, allegro):
     origin = np.array([0.01, 0.05, 0.09])
-    grasp = allegro_grasp(seed, object_origin=origin)
+    grasp = allegro_grasp(allegro, seed, object_origin=origin)
     columns = []
     for contact, model in zip(grasp.contacts, MIXED, strict=True):
         r = contact.point - origin
@@ -101,16 +99,16 @@ def test_grasp_matrix_matches_its_explicit_formula(seed):
     assert grasp.component_labels()[3:7] == ["c1.f_l", "c1.f_m", "c1.f_n", "c1.m_n"]
 
 
-def test_default_object_origin_is_the_centroid_of_the_contact_points():
-    grasp = allegro_grasp(2)
+def test_default_object_origin_is_the_centroid_of_the_contact_points(allegro):
+    grasp = allegro_grasp(allegro, 2)
     centroid = np.mean([c.point for c in grasp.contacts], axis=0)
     np.testing.assert_allclose(grasp.object_origin, centroid, rtol=1e-15)
-    explicit = allegro_grasp(2, object_origin=centroid)
+    explicit = allegro_grasp(allegro, 2, object_origin=centroid)
     np.testing.assert_allclose(grasp.G, explicit.G, rtol=0, atol=1e-16)
 
 
-def test_transposed_grasp_matrix_gives_the_object_points_transmitted_motion():
-    grasp = allegro_grasp(3)
+def test_transposed_grasp_matrix_gives_the_object_points_transmitted_motion(allegro):
+    grasp = allegro_grasp(allegro, 3)
     dx = np.random.default_rng(3).normal(size=6)
     dp, dtheta = dx[:3], dx[3:]
     expected = []
@@ -140,8 +138,8 @@ def finite_difference_contact_jacobian(grasp, contact, h=1e-6):
 
 
 @pytest.mark.parametrize("seed", [4, 5, 6])
-def test_hand_jacobian_matches_finite_differences_on_the_manifold(seed):
-    grasp = allegro_grasp(seed)
+def test_hand_jacobian_matches_finite_differences_on_the_manifold(seed, allegro):
+    grasp = allegro_grasp(allegro, seed)
     for contact, model, s in zip(grasp.contacts, MIXED, grasp.slices, strict=True):
         reference = finite_difference_contact_jacobian(grasp, contact)
         np.testing.assert_allclose(grasp.J[s], reference[INDICES[type(model)]], rtol=0, atol=1e-8)
@@ -197,14 +195,14 @@ def shifted_link_jacobian(grasp, contact, q):
     return np.vstack([Jl[:3] - np.cross(r, Jl[3:].T).T, Jl[3:]])  # v_c = v_l + ω × r
 
 
-def test_frame_jacobians_equal_the_shifted_link_jacobians():
-    grasp = allegro_grasp(7)
+def test_frame_jacobians_equal_the_shifted_link_jacobians(allegro):
+    grasp = allegro_grasp(allegro, 7)
     for contact, Jf in zip(grasp.contacts, grasp.frame_jacobians, strict=True):
         np.testing.assert_allclose(Jf, shifted_link_jacobian(grasp, contact, grasp.q), atol=1e-14)
 
 
-def test_kinematic_hessians_match_finite_differences_of_frame_jacobians():
-    grasp = allegro_grasp(8)
+def test_kinematic_hessians_match_finite_differences_of_frame_jacobians(allegro):
+    grasp = allegro_grasp(allegro, 8)
     H = grasp.kinematic_hessians
     nv, h = grasp.hand.nv, 1e-6
     assert H.shape == (4, 6, nv, nv)
@@ -225,8 +223,8 @@ def test_kinematic_hessians_match_finite_differences_of_frame_jacobians():
 
 
 # -- torques and forces ---------------------------------------------------------------------------
-def test_joint_torques_equal_the_virtual_work_of_the_contact_forces():
-    grasp = allegro_grasp(9)
+def test_joint_torques_equal_the_virtual_work_of_the_contact_forces(allegro):
+    grasp = allegro_grasp(allegro, 9)
     f = np.random.default_rng(9).normal(size=grasp.nc)
     tau = np.zeros(grasp.hand.nv)
     for contact, model, s, Jf in zip(
@@ -242,8 +240,8 @@ def test_joint_torques_equal_the_virtual_work_of_the_contact_forces():
     np.testing.assert_allclose(grasp.wrench(f), grasp.G @ f, rtol=0, atol=1e-15)
 
 
-def test_pressing_forces_that_balance_are_accepted():
-    grasp = two_grasp()
+def test_pressing_forces_that_balance_are_accepted(two_finger):
+    grasp = two_grasp(two_finger)
     f = np.array([0, 0, -2.0, 0, 0, -2.0])  # both fingers press 2 N toward each other
     np.testing.assert_allclose(grasp.G @ f, 0, atol=1e-15)
     out = grasp.contact_forces(f)
@@ -251,8 +249,8 @@ def test_pressing_forces_that_balance_are_accepted():
     assert not out.flags.writeable
 
 
-def test_unbalanced_forces_raise_with_the_residual():
-    grasp = two_grasp()
+def test_unbalanced_forces_raise_with_the_residual(two_finger):
+    grasp = two_grasp(two_finger)
     f = np.array([0, 0, -2.0, 0, 0, -1.0])
     with pytest.raises(UnbalancedForcesError, match="do not balance") as info:
         grasp.stiffness(f)
@@ -260,16 +258,16 @@ def test_unbalanced_forces_raise_with_the_residual():
     np.testing.assert_allclose(info.value.residual, [1.0, 0, 0, 0, 0, 0], atol=1e-15)
 
 
-def test_external_wrench_enters_the_balance():
-    grasp = two_grasp()
+def test_external_wrench_enters_the_balance(two_finger):
+    grasp = two_grasp(two_finger)
     f = np.array([0, 0, -2.0, 0, 0, -1.0])
     grasp.contact_forces(f, external_wrench=[-1.0, 0, 0, 0, 0, 0])
     with pytest.raises(InvalidInputError, match="external_wrench needs contact forces"):
         grasp.stiffness(None, external_wrench=np.zeros(6))
 
 
-def test_pulling_contact_warns():
-    grasp = two_grasp()
+def test_pulling_contact_warns(two_finger):
+    grasp = two_grasp(two_finger)
     with pytest.warns(GraspinWarning) as record:
         grasp.contact_forces(np.array([0, 0, 1.0, 0, 0, 1.0]))  # balanced, but both pull
     messages = sorted(str(w.message) for w in record)
@@ -279,8 +277,8 @@ def test_pulling_contact_warns():
 
 
 @pytest.mark.parametrize("length", [5, 7])
-def test_forces_of_the_wrong_length_are_rejected(length):
-    grasp = two_grasp()
+def test_forces_of_the_wrong_length_are_rejected(length, two_finger):
+    grasp = two_grasp(two_finger)
     with pytest.raises(InvalidInputError, match=rf"6 components .*c0\.f_l.*shape \({length},\)"):
         grasp.stiffness(np.zeros(length))
     with pytest.raises(InvalidInputError, match="shape"):
@@ -288,13 +286,16 @@ def test_forces_of_the_wrong_length_are_rejected(length):
 
 
 # -- construction and bad input -------------------------------------------------------------------
-def test_joint_stiffness_as_scalar_vector_or_matrix():
-    np.testing.assert_array_equal(two_grasp(joint_stiffness=3.0).joint_stiffness, 3 * np.eye(6))
+def test_joint_stiffness_as_scalar_vector_or_matrix(two_finger):
+    scalar = two_grasp(two_finger, joint_stiffness=3.0).joint_stiffness
+    np.testing.assert_array_equal(scalar, 3 * np.eye(6))
     k = np.array([100.0, 200, 1, 100, 200, 1])
-    np.testing.assert_array_equal(two_grasp(joint_stiffness=k).joint_stiffness, np.diag(k))
+    vector = two_grasp(two_finger, joint_stiffness=k).joint_stiffness
+    np.testing.assert_array_equal(vector, np.diag(k))
     A = np.random.default_rng(0).normal(size=(6, 6))
     Kq = A @ A.T + np.eye(6)
-    np.testing.assert_allclose(two_grasp(joint_stiffness=Kq).joint_stiffness, Kq, rtol=1e-15)
+    matrix = two_grasp(two_finger, joint_stiffness=Kq).joint_stiffness
+    np.testing.assert_allclose(matrix, Kq, rtol=1e-15)
 
 
 @pytest.mark.parametrize(
@@ -309,55 +310,55 @@ def test_joint_stiffness_as_scalar_vector_or_matrix():
         ([1, 1, np.nan, 1, 1, 1], "finite"),
     ],
 )
-def test_bad_joint_stiffness_is_rejected(value, message):
+def test_bad_joint_stiffness_is_rejected(value, message, two_finger):
     with pytest.raises(InvalidInputError, match="joint_stiffness.*" + message):
-        two_grasp(joint_stiffness=value)
+        two_grasp(two_finger, joint_stiffness=value)
 
 
 @pytest.mark.parametrize(
     ("q", "message"),
     [([0, 0, np.nan, 0, 0, 0], "finite.*nan"), ([0, 0, 0], r"shape \(6,\), got shape \(3,\)")],
 )
-def test_bad_configuration_is_rejected(q, message):
-    contacts = two_grasp().contacts
+def test_bad_configuration_is_rejected(q, message, two_finger):
+    contacts = two_grasp(two_finger).contacts
     with pytest.raises(InvalidInputError, match="joint configuration q.*" + message):
-        Grasp(TWO, q, contacts, joint_stiffness=1.0)
+        Grasp(two_finger, q, contacts, joint_stiffness=1.0)
 
 
-def test_bad_grasp_arguments_are_rejected():
-    contacts = two_grasp().contacts
+def test_bad_grasp_arguments_are_rejected(two_finger):
+    contacts = two_grasp(two_finger).contacts
     with pytest.raises(InvalidInputError, match="at least one contact"):
-        Grasp(TWO, TWO.neutral(), [], joint_stiffness=1.0)
+        Grasp(two_finger, two_finger.neutral(), [], joint_stiffness=1.0)
     with pytest.raises(InvalidInputError, match="graspin.Contact"):
-        Grasp(TWO, TWO.neutral(), [contacts[0], "right_tip"], joint_stiffness=1.0)
+        Grasp(two_finger, two_finger.neutral(), [contacts[0], "right_tip"], joint_stiffness=1.0)
     with pytest.raises(InvalidInputError, match="graspin.Hand"):
-        Grasp("cutkosky_two_finger", TWO.neutral(), contacts, joint_stiffness=1.0)
+        Grasp("cutkosky_two_finger", two_finger.neutral(), contacts, joint_stiffness=1.0)
     with pytest.raises(InvalidInputError, match=r"object_origin .*shape \(3,\)"):
-        Grasp(TWO, TWO.neutral(), contacts, joint_stiffness=1.0, object_origin=[0, 0])
+        Grasp(two_finger, two_finger.neutral(), contacts, joint_stiffness=1.0, object_origin=[0, 0])
 
 
-def test_contact_on_an_unknown_link_lists_the_links():
+def test_contact_on_an_unknown_link_lists_the_links(two_finger):
     bad = [Contact("left_finger", [-W / 2, 0, 0], [-1, 0, 0], PointContact(0.5))]
     with pytest.raises(UnknownNameError, match="unknown link 'left_finger'.*left_tip.*right_tip"):
-        Grasp(TWO, TWO.neutral(), bad, joint_stiffness=1.0)
+        Grasp(two_finger, two_finger.neutral(), bad, joint_stiffness=1.0)
 
 
-def test_contact_far_from_its_links_geometry_warns():
-    q = allegro_q(10)
-    contacts = allegro_contacts(q, MIXED)
+def test_contact_far_from_its_links_geometry_warns(allegro):
+    q = allegro_q(allegro, 10)
+    contacts = allegro_contacts(allegro, q, MIXED)
     moved = Contact("link_3.0_tip", contacts[0].point + [0, 0, 0.05], contacts[0].normal, MIXED[0])
     with pytest.warns(
         GraspinWarning, match=r"contact 0 .* m from the geometry of link 'link_3.0_tip'"
     ):
-        Grasp(ALLEGRO, q, [moved] + contacts[1:], joint_stiffness=1.0)
+        Grasp(allegro, q, [moved] + contacts[1:], joint_stiffness=1.0)
     # the same point named on a link of another finger is far from that link too
     wrong = Contact("link_7.0_tip", contacts[0].point, contacts[0].normal, MIXED[0])
     with pytest.warns(GraspinWarning, match="link 'link_7.0_tip'"):
-        Grasp(ALLEGRO, q, [wrong] + contacts[1:], joint_stiffness=1.0)
+        Grasp(allegro, q, [wrong] + contacts[1:], joint_stiffness=1.0)
 
 
-def test_results_are_read_only():
-    grasp = allegro_grasp(11)
+def test_results_are_read_only(allegro):
+    grasp = allegro_grasp(allegro, 11)
     for array in (
         grasp.G,
         grasp.J,
@@ -370,58 +371,57 @@ def test_results_are_read_only():
 
 
 # -- silent wrong answers turned into warnings and errors (issue 12) ------------------------------
-TRIFINGER = Hand.from_example("trifinger_edu")
 
 
-def trifinger_grasp(q_value):
+def trifinger_grasp(hand, q_value):
     """Point contacts at the TriFinger's tips with every joint at ``q_value`` (0: straight)."""
-    q = np.full(TRIFINGER.nq, q_value)
-    tips = np.array([link_placement(TRIFINGER, q, f.tip).translation for f in TRIFINGER.fingers])
+    q = np.full(hand.nq, q_value)
+    tips = np.array([link_placement(hand, q, f.tip).translation for f in hand.fingers])
     centre = tips.mean(axis=0)
     contacts = [
         Contact(f.tip, p, (p - centre) / np.linalg.norm(p - centre), PointContact(0.5))
-        for f, p in zip(TRIFINGER.fingers, tips)
+        for f, p in zip(hand.fingers, tips)
     ]
-    return Grasp(TRIFINGER, q, contacts, joint_stiffness=2.0)
+    return Grasp(hand, q, contacts, joint_stiffness=2.0)
 
 
-def test_flipped_normals_warn_naming_the_contacts():
+def test_flipped_normals_warn_naming_the_contacts(two_finger):
     model = PointContact(0.5)
     flipped = [
         Contact("left_tip", [-W / 2, 0, 0], [1, 0, 0], model),  # into the object
         Contact("right_tip", [W / 2, 0, 0], [1, 0, 0], model),
     ]
     with pytest.warns(GraspinWarning, match=r"toward the centroid .* contact 0 on 'left_tip'"):
-        Grasp(TWO, TWO.neutral(), flipped, joint_stiffness=1.0)
-    both = [Contact(c.link, c.point, -c.normal, model) for c in two_grasp().contacts]
+        Grasp(two_finger, two_finger.neutral(), flipped, joint_stiffness=1.0)
+    both = [Contact(c.link, c.point, -c.normal, model) for c in two_grasp(two_finger).contacts]
     with pytest.warns(GraspinWarning, match=r"contact 0 on 'left_tip' .*contact 1 on 'right_tip'"):
-        Grasp(TWO, TWO.neutral(), both, joint_stiffness=1.0)
+        Grasp(two_finger, two_finger.neutral(), both, joint_stiffness=1.0)
 
 
-def test_outward_normals_do_not_warn():
-    two_grasp()  # an unexpected GraspinWarning is an error in this suite
-    allegro_grasp(3)
+def test_outward_normals_do_not_warn(allegro, two_finger):
+    two_grasp(two_finger)  # an unexpected GraspinWarning is an error in this suite
+    allegro_grasp(allegro, 3)
 
 
 @pytest.mark.parametrize("tol", [np.nan, np.inf, 0.0, -1e-6, "1e-3", True, None])
-def test_a_bad_balance_tolerance_is_refused(tol):
-    grasp = two_grasp()
+def test_a_bad_balance_tolerance_is_refused(tol, two_finger):
+    grasp = two_grasp(two_finger)
     with pytest.raises(InvalidInputError, match="balance_tol"):
         grasp.contact_forces([0, 0, -4.0, 0, 0, 0], balance_tol=tol)  # 4 N unbalanced
     with pytest.raises(InvalidInputError, match="balance_tol"):
         grasp.stiffness([0, 0, -5.0, 0, 0, -5.0], balance_tol=tol)
 
 
-def test_a_raised_balance_tolerance_accepts_rounded_forces():
-    grasp = two_grasp()
+def test_a_raised_balance_tolerance_accepts_rounded_forces(two_finger):
+    grasp = two_grasp(two_finger)
     rounded = [0, 0, -5.0, 0, 0, -5.001]
     with pytest.raises(UnbalancedForcesError, match="raise balance_tol or project"):
         grasp.stiffness(rounded)
     grasp.stiffness(rounded, balance_tol=1e-3)
 
 
-def test_projection_balances_the_forces_with_the_least_norm_change_and_reports_it():
-    grasp = two_grasp()
+def test_projection_balances_the_forces_with_the_least_norm_change_and_reports_it(two_finger):
+    grasp = two_grasp(two_finger)
     rounded = np.array([0, 0, -5.0, 0, 0, -5.001])
     with pytest.warns(GraspinWarning, match=r"projected onto the balanced set: changed by 0.0007"):
         f = grasp.contact_forces(rounded, project=True)
@@ -433,22 +433,22 @@ def test_projection_balances_the_forces_with_the_least_norm_change_and_reports_i
     grasp.contact_forces(f, project=True)  # already balanced: no change, no warning
 
 
-def test_projection_cannot_balance_a_wrench_the_grasp_cannot_resist():
-    grasp = two_grasp()  # contacts on the x axis: no contact force has a moment about x
+def test_projection_cannot_balance_a_wrench_the_grasp_cannot_resist(two_finger):
+    grasp = two_grasp(two_finger)  # contacts on the x axis: no contact force has a moment about x
     with pytest.raises(UnbalancedForcesError, match="no change of the contact forces removes it"):
         grasp.contact_forces(np.zeros(6), external_wrench=[0, 0, 0, 1.0, 0, 0], project=True)
     with pytest.raises(InvalidInputError, match="project must be True or False"):
         grasp.contact_forces(np.zeros(6), project="yes")
 
 
-def test_duplicate_contacts_are_refused_naming_both():
-    contacts = list(two_grasp().contacts)
+def test_duplicate_contacts_are_refused_naming_both(two_finger):
+    contacts = list(two_grasp(two_finger).contacts)
     with pytest.raises(InvalidInputError, match=r"contacts 0 and 2 are both on link 'left_tip'"):
-        Grasp(TWO, TWO.neutral(), contacts + [contacts[0]], joint_stiffness=1.0)
+        Grasp(two_finger, two_finger.neutral(), contacts + [contacts[0]], joint_stiffness=1.0)
 
 
-def test_forces_outside_the_friction_cone_warn_with_alpha():
-    grasp = two_grasp()  # mu = 0.5; 10 N tangential on 1 N pressing: alpha = 20
+def test_forces_outside_the_friction_cone_warn_with_alpha(two_finger):
+    grasp = two_grasp(two_finger)  # mu = 0.5; 10 N tangential on 1 N pressing: alpha = 20
     f = [0, -10.0, -1.0, 0, 10.0, -1.0]
     wrench = [0, 0, -20.0, 0, 0, 0]
     with pytest.warns(GraspinWarning, match=r"outside the friction cone .*'left_tip' \(alpha = 20"):
@@ -456,10 +456,10 @@ def test_forces_outside_the_friction_cone_warn_with_alpha():
     grasp.stiffness([0, -0.2, -1.0, 0, 0.2, -1.0], external_wrench=[0, 0, -0.4, 0, 0, 0])
 
 
-def test_torque_limits_of_zero_or_less_are_refused_not_read_as_no_limit():
+def test_torque_limits_of_zero_or_less_are_refused_not_read_as_no_limit(two_finger):
     from graspin.forces.limits import torque_limit_vector
 
-    grasp = two_grasp()
+    grasp = two_grasp(two_finger)
     for bad in ([0.0] * 6, [-1.0] + [5.0] * 5, [np.nan] * 6, -np.inf, ["5"] * 6, [True] * 6):
         with pytest.raises(InvalidInputError, match="torque_limits"):
             torque_limit_vector(grasp, bad)
@@ -472,8 +472,8 @@ def test_torque_limits_of_zero_or_less_are_refused_not_read_as_no_limit():
     )
 
 
-def test_compliance_at_the_critical_load_raises_instead_of_a_huge_number():
-    grasp = two_grasp()
+def test_compliance_at_the_critical_load_raises_instead_of_a_huge_number(two_finger):
+    grasp = two_grasp(two_finger)
     f = np.array([0, 0, -5.0, 0, 0, -5.0])
     alpha = grasp.stiffness(f).critical_load
     assert 0 < alpha < np.inf
@@ -486,17 +486,17 @@ def test_compliance_at_the_critical_load_raises_instead_of_a_huge_number():
 
 
 @pytest.mark.parametrize("q_value", [1e-6, 1e-7, 1e-8])
-def test_nearly_straight_fingers_warn_that_the_equations_are_ill_conditioned(q_value):
-    grasp = trifinger_grasp(q_value)
+def test_nearly_straight_fingers_warn_that_the_equations_are_ill_conditioned(q_value, trifinger):
+    grasp = trifinger_grasp(trifinger, q_value)
     with pytest.warns(GraspinWarning, match=r"ill-conditioned: finger 'finger_tip_link_0'"):
         grasp.stiffness()
 
 
 @pytest.mark.parametrize("q_value", [0.3, 0.0])
-def test_bent_or_exactly_straight_fingers_do_not_warn(q_value):
+def test_bent_or_exactly_straight_fingers_do_not_warn(q_value, two_finger, trifinger):
     # exactly straight: the blocked motions are reported as rigid, a structural answer
-    trifinger_grasp(q_value).stiffness()
-    two_grasp().stiffness()  # the planar fingers' out-of-plane zero is structural
+    trifinger_grasp(trifinger, q_value).stiffness()
+    two_grasp(two_finger).stiffness()  # the planar fingers' out-of-plane zero is structural
 
 
 def test_the_conditioning_test_is_a_function_of_singular_values():
@@ -508,13 +508,13 @@ def test_the_conditioning_test_is_a_function_of_singular_values():
     assert ill_conditioning([]) is None
 
 
-def test_the_critical_load_is_where_a_non_symmetric_k_stops_being_stable():
+def test_the_critical_load_is_where_a_non_symmetric_k_stops_being_stable(allegro):
     """The verdict flips at the critical load although K is not symmetric there.
 
     Rolling contacts under load make K non-symmetric: its symmetric part, which is_stable
     tests, loses definiteness slightly before K itself turns singular (here 0.065 % before).
     """
-    grasp = allegro_grasp(2, models=[RollingContact(0.8, 0.012, 0.04)] * 4)
+    grasp = allegro_grasp(allegro, 2, models=[RollingContact(0.8, 0.012, 0.04)] * 4)
     f = select_internal_forces(grasp, limits=ForceLimits(min_normal=2.0)).forces
     stiffness = grasp.stiffness(f)
     K, Q = stiffness.K, stiffness.modes
