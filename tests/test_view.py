@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import re
 import shutil
 import subprocess
 import warnings
 from html.parser import HTMLParser
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -171,9 +173,32 @@ def test_free_and_rigid_directions_are_drawn_apart():
     line = contacts[1].point - contacts[0].point
     axis = free[0].vector / np.linalg.norm(free[0].vector)
     assert abs(axis @ line / np.linalg.norm(line)) == pytest.approx(1.0, abs=1e-9)
-    # a rigid grasp: rigid point contacts block translations, drawn as flat discs
-    rigid = build_scene(spec.grasp, spec.forces, external_wrench=spec.external_wrench)
-    assert "rigid" not in {m.kind for m in rigid.meshes}  # the default grasp has none
+    assert "rigid" not in scene.kinds()
+
+
+def test_rigidly_blocked_directions_are_flat_discs_across_them():
+    from tests.test_slip import R0, cartesian_grip
+
+    # four planar fingers with rigid point contacts in a plane: z, θx, θy are blocked
+    grasp = cartesian_grip(
+        [[R0, 0, 0], [-R0, 0, 0], [0, R0, 0], [0, -R0, 0]],
+        [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]],
+        0.5,
+        axes="nl",
+    )
+    K = grasp.stiffness()
+    assert K.rigid.shape[1] == 3
+    scene = build_scene(grasp)
+    discs = [m for m in scene.meshes if m.kind == "rigid"]
+    assert len(discs) == 3
+    for disc, w in zip(discs, K.rigid.T):
+        t, r = w[:3], w[3:]
+        axis = t if np.linalg.norm(t) >= grasp.link_size * np.linalg.norm(r) else r
+        axis = axis / np.linalg.norm(axis)
+        centred = disc.vertices - grasp.object_origin
+        # flat: thin along the blocked direction, wide across it
+        assert np.ptp(centred @ axis) == pytest.approx(0.01 * grasp.link_size, rel=1e-6)
+        assert np.ptp(centred, axis=0).max() > 0.5 * grasp.link_size
 
 
 # -- every hand, contacts given and found, every contact model ----------------------------------
@@ -402,6 +427,24 @@ def test_the_file_renders_offline_in_chromium_without_errors_and_shows_the_hand(
 # -- the live session -----------------------------------------------------------------------------
 
 
+class Recorder:
+    """Stands in for a meshcat.Visualizer: records what is sent."""
+
+    def __init__(self, path="", log=None):
+        self.path, self.log = path, [] if log is None else log
+
+    def __getitem__(self, key):
+        return Recorder(f"{self.path}/{key}".strip("/"), self.log)
+
+    def set_object(self, geometry, material):
+        """Record a part sent."""
+        self.log.append(("set", self.path))
+
+    def delete(self):
+        """Record a deletion."""
+        self.log.append(("delete", self.path))
+
+
 def test_the_live_session_sends_every_part_to_meshcat(spec, scene):
     pytest.importorskip("meshcat")
     from graspin.view.live import LiveView, meshcat_objects
@@ -409,19 +452,6 @@ def test_the_live_session_sends_every_part_to_meshcat(spec, scene):
     objects = meshcat_objects(scene)
     assert len(objects) == len(scene.all_meshes())
     assert {p.split("/")[1] for p, _, _ in objects} >= {"hand", "object", "force", "cone"}
-
-    class Recorder:  # stands in for meshcat.Visualizer: records what is sent
-        def __init__(self, path="", log=None):
-            self.path, self.log = path, [] if log is None else log
-
-        def __getitem__(self, key):
-            return Recorder(f"{self.path}/{key}".strip("/"), self.log)
-
-        def set_object(self, geometry, material):
-            self.log.append(("set", self.path))
-
-        def delete(self):
-            self.log.append(("delete", self.path))
 
     live = LiveView(Recorder(), object=spec.object, slip=False)
     live.update(spec.grasp, spec.forces, external_wrench=spec.external_wrench)
@@ -442,3 +472,48 @@ def test_graspin_view_writes_the_file_of_a_grasp_file(tmp_path, capsys):
     text = out.read_text(encoding="utf-8")
     assert remote_references(text) == [] and "slip margin force -z" in text
     assert main(["view", str(default_grasp_path()), "-o", str(out), "--collision"]) == 0
+
+
+def test_a_live_session_starts_its_meshcat_server_offline_and_stops_it(spec):
+    pytest.importorskip("meshcat")
+    from graspin.view.live import LiveView
+
+    with LiveView(object=spec.object, slip=False) as live:
+        assert live.url().startswith("http://127.0.0.1:")
+        scene = live.update(spec.grasp, spec.forces, external_wrench=spec.external_wrench)
+        assert scene.force_scale is not None
+        server = live.viewer.window.server_proc
+    assert server.poll() is not None  # stopped
+
+
+# -- the examples ---------------------------------------------------------------------------------
+
+EXAMPLES = Path(__file__).parents[1] / "examples"
+
+
+def _example(name):
+    module = importlib.util.spec_from_file_location(f"example_{name}", EXAMPLES / f"{name}.py")
+    loaded = importlib.util.module_from_spec(module)
+    module.loader.exec_module(loaded)
+    return loaded
+
+
+def test_the_view_example_writes_the_default_grasps_file(tmp_path, capsys):
+    path = _example("view_default").main(["--out", str(tmp_path)])
+    assert path == tmp_path / "default_grasp.html" and path.stat().st_size < 10e6
+    out = capsys.readouterr().out
+    assert "critical load factor 3.859 (3.859 expected)" in out
+    assert "softest eigenvalue 0.5621 (0.5621 expected)" in out
+
+
+def test_the_live_example_redraws_as_the_forces_and_q_change(capsys):
+    pytest.importorskip("meshcat")
+    viewer = Recorder()
+    scenes = _example("view_live").main(viewer=viewer, pause=0.0)
+    assert len(scenes) == 6 and sum(1 for e in viewer.log if e == ("delete", "graspin")) == 6
+    # the forces scale with the weight: the arrows share one scale, so α stays
+    assert scenes[0].force_scale == pytest.approx(2 * scenes[1].force_scale)
+    np.testing.assert_allclose(scenes[2].alphas, scenes[0].alphas, rtol=1e-9)
+    # the thumb bends: its tip moves, the other fingers stay
+    tip = lambda s: next(m for m in s.meshes if m.name == "hand/link_15.0_tip_0")  # noqa: E731
+    assert not np.allclose(tip(scenes[3]).vertices, tip(scenes[5]).vertices)

@@ -66,9 +66,23 @@ class LiveView:
     """
 
     def __init__(self, viewer: meshcat.Visualizer | None = None, **scene_options):
+        self._owns_server = viewer is None
         self.viewer = meshcat.Visualizer() if viewer is None else viewer
         self.scene_options = scene_options
         self.scene: Scene | None = None
+
+    def close(self) -> None:
+        """Stop the meshcat server this session started (a given viewer is left running)."""
+        server = getattr(getattr(self.viewer, "window", None), "server_proc", None)
+        if self._owns_server and server is not None:
+            server.terminate()
+            server.wait(timeout=10)
+
+    def __enter__(self) -> LiveView:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def url(self) -> str:
         """The URL of the session's browser page."""
