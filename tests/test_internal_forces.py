@@ -19,7 +19,6 @@ from graspin.grasp import Grasp
 from graspin.hands.hand import Hand
 from graspin.hands.synthetic import cartesian_fingers_urdf
 
-ALLEGRO = Hand.from_example("allegro_right")
 TIP_RADIUS = 0.012  # [m]
 MIXED = [PointContact(0.5), SoftFinger(0.5, 0.01), PlanarContact(0.8), PointContact(0.3)]
 R = 0.05  # half-size of the square held by Cartesian fingers [m]
@@ -43,20 +42,20 @@ def square_grip(mu=0.5, n_fingers=4, model=PointContact):
     )
 
 
-def allegro_grasp(seed=1, models=MIXED):
-    lo, hi = ALLEGRO.model.lowerPositionLimit, ALLEGRO.model.upperPositionLimit
-    q = lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, ALLEGRO.nq)
-    data = ALLEGRO.model.createData()
-    pin.framesForwardKinematics(ALLEGRO.model, data, q)
+def allegro_grasp(hand, seed=1, models=MIXED):
+    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+    q = lo + (hi - lo) * np.random.default_rng(seed).uniform(0.25, 0.75, hand.nq)
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q)
     tips = np.array(
-        [data.oMf[ALLEGRO.model.getFrameId(f.tip, pin.BODY)].translation for f in ALLEGRO.fingers]
+        [data.oMf[hand.model.getFrameId(f.tip, pin.BODY)].translation for f in hand.fingers]
     )
     centre = tips.mean(axis=0)
     contacts = []
-    for finger, p, model in zip(ALLEGRO.fingers, tips, models, strict=True):
+    for finger, p, model in zip(hand.fingers, tips, models, strict=True):
         n = (p - centre) / np.linalg.norm(p - centre)
         contacts.append(Contact(finger.tip, p - TIP_RADIUS * n, n, model))
-    return Grasp(ALLEGRO, q, contacts, joint_stiffness=2.0)
+    return Grasp(hand, q, contacts, joint_stiffness=2.0)
 
 
 def quadprog_forces(problem):
@@ -105,8 +104,8 @@ def test_with_no_load_every_contact_presses_with_the_minimum():
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
-def test_the_allegro_optimum_agrees_with_quadprog(seed):
-    grasp = allegro_grasp(seed)
+def test_the_allegro_optimum_agrees_with_quadprog(seed, allegro):
+    grasp = allegro_grasp(allegro, seed)
     w_ext = np.array([0.3, -0.2, -1.0, 0.01, 0.0, 0.005])
     result = select_internal_forces(grasp, w_ext, limits=ForceLimits(min_normal=0.5, facets=6))
     assert_feasible(grasp, result, w_ext, 0.5)
@@ -116,8 +115,8 @@ def test_the_allegro_optimum_agrees_with_quadprog(seed):
     )
 
 
-def test_the_sum_of_normal_forces_agrees_with_highs():
-    grasp = allegro_grasp(4, models=[PointContact(0.6)] * 4)
+def test_the_sum_of_normal_forces_agrees_with_highs(allegro):
+    grasp = allegro_grasp(allegro, 4, models=[PointContact(0.6)] * 4)
     w_ext = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
     result = select_internal_forces(
         grasp, w_ext, limits=ForceLimits(min_normal=0.2), objective="sum_normal"
@@ -173,8 +172,8 @@ def test_an_infeasible_sum_of_normal_forces_names_the_family():
         )
 
 
-def test_soft_finger_and_planar_limits_hold_and_torque_limits_bind():
-    grasp = allegro_grasp(2)
+def test_soft_finger_and_planar_limits_hold_and_torque_limits_bind(allegro):
+    grasp = allegro_grasp(allegro, 2)
     w_ext = np.array([0.0, 0.0, -2.0, 0.0, 0.02, 0.0])
     free = select_internal_forces(grasp, w_ext, limits=ForceLimits(min_normal=0.5))
     # a limit just below the free optimum's largest torque binds (at 0.97 it is infeasible)
@@ -189,18 +188,18 @@ def test_soft_finger_and_planar_limits_hold_and_torque_limits_bind():
     assert abs(limited.forces[soft][3]) <= 0.01 * limited.normal_forces[1] * (1 + 1e-9)
 
 
-def test_urdf_torque_limits_come_from_the_effort_limits():
-    grasp = allegro_grasp(3)
+def test_urdf_torque_limits_come_from_the_effort_limits(allegro):
+    grasp = allegro_grasp(allegro, 3)
     problem = build_internal_force_qp(
         grasp, limits=ForceLimits(min_normal=0.1, torque_limits="urdf")
     )
     rows = [i for i, fam in enumerate(problem.row_family) if fam == "torque"]
-    np.testing.assert_allclose(problem.u[rows], ALLEGRO.model.effortLimit)
+    np.testing.assert_allclose(problem.u[rows], allegro.model.effortLimit)
     np.testing.assert_allclose(problem.C[rows], grasp.J.T)
 
 
-def test_a_warm_start_gives_the_same_answer():
-    grasp = allegro_grasp(5)
+def test_a_warm_start_gives_the_same_answer(allegro):
+    grasp = allegro_grasp(allegro, 5)
     w_ext = np.array([0.1, 0.0, -1.0, 0.0, 0.0, 0.0])
     cold = select_internal_forces(grasp, w_ext, limits=ForceLimits(min_normal=0.5))
     warm = select_internal_forces(grasp, w_ext, limits=ForceLimits(min_normal=0.5), warm_start=cold)
@@ -277,8 +276,8 @@ def test_task_wrenches_along_an_unresisted_motion_are_infeasible():
         )
 
 
-def test_friction_used_matches_the_reported_alpha():
-    grasp = allegro_grasp(6)
+def test_friction_used_matches_the_reported_alpha(allegro):
+    grasp = allegro_grasp(allegro, 6)
     result = select_internal_forces(
         grasp, [0, 0, -1.0, 0, 0, 0], limits=ForceLimits(min_normal=0.3)
     )
@@ -353,8 +352,8 @@ def test_a_friction_scale_leaves_the_asked_friction_margin():
     np.testing.assert_allclose(result.friction_margin, 1 - 0.8 * np.cos(np.pi / 8), rtol=1e-8)
 
 
-def test_the_task_wrench_optimum_agrees_with_quadprog():
-    grasp = allegro_grasp(2, models=[PointContact(0.6)] * 4)
+def test_the_task_wrench_optimum_agrees_with_quadprog(allegro):
+    grasp = allegro_grasp(allegro, 2, models=[PointContact(0.6)] * 4)
     grasp = Grasp(grasp.hand, grasp.q, grasp.contacts, joint_stiffness=2.0)
     box = wrench_box_vertices([-0.2, -0.2, -0.2, 0, 0, 0], [0.2, 0.2, 0.2, 0, 0, 0])
     tasks = select_internal_forces_for_wrenches(
@@ -393,8 +392,8 @@ def test_the_example_prints_values_next_to_their_closed_forms(capsys):
     assert "[1.352990 1.352990 1.352990 1.352990] N   (w / (4 μ cos(π/8)) = 1.352990)" in out
 
 
-def test_graspin_select_internal_forces_is_the_qp_selection():
-    grasp = allegro_grasp()
+def test_graspin_select_internal_forces_is_the_qp_selection(allegro):
+    grasp = allegro_grasp(allegro)
     weight = np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0])
     by_method = graspin.select_internal_forces(grasp, weight, limits=ForceLimits(min_normal=0.5))
     by_function = select_internal_forces(grasp, weight, limits=ForceLimits(min_normal=0.5))
