@@ -27,6 +27,7 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from graspin.contacts.models import ContactModel, PlanarContact, SoftFinger
 from graspin.exceptions import InvalidInputError
@@ -74,7 +75,7 @@ class FrictionCone:
     normal_row: np.ndarray
 
 
-def normal_force(model: ContactModel, components) -> float:
+def normal_force(model: ContactModel, components: ArrayLike) -> float:
     """The pressing normal force f_n = −λ_n [N] of a contact's components (size,)."""
     return -float(np.asarray(components)[model.indices.index(_FN)])
 
@@ -133,7 +134,7 @@ def linearized_cone(
     return FrictionCone(readonly(np.array(rows)), tuple(labels), readonly(normal))
 
 
-def check_facets(facets) -> int:
+def check_facets(facets: int) -> int:
     """``facets`` as the number of faces of a friction pyramid: an integer ≥ 3.
 
     Raises:
@@ -145,7 +146,7 @@ def check_facets(facets) -> int:
     return int(facets)
 
 
-def check_friction_scale(friction_scale):
+def check_friction_scale(friction_scale: float) -> float:
     """``friction_scale`` checked to be a real number s with 0 < s ≤ 1, returned unchanged.
 
     Raises:
@@ -160,7 +161,9 @@ def _is_real(x) -> bool:
     return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_)) and x == x
 
 
-def friction_used(model: ContactModel, components, *, planar: PlanarLimits | None = None) -> float:
+def friction_used(
+    model: ContactModel, components: ArrayLike, *, planar: PlanarLimits | None = None
+) -> float:
     """The used fraction of friction α of one contact, with the exact (circular) cone.
 
     α = max(‖t‖/(μ f_n), |m_n|/(torsion_mu f_n), ...) over the limits that the model has

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from graspin.contacts.friction import (
     FrictionCone,
@@ -111,7 +112,7 @@ def _torque_limits(value) -> str | float | tuple[float, ...] | None:
     return float(tau) if tau.ndim == 0 else tuple(float(t) for t in tau)
 
 
-def torque_limit_vector(grasp: Grasp, torque_limits) -> np.ndarray | None:
+def torque_limit_vector(grasp: Grasp, torque_limits: str | ArrayLike | None) -> np.ndarray | None:
     """τ_max (nv,) [N·m or N] from None, "urdf" (``hand.model.effortLimit``) or a scalar/array.
 
     Given limits must be > 0, +inf meaning "no limit" for that joint (a limit of 0 or below

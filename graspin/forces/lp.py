@@ -32,6 +32,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from graspin.exceptions import InvalidInputError
 from graspin.forces.solution import INFINITY, Solution
@@ -59,12 +60,12 @@ LPSolution = Solution
 
 def solve_lp(
     *,
-    g,
-    A=None,
-    b=None,
-    C=None,
-    l=None,  # noqa: E741 (the QP wrapper's name)
-    u=None,
+    g: ArrayLike,
+    A: ArrayLike | None = None,
+    b: ArrayLike | None = None,
+    C: ArrayLike | None = None,
+    l: ArrayLike | None = None,  # noqa: E741 (the QP wrapper's name)
+    u: ArrayLike | None = None,
     method: str = "highs",
 ) -> Solution:
     """Solve min gᵗx s.t. A x = b, l ≤ C x ≤ u with HiGHS, and check the answer.

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 import proxsuite
+from numpy.typing import ArrayLike
 
 from graspin.exceptions import InvalidInputError
 from graspin.forces.solution import INFINITY, Solution
@@ -39,13 +40,13 @@ QPSolution = Solution
 
 def solve_qp(
     *,
-    H,
-    g,
-    A=None,
-    b=None,
-    C=None,
-    l=None,  # noqa: E741 (proxsuite's name)
-    u=None,
+    H: ArrayLike,
+    g: ArrayLike,
+    A: ArrayLike | None = None,
+    b: ArrayLike | None = None,
+    C: ArrayLike | None = None,
+    l: ArrayLike | None = None,  # noqa: E741 (proxsuite's name)
+    u: ArrayLike | None = None,
     warm_start: Solution | None = None,
     eps_abs: float = 1e-10,
     eps_rel: float = 0.0,

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from graspin.contacts.friction import friction_used
 from graspin.exceptions import ConvergenceError, InfeasibleError, InvalidInputError
@@ -179,11 +180,11 @@ class InternalForces:
 
 def build_internal_force_qp(
     grasp: Grasp,
-    external_wrench=None,
+    external_wrench: ArrayLike | None = None,
     *,
     limits: ForceLimits,
     objective: str = "min_squeeze",
-    task_offsets=None,
+    task_offsets: ArrayLike | None = None,
 ) -> InternalForceQP:
     """Assemble the internal-force QP (see the module text) without solving it.
 
@@ -369,7 +370,7 @@ def solve_internal_force_qp(
 
 def select_internal_forces(
     grasp: Grasp,
-    external_wrench=None,
+    external_wrench: ArrayLike | None = None,
     *,
     limits: ForceLimits,
     objective: str = "min_squeeze",
@@ -398,7 +399,7 @@ def select_internal_forces(
     return solve_internal_force_qp(grasp, problem, warm_start=warm_start)
 
 
-def _least_squeeze_optimum(problem: InternalForceQP, sol) -> np.ndarray:
+def _least_squeeze_optimum(problem: InternalForceQP, sol: Solution) -> np.ndarray:
     """The forces with the least ½ fᵗQf among the LP's optima (``sol`` the LP's vertex)."""
     bound = sol.objective + 1e-9 * max(1.0, abs(sol.objective))
     C = np.vstack([problem.C, problem.g])
@@ -421,12 +422,12 @@ def _least_squeeze_optimum(problem: InternalForceQP, sol) -> np.ndarray:
 
 
 # -- checks ----------------------------------------------------------------------------------
-def _equilibrium_residual(problem: InternalForceQP, f) -> float:
+def _equilibrium_residual(problem: InternalForceQP, f: np.ndarray) -> float:
     r = problem.G @ f + problem.external_wrench
     scale = max(float(np.abs(f).sum() + np.abs(problem.external_wrench).sum()), 1e-300)
     return float(np.linalg.norm(r) / scale)
 
 
-def _worst_violation(problem: InternalForceQP, f) -> float:
+def _worst_violation(problem: InternalForceQP, f: np.ndarray) -> float:
     Cf = problem.C @ f
     return float(max(np.max(Cf - problem.u, initial=0.0), np.max(problem.l - Cf, initial=0.0)))

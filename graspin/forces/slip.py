@@ -47,6 +47,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from graspin.contacts.friction import PlanarLimits, friction_used, linearized_cone
 from graspin.contacts.models import PlanarContact, SoftFinger
@@ -74,12 +75,12 @@ TIE_TOL = 1e-9
 BINDING_TOL = 1e-6
 
 
-def force_along(direction) -> np.ndarray:
+def force_along(direction: ArrayLike) -> np.ndarray:
     """The unit wrench [d; 0] of a force along ``direction`` (3,), applied at O."""
     return np.concatenate([unit_vector("force direction", direction), np.zeros(3)])
 
 
-def moment_about(axis) -> np.ndarray:
+def moment_about(axis: ArrayLike) -> np.ndarray:
     """The unit wrench [0; a] of a pure moment about ``axis`` (3,) (a free vector)."""
     return np.concatenate([np.zeros(3), unit_vector("moment axis", axis)])
 
@@ -127,10 +128,10 @@ class SlipResult:
 
 def passive_slip(
     grasp: Grasp,
-    forces,
-    direction,
+    forces: ArrayLike,
+    direction: ArrayLike,
     *,
-    external_wrench=None,
+    external_wrench: ArrayLike | None = None,
     geometric: bool = True,
     frame: str = "object",
     cone: str = "exact",
@@ -218,10 +219,10 @@ def passive_slip(
 
 def active_slip(
     grasp: Grasp,
-    direction,
+    direction: ArrayLike,
     *,
     limits: ForceLimits,
-    external_wrench=None,
+    external_wrench: ArrayLike | None = None,
     max_load: float = 1e6,
 ) -> SlipResult:
     """The largest load along ``direction`` a hand that re-optimises its forces can hold.

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from graspin.exceptions import ConvergenceError
 from graspin.forces.qp import solve_qp
@@ -45,7 +46,9 @@ class StableInternalForces:
     iterations: int
 
 
-def stability_margin(grasp: Grasp, forces, *, external_wrench=None) -> float:
+def stability_margin(
+    grasp: Grasp, forces: ArrayLike, *, external_wrench: ArrayLike | None = None
+) -> float:
     """The smallest stiffness of the grasp at ``forces`` over its resisted motions [N/m].
 
     The smallest λ of K_sym v = λ T v on the modes of ``grasp.stiffness(forces)`` (the motions
@@ -88,7 +91,7 @@ def _margin_band(
 
 def select_stable_internal_forces(
     grasp: Grasp,
-    external_wrench=None,
+    external_wrench: ArrayLike | None = None,
     *,
     limits: ForceLimits,
     max_normal: float | None = None,

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from graspin.contacts.friction import friction_used
 from graspin.exceptions import ConvergenceError, InfeasibleError, InvalidInputError
@@ -32,7 +33,7 @@ if TYPE_CHECKING:
     from graspin.grasp import Grasp
 
 
-def wrench_box_vertices(lower, upper) -> np.ndarray:
+def wrench_box_vertices(lower: ArrayLike, upper: ArrayLike) -> np.ndarray:
     """The vertices (K, 6) of the box lower ≤ W ≤ upper of wrenches [N; N·m].
 
     Components with lower == upper are not split, so a box of forces only has at most 8
@@ -77,8 +78,8 @@ class TaskInternalForces:
 
 def select_internal_forces_for_wrenches(
     grasp: Grasp,
-    task_wrenches,
-    external_wrench=None,
+    task_wrenches: ArrayLike,
+    external_wrench: ArrayLike | None = None,
     *,
     limits: ForceLimits,
     objective: str = "min_squeeze",
