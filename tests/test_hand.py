@@ -112,17 +112,16 @@ def test_tips_as_a_mapping_name_the_fingers():
     assert hand.fingers[0].joints == tuple(f"joint_{j}.0" for j in (12, 13, 14, 15))
 
 
-def test_neutral_and_configuration_by_joint_name():
-    hand = Hand.from_example("allegro_right")
-    np.testing.assert_array_equal(hand.neutral(), np.zeros(16))
-    q = hand.configuration({"joint_13.0": 0.4, "joint_2.0": -0.1})
+def test_neutral_and_configuration_by_joint_name(allegro):
+    np.testing.assert_array_equal(allegro.neutral(), np.zeros(16))
+    q = allegro.configuration({"joint_13.0": 0.4, "joint_2.0": -0.1})
     expected = np.zeros(16)
-    expected[hand.model.joints[hand.model.getJointId("joint_13.0")].idx_q] = 0.4
+    expected[allegro.model.joints[allegro.model.getJointId("joint_13.0")].idx_q] = 0.4
     expected[2] = -0.1
     np.testing.assert_array_equal(q, expected)
-    assert q[hand.joint_names.index("joint_13.0")] == 0.4
+    assert q[allegro.joint_names.index("joint_13.0")] == 0.4
     base = np.linspace(0, 1, 16)
-    q2 = hand.configuration({"joint_0.0": 0.25}, base=base)
+    q2 = allegro.configuration({"joint_0.0": 0.25}, base=base)
     np.testing.assert_array_equal(q2, np.r_[0.25, base[1:]])
     assert base[0] == 0.0  # the base is copied, not modified
 
@@ -149,37 +148,33 @@ def test_tiny_hand_finds_the_moved_leaf_only():
     assert hand.finger_of("tip").tip == "tip" and hand.finger_of("palm") is None
 
 
-def test_finger_of_a_link_is_the_finger_carrying_it():
-    hand = Hand.from_example("allegro_right")
-    assert hand.finger_of("link_13.0").tip == "link_15.0_tip"
-    assert hand.finger_of("link_3.0_tip").tip == "link_3.0_tip"
-    assert hand.finger_of("palm_link") is None
+def test_finger_of_a_link_is_the_finger_carrying_it(allegro):
+    assert allegro.finger_of("link_13.0").tip == "link_15.0_tip"
+    assert allegro.finger_of("link_3.0_tip").tip == "link_3.0_tip"
+    assert allegro.finger_of("palm_link") is None
 
 
-def test_geometry_distance_to_the_allegro_fingertip_sphere():
-    hand = Hand.from_example("allegro_right")
+def test_geometry_distance_to_the_allegro_fingertip_sphere(allegro):
     # the tip link's collision is a sphere of radius 12 mm at its origin
-    assert hand.geometry_distance("link_3.0_tip", np.array([0.05, 0.0, 0.0])) == pytest.approx(
+    assert allegro.geometry_distance("link_3.0_tip", np.array([0.05, 0.0, 0.0])) == pytest.approx(
         0.038
     )
-    assert hand.geometry_distance("link_3.0_tip", np.array([0.0, 0.01, 0.0])) == 0.0
+    assert allegro.geometry_distance("link_3.0_tip", np.array([0.0, 0.01, 0.0])) == 0.0
 
 
-def test_unknown_link_lists_the_links():
-    hand = Hand.from_example("allegro_right")
+def test_unknown_link_lists_the_links(allegro):
     with pytest.raises(UnknownNameError, match="unknown link 'link_99'") as info:
-        hand.link_frame_id("link_99")
+        allegro.link_frame_id("link_99")
     assert "palm_link" in str(info.value) and "link_15.0_tip" in str(info.value)
-    assert info.value.known == hand.links and len(hand.links) == 21
-    assert hand.model.frames[hand.link_frame_id("link_3.0_tip")].name == "link_3.0_tip"
+    assert info.value.known == allegro.links and len(allegro.links) == 21
+    assert allegro.model.frames[allegro.link_frame_id("link_3.0_tip")].name == "link_3.0_tip"
 
 
-def test_joint_named_wrongly_lists_the_joints():
-    hand = Hand.from_example("allegro_right")
+def test_joint_named_wrongly_lists_the_joints(allegro):
     with pytest.raises(UnknownNameError, match=r"unknown joint 'joint_16\.0'.*joint_15\.0"):
-        hand.configuration({"joint_16.0": 0.1})
+        allegro.configuration({"joint_16.0": 0.1})
     with pytest.raises(UnknownNameError, match="joint 'joint_3.0_tip'"):  # fixed, not moving
-        hand.joint_id("joint_3.0_tip")
+        allegro.joint_id("joint_3.0_tip")
 
 
 def test_missing_urdf_raises(tmp_path):
@@ -348,17 +343,15 @@ def test_graspin_hand_of_an_unknown_name_lists_the_example_hands(capsys):
     assert all(name in err for name in graspin.example_hands())
 
 
-def test_graspin_hand_shows_the_effort_limits_that_torque_limits_urdf_uses(capsys):
+def test_graspin_hand_shows_the_effort_limits_that_torque_limits_urdf_uses(capsys, two_finger):
     from graspin.__main__ import main
 
     assert main(["hand", "cutkosky_two_finger"]) == 0
     lines = capsys.readouterr().out.splitlines()
     start = lines.index('effort limits (torque_limits = "urdf") [N·m or N]:')
-    hand = Hand.from_example("cutkosky_two_finger")
-    assert lines[start + 1 :] == [
-        f"  {name:<16} {effort:.4g}" for name, effort in zip(hand.joint_names, hand.effort_limits)
-    ]
-    np.testing.assert_array_equal(hand.effort_limits, hand.model.effortLimit)
+    limits = zip(two_finger.joint_names, two_finger.effort_limits, strict=True)
+    assert lines[start + 1 :] == [f"  {name:<16} {effort:.4g}" for name, effort in limits]
+    np.testing.assert_array_equal(two_finger.effort_limits, two_finger.model.effortLimit)
 
 
 # -- configurations -----------------------------------------------------------------------------
@@ -384,39 +377,36 @@ def test_a_continuous_joint_off_the_unit_circle_is_refused():
     hand.check_configuration([np.cos(0.3), np.sin(0.3)])  # on the circle: fine
 
 
-def test_joints_outside_their_limits_warn_with_name_value_and_limits():
-    hand = Hand.from_example("allegro_right")
-    q = hand.configuration({"joint_1.0": 40.0, "joint_14.0": -1.0}, base=np.full(16, 0.3))
+def test_joints_outside_their_limits_warn_with_name_value_and_limits(allegro):
+    q = allegro.configuration({"joint_1.0": 40.0, "joint_14.0": -1.0}, base=np.full(16, 0.3))
     with pytest.warns(
         GraspinWarning, match=r"'joint_1\.0' = 40 \(limits \[-0\.196, 1\.61\]\)"
     ) as w:
-        hand.check_configuration(q)
+        allegro.check_configuration(q)
     assert "'joint_14.0' = -1 (limits [-0.189, 1.644])" in str(w[0].message)
     assert w[0].filename == __file__  # the caller's line
 
 
-def test_a_grasp_outside_the_joint_limits_warns_at_the_callers_line():
-    hand = Hand.from_example("cutkosky_two_finger")
-    q = hand.configuration({"left_a": 0.051})  # 1 mm beyond the slide's travel
-    data = hand.model.createData()
-    pin.framesForwardKinematics(hand.model, data, q)
-    tip = data.oMf[hand.link_frame_id("left_tip")].translation
+def test_a_grasp_outside_the_joint_limits_warns_at_the_callers_line(two_finger):
+    q = two_finger.configuration({"left_a": 0.051})  # 1 mm beyond the slide's travel
+    data = two_finger.model.createData()
+    pin.framesForwardKinematics(two_finger.model, data, q)
+    tip = data.oMf[two_finger.link_frame_id("left_tip")].translation
     contact = graspin.Contact("left_tip", tip, [-1.0, 0.0, 0.0], graspin.PointContact(0.5))
     with pytest.warns(GraspinWarning, match=r"'left_a' = 0\.051 \(limits \[-0\.05, 0\.05\]") as w:
-        graspin.Grasp(hand, q, [contact], joint_stiffness=1.0)
+        graspin.Grasp(two_finger, q, [contact], joint_stiffness=1.0)
     assert any(r.filename == __file__ for r in w)
 
 
 # -- one geometry path --------------------------------------------------------------------------
 
 
-def test_geometry_distance_is_exact_on_a_box_and_counts_the_links_joints():
-    hand = Hand.from_example("allegro_right")
-    (name, box, pose), *_ = hand.link_geometry("link_1.0")
+def test_geometry_distance_is_exact_on_a_box_and_counts_the_links_joints(allegro):
+    (name, box, pose), *_ = allegro.link_geometry("link_1.0")
     assert name.startswith("link_1.0") and type(box).__name__ == "Box"
     # a point 1 cm beyond the box's +x face, level with its centre
     point = pose[:3, 3] + pose[:3, :3] @ [box.halfSide[0] + 0.01, 0.0, 0.0]
-    assert hand.geometry_distance("link_1.0", point) == pytest.approx(0.01, abs=1e-9)
+    assert allegro.geometry_distance("link_1.0", point) == pytest.approx(0.01, abs=1e-9)
 
 
 def test_hand_urdf_is_kept_but_the_geometry_comes_from_pinocchio():
