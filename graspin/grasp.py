@@ -29,6 +29,7 @@ from graspin.tolerances import (
     FRICTION_TOL,
     MIN_LINK_SIZE,
     NORMAL_TOLERANCE,
+    TINY,
     balance_residual,
     forces_balance,
     pulling_threshold,
@@ -320,7 +321,7 @@ class Grasp:
         """F − G⁺(G f + W_ext): the balanced forces nearest f; warns with the change [N, N·m]."""
         change = -np.linalg.lstsq(self.G, self.G @ f + w_ext, rcond=None)[0]
         size = float(np.linalg.norm(change))
-        if size > 1e-12 * max(float(np.linalg.norm(f)), float(np.linalg.norm(w_ext)), 1e-300):
+        if size > 1e-12 * max(float(np.linalg.norm(f)), float(np.linalg.norm(w_ext)), TINY):
             j = int(np.argmax(np.abs(change)))
             warnings.warn(
                 f"contact forces projected onto the balanced set: changed by {size:.3g} "
@@ -381,7 +382,7 @@ def _check_normals(contacts: Sequence[Contact]) -> None:
         return
     points = np.array([c.point for c in contacts])
     centroid = points.mean(axis=0)
-    size = max(float(np.max(np.linalg.norm(points - centroid, axis=1))), 1e-300)
+    size = max(float(np.max(np.linalg.norm(points - centroid, axis=1))), TINY)
     inward = [
         f"contact {i} on {c.link!r} (n·(p − c) = {float(c.normal @ (c.point - centroid)):.3g} m)"
         for i, c in enumerate(contacts)

@@ -42,6 +42,15 @@ EQUILIBRATED_RANK_TOL = 1e-10
 ILL_CONDITIONED = 1e-6
 #: See :data:`ILL_CONDITIONED`: ratios σ/σ_max at or below this are structural zeros.
 STRUCTURAL_ZERO = 1e-12
+#: A wrench (or load direction) w has a part along the unresisted (or untransmitted) wrenches
+#: when that part is longer than UNRESISTED_TOL · ‖w‖: the passive response refuses it, the
+#: slip loads call it unresisted. Far above the rounding of an orthogonal projection.
+UNRESISTED_TOL = 1e-9
+#: Left null vectors of the equilibrated passive-response system count as unbalanceable
+#: wrenches when their wrench part exceeds this fraction of their length, and a singular value
+#: of those wrench parts counts when above this fraction of the largest: smaller parts are the
+#: round-off of indeterminate internal forces, which carry no wrench.
+WRENCH_PART_TOL = 1e-8
 #: A pivot of the batch kernel's KKT LU this small relative to the matrix's largest entry
 #: sends the grasp to the exact path, which decides whether it is singular and names the
 #: finger. Far below :data:`RANK_TOL`: only a near-singular pivot should leave the fast path.

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from graspin.exceptions import SingularGraspError
-from graspin.tolerances import EQUILIBRATED_RANK_TOL, RANK_TOL
+from graspin.tolerances import EQUILIBRATED_RANK_TOL, RANK_TOL, TINY, WRENCH_PART_TOL
 
 if TYPE_CHECKING:
     from graspin.grasp import Grasp
@@ -180,7 +180,7 @@ def critical_load(
         return float(np.linalg.eigvalsh(0.5 * (K + K.T))[0]), float(np.abs(K - K.T).max())
 
     at_one, asymmetry = smallest(1.0)
-    K_scale = max(abs(at_one), tol / RANK_TOL if tol > 0 else 0.0, 1e-300)
+    K_scale = max(abs(at_one), tol / RANK_TOL if tol > 0 else 0.0, TINY)
     if asymmetry <= RANK_TOL * K_scale:
         return alpha_K  # symmetric: definiteness and rank are lost together
     top = alpha_K if np.isfinite(alpha_K) else 1e6  # beyond a million times the forces: inf
@@ -240,7 +240,7 @@ def fingers_stable(Lqq: np.ndarray, cons: Constraints) -> bool:
     if Z.shape[1] == 0:
         return True
     ev = np.linalg.eigvalsh(Z.T @ H @ Z)
-    return bool(ev[0] > RANK_TOL * max(np.abs(ev).max(), 1e-300))
+    return bool(ev[0] > RANK_TOL * max(np.abs(ev).max(), TINY))
 
 
 def finger_rows(grasp: Grasp) -> dict[str, tuple]:
@@ -323,11 +323,11 @@ def solve_bordered(M: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray
     # (a left null vector y of Ms makes (r∘y)ᵗ rhs = 0 a condition; only its wrench part
     # counts, and only where it is not round-off: indeterminate internal forces have none)
     left = r[:, None] * U[:, rank:]
-    keep = np.linalg.norm(left[x_], axis=0) > 1e-8 * np.linalg.norm(left, axis=0)
+    keep = np.linalg.norm(left[x_], axis=0) > WRENCH_PART_TOL * np.linalg.norm(left, axis=0)
     unresisted = np.zeros((6, 0))
     if keep.any():
         Uw, sw, _ = np.linalg.svd(left[x_][:, keep], full_matrices=False)
-        unresisted = Uw[:, sw > 1e-8 * sw.max()]
+        unresisted = Uw[:, sw > WRENCH_PART_TOL * sw.max()]
     return z, unresisted
 
 

@@ -36,7 +36,7 @@ import numpy as np
 from graspin.exceptions import InvalidInputError, SingularGraspError
 from graspin.mechanics.equations import bordered_matrix, indeterminate_forces, solve_bordered
 from graspin.mechanics.geometric import geometric_terms
-from graspin.tolerances import DEFAULT_BALANCE_TOL
+from graspin.tolerances import DEFAULT_BALANCE_TOL, TINY, UNRESISTED_TOL
 from graspin.validation import finite_array, readonly
 
 if TYPE_CHECKING:
@@ -62,13 +62,15 @@ class PassiveResponse:
     joints: np.ndarray
     unresisted: np.ndarray
 
-    def unresisted_component(self, wrench: np.ndarray, tol: float = 1e-9) -> np.ndarray | None:
+    def unresisted_component(
+        self, wrench: np.ndarray, tol: float = UNRESISTED_TOL
+    ) -> np.ndarray | None:
         """The component of ``wrench`` (6,) along :attr:`unresisted`, or None if negligible."""
         w = np.asarray(wrench, dtype=float)
         if self.unresisted.shape[1] == 0:
             return None
         part = self.unresisted @ (self.unresisted.T @ w)
-        return part if np.linalg.norm(part) > tol * max(np.linalg.norm(w), 1e-300) else None
+        return part if np.linalg.norm(part) > tol * max(np.linalg.norm(w), TINY) else None
 
 
 def passive_response(
@@ -135,7 +137,7 @@ def passive_response(
     if not allow_unresisted and unresisted.shape[1]:
         for k in range(W.shape[1]):
             part = unresisted @ (unresisted.T @ W[:, k])
-            if np.linalg.norm(part) > 1e-9 * max(np.linalg.norm(W[:, k]), 1e-300):
+            if np.linalg.norm(part) > UNRESISTED_TOL * max(np.linalg.norm(W[:, k]), TINY):
                 raise SingularGraspError(
                     f"the grasp does not resist the external wrench {W[:, k].tolist()}: its "
                     f"component {np.array2string(part, precision=4)} pushes along a motion "

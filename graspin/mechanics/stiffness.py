@@ -28,7 +28,13 @@ from graspin.mechanics.equations import (
     singular_fingers,
 )
 from graspin.mechanics.geometric import geometric_terms
-from graspin.tolerances import DEFAULT_BALANCE_TOL, ILL_CONDITIONED, RANK_TOL, STRUCTURAL_ZERO
+from graspin.tolerances import (
+    DEFAULT_BALANCE_TOL,
+    ILL_CONDITIONED,
+    RANK_TOL,
+    STRUCTURAL_ZERO,
+    TINY,
+)
 from graspin.validation import readonly
 
 if TYPE_CHECKING:
@@ -204,7 +210,7 @@ def _assemble(grasp: Grasp, forces: np.ndarray | None) -> GraspStiffness:
     free = null_space(grasp.G.T)
     modes_basis = complement(np.hstack([cons.rigid, free]))
 
-    scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), 1e-300)
+    scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), TINY)
     loaded = forces is not None and np.any(forces != 0)
     if loaded:
         Gqq, Gxq, Gqx, Gxx = geometric_terms(grasp, forces)
