@@ -39,8 +39,9 @@ A grasp file names everything :class:`graspin.Grasp` needs (README, "Grasp files
 Every mistake raises a graspin error whose message starts with the file and the key
 (``grasp.toml: contacts[1].model.mu: ...``); unknown keys are errors that list the known ones.
 
-The parser is one small function per section, each declaring its keys in a :class:`Table`; a new
-key or section is one entry in that section's ``KEYS`` and a line that reads it.
+The parser is one small function per section, each declaring its keys in a table read through
+:class:`graspin.io._schema.Table` (the key checks, value parsers and error prefixes live there); a
+new key or section is one entry in that section's ``KEYS`` and a line that reads it.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ import importlib.resources
 import os
 import stat
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -466,12 +467,14 @@ FORCES_KEYS = {
 QP_KEYS = ("min_normal", "facets", "friction_scale", "torque_limits", "objective")
 
 
-def _geometry(value, at: str, base_dir) -> Path:
+def _geometry(value: Any, at: str, base_dir: str | Path | None) -> Path:
     file = Path(string(value, at, TOP_LEVEL_KEYS["geometry"]))
     return Path(base_dir) / file if not file.is_absolute() and base_dir is not None else file
 
 
-def _hand(value, at: str, base_dir, tips, geometry: Path | None = None) -> Hand:
+def _hand(
+    value: Any, at: str, base_dir: str | Path | None, tips: Any, geometry: Path | None = None
+) -> Hand:
     name = string(value, at, TOP_LEVEL_KEYS["hand"])
     source = source_of(at)
     tips_value = None if tips is None else _tips(tips, f"{source}: tips")
@@ -496,7 +499,13 @@ def _hand(value, at: str, base_dir, tips, geometry: Path | None = None) -> Hand:
     return _load_hand(Hand.from_file, file, tips_value, source)
 
 
-def _load_hand(loader, name, tips, source: str, **kwargs) -> Hand:
+def _load_hand(
+    loader: Callable[..., Hand],
+    name: str | Path,
+    tips: list[str] | dict[str, str] | None,
+    source: str,
+    **kwargs: Any,
+) -> Hand:
     try:
         return loader(name, tips=tips, **kwargs)
     except UnknownNameError as exc:  # the only names looked up here are the tips
@@ -507,7 +516,7 @@ def _load_hand(loader, name, tips, source: str, **kwargs) -> Hand:
         raise
 
 
-def _tips(value, at: str):
+def _tips(value: Any, at: str) -> list[str] | dict[str, str]:
     if isinstance(value, list) and not value:
         raise InvalidInputError(f"{at}: expected at least one link name, got []")
     if isinstance(value, list):
@@ -519,13 +528,13 @@ def _tips(value, at: str):
     )
 
 
-def _configuration(value, at: str, hand: Hand) -> np.ndarray:
+def _configuration(value: Any, at: str, hand: Hand) -> np.ndarray:
     if isinstance(value, dict):
         return hand.configuration(_by_joint(value, at, hand, required=False))
     return vector(value, at, hand.nq, what=f"{hand.nq} numbers (Pinocchio order) or a table")
 
 
-def _joint_stiffness(value, at: str, hand: Hand) -> np.ndarray:
+def _joint_stiffness(value: Any, at: str, hand: Hand) -> np.ndarray:
     if isinstance(value, dict):
         values = _by_joint(value, at, hand, required=True)
         stiffness = np.array([values[name] for name in hand.joint_names])
@@ -551,7 +560,7 @@ def _by_joint(value: dict, at: str, hand: Hand, *, required: bool) -> dict[str, 
     return joints
 
 
-def _contacts(value, at: str, hand: Hand) -> list[Contact]:
+def _contacts(value: Any, at: str, hand: Hand) -> list[Contact]:
     if not isinstance(value, list) or not value:
         raise InvalidInputError(
             f"{at}: expected at least one [[contacts]] table (link, point, normal, model), "
@@ -561,7 +570,7 @@ def _contacts(value, at: str, hand: Hand) -> list[Contact]:
     return [_contact(item, source, f"{key}[{i}]", hand) for i, item in enumerate(value)]
 
 
-def _contact(item, source: str, key: str, hand: Hand) -> Contact:
+def _contact(item: Any, source: str, key: str, hand: Hand) -> Contact:
     table = Table(item, source, key, CONTACT_KEYS)
     link = table.take("link", lambda v, at: _link(v, at, hand))
     point = table.take("point", lambda v, at: vector(v, at, 3))
@@ -572,18 +581,21 @@ def _contact(item, source: str, key: str, hand: Hand) -> Contact:
         return Contact(link, point, normal, model, tangent=tangent)
 
 
-def _link(value, at: str, hand: Hand) -> str:
+def _link(value: Any, at: str, hand: Hand) -> str:
     link = string(value, at, "a link name")
     with context(*split(at)):
         hand.link_frame_id(link)  # UnknownNameError listing the links
     return link
 
 
-def _model(value, at: str, *, curvatures_found: bool = False) -> ContactModel | None:
+def _model(
+    value: Any, at: str, *, curvatures_found: bool = False
+) -> ContactModel | _RollingFromGeometry:
     """The contact model of a ``model`` table.
 
     With ``curvatures_found`` (an ``[object]`` model) a "rolling" model without finger_radius
-    is allowed: None is returned and each found contact gets its curvatures (see _object).
+    is allowed: a :class:`_RollingFromGeometry` is returned, built per found contact from its
+    curvatures (see _object).
     """
     source, key = split(at)
     table = Table(value, source, key, MODEL_KEYS)
@@ -639,7 +651,9 @@ class _RollingFromGeometry:
         )
 
 
-def _object(table: Table, hand: Hand, q: np.ndarray):
+def _object(
+    table: Table, hand: Hand, q: np.ndarray
+) -> tuple[Shape, tuple[FoundContact, ...], dict[str, Shape] | None]:
     """The ``[object]`` shape, the contacts found on it (tuple of FoundContact), tip shapes."""
     source = table.source
     shape_table = {k: v for k, v in table.data.items() if k in _SHAPE_KEYS}
@@ -693,7 +707,7 @@ def _object(table: Table, hand: Hand, q: np.ndarray):
 _DEFAULT_TOLERANCE = 1e-3
 
 
-def _tip_shapes(value, at: str, hand: Hand) -> dict[str, Shape]:
+def _tip_shapes(value: Any, at: str, hand: Hand) -> dict[str, Shape]:
     """``[object].tip_shapes``: link -> shape table (keys of an object), in the link's frame."""
     if not isinstance(value, dict) or not value:
         raise InvalidInputError(f"{at}: expected {OBJECT_KEYS['tip_shapes']}, got {short(value)}")
@@ -710,13 +724,13 @@ def _tip_shapes(value, at: str, hand: Hand) -> dict[str, Shape]:
     return shapes
 
 
-def _tip_links(value, at: str, hand: Hand) -> list[str]:
+def _tip_links(value: Any, at: str, hand: Hand) -> list[str]:
     if not isinstance(value, list) or not value:
         raise InvalidInputError(f"{at}: expected a non-empty list of link names, got {value!r}")
     return [_link(v, f"{at}[{i}]", hand) for i, v in enumerate(value)]
 
 
-def _stiffness_value(value, at: str):
+def _stiffness_value(value: Any, at: str) -> float | np.ndarray:
     if isinstance(value, list):
         if value and all(isinstance(row, list) for row in value):
             n = len(value)
@@ -797,20 +811,20 @@ def _forces(table: Table, grasp: Grasp):
     )
 
 
-def _facets(value, at: str) -> int:
+def _facets(value: Any, at: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < 3:
         raise InvalidInputError(f"{at}: expected {FORCES_KEYS['facets']}, got {value!r}")
     return value
 
 
-def _friction_scale(value, at: str) -> float:
+def _friction_scale(value: Any, at: str) -> float:
     x = number(value, at, FORCES_KEYS["friction_scale"])
     if not 0 < x <= 1:
         raise InvalidInputError(f"{at}: expected {FORCES_KEYS['friction_scale']}, got {value!r}")
     return x
 
 
-def _torque_limits(value, at: str, grasp: Grasp):
+def _torque_limits(value: Any, at: str, grasp: Grasp) -> str | np.ndarray:
     if value == "urdf":
         return "urdf"
     if isinstance(value, list):
@@ -821,7 +835,7 @@ def _torque_limits(value, at: str, grasp: Grasp):
     raise InvalidInputError(f"{at}: expected {FORCES_KEYS['torque_limits']}, got {value!r}")
 
 
-def _objective(value, at: str) -> str:
+def _objective(value: Any, at: str) -> str:
     if value not in OBJECTIVES:
         raise InvalidInputError(f"{at}: expected {FORCES_KEYS['objective']}, got {value!r}")
     return value
