@@ -42,9 +42,10 @@ class PlanarLimits:
     """Moment limits of planar contacts (which have no friction data beyond μ).
 
     Attributes:
-        torsion_mu: |m_n| ≤ torsion_mu · f_n [m]; None: unbounded.
+        torsion_mu: ``|m_n| ≤ torsion_mu · f_n`` [m]; None: unbounded.
         half_sizes: (a, b) [m], half-sizes of a rectangular contact patch along l and m; the
-            centre of pressure stays in it: |m_m| ≤ a f_n, |m_l| ≤ b f_n. None: unbounded.
+            centre of pressure stays in it: ``|m_m| ≤ a f_n``, ``|m_l| ≤ b f_n``. None:
+            unbounded.
     """
 
     torsion_mu: float | None = None
@@ -166,7 +167,7 @@ def friction_used(
 ) -> float:
     """The used fraction of friction α of one contact, with the exact (circular) cone.
 
-    α = max(‖t‖/(μ f_n), |m_n|/(torsion_mu f_n), ...) over the limits that the model has
+    ``α = max(‖t‖/(μ f_n), |m_n|/(torsion_mu f_n), ...)`` over the limits that the model has
     (Cutkosky & Wright's α_i of Section 2.1 for the tangential part); α ≤ 1 inside the limits,
     α = 1 at the onset of slip. α is inf for a contact that does not press (f_n ≤ 0) while
     carrying a tangential load, and 0 for a contact carrying nothing.

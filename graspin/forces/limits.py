@@ -15,7 +15,7 @@ explains which contact or joint fails by how much:
 - :class:`FrictionCones`: Φᵢ fᵢ ≤ 0, the inscribed friction pyramids with their torsion and tilt
   rows (:func:`graspin.contacts.friction.linearized_cone`);
 - :class:`MinimumNormalForce`: f_n,i ≥ min_normal (f_n = −(n component), n outward);
-- :class:`TorqueLimits`: |(Jᵗf)_j| ≤ τ_max,j for the joints with a finite limit;
+- :class:`TorqueLimits`: ``|(Jᵗf)_j| ≤ τ_max,j`` for the joints with a finite limit;
 - :class:`TaskWrenches`: the rows of the families above for f + D W_k under every task wrench
   W_k (the task-wrench variant, :mod:`graspin.forces.task_wrenches`).
 
@@ -354,7 +354,7 @@ class MinimumNormalForce(ForceFamily):
 
 
 class TorqueLimits(ForceFamily):
-    """|(Jᵗ(f + o))_j| ≤ τ_max,j for every joint j with a finite limit.
+    """``|(Jᵗ(f + o))_j| ≤ τ_max,j`` for every joint j with a finite limit.
 
     Args:
         grasp: the grasp (its hand Jacobian J and joint names).

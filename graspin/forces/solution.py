@@ -42,7 +42,7 @@ class Solution:
         objective: ½ xᵗHx + gᵗx at ``x`` (NaN without a solution).
         primal_residual: proxsuite's primal residual (max-norm of the violation); for HiGHS the
             largest violation of an equality or a bound at ``x`` (absolute).
-        dual_residual: proxsuite's dual residual; for HiGHS the largest |g + Aᵗy + Cᵗz|.
+        dual_residual: proxsuite's dual residual; for HiGHS the largest ``|g + Aᵗy + Cᵗz|``.
         method: the solver that gave the answer: "proxsuite", or the HiGHS method ("highs",
             "highs-ds" or "highs-ipm").
         infeasibility: HiGHS only: the elastic LP's optimum relative to the problem's scale,

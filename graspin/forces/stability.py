@@ -101,7 +101,7 @@ def select_stable_internal_forces(
 
     Cutkosky & Wright's rule of thumb (Sections 2.4.2 and 7: squeezing harder can destabilise a
     grasp) made quantitative: among the forces that balance the load inside the friction pyramids,
-    with min_normal ≤ f_n ≤ max_normal and |Jᵗf| ≤ τ_max, find those whose smallest stiffness
+    with min_normal ≤ f_n ≤ max_normal and ``|Jᵗf| ≤ τ_max``, find those whose smallest stiffness
     over the resisted motions is largest. A proximal cutting-plane (bundle) method: at each
     iterate the eigenvalues near the smallest are linearised in the internal forces (central
     differences of K along a basis of G's null space) and the QP
