@@ -26,7 +26,12 @@ from graspin.exceptions import (
     UnknownNameError,
     URDFError,
 )
-from graspin.fast.evaluator import BatchStiffness, StiffnessEvaluator, batch_stiffness
+from graspin.fast.evaluator import (
+    BatchOptions,
+    BatchStiffness,
+    StiffnessEvaluator,
+    batch_stiffness,
+)
 from graspin.forces.limits import ForceLimits
 from graspin.forces.selection import (
     InternalForceQP,
@@ -64,6 +69,7 @@ from graspin.view.api import view
 __version__ = "0.1.0"
 
 __all__ = [
+    "BatchOptions",
     "BatchStiffness",
     "Box",
     "Capsule",

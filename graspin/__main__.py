@@ -34,12 +34,13 @@ from typing import NoReturn, TextIO
 
 from graspin import __version__
 from graspin.exceptions import GraspinError, GraspinWarning
-from graspin.fast.evaluator import DEFAULT_CHUNK_SIZE, batch_output_path, run_batch_file
+from graspin.fast.evaluator import DEFAULT_CHUNK_SIZE
 
 # SLIP_DIRECTIONS: also read from here by callers of the command's module
 from graspin.forces.margins import SLIP_DIRECTIONS  # noqa: F401
 from graspin.hands.catalog import example_hands
 from graspin.hands.hand import Hand
+from graspin.io.batch_file import batch_output_path, run_batch_file
 from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 from graspin.report import failed_analyses, hand_text, stiffness_report, stiffness_text
 from graspin.view.api import view_file
@@ -187,7 +188,7 @@ def _run_batch(args: argparse.Namespace) -> int:
     # announced on stderr (-v logs them too)
     announce = logging.StreamHandler(sys.stderr)
     announce.setFormatter(logging.Formatter("graspin: %(message)s"))
-    logs = [logging.getLogger("graspin.fast._cache"), logging.getLogger("graspin.fast.evaluator")]
+    logs = [logging.getLogger("graspin.fast._cache"), logging.getLogger("graspin.io.batch_file")]
     if not args.verbose:
         for log in logs:
             log.addHandler(announce)

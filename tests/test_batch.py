@@ -15,15 +15,12 @@ import pytest
 from graspin.contacts.contact import Contact
 from graspin.contacts.models import PlanarContact, PointContact, RollingContact, SoftFinger
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
-from graspin.fast.evaluator import (
-    StiffnessEvaluator,
-    batch_stiffness,
-    read_configurations,
-    run_batch_file,
-    serial_chain_hessians,
-)
+from graspin.fast.evaluator import StiffnessEvaluator, batch_stiffness
 from graspin.grasp import Grasp
 from graspin.hands.hand import Hand
+from graspin.io.batch_file import run_batch_file
+from graspin.io.configurations import read_configurations
+from graspin.spatial import skew_stack
 
 RTOL = 1e-12
 KQ = np.linspace(1.0, 3.0, 16)  # [N·m/rad], distinct per joint of the Allegro hand's 16
@@ -224,6 +221,38 @@ def test_contacts_attached_to_links_move_with_them(allegro):
         out = ev.batch(np.array([grasp.q, q_new]))
     assert_close(out.K[1], ref.K)
     assert out.is_stable[1] == ref.is_stable
+
+
+def serial_chain_hessians(jacobians: np.ndarray) -> np.ndarray:
+    """Kinematic Hessians of frames on serial chains of 1-dof joints, from their Jacobians.
+
+    For a frame Jacobian J = [v; ω] (base-aligned axes, columns in Pinocchio's joint order,
+    zero for joints that do not carry the frame), H[:, a, b] = ∂J[:, a]/∂q_b is
+
+        [ω_b × v_a; ω_b × ω_a]  for b ≤ a (joint b carries joint a),
+        [ω_a × v_b; 0]          for b > a,
+
+    the Lie bracket of the joint twists. The kernel (graspin.fast.kernels._geometric) uses its
+    contraction with the contact forces; this full form checks it against Pinocchio.
+
+    Args:
+        jacobians: frame Jacobians (k, 6, nv), LOCAL_WORLD_ALIGNED.
+
+    Returns:
+        H of shape (k, 6, nv, nv), as ``Grasp.kinematic_hessians``.
+    """
+    Jf = np.asarray(jacobians, dtype=float)
+    v, w = Jf[:, :3], Jf[:, 3:]
+    Wb = skew_stack(np.swapaxes(w, 1, 2))[:, None]  # (k, 1, b, 3, 3): [ω_b]×
+    # cross[k, a, b] = ω_b × x_a, laid out (k, 3, a, b)
+    wv = np.moveaxis((Wb @ np.swapaxes(v, 1, 2)[:, :, None, :, None])[..., 0], -1, 1)
+    ww = np.moveaxis((Wb @ np.swapaxes(w, 1, 2)[:, :, None, :, None])[..., 0], -1, 1)
+    nv = Jf.shape[2]
+    lower = np.tril(np.ones((nv, nv), dtype=bool))  # b ≤ a
+    H = np.empty(Jf.shape[:2] + (nv, nv))
+    H[:, :3] = np.where(lower, wv, np.swapaxes(wv, 2, 3))  # above: ω_a × v_b = wv[b, a]
+    H[:, 3:] = np.where(lower, ww, 0.0)
+    return H
 
 
 def test_lie_bracket_hessians_equal_pinocchio(allegro, two_finger):
@@ -797,7 +826,7 @@ def test_a_continuous_joint_off_the_unit_circle_is_refused_on_the_fast_path(tmp_
 def test_the_cli_announces_the_kernel_compile_on_stderr(tmp_path, capsys, monkeypatch):
     # The kernel's cache announces a compile through the graspin.fast._cache logger; the CLI
     # shows it without -v (tests/test_batch_faults.py checks it in a real compile).
-    import graspin.fast.evaluator
+    import graspin.__main__
     from graspin.__main__ import main
     from graspin.fast import _cache
 
@@ -806,7 +835,7 @@ def test_the_cli_announces_the_kernel_compile_on_stderr(tmp_path, capsys, monkey
         return 0
 
     monkeypatch.setattr(_cache, "_compile_announced", False)
-    monkeypatch.setattr(graspin.fast.evaluator, "run_batch_file", compiling)
+    monkeypatch.setattr(graspin.__main__, "run_batch_file", compiling)
     assert main(["batch", "g.toml", "q.npz", "-o", str(tmp_path / "out.npz")]) == 0
     assert capsys.readouterr().err == (
         "graspin: compiling graspin's kernel, once (about 20 s); later runs load it from the "

@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graspin.fast.evaluator import StiffnessEvaluator, run_batch_file
+from graspin.fast.evaluator import StiffnessEvaluator
+from graspin.io.batch_file import run_batch_file
 from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 
 GRASP = load_grasp_file(default_grasp_path()).grasp

@@ -20,39 +20,39 @@ in the contact frame (l, m, n), n the object's outward normal (a pressing f_n is
 
 from __future__ import annotations
 
-import contextlib
-import logging
-import os
-import signal
-import sys
+import dataclasses
 import threading
-import time
 import warnings
-import zipfile
-import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
 from graspin.contacts.contact import Contact
-from graspin.contacts.friction import friction_used
 from graspin.contacts.models import SoftFinger
-from graspin.exceptions import (
-    GraspinError,
-    GraspinWarning,
-    InvalidInputError,
-    UnbalancedForcesError,
-)
+from graspin.exceptions import GraspinWarning, InvalidInputError
 from graspin.fast import kernels
-from graspin.grasp import FRICTION_TOL, NORMAL_TOLERANCE
+from graspin.fast._notes import (
+    _contact_status,
+    _inward_details,
+    _new_notes,
+    _raise_unbalanced,
+    _slipping_details,
+    _warn_contacts,
+    _warn_ill_conditioned,
+    _warn_pulling,
+)
+from graspin.fast._parallel import evaluate_chunks
+from graspin.grasp import Grasp
 from graspin.hands.hand import UNIT_CIRCLE_TOLERANCE, Hand
-from graspin.spatial import skew_stack
+from graspin.mechanics.stiffness import finger_conditioning
+from graspin.tolerances import DEFAULT_BALANCE_TOL
 from graspin.validation import finite_array, positive, readonly, spd_matrix
 
-logger = logging.getLogger(__name__)
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 #: Grasps per chunk: bounds the working memory (about 3 kB per grasp for a 16-joint hand, plus
 #: the inputs) and how often the progress bar moves.
@@ -94,6 +94,50 @@ class BatchStiffness:
         return self.K.shape[0]
 
 
+@dataclass(frozen=True)
+class BatchOptions:
+    """How a batch of grasps is evaluated: the options of :func:`batch_stiffness`.
+
+    :meth:`StiffnessEvaluator.batch`, :meth:`StiffnessEvaluator.iter_batch` and
+    :func:`batch_stiffness` take one as ``options=`` or its fields as keywords
+    (``chunk_size=256``); keywords replace the fields of ``options``.
+
+    Attributes:
+        analyse: also compute eigenvalues, rigid and free motion counts and stability.
+        critical_load: also compute the critical load factor (per grasp, slower).
+        chunk_size: grasps evaluated together, an integer >= 1; bounds the memory.
+        n_jobs: worker processes, an integer >= 1 (1: this process; 2 uses both cores of a
+            two-core machine).
+        progress: draw a progress bar on stderr.
+        balance_tol: relative tolerance of the force-balance check (Grasp.contact_forces).
+
+    Raises:
+        InvalidInputError: a chunk size or job count that is not an integer >= 1, or a
+            balance tolerance that is not a positive number.
+    """
+
+    analyse: bool = True
+    critical_load: bool = False
+    chunk_size: int = DEFAULT_CHUNK_SIZE
+    n_jobs: int = 1
+    progress: bool = False
+    balance_tol: float = DEFAULT_BALANCE_TOL
+
+    def __post_init__(self):
+        object.__setattr__(self, "balance_tol", positive("balance_tol", self.balance_tol))
+        object.__setattr__(self, "chunk_size", _positive_int("chunk_size", self.chunk_size))
+        object.__setattr__(self, "n_jobs", _positive_int("n_jobs", self.n_jobs))
+
+    @classmethod
+    def of(cls, options: BatchOptions | None, keywords: dict[str, Any]) -> BatchOptions:
+        """``options`` (default ``BatchOptions()``) with ``keywords`` replacing its fields."""
+        if options is None:
+            return cls(**keywords)
+        if not isinstance(options, cls):
+            raise InvalidInputError(f"options must be a graspin.BatchOptions, got {options!r}")
+        return dataclasses.replace(options, **keywords) if keywords else options
+
+
 class StiffnessEvaluator:
     """Evaluates grasp stiffness for one hand and one contact layout at many grasps.
 
@@ -113,7 +157,9 @@ class StiffnessEvaluator:
         k: number of contacts.
     """
 
-    def __init__(self, hand: Hand, contacts: Sequence[Contact], *, joint_stiffness):
+    def __init__(
+        self, hand: Hand, contacts: Sequence[Contact], *, joint_stiffness: ArrayLike
+    ) -> None:
         if not isinstance(hand, Hand):
             raise InvalidInputError(f"hand must be a graspin.Hand, got {hand!r}")
         contacts = tuple(contacts)
@@ -194,7 +240,7 @@ class StiffnessEvaluator:
         self._q_bounds = _configuration_bounds(hand.model)
 
     @classmethod
-    def from_grasp(cls, grasp) -> StiffnessEvaluator:
+    def from_grasp(cls, grasp: Grasp) -> StiffnessEvaluator:
         """An evaluator for ``grasp``'s hand, contacts and joint stiffness.
 
         Its contacts are also attached to their links as at ``grasp.q``, so evaluations that
@@ -244,14 +290,14 @@ class StiffnessEvaluator:
     # -- public API ------------------------------------------------------------------------
     def stiffness(
         self,
-        q,
-        points=None,
-        normals=None,
-        forces=None,
+        q: ArrayLike,
+        points: ArrayLike | None = None,
+        normals: ArrayLike | None = None,
+        forces: ArrayLike | None = None,
         *,
-        object_origin=None,
-        external_wrench=None,
-        balance_tol: float = 1e-6,
+        object_origin: ArrayLike | None = None,
+        external_wrench: ArrayLike | None = None,
+        balance_tol: float = DEFAULT_BALANCE_TOL,
     ) -> np.ndarray:
         """The full stiffness K (6, 6) of one grasp, re-evaluated at a new configuration.
 
@@ -362,19 +408,15 @@ class StiffnessEvaluator:
 
     def batch(
         self,
-        qs,
-        points=None,
-        normals=None,
-        forces=None,
+        qs: ArrayLike,
+        points: ArrayLike | None = None,
+        normals: ArrayLike | None = None,
+        forces: ArrayLike | None = None,
         *,
-        object_origins=None,
-        external_wrenches=None,
-        analyse: bool = True,
-        critical_load: bool = False,
-        chunk_size: int = DEFAULT_CHUNK_SIZE,
-        n_jobs: int = 1,
-        progress: bool = False,
-        balance_tol: float = 1e-6,
+        object_origins: ArrayLike | None = None,
+        external_wrenches: ArrayLike | None = None,
+        options: BatchOptions | None = None,
+        **keywords: Any,
     ) -> BatchStiffness:
         """Stiffness of N grasps at once (see :func:`batch_stiffness` for the arguments)."""
         qs, points, normals, forces, origins, wrenches = self._check(
@@ -390,10 +432,9 @@ class StiffnessEvaluator:
             is_stable=np.zeros(n, dtype=bool),
             critical_load=np.full(n, np.nan),
         )
-        options = dict(analyse=analyse, critical_load=critical_load,
-                       balance_tol=positive("balance_tol", balance_tol))
+        options = BatchOptions.of(options, keywords)
         arrays = (qs, points, normals, forces, origins, wrenches)
-        chunks = self._chunks(arrays, options, chunk_size, n_jobs, progress)
+        chunks = self._chunks(arrays, options)
         try:
             for start, part in chunks:
                 stop = start + len(part)
@@ -407,19 +448,15 @@ class StiffnessEvaluator:
 
     def iter_batch(
         self,
-        qs,
-        points=None,
-        normals=None,
-        forces=None,
+        qs: ArrayLike,
+        points: ArrayLike | None = None,
+        normals: ArrayLike | None = None,
+        forces: ArrayLike | None = None,
         *,
-        object_origins=None,
-        external_wrenches=None,
-        analyse: bool = True,
-        critical_load: bool = False,
-        chunk_size: int = DEFAULT_CHUNK_SIZE,
-        n_jobs: int = 1,
-        progress: bool = False,
-        balance_tol: float = 1e-6,
+        object_origins: ArrayLike | None = None,
+        external_wrenches: ArrayLike | None = None,
+        options: BatchOptions | None = None,
+        **keywords: Any,
     ) -> Iterator[tuple[int, BatchStiffness]]:
         """Like :meth:`batch`, but yields (first index, results) chunk by chunk, in order.
 
@@ -428,9 +465,7 @@ class StiffnessEvaluator:
         loop that is then garbage-collected) ends the worker processes at once.
         """
         arrays = self._check(qs, points, normals, forces, object_origins, external_wrenches)
-        options = dict(analyse=analyse, critical_load=critical_load,
-                       balance_tol=positive("balance_tol", balance_tol))
-        yield from self._chunks(arrays, options, chunk_size, n_jobs, progress)
+        yield from self._chunks(arrays, BatchOptions.of(options, keywords))
 
     # -- input checks -----------------------------------------------------------------------
     def _check(self, qs, points, normals, forces, origins, wrenches):
@@ -506,44 +541,19 @@ class StiffnessEvaluator:
                 )
 
     # -- chunking, processes, progress ------------------------------------------------------
-    def _chunks(self, arrays, options, chunk_size, n_jobs, progress, first=0):
-        """Yield (index, results) chunk by chunk; ``first``: the batch index of row 0."""
-        chunk_size = _positive_int("chunk_size", chunk_size)
-        n_jobs = _positive_int("n_jobs", n_jobs)
+    def _chunks(self, arrays, options: BatchOptions, first: int = 0):
+        """Yield (index, results) chunk by chunk; ``first``: the batch index of row 0.
+
+        The warnings of all chunks (also from worker processes) are issued once at the end.
+        """
         n = arrays[0].shape[0]
-        starts = list(range(0, n, chunk_size))
-        bar = _ProgressBar(n) if progress else None
-
-        def piece(start):
-            return tuple(None if a is None else a[start : start + chunk_size] for a in arrays)
-
-        # the warnings of all chunks (also from worker processes), issued once at the end
         notes = _new_notes()
-        try:
-            if n_jobs == 1 or len(starts) < 2:
-                for start in starts:
-                    part = self._evaluate(*piece(start), **options, offset=first + start,
-                                          notes=notes)
-                    if bar:
-                        bar.update(len(part))
-                    yield first + start, part
-            else:
-                # compile (or load) the kernel here once, not in every worker
-                self._evaluate(*(None if a is None else a[:0] for a in arrays), **options)
-                with _Workers(self, min(n_jobs, len(starts))) as workers:
-                    tasks = ((tuple(None if a is None else np.ascontiguousarray(a)
-                                    for a in piece(s)), dict(options, offset=first + s))
-                             for s in starts)
-                    for start, (part, found) in zip(starts, workers.map(tasks, len(starts)),
-                                                    strict=True):
-                        for key in notes:
-                            notes[key] += found[key]
-                        if bar:
-                            bar.update(len(part))
-                        yield first + start, part
-        finally:
-            if bar:
-                bar.close()  # also on an error or interrupt: its message starts a new line
+        yield from evaluate_chunks(
+            self, arrays,
+            dict(analyse=options.analyse, critical_load=options.critical_load,
+                 balance_tol=options.balance_tol),
+            options.chunk_size, options.n_jobs, options.progress, notes, first,
+        )
         # the caller's line: here → _chunks → batch, iter_batch or run_batch_file → caller
         _warn_contacts(notes, "inward", first + n, False, stacklevel=4)
         if notes["pulling"]:
@@ -693,9 +703,6 @@ class StiffnessEvaluator:
         PULLING, INWARD and SLIPPING bits of Grasp's warnings are added to ``status[g]``
         (for grasps the kernel did not check).
         """
-        from graspin.grasp import Grasp
-        from graspin.mechanics.stiffness import finger_conditioning
-
         contacts = self._grasp_contacts(g, qs, points, normals, frames)
         if status is not None:
             status[g] |= _contact_status(
@@ -763,21 +770,17 @@ def _configuration_bounds(model) -> tuple[np.ndarray, np.ndarray]:
 
 def batch_stiffness(
     hand: Hand,
-    qs,
+    qs: ArrayLike,
     contacts: Sequence[Contact],
-    points=None,
-    normals=None,
+    points: ArrayLike | None = None,
+    normals: ArrayLike | None = None,
     *,
-    joint_stiffness,
-    forces=None,
-    object_origins=None,
-    external_wrenches=None,
-    analyse: bool = True,
-    critical_load: bool = False,
-    chunk_size: int = DEFAULT_CHUNK_SIZE,
-    n_jobs: int = 1,
-    progress: bool = False,
-    balance_tol: float = 1e-6,
+    joint_stiffness: ArrayLike,
+    forces: ArrayLike | None = None,
+    object_origins: ArrayLike | None = None,
+    external_wrenches: ArrayLike | None = None,
+    options: BatchOptions | None = None,
+    **keywords: Any,
 ) -> BatchStiffness:
     """Stiffness of N grasps of one hand with the same contact layout, vectorised.
 
@@ -799,460 +802,26 @@ def batch_stiffness(
             after contact; a pressing f_n is negative), or None for the structural stiffness.
         object_origins: O per grasp, shape (N, 3) [m]; default the centroid of the points.
         external_wrenches: wrenches (N, 6) the world applies to the object [N; N·m about O].
-        analyse: also compute eigenvalues, rigid and free motion counts and stability.
-        critical_load: also compute the critical load factor (per grasp, slower).
-        chunk_size: grasps evaluated together; bounds the memory.
-        n_jobs: worker processes (1: this process; 2 uses both cores of a two-core machine).
-        progress: draw a progress bar on stderr.
-        balance_tol: relative tolerance of the force-balance check.
+        options: how the batch is evaluated (:class:`BatchOptions`: analysis, critical load,
+            chunks, processes, progress bar, balance tolerance); default ``BatchOptions()``.
+        **keywords: fields of :class:`BatchOptions` that replace those of ``options``, e.g.
+            ``chunk_size=256, n_jobs=2``.
 
     Returns:
         A :class:`BatchStiffness` of N rows.
 
     Raises:
-        InvalidInputError: an array has the wrong shape or is not finite.
+        InvalidInputError: an array has the wrong shape or is not finite, or an option is
+            invalid.
         UnbalancedForcesError: the forces of some grasp do not balance (it names the grasp).
         SingularGraspError: the equations of some grasp are singular.
     """
     evaluator = StiffnessEvaluator(hand, contacts, joint_stiffness=joint_stiffness)
     return evaluator.batch(
         qs, points, normals, forces,
-        object_origins=object_origins, external_wrenches=external_wrenches, analyse=analyse,
-        critical_load=critical_load, chunk_size=chunk_size, n_jobs=n_jobs, progress=progress,
-        balance_tol=balance_tol,
+        object_origins=object_origins, external_wrenches=external_wrenches, options=options,
+        **keywords,
     )
-
-
-def serial_chain_hessians(jacobians) -> np.ndarray:
-    """Kinematic Hessians of frames on serial chains of 1-dof joints, from their Jacobians.
-
-    For a frame Jacobian J = [v; ω] (base-aligned axes, columns in Pinocchio's joint order,
-    zero for joints that do not carry the frame), H[:, a, b] = ∂J[:, a]/∂q_b is
-
-        [ω_b × v_a; ω_b × ω_a]  for b ≤ a (joint b carries joint a),
-        [ω_a × v_b; 0]          for b > a,
-
-    the Lie bracket of the joint twists. :class:`StiffnessEvaluator` uses its contraction
-    with the contact forces; this full form is there to check it against Pinocchio.
-
-    Args:
-        jacobians: frame Jacobians (k, 6, nv), LOCAL_WORLD_ALIGNED.
-
-    Returns:
-        H of shape (k, 6, nv, nv), as ``Grasp.kinematic_hessians``.
-    """
-    Jf = finite_array("jacobians", jacobians)
-    if Jf.ndim != 3 or Jf.shape[1] != 6:
-        raise InvalidInputError(f"jacobians must have shape (k, 6, nv), got {Jf.shape}")
-    v, w = Jf[:, :3], Jf[:, 3:]
-    Wb = skew_stack(np.swapaxes(w, 1, 2))[:, None]  # (k, 1, b, 3, 3): [ω_b]×
-    # cross[k, a, b] = ω_b × x_a, laid out (k, 3, a, b)
-    wv = np.moveaxis((Wb @ np.swapaxes(v, 1, 2)[:, :, None, :, None])[..., 0], -1, 1)
-    ww = np.moveaxis((Wb @ np.swapaxes(w, 1, 2)[:, :, None, :, None])[..., 0], -1, 1)
-    nv = Jf.shape[2]
-    lower = np.tril(np.ones((nv, nv), dtype=bool))  # b ≤ a
-    H = np.empty(Jf.shape[:2] + (nv, nv))
-    H[:, :3] = np.where(lower, wv, np.swapaxes(wv, 2, 3))  # above: ω_a × v_b = wv[b, a]
-    H[:, 3:] = np.where(lower, ww, 0.0)
-    return H
-
-
-def read_configurations(path, hand: Hand) -> dict[str, np.ndarray]:
-    """Read many grasps from ``.npz`` or CSV.
-
-    ``.npz``: array ``q`` (N, nq) [rad, m], optional ``points`` and ``normals`` (N, k, 3)
-    [m], ``forces`` (N, nc) [N, N·m], ``object_origins`` (N, 3) [m], ``external_wrenches``
-    (N, 6); numeric arrays only (no pickled objects are ever loaded). CSV: one configuration
-    per row; a first row of joint names (any order, all of the hand's joints) names the
-    columns, otherwise the columns are q in the hand's order.
-
-    Returns:
-        The arrays by name (those present), as float arrays.
-
-    Raises:
-        InvalidInputError: an unknown suffix, a file that is not what its suffix says
-            (binary CSV, random bytes, a truncated archive), unknown keys or columns,
-            non-numeric or non-finite values, ragged rows or wrong shapes; the message names
-            the file and the key, or the row and column.
-    """
-    path = Path(path)
-    if path.suffix not in (".npz", ".csv"):
-        raise InvalidInputError(f"{path}: configurations must be a .npz or .csv file")
-    if not path.is_file():  # a directory, a pipe that may never be written, a missing file
-        what = "does not exist" if not path.exists() else "is not a regular file"
-        raise InvalidInputError(f"{path}: the configurations file {what}")
-    configs = _read_npz(path) if path.suffix == ".npz" else _read_csv(path, hand)
-    q = configs["q"]
-    if q.ndim != 2 or q.shape[1] != hand.nq:
-        raise InvalidInputError(
-            f"{path}: q must have shape (N, {hand.nq}) (one configuration of the hand's "
-            f"{hand.nq} coordinates per row), got {q.shape}"
-        )
-    for name, array in configs.items():
-        if array.ndim == 0 or array.shape[0] != q.shape[0]:
-            raise InvalidInputError(
-                f"{path}: {name} must have {q.shape[0]} rows (one per configuration of q), got "
-                f"shape {array.shape}"
-            )
-        finite = np.isfinite(array.reshape(array.shape[0], -1)).all(axis=1)
-        if not finite.all():
-            row = int(np.flatnonzero(~finite)[0])
-            raise InvalidInputError(
-                f"{path}: {name} must be finite; row {row} is {finite_repr(array[row])}"
-            )
-    return configs
-
-
-_CONFIG_KEYS = ("q", "points", "normals", "forces", "object_origins", "external_wrenches")
-
-
-def _read_npz(path: Path) -> dict[str, np.ndarray]:
-    """The numeric arrays of an .npz archive, each error naming the file (and key)."""
-    try:
-        archive = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise InvalidInputError(f"{path}: not a readable .npz archive ({exc})") from exc
-    if not isinstance(archive, np.lib.npyio.NpzFile):  # an .npy file named .npz
-        raise InvalidInputError(f"{path}: expected an .npz archive of arrays, got one array")
-    with archive:
-        unknown = sorted(set(archive.files) - set(_CONFIG_KEYS))
-        if unknown or "q" not in archive.files:
-            raise InvalidInputError(
-                f"{path}: expected arrays {list(_CONFIG_KEYS)} (q required), got {archive.files}"
-            )
-        configs = {}
-        for name in archive.files:
-            try:
-                array = archive[name]
-            except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
-                # a truncated or corrupt member, or an object array (never unpickled)
-                raise InvalidInputError(f"{path}: array {name!r} cannot be read ({exc})") from exc
-            if array.dtype.kind not in "iuf":
-                raise InvalidInputError(
-                    f"{path}: array {name!r} must hold numbers, got dtype {array.dtype}"
-                )
-            configs[name] = np.asarray(array, dtype=float)
-    return configs
-
-
-def _read_csv(path: Path, hand: Hand) -> dict[str, np.ndarray]:
-    """The configurations q of a CSV file; errors name the file, and the row and column."""
-    try:
-        with path.open(encoding="utf-8") as stream:
-            first = stream.readline()
-    except UnicodeDecodeError as exc:
-        raise InvalidInputError(f"{path}: not a text CSV file (not UTF-8: {exc})") from exc
-    if "\0" in first:
-        raise InvalidInputError(f"{path}: not a text CSV file (it holds NUL bytes)")
-    cells = [cell.strip() for cell in first.strip().split(",")]
-    header = None
-    if not all(_is_number(cell) for cell in cells):
-        header = cells
-        if sorted(header) != sorted(hand.joint_names):
-            raise InvalidInputError(
-                f"{path}: row 1 must be numbers or a header naming each joint of the hand once; "
-                f"expected {list(hand.joint_names)}, got {header}"
-            )
-    try:
-        q = np.loadtxt(path, delimiter=",", skiprows=0 if header is None else 1, ndmin=2,
-                       encoding="utf-8")
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise InvalidInputError(_csv_problem(path, exc)) from exc
-    if q.size == 0:
-        raise InvalidInputError(f"{path}: no configurations (expected one q per row)")
-    if header is not None:
-        q = q[:, [header.index(name) for name in hand.joint_names]]
-    return {"q": q}
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def _csv_problem(path: Path, exc: Exception) -> str:
-    """The first bad row and column of a CSV file that np.loadtxt refused, as a message."""
-    try:
-        with path.open(encoding="utf-8") as stream:
-            width = None
-            for number, line in enumerate(stream, start=1):
-                text = line.split("#", 1)[0].strip()
-                if not text:
-                    continue
-                cells = [cell.strip() for cell in text.split(",")]
-                if number == 1 and not all(_is_number(cell) for cell in cells):
-                    continue  # the header
-                for column, cell in enumerate(cells, start=1):
-                    if not _is_number(cell):
-                        return (f"{path}: row {number}, column {column}: expected a number, "
-                                f"got {cell[:40]!r}")
-                if width is None:
-                    width = len(cells)
-                elif len(cells) != width:
-                    return (f"{path}: row {number} has {len(cells)} columns, the rows before it "
-                            f"{width} (every row must hold one q)")
-    except UnicodeDecodeError as inner:
-        return f"{path}: not a text CSV file (not UTF-8: {inner})"
-    return f"{path}: cannot be read as CSV ({exc})"
-
-
-def batch_output_path(out_path) -> Path:
-    """The file :func:`run_batch_file` writes for ``out_path``: ``.npz`` is added if missing."""
-    out_path = Path(out_path)
-    return out_path if out_path.name.endswith(".npz") else out_path.with_name(
-        out_path.name + ".npz")
-
-
-def run_batch_file(
-    grasp_file,
-    configs_path,
-    out_path,
-    *,
-    chunk_size: int = DEFAULT_CHUNK_SIZE,
-    n_jobs: int = 1,
-    progress: bool = False,
-    structural: bool = False,
-    overwrite: bool = False,
-    resume: bool = False,
-) -> int:
-    """Stiffness of many configurations of the grasp of a grasp file, written to ``.npz``.
-
-    The grasp file gives the hand, the contacts (links, models, tangents) and Kq. Each row of
-    the configurations file (:func:`read_configurations`) gives q and, optionally, contact
-    points and normals (otherwise the contacts move with their links as at the file's q),
-    forces and origins.
-
-    Contact forces come from the configurations file only: forces selected or balanced at the
-    grasp file's q do not balance another configuration. A grasp file with ``[forces]`` and a
-    configurations file without them is refused unless ``structural`` is True, which computes
-    the structural stiffness (zero contact force) knowingly.
-
-    The output holds ``K``, ``K_structural`` (N, 6, 6), ``eigenvalues`` (N, 6, NaN-padded),
-    ``n_rigid``, ``n_free``, ``is_stable`` (N,) and ``q``. Results are computed chunk by chunk
-    into memory-mapped files in a folder ``.<output name>.graspin-<pid>.partial`` beside the
-    output (memory stays bounded for 10⁶ grasps), then written to a temporary file there and
-    moved onto the output in one step (``os.replace``): the output is either the complete
-    result or untouched, whatever interrupts the run; the folder is removed on return, error
-    and interrupt, and a folder left by a killed run is removed by the next run for the same
-    output, or taken over by one with ``resume`` (the finished rows are checkpointed about
-    once a second). Unfinished rows are never written to the output. A symbolic link as
-    output is replaced by the file, never written through.
-
-    Args:
-        grasp_file: the grasp file (TOML).
-        configs_path: the configurations (.npz or .csv).
-        out_path: the output; ``.npz`` is added if the name lacks it
-            (:func:`batch_output_path`).
-        chunk_size: grasps per chunk, an integer >= 1.
-        n_jobs: worker processes, an integer >= 1.
-        progress: draw a progress bar on stderr.
-        structural: compute the structural stiffness although the grasp file has forces.
-        overwrite: replace an existing output (otherwise refused).
-        resume: continue a run for the same output that was killed, from its last checkpoint
-            (written about once a second), if its grasp file, configurations and
-            ``structural`` are the same (by content); otherwise start afresh.
-
-    Returns:
-        The number of grasps evaluated.
-
-    Raises:
-        InvalidInputError: a bad configurations file (named), forces of the grasp file that
-            the batch would drop, an output that exists (without ``overwrite``) or is one of
-            the inputs.
-    """
-    import shutil
-
-    from graspin.io.grasp_file import load_grasp_file
-
-    out_path = batch_output_path(out_path)
-    _check_output(out_path, (grasp_file, configs_path), overwrite)
-    spec = load_grasp_file(grasp_file)
-    configs = read_configurations(configs_path, spec.grasp.hand)
-    if "forces" in configs and structural:
-        raise InvalidInputError(
-            f"{configs_path}: holds forces, but the structural stiffness (zero force) was asked "
-            "for; drop one of them"
-        )
-    if spec.forces is not None and "forces" not in configs and not structural:
-        method = "selected by QP" if spec.internal_forces is not None else "given"
-        raise InvalidInputError(
-            f"{grasp_file}: [forces] ({method} at the file's q) cannot be used for other "
-            "configurations (they balance the object only there), and a batch never drops "
-            "them silently: give forces per configuration (array 'forces' (N, "
-            f"{spec.grasp.nc}) of an .npz) or ask for the structural stiffness at zero force "
-            "(structural=True; graspin batch --structural)"
-        )
-    evaluator = StiffnessEvaluator.from_grasp(spec.grasp)
-    q = configs.pop("q")
-    try:
-        arrays = evaluator._check(q, configs.get("points"), configs.get("normals"),
-                                  configs.get("forces"), configs.get("object_origins"),
-                                  configs.get("external_wrenches"))
-    except InvalidInputError as exc:
-        raise InvalidInputError(f"{configs_path}: {exc}") from exc
-    n = q.shape[0]
-    shapes = {
-        "K": ((n, 6, 6), float),
-        "K_structural": ((n, 6, 6), float),
-        "eigenvalues": ((n, 6), float),
-        "n_rigid": ((n,), int),
-        "n_free": ((n,), int),
-        "is_stable": ((n,), bool),
-    }
-    # every run checkpoints (about once a second), so that a killed one can be resumed
-    fingerprint = _fingerprint(grasp_file, configs_path, structural)
-    previous = _remove_stale_partials(out_path, fingerprint if resume else None)
-    partial = _partial_dir(out_path, os.getpid())
-    done = 0
-    if previous is not None:  # resume: take the killed run's folder over
-        previous, done = previous
-        os.rename(previous, partial)
-        logger.info("resuming %s from configuration %d of %d", out_path, done, n)
-    else:
-        partial.mkdir()
-    chunks = None
-    try:
-        arrays_out = {
-            name: np.lib.format.open_memmap(
-                partial / f"{name}.npy", mode="r+" if done else "w+", dtype=dtype, shape=shape
-            )
-            for name, (shape, dtype) in shapes.items()
-        }
-        _checkpoint(partial, fingerprint, done, arrays_out)
-        options = dict(analyse=True, critical_load=False, balance_tol=1e-6)
-        chunks = evaluator._chunks(tuple(None if a is None else a[done:] for a in arrays),
-                                   options, chunk_size, n_jobs, progress, first=done)
-        saved = time.monotonic()
-        for start, part in chunks:
-            stop = start + len(part)
-            for name, array in arrays_out.items():
-                array[start:stop] = getattr(part, name)
-            if time.monotonic() - saved > 1.0:
-                _checkpoint(partial, fingerprint, stop, arrays_out)  # at most once a second
-                saved = time.monotonic()
-        for array in arrays_out.values():
-            array.flush()
-        written = partial / "result.npz"
-        with open(written, "wb") as stream:
-            np.savez(stream, q=q, **arrays_out)  # streams the memory-mapped arrays into the zip
-            stream.flush()
-            os.fsync(stream.fileno())
-        del arrays_out
-        os.replace(written, out_path)  # atomic; a symlink at out_path is replaced, not followed
-    except OSError as exc:  # a full disk, a file-size limit: name the output
-        raise OSError(exc.errno, f"writing {out_path} failed: {exc.strerror or exc}; the "
-                      "output is left as it was") from exc
-    finally:
-        if chunks is not None:
-            chunks.close()  # ends worker processes at once if the loop did not finish
-        shutil.rmtree(partial, ignore_errors=True)
-    return n
-
-
-def _check_output(out_path: Path, inputs, overwrite: bool) -> None:
-    """Refuse an output that is a directory, one of the inputs, or exists (unless overwrite)."""
-    if out_path.is_dir():
-        raise InvalidInputError(f"{out_path}: the output is a directory; name a file")
-    if not out_path.parent.is_dir():
-        raise InvalidInputError(f"{out_path}: the output's folder {out_path.parent} does not exist")
-    for path in inputs:
-        path = Path(path)
-        same = out_path.resolve() == path.resolve()
-        if not same and out_path.exists() and path.exists():
-            same = os.path.samefile(out_path, path)
-        if same:
-            raise InvalidInputError(f"{out_path}: the output would overwrite the input {path}")
-    if os.path.lexists(out_path) and not overwrite:
-        raise InvalidInputError(
-            f"{out_path}: the output exists; remove it or allow replacing it (overwrite=True; "
-            "graspin batch --force)"
-        )
-
-
-_PARTIAL = ".{name}.graspin-{pid}.partial"
-
-
-def _partial_dir(out_path: Path, pid: int) -> Path:
-    """The working folder of a run for ``out_path`` by process ``pid`` (beside the output)."""
-    return out_path.with_name(_PARTIAL.format(name=out_path.name, pid=pid))
-
-
-def _remove_stale_partials(out_path: Path, fingerprint: str | None = None):
-    """Remove working folders that killed runs for ``out_path`` left (their process is gone).
-
-    With a ``fingerprint`` (resume), the newest such folder whose checkpoint has the same
-    fingerprint is kept and returned with its number of finished rows: (folder, rows).
-    """
-    import json
-    import shutil
-
-    prefix, suffix = _PARTIAL.split("{pid}")
-    prefix = prefix.format(name=out_path.name)
-    stale = []
-    for path in out_path.parent.iterdir():
-        name = path.name
-        if not (name.startswith(prefix) and name.endswith(suffix)):
-            continue
-        pid = name[len(prefix):-len(suffix)]
-        if pid.isdigit() and not _alive(int(pid)):
-            stale.append(path)
-    kept = None
-    if fingerprint is not None:
-        for path in sorted(stale, key=lambda p: p.stat().st_mtime, reverse=True):
-            try:
-                state = json.loads((path / _CHECKPOINT).read_text())
-            except (OSError, ValueError):
-                continue
-            if state.get("fingerprint") == fingerprint and isinstance(state.get("rows"), int):
-                kept = (path, state["rows"])
-                break
-    for path in stale:
-        if kept is None or path != kept[0]:
-            logger.info("removing %s, left by an interrupted run", path)
-            shutil.rmtree(path, ignore_errors=True)
-    return kept
-
-
-_CHECKPOINT = "checkpoint.json"
-
-
-def _checkpoint(partial: Path, fingerprint: str, rows: int, arrays) -> None:
-    """Record that rows [0, rows) of the memory-mapped results are final (flushed first)."""
-    import json
-
-    for array in arrays.values():
-        array.flush()
-    temporary = partial / (_CHECKPOINT + ".tmp")
-    temporary.write_text(json.dumps({"fingerprint": fingerprint, "rows": int(rows)}))
-    os.replace(temporary, partial / _CHECKPOINT)
-
-
-def _fingerprint(grasp_file, configs_path, structural: bool) -> str:
-    """What a resumed run must share with the killed one: its inputs' content and options."""
-    import hashlib
-
-    from graspin import __version__
-
-    digest = hashlib.sha256(f"graspin {__version__} structural={structural}".encode())
-    for path in (grasp_file, configs_path):
-        with open(path, "rb") as stream:
-            for block in iter(lambda: stream.read(1 << 20), b""):
-                digest.update(block)
-        digest.update(b"\0")
-    return digest.hexdigest()
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's process
-        return True
-    return True
 
 
 # -- helpers -------------------------------------------------------------------------------
@@ -1338,336 +907,10 @@ def _c(array) -> np.ndarray:
     return array
 
 
-def _raise_unbalanced(status, residual, balance_tol, single, offset=0):
-    """UnbalancedForcesError for the first grasp whose forces do not balance (as Grasp's).
-
-    The kernel sets UNBALANCED and PULLING only where it could check (finite input).
-    """
-    bad = np.flatnonzero(status & kernels.UNBALANCED)
-    if not bad.size:
-        return
-    g = int(bad[0])
-    more = f" (and {bad.size - 1} more in its chunk)" if bad.size > 1 else ""
-    where = "" if single else f" of grasp {offset + g}{more}"
-    raise UnbalancedForcesError(
-        f"contact forces{where} do not balance the object: net wrench G f + W_ext = "
-        f"{np.array2string(residual[g], precision=4)} [N; N·m], expected zero within "
-        f"{balance_tol:g} relative",
-        residual[g],
-    )
-
-
-def _warn_ill_conditioned(ill, n, single, stacklevel, offset=0):
-    """The ill-conditioning warning of Grasp.stiffness, once per call (a batch: counted).
-
-    ``stacklevel`` as in :func:`warnings.warn`, counted from here (1).
-    """
-    if not ill:
-        return
-    g, found = ill[0]
-    fingers = ", ".join(f"finger {name!r} (sigma_min/sigma_max = {r:.2g})"
-                        for name, r in found.items())
-    where = "" if single else f"{len(ill)} of {n} grasps (first: grasp {offset + g}): "
-    warnings.warn(
-        f"the linearised grasp equations are ill-conditioned: {where}{fingers} near a singular "
-        "configuration (e.g. a straight finger); K along the motion it nearly blocks is huge "
-        "and changes by orders of magnitude with q, and a slightly different q reports it as "
-        "rigid",
-        GraspinWarning,
-        stacklevel=stacklevel,
-    )
-
-
-def _new_notes() -> dict:
-    """A batch's warnings so far, for one warning of each kind at the end.
-
-    "pulling": grasps; "ill": (grasp, fingers); "inward" and "slipping": (count, first grasp,
-    its details) per chunk.
-    """
-    return {"pulling": [], "ill": [], "inward": [], "slipping": []}
-
-
-def _inward_details(contacts) -> str:
-    """The inward normals of grasp._check_normals, as it lists them ("" for none)."""
-    if len(contacts) < 2:
-        return ""
-    points = np.array([c.point for c in contacts])
-    centroid = points.mean(axis=0)
-    size = max(float(np.max(np.linalg.norm(points - centroid, axis=1))), 1e-300)
-    return ", ".join(
-        f"contact {i} on {c.link!r} (n·(p − c) = {float(c.normal @ (c.point - centroid)):.3g} m)"
-        for i, c in enumerate(contacts)
-        if c.normal @ (c.point - centroid) < -NORMAL_TOLERANCE * size
-    )
-
-
-def _slipping_details(contacts, forces, wrench, balance_tol) -> str:
-    """The contacts outside their friction cones, as Grasp.contact_forces lists them."""
-    scale_f = float(np.abs(forces).sum() + (0.0 if wrench is None else np.abs(wrench[:3]).sum()))
-    outside, start = [], 0
-    for i, c in enumerate(contacts):
-        f = forces[start:start + c.size]
-        start += c.size
-        if -f[2] < -balance_tol * max(scale_f, 1e-300):
-            continue  # pulls: the pulling warning names it
-        alpha = friction_used(c.model, f)
-        if alpha > 1 + FRICTION_TOL:
-            outside.append(f"contact {i} on {c.link!r} (alpha = {alpha:.4g})")
-    return ", ".join(outside)
-
-
-def _contact_status(contacts, forces, wrench, balance_tol) -> int:
-    """INWARD, PULLING and SLIPPING bits of one grasp as Grasp's warnings find them."""
-    status = kernels.INWARD if _inward_details(contacts) else 0
-    if forces is None:
-        return status
-    scale_f = float(np.abs(forces).sum() + (0.0 if wrench is None else np.abs(wrench[:3]).sum()))
-    pull = balance_tol * max(scale_f, 1e-300)
-    start = 0
-    for c in contacts:
-        if forces[start + 2] > pull:  # f_n = −f·n below −pull
-            status |= kernels.PULLING
-        start += c.size
-    if _slipping_details(contacts, forces, wrench, balance_tol):
-        status |= kernels.SLIPPING
-    return status
-
-
-_INWARD_TAIL = ("expected the object's outward normals (the finger presses along -normal); "
-                "flipped normals make pressing forces pull. Ignore this only for a concave "
-                "contact site")
-_SLIPPING_TAIL = ("those contacts would slip, while the stiffness and is_stable assume that "
-                  "they stick")
-
-
-def _warn_contacts(notes, key, n, single, stacklevel):
-    """The inward-normal ("inward") or friction-cone ("slipping") warning of Grasp, once.
-
-    A batch's counts its grasps and names the first. ``stacklevel`` is counted from here.
-    """
-    if not notes[key]:
-        return
-    count = sum(c for c, _, _ in notes[key])
-    _, g, details = notes[key][0]
-    if key == "inward":
-        message = (f"contact normals point toward the centroid c of the contact points at "
-                   f"{details}: {_INWARD_TAIL}" if single else
-                   f"{count} of {n} grasps have contact normals pointing toward the centroid c "
-                   f"of the contact points (first: grasp {g}, at {details}): {_INWARD_TAIL}")
-    else:
-        message = ("contact forces lie outside the friction cone (used friction alpha > 1) at "
-                   f"{details}: {_SLIPPING_TAIL}" if single else
-                   f"{count} of {n} grasps have contact forces outside the friction cone (used "
-                   f"friction alpha > 1; first: grasp {g}, at {details}): {_SLIPPING_TAIL}")
-    warnings.warn(message, GraspinWarning, stacklevel=stacklevel)
-
-
-def _warn_pulling(status, single, contacts, forces, offset=0, stacklevel=None):
-    """The GraspinWarning of Grasp.contact_forces for contacts that pull the object.
-
-    ``stacklevel`` counted from here; by default the caller of ``stiffness`` (single) or of
-    ``_evaluate`` through ``_chunks`` and ``batch``.
-    """
-    pulling = np.flatnonzero(status & kernels.PULLING)
-    if not pulling.size:
-        return
-    if single:
-        f_n = -forces[0, np.concatenate([np.array(c.model.indices) == 2 for c in contacts])]
-        i = int(np.argmin(f_n))
-        message = (f"contact {i} on {contacts[i].link!r} pulls the object (f_n = {f_n[i]:.6g} N "
-                   "< 0); it is treated as a bilateral contact")
-    else:
-        message = (f"{pulling.size} of {status.size} grasps have a contact pulling the object "
-                   f"(first: grasp {offset + int(pulling[0])}); they are treated as bilateral")
-    if stacklevel is None:  # the caller's line: stiffness → here, or batch → _chunks → _evaluate
-        stacklevel = 3 if single else 5
-    warnings.warn(message, GraspinWarning, stacklevel=stacklevel)
-
-
-class _Workers:
-    """Worker processes that evaluate chunks, in order, with at most 2 chunks per worker out.
-
-    A plain pipe per worker and one chunk in each at a time (a worker reads its next chunk
-    only after sending its result, so neither side can block the other on a full pipe), and
-    no helper threads: ending the workers is ``terminate`` and ``join``, whatever state they
-    are in. On leaving the ``with`` block by an error, an interrupt (KeyboardInterrupt, the
-    CLI's SystemExit on SIGTERM) or a consumer that stops early (GeneratorExit), the workers
-    are ended at once, not awaited: queued chunks could take hours.
-    """
-
-    def __init__(self, evaluator, n: int):
-        import multiprocessing
-
-        context = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-        self.processes, self.connections = [], []
-        try:
-            for _ in range(n):
-                ours, theirs = context.Pipe()
-                process = context.Process(
-                    target=_worker_main, args=(theirs, evaluator, os.getpid()),
-                    name="graspin-batch-worker", daemon=True,
-                )
-                process.start()
-                theirs.close()
-                self.processes.append(process)
-                self.connections.append(ours)
-        except BaseException:
-            self.terminate()
-            raise
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, kind, value, traceback):
-        if kind is None:
-            for connection in self.connections:
-                with contextlib.suppress(OSError):
-                    connection.send(None)  # finish
-            for process in self.processes:
-                process.join(5.0)
-        self.terminate()
-        return False
-
-    def map(self, tasks, count: int):
-        """The results of ``tasks`` ((arrays, options) per chunk), in order."""
-        from multiprocessing.connection import wait
-
-        tasks = iter(tasks)
-        idle = list(range(len(self.processes)))
-        busy, done = {}, {}  # connection → (worker, chunk); chunk → result
-        sent = given = 0
-        while given < count:
-            while idle and sent < count and sent - given < 2 * len(self.processes):
-                worker = idle.pop()
-                self.connections[worker].send(next(tasks))
-                busy[self.connections[worker]] = (worker, sent)
-                sent += 1
-            if given in done:
-                yield done.pop(given)
-                given += 1
-                continue
-            for connection in wait(list(busy)):
-                worker, index = busy.pop(connection)
-                try:
-                    kind, value = connection.recv()
-                except (EOFError, OSError) as exc:
-                    code = self.processes[worker].exitcode
-                    raise GraspinError(
-                        f"a batch worker process ended unexpectedly (exit code {code}, e.g. "
-                        "killed for memory): try a smaller chunk_size or fewer jobs"
-                    ) from exc
-                if kind == "error":
-                    raise value
-                done[index] = value
-                idle.append(worker)
-
-    def terminate(self):
-        """End every worker now and wait for it (a second, then SIGKILL)."""
-        for process in self.processes:
-            if process.is_alive():
-                process.terminate()
-        for process in self.processes:
-            process.join(1.0)
-            if process.is_alive():
-                process.kill()
-                process.join(5.0)
-        for connection in self.connections:
-            connection.close()
-        self.processes, self.connections = [], []
-
-
-def _worker_main(connection, evaluator, parent: int) -> None:
-    """A worker process: evaluate the chunks it receives until told to finish (None)."""
-    _worker_init(parent)
-    while True:
-        try:
-            task = connection.recv()
-        except (EOFError, OSError):  # the parent is gone
-            return
-        if task is None:
-            return
-        arrays, options = task
-        try:
-            notes = _new_notes()
-            part = evaluator._evaluate(*arrays, **options, notes=notes)
-            result = ("ok", (part, notes))
-        except Exception as exc:  # noqa: BLE001 - handed to the parent, which raises it
-            result = ("error", exc)
-        connection.send(result)
-
-
-def _worker_init(parent: int) -> None:
-    """A worker process's signals, and a watch on its parent.
-
-    Ctrl-C reaches the whole process group: the workers ignore SIGINT and leave the interrupt
-    to the parent, which ends them. A forked worker inherits the CLI's SIGTERM handler; it
-    gets the default action back. A worker whose parent dies (SIGKILL) ends too instead of
-    lingering as an orphan.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _die_with_parent(parent)
-
-
-def _die_with_parent(parent: int) -> None:
-    """End this process when the process ``parent`` ends (it was forked from it)."""
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        try:  # the kernel sends SIGKILL when the parent exits: PR_SET_PDEATHSIG = 1
-            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:  # the parent died before the watch was set up
-        os._exit(1)
-
-    def watch():  # elsewhere (and as a second line of defence): poll the parent
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="graspin-parent-watch", daemon=True).start()
-
-
-class _ProgressBar:
-    """A minimal progress bar on stderr (tqdm's when installed)."""
-
-    def __init__(self, total: int):
-        self.total, self.done = total, 0
-        try:
-            from tqdm import tqdm  # optional: not a dependency of graspin
-
-            self._tqdm = tqdm(total=total, unit="grasp", file=sys.stderr)
-        except ImportError:
-            self._tqdm = None
-
-    def update(self, count: int):
-        self.done += count
-        if self._tqdm is not None:
-            self._tqdm.update(count)
-            return
-        width = 30
-        filled = int(width * self.done / max(self.total, 1))
-        sys.stderr.write(
-            f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} grasps"
-        )
-        sys.stderr.flush()
-
-    def close(self):
-        if self._tqdm is not None:
-            self._tqdm.close()
-        elif self.done:  # a bar was drawn: end its line
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-
-
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
+    "BatchOptions",
     "BatchStiffness",
     "StiffnessEvaluator",
-    "batch_output_path",
     "batch_stiffness",
-    "read_configurations",
-    "run_batch_file",
-    "serial_chain_hessians",
 ]
