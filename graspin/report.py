@@ -239,12 +239,11 @@ def stiffness_report(
     basis of several directions, and the eigenvectors of a repeated eigenvalue, being
     :func:`canonical_basis` of their span, the same whatever the LAPACK build);
     ``critical_load`` is a number, "inf", or null without forces (``{"error": ...}`` when it
-    failed). With forces,
-    ``force_origin`` says where they come from (given, or the QP's objective, status and
-    iterations), ``contact_loads`` gives each contact's normal force and α, and
-    ``slip_margins`` (from :meth:`GraspSpec.slip_margins`, computed here when ``margins`` is
-    None) the extra load along each direction before a
-    contact slips: ``{"load", "contact", "link", "event", "limit"}`` for the passive hand and
+    failed). With forces, ``force_origin`` says where they come from (given, or the QP's
+    objective, status and iterations), ``contact_loads`` gives each contact's normal force and
+    α, and ``slip_margins`` (``margins``, or :meth:`graspin.io.grasp_file.GraspSpec.slip_margins`
+    when None) the extra load along each direction before a contact slips:
+    ``{"load", "contact", "link", "event", "limit"}`` for the passive hand and
     the re-optimising one (null when the forces were given), or "not resisted";
     ``tied_contacts`` lists every contact at its limit at that load (the first is ``contact``).
     An analysis that failed is ``{"error": "..."}`` in its place, and ``errors`` lists every
