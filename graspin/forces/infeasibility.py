@@ -44,9 +44,14 @@ def raise_infeasible(problem: InternalForceQP, sol: Solution) -> NoReturn:
             <gap>)", then the worst rows at that best compromise.
         ConvergenceError: every family is feasible, so the solver failed on a feasible problem.
     """
+    families = problem.families
+    if not families:  # a problem made by hand, not by build_internal_force_qp: nothing to test
+        raise ConvergenceError(
+            f"the internal-force QP ended with status {sol.status!r} after {sol.iterations} "
+            "iterations (the problem lists no constraint families to diagnose)"
+        )
     family = np.array(problem.row_family)
     task = np.array(problem.row_task)
-    families = problem.families
     masks = [f.selects(family, task) for f in families]
     # first: the friction cones with f_n ≥ 0 (the per-contact rows at their relaxed bounds)
     # against the equilibrium
