@@ -23,7 +23,7 @@ def readonly(array: np.ndarray) -> np.ndarray:
 
 
 def finite_array(
-    name: str, value, shape: tuple[int, ...] | None = None, *, posinf: bool = False
+    name: str, value: object, shape: tuple[int, ...] | None = None, *, posinf: bool = False
 ) -> np.ndarray:
     """``value`` as a float array, checked finite (or +inf, with ``posinf``) and of ``shape``.
 
@@ -65,7 +65,7 @@ def finite_array(
     return array
 
 
-def real_number(name: str, value, *, infinite: bool = False) -> float:
+def real_number(name: str, value: object, *, infinite: bool = False) -> float:
     """``value`` as a float: a real number, not a string or a boolean; ±inf only if allowed."""
     if not _is_number(value) and not (
         isinstance(value, np.ndarray) and value.shape == () and _is_number(value.item())
@@ -78,7 +78,7 @@ def real_number(name: str, value, *, infinite: bool = False) -> float:
     return x
 
 
-def unit_vector(name: str, value) -> np.ndarray:
+def unit_vector(name: str, value: object) -> np.ndarray:
     """``value`` as a unit 3-vector; zero length is an error."""
     v = finite_array(name, value, (3,))
     norm = float(np.linalg.norm(v))
@@ -87,7 +87,7 @@ def unit_vector(name: str, value) -> np.ndarray:
     return v / norm
 
 
-def nonnegative(name: str, value) -> float:
+def nonnegative(name: str, value: object) -> float:
     """``value`` as a finite float ≥ 0."""
     x = finite_array(name, value, ())
     if x < 0:
@@ -95,7 +95,7 @@ def nonnegative(name: str, value) -> float:
     return float(x)
 
 
-def positive(name: str, value) -> float:
+def positive(name: str, value: object) -> float:
     """``value`` as a finite float > 0."""
     x = finite_array(name, value, ())
     if not x > 0:
@@ -103,7 +103,7 @@ def positive(name: str, value) -> float:
     return float(x)
 
 
-def spd_matrix(name: str, value, n: int, unit: str) -> np.ndarray:
+def spd_matrix(name: str, value: object, n: int, unit: str) -> np.ndarray:
     """A symmetric positive-definite n×n matrix from a scalar, a length-n vector or a matrix.
 
     A scalar k gives k·I, a vector its diagonal matrix.
@@ -136,11 +136,11 @@ def spd_matrix(name: str, value, n: int, unit: str) -> np.ndarray:
     return array
 
 
-def _is_number(x) -> bool:
+def _is_number(x: object) -> bool:
     return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
 
 
-def _holds_non_number(items) -> bool:
+def _holds_non_number(items: list | tuple) -> bool:
     for x in items:
         if isinstance(x, (list, tuple)):
             if _holds_non_number(x):
@@ -150,6 +150,6 @@ def _holds_non_number(items) -> bool:
     return False
 
 
-def _short(value, limit: int = 120) -> str:
+def _short(value: object, limit: int = 120) -> str:
     text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
