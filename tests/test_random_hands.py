@@ -682,7 +682,7 @@ def _skew(v) -> np.ndarray:
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_moving_the_object_origin_transforms_K_by_the_adjoint_congruence(seed):
-    """K about O + r is T⁻ᵗ K T⁻¹ at zero external load (NOTES' frame covariance).
+    """K about O + r is T⁻ᵗ K T⁻¹ at zero external load (frame covariance).
 
     A twist about O, [δp; δθ], is [δp + δθ × r; δθ] about O + r: δx' = T δx with
     T = [[I, −[r]×], [0, I]]; the wrench about O + r is [F; M − r × F] = T⁻ᵗ W.
