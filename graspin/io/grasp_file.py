@@ -119,9 +119,10 @@ class GraspSpec:
             the order of ``grasp.contacts``), or None.
         internal_forces: the QP's :class:`graspin.InternalForces` when ``[forces]`` has
             ``method = "qp"`` (``forces`` is its ``.forces``), else None.
-        force_options: the keyword arguments of that selection (min_normal, facets,
-            friction_scale, torque_limits, objective), for re-optimising analyses such as
-            :func:`graspin.active_slip`; None without QP.
+        force_options: the options of that selection: min_normal, facets, friction_scale,
+            torque_limits (the fields of its :class:`graspin.ForceLimits`, which is
+            ``internal_forces.problem.limits``, for re-optimising analyses such as
+            :func:`graspin.active_slip`) and objective; None without QP.
         balance_tol: the relative tolerance of the balance check (``[forces] balance_tol``,
             default 1e-6); analyses of ``forces`` should check them with it.
         force_change: with ``[forces] project = true``, the change made to the values to
