@@ -233,7 +233,14 @@ class ConstraintFamily(abc.ABC):
 
 
 class ForceFamily(ConstraintFamily):
-    """A family of rows on one set of forces, repeatable for forces shifted by an offset."""
+    """A family of rows on one set of forces, repeatable for forces shifted by an offset.
+
+    Attributes:
+        kind: the tag of its rows (:attr:`ConstraintRows.family`): "cone", "normal", "torque".
+        nc: the number of contact-force components.
+    """
+
+    kind: str
 
     def __init__(self, nc: int):
         self.nc = nc
@@ -249,9 +256,6 @@ class ForceFamily(ConstraintFamily):
     def selects(self, family: np.ndarray, task: np.ndarray) -> np.ndarray:
         """Its nominal rows: those of its kind with task -1."""
         return (family == self.kind) & (task < 0)
-
-    #: the tag of its rows (:attr:`ConstraintRows.family`)
-    kind: str
 
 
 class FrictionCones(ForceFamily):
