@@ -7,11 +7,13 @@ through the same Pinocchio path as real hands (load with :meth:`graspin.Hand.fro
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
 import numpy as np
 
 from graspin.exceptions import InvalidInputError
+from graspin.hands.catalog import example_hand_path
 from graspin.spatial import frame_from_normal
 from graspin.validation import finite_array, positive, unit_vector
 
@@ -229,10 +231,6 @@ def trifinger_edu_urdf(
     Returns:
         The URDF text.
     """
-    import xml.etree.ElementTree as ET
-
-    from graspin.hands.catalog import example_hand_path
-
     radius = positive("tip_radius", tip_radius)
     if finger_urdf is None:
         finger_urdf = example_hand_path("finger_edu").read_text()
