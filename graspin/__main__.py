@@ -12,7 +12,8 @@ itself cannot be computed: an analysis after K that fails (a slip margin, the co
 critical load factor) is marked in the report with its reason (``"error"`` in its JSON entry,
 and the report's ``"errors"`` list), named on stderr by one ``graspin: warning: ... failed:
 ...`` line, and the status stays 0. A subcommand is a function that adds its arguments
-and one that runs it, registered in :data:`COMMANDS`.
+and one that runs it, registered in :data:`COMMANDS`; this module only parses and dispatches:
+the reports are :mod:`graspin.report`'s, the slip margins :mod:`graspin.forces.margins`'.
 """
 
 from __future__ import annotations
