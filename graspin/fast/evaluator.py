@@ -31,9 +31,9 @@ import numpy as np
 import pinocchio as pin
 
 from graspin.contacts.contact import Contact
-from graspin.contacts.models import SoftFinger
 from graspin.exceptions import GraspinWarning, InvalidInputError
 from graspin.fast import kernels
+from graspin.fast._layout import contact_layout, pack_layout
 from graspin.fast._notes import (
     _contact_status,
     _inward_details,
@@ -175,56 +175,11 @@ class StiffnessEvaluator:
         self.joint_stiffness = Kq = readonly(
             spd_matrix("joint_stiffness", joint_stiffness, nv, "N·m/rad, N/m")
         )
-        model = hand.model
-        # the velocities that move each contact's link: its frame Jacobian lives on these
-        # (one column per joint: Hand admits 1-dof joints only, as the Lie-bracket Hessians
-        # of the kernel need)
-        chains, self._parent_joints = [], []
-        for c in contacts:
-            joint = model.frames[hand.link_frame_id(c.link)].parentJoint
-            self._parent_joints.append(joint)
-            chains.append(sorted(model.joints[j].idx_v for j in model.supports[joint] if j != 0))
-        sizes = [c.size for c in contacts]
-        self.nc = nc = int(sum(sizes))
-        C, Kc = np.zeros((nc, nc)), np.zeros((nc, nc))
-        rigid = np.zeros(nc, dtype=bool)
-        start = 0
-        for c in contacts:
-            s = slice(start, start + c.size)
-            C[s, s] = c.model.compliance()
-            if c.model.is_rigid:
-                rigid[s] = True
-            else:
-                Kc[s, s] = c.model.stiffness_matrix
-            start += c.size
-        mask = np.zeros((k, nv), dtype=bool)
-        for i, columns in enumerate(chains):
-            mask[i, columns] = True
-        groups = _contact_groups(mask, sizes, Kq)
-        grouped = np.zeros(nv, dtype=bool)
-        for joints, _ in groups:
-            grouped[joints] = True
-        others = np.flatnonzero(~grouped)
-        others_ev = np.array([np.inf, -np.inf])
-        if others.size:
-            ev = np.linalg.eigvalsh(Kq[np.ix_(others, others)])
-            others_ev = np.array([ev[0], ev[-1]])
+        self.nc = nc = int(sum(c.size for c in contacts))
+        self._layout, self._parent_joints = contact_layout(hand, contacts, Kq)
         # rolling contacts move their contact points on the links: the exact path
         self._exact_only = any(c.model.rolls for c in contacts)
-        self._layout = dict(
-            chains=chains,
-            components=[(i, j) for i, c in enumerate(contacts) for j in c.model.indices],
-            groups=groups, rigid=rigid,
-            has_tangent=[c.tangent is not None for c in contacts],
-            Kq=Kq, Kq_inv=np.linalg.inv(Kq), C=C, Kc=Kc, others_ev=others_ev,
-            local_p=np.zeros((k, 3)), local_R=np.zeros((k, 3, 3)),  # set by from_grasp
-            tangents=[np.zeros(3) if c.tangent is None else c.tangent for c in contacts],
-            # the friction limits that graspin.contacts.friction.friction_used checks
-            mu=[c.model.mu for c in contacts],
-            torsion_mu=[c.model.torsion_mu if isinstance(c.model, SoftFinger) else -1.0
-                        for c in contacts],
-        )
-        self._packed = kernels.pack_layout(**self._layout)  # the kernel's two layout arrays
+        self._packed = pack_layout(**self._layout)  # the kernel's two layout arrays
         self._no_forces = np.zeros((0, nc))
         self._no_wrench = np.zeros((0, 6))
         self._no_points = np.zeros((0, k, 3))
@@ -258,7 +213,7 @@ class StiffnessEvaluator:
             local_p.append(oMi.rotation.T @ (c.point - oMi.translation))
             local_R.append(oMi.rotation.T @ c.rotation)
         ev._layout.update(local_p=np.array(local_p), local_R=np.array(local_R))
-        ev._packed = kernels.pack_layout(**ev._layout)
+        ev._packed = pack_layout(**ev._layout)
         ev._attached = True
         ev._origin = np.array(grasp.object_origin)
         ev._one_origin = ev._origin[None].copy()
@@ -844,41 +799,6 @@ def finite_repr(a) -> str:
     """A short text of an array for error messages."""
     text = np.array2string(np.asarray(a), precision=4, threshold=20)
     return text if len(text) < 200 else text[:197] + "..."
-
-
-def _contact_groups(mask, sizes, Kq):
-    """Contacts grouped by shared joints: [(joints, rows)] per group.
-
-    Two contacts whose links share a moving joint belong to one group; the linearised grasp
-    equations decouple over the groups when Kq does not couple their joints, so each group's
-    equations are factorised alone (much smaller matrices). Otherwise one group holds all.
-    """
-    k, nv = mask.shape
-    group_of = list(range(k))
-
-    def root(i):
-        while group_of[i] != i:
-            i = group_of[i]
-        return i
-
-    for i in range(k):
-        for j in range(i):
-            if (mask[i] & mask[j]).any():
-                group_of[root(i)] = root(j)
-    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
-    members: dict[int, list[int]] = {}
-    for i in range(k):
-        members.setdefault(root(i), []).append(i)
-    groups = []
-    for contacts in members.values():
-        joints = np.flatnonzero(mask[contacts].any(axis=0))
-        rows = np.concatenate([np.arange(offsets[i], offsets[i + 1]) for i in contacts])
-        groups.append((joints, rows))
-    for joints, _ in groups:
-        others = np.setdiff1d(np.arange(nv), joints)
-        if np.any(Kq[np.ix_(joints, others)] != 0):
-            return [(np.arange(nv), np.arange(offsets[-1]))]
-    return groups
 
 
 def _positive_int(name: str, value) -> int:

@@ -39,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from graspin.fast._cache import _jit
+from graspin.fast._layout import _unpack_layout
 from graspin.fast._linalg import (
     _cholesky,
     _eigenvalues,
@@ -598,102 +599,6 @@ def _analyse(K, K_s, GT, U, V, sigma, E, ev, eigenvalues):
     return rank, max(max(abs(ev[0]), abs(ev[5])), TINY)
 
 
-# -- the contact layout ------------------------------------------------------------------------
-def pack_layout(chains, components, groups, rigid, has_tangent, Kq, Kq_inv, C, Kc, others_ev,
-                local_p, local_R, tangents, mu, torsion_mu):
-    """The constants of a hand and contact layout as two flat arrays (int64, float64).
-
-    Args:
-        chains: per contact, the velocity indices that carry its link, ascending.
-        components: per transmitted component, (contact, component 0..5 of
-            [f_l, f_m, f_n, m_l, m_m, m_n]).
-        groups: per group of contacts sharing joints, (joints, component rows).
-        rigid: the components of rigid contacts (nc,).
-        has_tangent: whether each contact has a tangent hint (k,).
-        Kq: the joint stiffness (nv, nv).
-        Kq_inv: its inverse.
-        C: the contact compliance (nc, nc).
-        Kc: C's inverse on the compliant components, zero elsewhere.
-        others_ev: smallest and largest eigenvalue of Kq on the joints that carry no contact
-            (inf, −inf when there are none).
-        local_p: the contact points in their joints' frames (k, 3) (JOINT_PLACEMENTS).
-        local_R: the contact frames in their joints' frames (k, 3, 3).
-        tangents: the tangent hints (k, 3).
-        mu: each contact's friction coefficient (k,).
-        torsion_mu: each contact's torsional friction coefficient [m] (k,), negative for
-            none (graspin.contacts.friction.friction_used checks torsion of SoftFinger contacts
-            only).
-
-    Returns:
-        (ints, floats), unpacked by the kernel in this order: ints = [k, nv, nc, groups,
-        chain offsets, chain indices, component contacts, component indices, group joint
-        offsets, group joints, group row offsets, group rows, rigid, has_tangent]; floats =
-        [Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu, torsion_mu], each
-        flattened.
-    """
-
-    def csr(lists):
-        return [np.cumsum([0] + [len(x) for x in lists]), np.concatenate(lists)]
-
-    k, nv, nc = len(chains), Kq.shape[0], len(components)
-    parts = [
-        [k, nv, nc, len(groups)],
-        *csr(chains),
-        [i for i, _ in components],
-        [j for _, j in components],
-        *csr([joints for joints, _ in groups]),
-        *csr([rows for _, rows in groups]),
-        rigid,
-        has_tangent,
-    ]
-    ints = np.concatenate([np.asarray(x, dtype=np.int64).ravel() for x in parts])
-    floats = np.concatenate([np.asarray(x, dtype=float).ravel() for x in (
-        Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu, torsion_mu)])
-    return ints, floats
-
-
-@_jit
-def _layout(ints, floats):
-    """The views of :func:`pack_layout`'s arrays, in its order."""
-    k, nv, nc, ng = ints[0], ints[1], ints[2], ints[3]
-    o = 4
-    chain_ptr = ints[o:o + k + 1]
-    o += k + 1
-    chain_idx = ints[o:o + chain_ptr[k]]
-    o += chain_ptr[k]
-    comp_contact = ints[o:o + nc]
-    comp_index = ints[o + nc:o + 2 * nc]
-    o += 2 * nc
-    grp_jptr = ints[o:o + ng + 1]
-    o += ng + 1
-    grp_j = ints[o:o + grp_jptr[ng]]
-    o += grp_jptr[ng]
-    grp_rptr = ints[o:o + ng + 1]
-    o += ng + 1
-    grp_r = ints[o:o + grp_rptr[ng]]
-    o += grp_rptr[ng]
-    rigid = ints[o:o + nc]
-    has_tangent = ints[o + nc:o + nc + k]
-    f = 0
-    Kq = floats[f:f + nv * nv].reshape((nv, nv))
-    Kq_inv = floats[f + nv * nv:f + 2 * nv * nv].reshape((nv, nv))
-    f += 2 * nv * nv
-    C = floats[f:f + nc * nc].reshape((nc, nc))
-    Kc = floats[f + nc * nc:f + 2 * nc * nc].reshape((nc, nc))
-    f += 2 * nc * nc
-    others_ev = floats[f:f + 2]
-    local_p = floats[f + 2:f + 2 + 3 * k].reshape((k, 3))
-    f += 2 + 3 * k
-    local_R = floats[f:f + 9 * k].reshape((k, 3, 3))
-    tangents = floats[f + 9 * k:f + 12 * k].reshape((k, 3))
-    f += 12 * k
-    mu = floats[f:f + k]
-    torsion_mu = floats[f + k:f + 2 * k]
-    return (chain_ptr, chain_idx, comp_contact, comp_index, grp_jptr, grp_j, grp_rptr, grp_r,
-            rigid, has_tangent, Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu,
-            torsion_mu)
-
-
 @_jit
 def outside_limits(q, lower, upper):
     """Whether some q[i] lies outside [lower[i], upper[i]] (the single path's joint-limit test).
@@ -715,9 +620,10 @@ def evaluate(
 ):
     """Stiffness of n grasps of one hand and contact layout (k contacts, nc components).
 
-    Each grasp's inputs, then the contact layout (two flat arrays from :func:`pack_layout`:
-    each array argument costs a call about 0.1 µs), then the outputs, which are written in
-    place (so that a call for one grasp boxes no arrays).
+    Each grasp's inputs, then the contact layout (two flat arrays from
+    :func:`graspin.fast._layout.pack_layout`: each array argument costs a call about 0.1 µs),
+    then the outputs, which are written in place (so that a call for one grasp boxes no
+    arrays).
 
     Args:
         Jw: world joint Jacobians (n, 6, nv) from ``computeJointJacobians``.
@@ -731,7 +637,7 @@ def evaluate(
         wext: external wrenches (n, 6), or shape (0, 6) for none.
         balance_tol: relative tolerance of the balance check (Grasp.contact_forces).
         analyse: also the eigenvalues, free-motion counts and stability verdicts.
-        layout_ints: the integer part of the contact layout (:func:`pack_layout`).
+        layout_ints: the integer part of the contact layout (``pack_layout``).
         layout_floats: its floating-point part.
         K_out: the full stiffness (n, 6, 6), written.
         Ks_out: the structural stiffness (n, 6, 6), written.
@@ -746,7 +652,7 @@ def evaluate(
     """
     (chain_ptr, chain_idx, comp_contact, comp_index, grp_jptr, grp_j, grp_rptr, grp_r, rigid,
      has_tangent, Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu,
-     torsion_mu) = _layout(layout_ints, layout_floats)
+     torsion_mu) = _unpack_layout(layout_ints, layout_floats)
     n, nv = Jw.shape[0], Jw.shape[2]
     k, nc = tangents.shape[0], comp_contact.shape[0]
     # work arrays, reused grasp after grasp
