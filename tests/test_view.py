@@ -31,15 +31,10 @@ from graspin import (  # noqa: E402
 )
 from graspin.io.grasp_file import load_grasp_file  # noqa: E402
 from graspin.view.api import view_file  # noqa: E402
+from graspin.view.compliance import ELLIPSOID_FRACTION, GHOST_FRACTION  # noqa: E402
 from graspin.view.html import scene_html  # noqa: E402
-from graspin.view.scene import (  # noqa: E402
-    ALPHA_STOPS,
-    ARROW_FRACTION,
-    ELLIPSOID_FRACTION,
-    SLIPPING_COLOR,
-    alpha_color,
-    build_scene,
-)
+from graspin.view.parts import ALPHA_STOPS, SLIPPING_COLOR, alpha_color  # noqa: E402
+from graspin.view.scene import ARROW_FRACTION, build_scene  # noqa: E402
 from tests.conftest import example_hand  # noqa: E402
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -136,7 +131,7 @@ def test_the_ghost_is_the_object_moved_along_the_softest_mode(spec, scene):
     )
     shift = moved.mean(axis=0) - rest.mean(axis=0)
     eps = (
-        0.3
+        GHOST_FRACTION
         * spec.grasp.link_size
         / (np.linalg.norm(mode[:3]) + spec.grasp.link_size * np.linalg.norm(mode[3:]))
     )

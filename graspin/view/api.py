@@ -12,6 +12,10 @@ from typing import TYPE_CHECKING
 from graspin.io.grasp_file import load_grasp_file
 
 if TYPE_CHECKING:
+    import trimesh
+    from numpy.typing import ArrayLike
+
+    from graspin.contacts.shapes import Shape
     from graspin.grasp import Grasp
     from graspin.mechanics.stiffness import GraspStiffness
 
@@ -20,12 +24,12 @@ __all__ = ["view", "view_file"]
 
 def view(
     grasp: Grasp,
-    forces=None,
+    forces: ArrayLike | None = None,
     *,
     stiffness: GraspStiffness | None = None,
-    external_wrench=None,
+    external_wrench: ArrayLike | None = None,
     balance_tol: float = 1e-6,
-    object=None,  # noqa: A002 (the grasp file's name for it)
+    object: Shape | trimesh.Trimesh | None = None,  # noqa: A002 (the grasp file's name)
     path: str | Path = "grasp.html",
     visual: bool = True,
     slip: bool = True,

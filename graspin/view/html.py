@@ -52,9 +52,12 @@ def scene_figure(scene: Scene) -> go.Figure:
         title={"text": html.escape(scene.title), "x": 0.02},
         scene={
             "aspectmode": "data",
-            "xaxis_title": "x [m]",
-            "yaxis_title": "y [m]",
-            "zaxis_title": "z [m]",
+            **{f"{axis}axis": {"title": f"{axis} [m]", "showbackground": False} for axis in "xyz"},
+            # eye in units of the scene box, looking at its centre
+            "camera": {
+                "eye": dict(zip("xyz", (1.8 * scene.view_direction).tolist())),
+                "up": {"x": 0, "y": 0, "z": 1},
+            },
         },
         legend={"itemsizing": "constant", "x": 0.0, "y": 0.95},
         margin={"l": 0, "r": 0, "t": 40, "b": 0},
@@ -82,7 +85,7 @@ def _trace(mesh: Mesh, kind: str, *, first: bool) -> go.Mesh3d:
         hovertext=mesh.text or mesh.name,
         hoverinfo="text",
         flatshading=kind == "hand",
-        lighting={"ambient": 0.65, "diffuse": 0.7, "specular": 0.1},
+        lighting={"ambient": 0.75, "diffuse": 0.6, "specular": 0.1},
     )
 
 
