@@ -7,6 +7,11 @@ expected, so that the CLI can print it as one line.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+from os import PathLike
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 class GraspinError(Exception):
@@ -31,7 +36,7 @@ class ContactGapError(InvalidInputError):
         self.tolerance = tolerance
         super().__init__(message)
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[Any, ...]:
         return (type(self), (self.args[0], self.gaps, self.tolerance))
 
 
@@ -44,7 +49,7 @@ class GraspFileError(GraspinError, OSError):
         path: the file, as given.
     """
 
-    def __init__(self, message: str, path=None):
+    def __init__(self, message: str, path: str | PathLike[str] | None = None):
         # OSError's own constructor reads two arguments as (errno, strerror): pass one
         super().__init__(message)
         self.path = path
@@ -52,7 +57,7 @@ class GraspFileError(GraspinError, OSError):
     def __str__(self) -> str:
         return self.args[0]
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[Any, ...]:
         return (type(self), (self.args[0], self.path))
 
 
@@ -79,7 +84,7 @@ class UnknownNameError(GraspinError, KeyError):
         # KeyError would print the repr of the message; keep it readable.
         return self.args[0]
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[Any, ...]:
         # errors cross process boundaries (batch workers): rebuild from the data, not the text
         return (type(self), (self.kind, self.name, self.known))
 
@@ -95,11 +100,11 @@ class UnbalancedForcesError(GraspinError):
         residual: the net wrench [N; N·m] left over, of shape (6,).
     """
 
-    def __init__(self, message: str, residual):
+    def __init__(self, message: str, residual: np.ndarray):
         self.residual = residual
         super().__init__(message)
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[Any, ...]:
         return (type(self), (self.args[0], self.residual))
 
 
