@@ -36,9 +36,6 @@ from typing import NoReturn, TextIO
 from graspin import __version__
 from graspin.exceptions import GraspinError, GraspinWarning
 from graspin.fast.evaluator import DEFAULT_CHUNK_SIZE
-
-# SLIP_DIRECTIONS: also read from here by callers of the command's module
-from graspin.forces.margins import SLIP_DIRECTIONS  # noqa: F401
 from graspin.hands.catalog import example_hands
 from graspin.hands.hand import Hand
 from graspin.io.batch_file import batch_output_path, run_batch_file

@@ -73,7 +73,8 @@ from graspin import (
     passive_slip,
     select_internal_forces,
 )
-from graspin.__main__ import SLIP_DIRECTIONS, main
+from graspin.__main__ import main
+from graspin.forces.margins import SLIP_DIRECTIONS
 from graspin.forces.qp import INFINITY
 
 #: Seeds 0..29 by default (about a minute of one core for the whole file); a larger sweep:
