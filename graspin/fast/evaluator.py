@@ -13,6 +13,11 @@ kernel cannot take exactly (rigid contacts whose rows may be dependent, singular
 singular equations, rolling contacts, joints of more than one degree of freedom) are evaluated
 through :class:`~graspin.grasp.Grasp`, so results never depend on the path.
 
+A batch's options are one :class:`BatchOptions`; its chunks and worker processes are
+:mod:`graspin.fast._parallel`'s, its warnings :mod:`graspin.fast._notes`' and the contact
+layout :mod:`graspin.fast._layout`'s. Batches from files (``graspin batch``) are
+:mod:`graspin.io.batch_file`'s.
+
 Conventions as everywhere in graspin: SI units, twists and wrenches [linear; angular], W the
 wrench the hand applies to the object [N; N·m about O], K = −∂W/∂δx; contact-force components
 in the contact frame (l, m, n), n the object's outward normal (a pressing f_n is negative).
@@ -594,7 +599,7 @@ class StiffnessEvaluator:
         if critical_load:
             loaded = np.zeros(n, dtype=bool) if forces is None else np.any(forces != 0, axis=1)
             for g in np.flatnonzero((status & _EXACT) == 0):
-                # the generalised eigenproblem is per grasp in graspin.mechanics.stiffness; reuse it
+                # the generalised eigenproblem is per grasp in graspin.mechanics.equations; reuse it
                 result.critical_load[g] = np.inf if not loaded[g] else self._exact(
                     g, qs, points, normals, frames, forces, origins, centroid, wrenches,
                     balance_tol).critical_load
@@ -795,7 +800,7 @@ def _stack(name: str, value, shape: tuple[int, ...], n: int | None = None) -> np
     return array
 
 
-def finite_repr(a) -> str:
+def finite_repr(a: ArrayLike) -> str:
     """A short text of an array for error messages."""
     text = np.array2string(np.asarray(a), precision=4, threshold=20)
     return text if len(text) < 200 else text[:197] + "..."

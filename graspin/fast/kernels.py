@@ -26,12 +26,14 @@ into one call per batch.
 A grasp the kernel cannot take exactly gets ``FALLBACK`` in its status and is evaluated by
 :class:`graspin.grasp.Grasp` instead, so results never depend on the path: rigid contacts
 whose rows might be dependent (those block object motions and need the SVD compression of
-:func:`graspin.mechanics.stiffness._constraints`), or linearised equations that are singular or
-nearly so. The kernels never raise; bad values are reported in the status. Every threshold
-they share with the exact path (ranks, the 1 mm link size, balance and pulling scales, the
-tangent test of the contact frame, the LU pivot) is read from :mod:`graspin.tolerances`; numba
-compiles those module globals in as constants (its cache checks only the kernels' own files, so
-a changed tolerance needs the cache files in ``__pycache__`` removed).
+:func:`graspin.mechanics.equations.reduce_constraints`), or linearised equations that are
+singular or nearly so. The kernels never raise; bad values are reported in the status.
+
+Every threshold they share with the exact path (ranks, the 1 mm link size, balance and pulling
+scales, the tangent test of the contact frame, the LU pivot) is read from
+:mod:`graspin.tolerances`; numba compiles those module globals in as constants (its cache checks
+only the kernels' own files, so a changed tolerance needs the cache files in ``__pycache__``
+removed).
 """
 
 from __future__ import annotations
@@ -281,7 +283,7 @@ def _add_product(K, sign, X, Y, n):
 
 @_jit
 def _rigid_rows_independent(J, rigid, grp_jptr, grp_j, grp_rptr, grp_r, W, v):
-    """Certify the rigid rows of J independent at the rank test of graspin.mechanics.stiffness.
+    """Certify the rigid rows of J independent at the rank test of graspin.mechanics.equations.
 
     The groups act on disjoint joints, so the singular values of all rigid rows are those of
     each group's block A; σ_min(A)² ≥ 1/trace((AAᵗ)⁻¹) and σ_max(A)² ≤ trace(AAᵗ). False
@@ -499,7 +501,7 @@ def _loaded(J, GT, Kq, C, Lqq, Lqx, grp_jptr, grp_j, grp_rptr, grp_r, W, B, B0, 
 @_jit
 def _fingers_stable(Kq, Lqq, J, Kc, rigid, grp_jptr, grp_j, grp_rptr, grp_r, others_ev, A, H,
                     Q, E, v, ev):
-    """graspin.mechanics.stiffness._fingers_stable, group by group.
+    """graspin.mechanics.equations.fingers_stable, group by group.
 
     Kq + L_qq plus the compliant contacts' springs, positive definite on the finger motions the
     rigid contacts allow. Its test, smallest eigenvalue > RANK_TOL · largest magnitude, runs
@@ -563,7 +565,7 @@ def _analyse(K, K_s, GT, U, V, sigma, E, ev, eigenvalues):
     """eigenvalues[:rank] ← those of K's symmetric part on the motions that move a contact.
 
     Those motions are the complement of the free ones, null(Gᵗ), ranked as in
-    graspin.mechanics.stiffness._null_space. Returns (rank, the scale of stability's tolerance:
+    graspin.mechanics.equations.null_space. Returns (rank, the scale of stability's tolerance:
     the largest |eigenvalue| of K_s).
     """
     nc = GT.shape[0]
