@@ -29,29 +29,33 @@ import numpy as np
 import pinocchio as pin
 
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnknownNameError, URDFError
-from graspin.hands.catalog import EXAMPLE_HANDS, example_hand_path, example_hands
-from graspin.hands.files import (
+from graspin.hands.archive import (
     ARCHIVE_ROOT,
-    _angles_in_degrees,
-    _check_depth,
-    _check_mjcf_numbers,
-    _check_urdf_geometry,
-    _decode,
-    _drop_free_joints,
-    _expand_includes,
-    _fd2_captured,
-    _mjcf_file,
-    _one_line,
-    _parse_xml,
-    _pinocchio_scales_slide_ranges,
-    _unscale_slide_limits,
-    _urdf_geometry,
-    _urdfdom_errors,
-    _wrap_root_bodies,
-    _wrong_root_message,
     check_geometry_fits,
     load_archive,
+)
+from graspin.hands.catalog import EXAMPLE_HANDS, example_hand_path, example_hands
+from graspin.hands.files import (
+    _check_depth,
+    _check_urdf_geometry,
+    _decode,
+    _fd2_captured,
+    _one_line,
+    _parse_xml,
+    _urdf_geometry,
+    _urdfdom_errors,
+    _wrong_root_message,
     read_hand_file,
+)
+from graspin.hands.mjcf import (
+    _angles_in_degrees,
+    _check_mjcf_numbers,
+    _drop_free_joints,
+    _expand_includes,
+    _mjcf_file,
+    _pinocchio_scales_slide_ranges,
+    _unscale_slide_limits,
+    _wrap_root_bodies,
 )
 from graspin.validation import finite_array
 
