@@ -55,7 +55,7 @@ def scene_figure(scene: Scene) -> go.Figure:
             **{f"{axis}axis": {"title": f"{axis} [m]", "showbackground": False} for axis in "xyz"},
             # eye in units of the scene box, looking at its centre
             "camera": {
-                "eye": dict(zip("xyz", (1.8 * scene.view_direction).tolist())),
+                "eye": dict(zip("xyz", (1.7 * scene.view_direction).tolist())),
                 "up": {"x": 0, "y": 0, "z": 1},
             },
         },

@@ -50,7 +50,7 @@ if TYPE_CHECKING:
 __all__ = ["ARROW_FRACTION", "Scene", "build_scene", "force_scale", "hand_meshes"]
 
 #: The longest force arrow is this fraction of the grasp's size (grasp.link_size).
-ARROW_FRACTION = 0.6
+ARROW_FRACTION = 0.8
 
 
 @dataclass(frozen=True, eq=False)
@@ -285,7 +285,7 @@ def _contact_parts(i, c, components, alpha, scale, size):
                 0.2 * size * R[:, axis],
                 COLORS[name],
                 f"{label}: axis {name}",
-                radius=0.006 * size,
+                radius=0.01 * size,
             )
         )
     if components is not None and scale is not None:
@@ -299,7 +299,7 @@ def _contact_parts(i, c, components, alpha, scale, size):
                 scale * force,
                 color,
                 f"{label}: |f| = {np.linalg.norm(force):.3g} N, f_n = {-components[2]:.3g} N",
-                radius=0.015 * size,
+                radius=0.035 * size,
             )
         )
     if isinstance(c.model, RollingContact):
