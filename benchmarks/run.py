@@ -46,6 +46,7 @@ from graspin.exceptions import GraspinWarning
 from graspin.fast.evaluator import StiffnessEvaluator
 from graspin.grasp import Grasp
 from graspin.hands.hand import Hand
+from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 from graspin.mechanics.quasistatic import QuasiStaticSolver
 
 TARGET_SINGLE = 12.0  # (a) single re-evaluation within 12× the floor (c)
@@ -55,9 +56,6 @@ TARGET_BATCH = 4.0  # (a) batched, per grasp, within 4× the floor (c)
 # -- the three grasps ---------------------------------------------------------------------------
 def allegro_grasp():
     """The bundled default grasp: the Allegro right hand holding a ball, 5 N squeeze forces."""
-    from graspin.__main__ import default_grasp_path
-    from graspin.io.grasp_file import load_grasp_file
-
     grasp = load_grasp_file(default_grasp_path()).grasp
     # the default's QP forces hold the ball's weight; the benchmark keeps a self-balanced
     # 5 N squeeze, f0 − G⁺ G f0

@@ -15,7 +15,7 @@ import pytest
 from graspin.contacts.contact import Contact
 from graspin.contacts.models import PlanarContact, PointContact, RollingContact, SoftFinger
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
-from graspin.fast.evaluator import StiffnessEvaluator, batch_stiffness
+from graspin.fast.evaluator import BatchOptions, StiffnessEvaluator, batch_stiffness
 from graspin.grasp import Grasp
 from graspin.hands.hand import Hand
 from graspin.io.batch_file import run_batch_file
@@ -264,6 +264,46 @@ def test_lie_bracket_hessians_equal_pinocchio(allegro, two_finger):
     # prismatic joints: their columns are constant, their Hessian columns vanish
     H = serial_chain_hessians(grasps[0].frame_jacobians)
     np.testing.assert_allclose(H, grasps[0].kinematic_hessians, rtol=0, atol=1e-12)
+
+
+def test_batch_options_are_one_value_or_its_fields_as_keywords(allegro):
+    models = ALLEGRO_MODELS["compliant point"]
+    qs, points, normals, forces, grasps = random_grasps(allegro, models, 5, seed=29)
+    ev = StiffnessEvaluator(allegro, grasps[0].contacts, joint_stiffness=KQ)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspinWarning)  # random forces may pull
+        by_keywords = ev.batch(qs, points, normals, forces, chunk_size=2, analyse=False)
+        by_value = ev.batch(qs, points, normals, forces,
+                            options=BatchOptions(chunk_size=2, analyse=False))
+        # keywords replace the fields of options
+        mixed = ev.batch(qs, points, normals, forces, options=BatchOptions(chunk_size=2),
+                         analyse=False)
+        chunks = list(ev.iter_batch(qs, points, normals, forces,
+                                    options=BatchOptions(chunk_size=2, analyse=False)))
+        whole = batch_stiffness(allegro, qs, grasps[0].contacts, points, normals,
+                                joint_stiffness=KQ, forces=forces,
+                                options=BatchOptions(analyse=False))
+    assert [start for start, _ in chunks] == [0, 2, 4]
+    for out in (by_value, mixed, whole):
+        np.testing.assert_array_equal(out.K, by_keywords.K)
+        np.testing.assert_array_equal(out.n_free, by_keywords.n_free)
+    np.testing.assert_array_equal(np.concatenate([part.K for _, part in chunks]), by_keywords.K)
+    assert (by_keywords.n_free == -1).all()  # not analysed
+
+
+def test_batch_options_refuse_bad_values_by_name():
+    with pytest.raises(InvalidInputError, match=r"chunk_size must be an integer >= 1, got 0"):
+        BatchOptions(chunk_size=0)
+    with pytest.raises(InvalidInputError, match=r"n_jobs must be an integer >= 1, got 2.5"):
+        BatchOptions(n_jobs=2.5)
+    with pytest.raises(InvalidInputError, match=r"balance_tol must be > 0, got -1.0"):
+        BatchOptions(balance_tol=-1.0)
+    with pytest.raises(InvalidInputError, match=r"options must be a graspin.BatchOptions"):
+        BatchOptions.of({"chunk_size": 2}, {})
+    with pytest.raises(TypeError, match="chunksize"):  # a misspelt keyword is not ignored
+        BatchOptions.of(None, {"chunksize": 2})
+    with pytest.raises(AttributeError):  # frozen
+        BatchOptions().chunk_size = 2
 
 
 def test_chunks_and_processes_give_the_same_results(allegro):
