@@ -3,6 +3,7 @@
 import inspect
 import subprocess
 import sys
+from pathlib import Path
 
 import graspin
 import graspin.exceptions
@@ -57,3 +58,43 @@ def test_import_does_not_load_optional_heavy_dependencies():
     code = "import sys, graspin; print(any(m.startswith('matplotlib') for m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def _public_callables():
+    """(name, function) for every public function, method and property of ``graspin.__all__``."""
+    for name in graspin.__all__:
+        obj = getattr(graspin, name)
+        if inspect.isfunction(obj):
+            yield name, obj
+        elif inspect.isclass(obj) and not issubclass(obj, BaseException):
+            for attr, member in vars(obj).items():
+                if attr.startswith("_") and attr != "__init__":
+                    continue
+                if isinstance(member, (classmethod, staticmethod)):
+                    member = member.__func__
+                elif isinstance(member, property):
+                    member = member.fget
+                if inspect.isfunction(member):
+                    yield f"{name}.{attr}", member
+
+
+def test_every_public_callable_is_fully_annotated():
+    # py.typed promises type checkers an annotated API: every parameter and every return
+    # (``__init__`` returns None, which PEP 484 lets it leave out).
+    missing = []
+    for qualname, function in _public_callables():
+        signature = inspect.signature(function)
+        bare = [
+            p.name
+            for p in signature.parameters.values()
+            if p.name not in ("self", "cls") and p.annotation is inspect.Parameter.empty
+        ]
+        if bare:
+            missing.append(f"{qualname}: parameters {', '.join(bare)}")
+        if function.__name__ != "__init__" and signature.return_annotation is signature.empty:
+            missing.append(f"{qualname}: return")
+    assert not missing, "not annotated:\n" + "\n".join(missing)
+
+
+def test_the_package_ships_its_py_typed_marker():
+    assert (Path(graspin.__file__).parent / "py.typed").is_file()
