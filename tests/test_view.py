@@ -512,3 +512,16 @@ def test_the_live_example_redraws_as_the_forces_and_q_change(capsys):
     # the thumb bends: its tip moves, the other fingers stay
     tip = lambda s: next(m for m in s.meshes if m.name == "hand/link_15.0_tip_0")  # noqa: E731
     assert not np.allclose(tip(scenes[3]).vertices, tip(scenes[5]).vertices)
+
+
+def test_the_readmes_view_example_writes_the_file(tmp_path, monkeypatch, capsys):
+    readme = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    section = readme[readme.index("## See the grasp") :]
+    code = section[
+        section.index("```python\n") + 10 : section.index("```", section.index("```python\n") + 10)
+    ]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {"__name__": "readme"})
+    assert capsys.readouterr().out.strip() == "grasp.html"
+    assert (tmp_path / "grasp.html").stat().st_size < 10e6
+    assert (Path(__file__).parents[1] / "docs/figures/view_default.png").is_file()
