@@ -651,6 +651,43 @@ def test_slip_margins_use_the_files_balance_tolerance(tmp_path, capsys):
     assert by_direction["force +x"]["passive"]["load"] == pytest.approx(10.0, rel=1e-4)
 
 
+def test_the_reports_slip_margins_are_callable_from_python(tmp_path, capsys):
+    from graspin.forces.margins import SLIP_DIRECTIONS, contact_loads, slip_margins
+
+    path = gripper_file(tmp_path)
+    _, out, _ = run(capsys, "stiffness", str(path), "--json")
+    report = json.loads(out)
+    spec = load_grasp_file(path)
+    margins = spec.slip_margins()
+    assert [m.label for m in margins] == [label for label, _ in SLIP_DIRECTIONS]
+    # the QP of each reading may differ in its last bits: compare to rounding
+    for m, entry in zip(margins, report["slip_margins"], strict=True):
+        assert m.passive_error is None and m.active_error is None
+        assert m.passive.load == pytest.approx(entry["passive"]["load"], rel=1e-9)
+        assert m.active.load == pytest.approx(entry["active"]["load"], rel=1e-9)
+    # the same analysis from its arguments; forces given by value: no re-optimising hand
+    again = slip_margins(
+        spec.grasp,
+        spec.forces,
+        external_wrench=spec.external_wrench,
+        directions=SLIP_DIRECTIONS[:2],
+    )
+    assert [m.passive.load for m in again] == [m.passive.load for m in margins[:2]]
+    assert all(m.active is None and m.active_resisted for m in again)
+    loads = contact_loads(spec.grasp, spec.forces)
+    assert [f_n for f_n, _ in loads] == pytest.approx(
+        [c["normal_force"] for c in report["contact_loads"]]
+    )
+
+
+def test_slip_margins_of_a_file_without_forces_are_an_error(tmp_path):
+    from graspin.exceptions import InvalidInputError
+
+    spec = load_grasp_file(write(tmp_path, TWO_FILE))
+    with pytest.raises(InvalidInputError, match=r"grasp\.toml: slip margins need contact forces"):
+        spec.slip_margins()
+
+
 def test_bases_of_several_directions_are_canonical_whatever_basis_lapack_returns():
     from scipy.stats import special_ortho_group
 
