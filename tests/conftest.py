@@ -16,7 +16,9 @@ import functools
 
 import pytest
 
+from graspin.grasp import Grasp
 from graspin.hands.hand import Hand
+from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 
 
 @functools.cache
@@ -47,3 +49,9 @@ def trifinger() -> Hand:
 def finger_edu() -> Hand:
     """example-robot-data's single TriFinger-style finger: 3 revolute joints."""
     return example_hand("finger_edu")
+
+
+@pytest.fixture(scope="session")
+def default_grasp() -> Grasp:
+    """The bundled default grasp (graspin/data/default_grasp.toml): the Allegro hand on a ball."""
+    return load_grasp_file(default_grasp_path()).grasp

@@ -20,19 +20,18 @@ import pytest
 
 from graspin.fast.evaluator import StiffnessEvaluator
 from graspin.io.batch_file import run_batch_file
-from graspin.io.grasp_file import default_grasp_path, load_grasp_file
+from graspin.io.grasp_file import default_grasp_path
 
-GRASP = load_grasp_file(default_grasp_path()).grasp
 N_LONG = 20000  # with chunks of one grasp and two workers: about 30 s, interrupted after 1 s
 TIMEOUT = 60  # [s] bound of any subprocess
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 
 
-def configurations(path: Path, n: int, seed: int = 0) -> np.ndarray:
+def configurations(grasp, path: Path, n: int, seed: int = 0) -> np.ndarray:
     """Write ``n`` configurations near the default grasp's q to ``path`` (.npz); return them."""
     rng = np.random.default_rng(seed)
-    qs = GRASP.q + 0.01 * rng.uniform(-1.0, 1.0, (n, GRASP.hand.nq))
+    qs = grasp.q + 0.01 * rng.uniform(-1.0, 1.0, (n, grasp.hand.nq))
     np.savez(path, q=qs)
     return qs
 
@@ -102,9 +101,9 @@ def wait_gone(pids, timeout: float = 10.0) -> list[int]:
 
 
 @pytest.fixture
-def workdir(tmp_path):
+def workdir(tmp_path, default_grasp):
     """A folder with long configurations and an existing good output."""
-    configurations(tmp_path / "q.npz", N_LONG)
+    configurations(default_grasp, tmp_path / "q.npz", N_LONG)
     np.savez(tmp_path / "out.npz", K=np.eye(6)[None])  # the good output of an earlier run
     return tmp_path
 
@@ -153,7 +152,7 @@ def test_an_interrupted_two_process_batch_exits_at_once_and_leaves_nothing(workd
 
 
 @linux_only
-def test_a_killed_batch_takes_its_workers_along_and_the_next_run_cleans_up(workdir):
+def test_a_killed_batch_takes_its_workers_along_and_the_next_run_cleans_up(workdir, default_grasp):
     before = (workdir / "out.npz").read_bytes()
     process, _, workers = start_long_batch(workdir)
     process.kill()  # SIGKILL: no cleanup can run in the process itself
@@ -162,16 +161,16 @@ def test_a_killed_batch_takes_its_workers_along_and_the_next_run_cleans_up(workd
     left = [p.name for p in workdir.iterdir() if p.name not in ("q.npz", "out.npz")]
     assert left == [f".out.npz.graspin-{process.pid}.partial"]  # found by its name
     assert (workdir / "out.npz").read_bytes() == before
-    configurations(workdir / "q.npz", 3)
+    configurations(default_grasp, workdir / "q.npz", 3)
     run_batch_file(default_grasp_path(), workdir / "q.npz", workdir / "out.npz",
                    structural=True, overwrite=True)
     assert sorted(p.name for p in workdir.iterdir()) == ["out.npz", "q.npz"]
 
 
-def test_a_full_disk_during_the_final_write_leaves_the_old_output(tmp_path):
+def test_a_full_disk_during_the_final_write_leaves_the_old_output(tmp_path, default_grasp):
     # RLIMIT_FSIZE caps each file: the memory-mapped arrays fit, the final .npz does not.
     n = 2000
-    configurations(tmp_path / "q.npz", n)
+    configurations(default_grasp, tmp_path / "q.npz", n)
     np.savez(tmp_path / "out.npz", K=np.eye(6)[None])
     before = (tmp_path / "out.npz").read_bytes()
     limit = 1_000_000  # [bytes] > K's 576 kB, < the output's 1.5 MB
@@ -193,10 +192,10 @@ def test_a_full_disk_during_the_final_write_leaves_the_old_output(tmp_path):
     assert_nothing_left(tmp_path, before)
 
 
-def test_an_error_inside_the_writer_leaves_no_corrupt_output(tmp_path, monkeypatch):
+def test_an_error_inside_the_writer_leaves_no_corrupt_output(tmp_path, monkeypatch, default_grasp):
     import errno
 
-    qs = configurations(tmp_path / "q.npz", 4)
+    qs = configurations(default_grasp, tmp_path / "q.npz", 4)
     real = np.savez
 
     def failing(file, *args, **kwds):  # writes part of the archive, then the disk is full
@@ -283,7 +282,7 @@ def test_a_damaged_cache_file_is_rebuilt_with_one_warning(tmp_path, damaged):
 
 
 @linux_only
-def test_a_killed_batch_resumes_from_its_last_checkpoint(workdir):
+def test_a_killed_batch_resumes_from_its_last_checkpoint(workdir, default_grasp):
     process, stderr, workers = start_long_batch(workdir)
     stderr.wait_for(f"{N_LONG // 20}/{N_LONG} grasps")  # a checkpoint a second: some written
     time.sleep(1.5)
@@ -301,7 +300,7 @@ def test_a_killed_batch_resumes_from_its_last_checkpoint(workdir):
     assert 0 < rows < N_LONG
     with np.load(workdir / "q.npz") as data:
         qs = data["q"]
-    ref = StiffnessEvaluator.from_grasp(GRASP).batch(qs)
+    ref = StiffnessEvaluator.from_grasp(default_grasp).batch(qs)
     with np.load(workdir / "out.npz") as data:
         np.testing.assert_allclose(data["K"], ref.K, rtol=1e-12, atol=1e-12 * np.abs(ref.K).max())
         np.testing.assert_array_equal(data["n_free"], ref.n_free)
