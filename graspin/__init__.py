@@ -1,4 +1,11 @@
-"""graspin: grasp stiffness, stability and internal forces for multi-finger hands from URDF."""
+"""graspin: grasp stiffness, stability, slip margins and internal forces of multi-finger hands.
+
+Hands come from URDF, MJCF or a Pinocchio model; the mechanics follows Cutkosky & Wright,
+*Mechanical Properties for the Grasp of a Robotic Hand*. Every public name is importable from
+here (the subpackages are where the code lives, not a second namespace).
+"""
+
+from __future__ import annotations
 
 from graspin.contacts.contact import Contact
 from graspin.contacts.finder import FoundContact, find_contacts
