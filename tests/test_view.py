@@ -199,13 +199,14 @@ def test_rigidly_blocked_directions_are_flat_discs_across_them():
 # -- every hand, contacts given and found, every contact model ----------------------------------
 
 
-def _one_contact_per_tip(hand):
+def _one_contact_per_tip(hand, q=None):
     """A grasp with a point contact at each fingertip frame, normals out of their centroid."""
     import pinocchio as pin
 
-    q = hand.neutral()
-    lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
-    q = np.where(np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 1e3), (lo + hi) / 2, q)
+    if q is None:
+        q = hand.neutral()
+        lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
+        q = np.where(np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 1e3), (lo + hi) / 2, q)
     data = hand.model.createData()
     pin.framesForwardKinematics(hand.model, data, q)
     tips = [f.tip for f in hand.fingers]
@@ -217,7 +218,8 @@ def _one_contact_per_tip(hand):
     ]
     contacts = [Contact(t, p, n, PointContact(mu=0.5)) for t, p, n in zip(tips, points, normals)]
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # contacts are made up: they may lie off the geometry
+        # contacts are made up: they may lie off the geometry (and q outside the limits)
+        warnings.simplefilter("ignore")
         return Grasp(hand, q, contacts, joint_stiffness=2.0)
 
 
@@ -525,3 +527,16 @@ def test_the_readmes_view_example_writes_the_file(tmp_path, monkeypatch, capsys)
     assert capsys.readouterr().out.strip() == "grasp.html"
     assert (tmp_path / "grasp.html").stat().st_size < 10e6
     assert (Path(__file__).parents[1] / "docs/figures/view_default.png").is_file()
+
+
+def test_a_grasp_outside_its_joint_limits_draws_without_warning_again():
+    hand = example_hand("finger_edu")
+    q = np.array(_one_contact_per_tip(hand).q)
+    q[0] = hand.model.upperPositionLimit[0] + 0.2
+    with pytest.warns(graspin.GraspinWarning, match="limit"):
+        hand.check_configuration(q)
+    grasp = _one_contact_per_tip(hand, q)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scene = build_scene(grasp, slip=False)
+    assert scene.meshes

@@ -7,6 +7,8 @@ hand's base frame unless it says otherwise.
 from __future__ import annotations
 
 import importlib.metadata
+import warnings
+import weakref
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -16,7 +18,7 @@ import pinocchio as pin
 import trimesh
 from numpy.typing import ArrayLike
 
-from graspin import Box, Capsule, Cylinder, InvalidInputError, Sphere
+from graspin import Box, Capsule, Cylinder, GraspinWarning, InvalidInputError, Sphere
 
 if TYPE_CHECKING:
     from graspin import Hand
@@ -43,7 +45,10 @@ def hand_surfaces(hand: Hand, q: ArrayLike, *, visual: bool = True) -> list[Surf
     example-robot-data); otherwise, or when it does not load, the collision geometry
     ``hand.geometry_model``.
     """
-    q = hand.check_configuration(q)
+    with warnings.catch_warnings():
+        # a q outside the joint limits was the grasp's to warn about: draw it as it is
+        warnings.simplefilter("ignore", GraspinWarning)
+        q = hand.check_configuration(q)
     geometry = visual_geometry(hand) if visual else None
     if geometry is None:
         geometry = hand.geometry_model
@@ -64,15 +69,17 @@ def hand_surfaces(hand: Hand, q: ArrayLike, *, visual: bool = True) -> list[Surf
     return meshes
 
 
-_VISUAL_CACHE: dict[tuple[str, int], pin.GeometryModel | None] = {}
+#: Each hand's visual geometry, loaded once (its meshes take a while to read).
+_VISUAL_CACHE: weakref.WeakKeyDictionary[Hand, pin.GeometryModel | None] = (
+    weakref.WeakKeyDictionary()
+)
 
 
 def visual_geometry(hand: Hand) -> pin.GeometryModel | None:
     """The visual geometry of the hand's URDF or MJCF file, or None where there is none."""
+    if hand in _VISUAL_CACHE:
+        return _VISUAL_CACHE[hand]
     path = Path(str(hand.path))
-    key = (str(path), id(hand.model))
-    if key in _VISUAL_CACHE:
-        return _VISUAL_CACHE[key]
     geometry = None
     if hand.format in ("urdf", "mjcf") and path.is_file():
         try:
@@ -89,7 +96,7 @@ def visual_geometry(hand: Hand) -> pin.GeometryModel | None:
             geometry = None  # a missing mesh file or an unknown link: draw the collision shapes
         if geometry is not None and geometry.ngeoms == 0:
             geometry = None
-    _VISUAL_CACHE[key] = geometry
+    _VISUAL_CACHE[hand] = geometry
     return geometry
 
 
