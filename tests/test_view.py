@@ -194,6 +194,11 @@ def test_rigidly_blocked_directions_are_flat_discs_across_them():
         # flat: thin along the blocked direction, wide across it
         assert np.ptp(centred @ axis) == pytest.approx(0.01 * grasp.link_size, rel=1e-6)
         assert np.ptp(centred, axis=0).max() > 0.5 * grasp.link_size
+    # the ellipsoids are flat across the blocked motions: no compliance along z, θx, θy
+    t, r = scene.ellipsoids
+    assert abs(t.axes[:, 0] @ [0, 0, 1]) == pytest.approx(1.0) and t.compliance[0] < 1e-12
+    assert t.semi_axes[0] == pytest.approx(0.02 * grasp.link_size)
+    assert np.abs(r.compliance[:2]).max() < 1e-9 * r.compliance[2]
 
 
 # -- every hand, contacts given and found, every contact model ----------------------------------

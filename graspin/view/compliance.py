@@ -42,7 +42,10 @@ def compliance_ellipsoids(stiffness: GraspStiffness, size: float) -> tuple[Ellip
     The compliance C = K⁻¹ on the resisted motions (zero on the rigid and free ones,
     :attr:`graspin.GraspStiffness.compliance`); each 3×3 diagonal block's symmetric part gives
     the axes (eigenvectors) and the compliances (eigenvalues). The load is chosen so that the
-    largest semi-axis draws ELLIPSOID_FRACTION·size.
+    largest semi-axis draws ELLIPSOID_FRACTION·size. A block that is zero (every translation, or
+    every rotation, rigid or free) gives no ellipsoid: its compliance compared as the motion of a
+    point at distance ``size`` (λ_t against λ_r·size²) is below 1e-9 of the other block's, which
+    leaves out rounding noise.
 
     Args:
         stiffness: the grasp's stiffness.
@@ -52,14 +55,21 @@ def compliance_ellipsoids(stiffness: GraspStiffness, size: float) -> tuple[Ellip
         SingularGraspError: K is singular on the resisted motions (no compliance).
     """
     C = stiffness.compliance
-    out = []
+    blocks = []
     for kind, block, unit_length in (
         ("translation", C[:3, :3], 1.0),
         ("rotation", C[3:, 3:], size),  # a rotation θ draws as the arc size·θ
     ):
         values, vectors = np.linalg.eigh(0.5 * (block + block.T))
+        blocks.append((kind, values, vectors, unit_length))
+    # a point at distance size moves λ_t F under a force F and λ_r size² F under the moment F·size
+    reach = [float(np.max(np.abs(v))) * u**2 for _, v, _, u in blocks]
+    out = []
+    for (kind, values, vectors, unit_length), r in zip(blocks, reach):
+        if not r > 1e-9 * max(reach):
+            continue
         largest = float(np.max(np.abs(values)))
-        load = ELLIPSOID_FRACTION * size / (largest * unit_length) if largest > 0 else 0.0
+        load = ELLIPSOID_FRACTION * size / (largest * unit_length)
         semi = np.maximum(np.abs(values) * load * unit_length, 0.02 * size)
         name = f"{'translational' if kind == 'translation' else 'rotational'} compliance"
         out.append(
