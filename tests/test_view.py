@@ -17,6 +17,8 @@ import pytest
 pytest.importorskip("plotly")
 pytest.importorskip("trimesh")
 
+from conftest import example_hand  # noqa: E402
+
 import graspin  # noqa: E402
 from graspin import (  # noqa: E402
     Contact,
@@ -35,7 +37,6 @@ from graspin.view.compliance import ELLIPSOID_FRACTION, GHOST_FRACTION  # noqa: 
 from graspin.view.html import scene_html  # noqa: E402
 from graspin.view.parts import ALPHA_STOPS, SLIPPING_COLOR, alpha_color  # noqa: E402
 from graspin.view.scene import ARROW_FRACTION, build_scene  # noqa: E402
-from tests.conftest import example_hand  # noqa: E402
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -172,7 +173,7 @@ def test_free_and_rigid_directions_are_drawn_apart():
 
 
 def test_rigidly_blocked_directions_are_flat_discs_across_them():
-    from tests.test_slip import R0, cartesian_grip
+    from test_slip import R0, cartesian_grip
 
     # four planar fingers with rigid point contacts in a plane: z, θx, θy are blocked
     grasp = cartesian_grip(
@@ -251,7 +252,7 @@ def test_the_allegro_hand_draws_its_visual_meshes():
 
 @pytest.mark.parametrize("found", [False, True], ids=["listed", "found"])
 def test_an_mjcf_hand_draws_with_contacts_listed_or_found(tmp_path, found):
-    from tests.test_mjcf import three_finger_file
+    from test_mjcf import three_finger_file
 
     spec = load_grasp_file(three_finger_file(tmp_path, found=found))
     scene = build_scene(spec.grasp, spec.forces, object=spec.object)
