@@ -7,6 +7,7 @@ import json
 import re
 import shutil
 import subprocess
+import sys
 import warnings
 from html.parser import HTMLParser
 from pathlib import Path
@@ -546,3 +547,30 @@ def test_a_grasp_outside_its_joint_limits_draws_without_warning_again():
         warnings.simplefilter("error")
         scene = build_scene(grasp, slip=False)
     assert scene.meshes
+
+
+def test_a_trimesh_object_is_drawn_as_given(spec):
+    import trimesh
+
+    box = trimesh.creation.box(extents=[0.05, 0.06, 0.07])
+    box.apply_translation(spec.grasp.object_origin)
+    scene = build_scene(spec.grasp, object=box, slip=False)
+    drawn = next(m for m in scene.meshes if m.kind == "object")
+    np.testing.assert_array_equal(drawn.vertices, box.vertices)
+    np.testing.assert_array_equal(drawn.faces, box.faces)
+
+
+def test_import_graspin_loads_no_view_dependency():
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys, graspin; graspin.view; "
+            "print(sorted(m for m in ('plotly', 'meshcat') if m in sys.modules))",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    )
+    assert done.stdout.strip() == "[]"
