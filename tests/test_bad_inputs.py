@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import example_hand
 
 from graspin import (
     Box,
@@ -51,7 +52,8 @@ from graspin import (
 from graspin.__main__ import main
 from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 
-TWO = Hand.from_example("cutkosky_two_finger")
+# Needed at collection (API_CALLS), so not a fixture: the session cache behind the fixtures.
+TWO = example_hand("cutkosky_two_finger")
 W = 0.05
 
 
