@@ -5,6 +5,8 @@ Allegro hand); test files used to do it at import, once per file. A :class:`gras
 read-only once built (a :class:`graspin.Grasp` adds its contact frames to its own copy of the
 model), so one instance serves every test of a session. A test that changes a model in place
 must load its own with ``Hand.from_example`` instead of taking one of these.
+A test file that needs a hand at collection (in a parametrisation) calls :func:`example_hand`,
+the cache behind the fixtures (``from conftest import example_hand``).
 
 Pinocchio models are not shared across processes: each pytest process (and each worker of a
 parallel run) loads its own.
