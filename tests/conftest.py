@@ -1,12 +1,12 @@
-"""Shared fixtures: the example hands, loaded once per test session.
+"""Shared fixtures: the example hands and the default grasp, loaded once per test session.
 
-Loading a hand parses its URDF or MJCF and builds its Pinocchio model (about 0.1 s for the
-Allegro hand); test files used to do it at import, once per file. A :class:`graspin.Hand` is
-read-only once built (a :class:`graspin.Grasp` adds its contact frames to its own copy of the
-model), so one instance serves every test of a session. A test that changes a model in place
-must load its own with ``Hand.from_example`` instead of taking one of these.
-A test file that needs a hand at collection (in a parametrisation) calls :func:`example_hand`,
-the cache behind the fixtures (``from conftest import example_hand``).
+Loading a hand parses its URDF or MJCF and builds its Pinocchio model (about 30 ms for the
+Allegro hand, on a busy two-core machine); test files used to do it at import, once per file.
+A :class:`graspin.Hand` is read-only once built (a :class:`graspin.Grasp` adds its contact
+frames to its own copy of the model), so one instance serves every test of a session. A test
+that changes a model in place must load its own with ``Hand.from_example`` instead of taking
+one of these. A test file that needs a hand at collection (in a parametrisation) calls
+:func:`example_hand`, the cache behind the fixtures (``from conftest import example_hand``).
 
 Pinocchio models are not shared across processes: each pytest process (and each worker of a
 parallel run) loads its own.
