@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from graspin.exceptions import GraspinError
-from graspin.fast._notes import _new_notes
+from graspin.fast._batch_warnings import _new_findings
 
 if TYPE_CHECKING:
     from graspin.fast.evaluator import BatchStiffness, StiffnessEvaluator
@@ -36,22 +36,23 @@ def evaluate_chunks(
     chunk_size: int,
     n_jobs: int,
     progress: bool,
-    notes: dict,
+    findings: dict,
     first: int = 0,
 ) -> Iterator[tuple[int, BatchStiffness]]:
     """Yield (index, results) chunk by chunk, in order; ``first``: the batch index of row 0.
 
     Args:
         evaluator: evaluates a chunk (``evaluator._evaluate(*arrays, **options, offset=...,
-            notes=...)``).
+            findings=...)``).
         arrays: the batch's checked per-grasp arrays (qs, points, normals, forces, origins,
             wrenches), None where absent.
         options: the keywords of ``_evaluate`` (analyse, critical_load, balance_tol).
         chunk_size: grasps per chunk (>= 1).
         n_jobs: worker processes (>= 1); 1 or a single chunk: this process.
         progress: draw a progress bar on stderr.
-        notes: receives the warnings of every chunk (:func:`graspin.fast._notes._new_notes`),
-            also from worker processes, for one warning of each kind at the end.
+        findings: receives the warnings of every chunk
+            (:func:`graspin.fast._batch_warnings._new_findings`), also from worker processes,
+            for one warning of each kind at the end.
         first: the batch index of row 0 (a resumed run).
     """
     n = arrays[0].shape[0]
@@ -65,7 +66,7 @@ def evaluate_chunks(
         if n_jobs == 1 or len(starts) < 2:
             for start in starts:
                 part = evaluator._evaluate(*piece(start), **options, offset=first + start,
-                                           notes=notes)
+                                           findings=findings)
                 if bar:
                     bar.update(len(part))
                 yield first + start, part
@@ -78,8 +79,8 @@ def evaluate_chunks(
                          for s in starts)
                 for start, (part, found) in zip(starts, workers.map(tasks, len(starts)),
                                                 strict=True):
-                    for key in notes:
-                        notes[key] += found[key]
+                    for key in findings:
+                        findings[key] += found[key]
                     if bar:
                         bar.update(len(part))
                     yield first + start, part
@@ -188,9 +189,9 @@ def _worker_main(connection, evaluator, parent: int) -> None:
             return
         arrays, options = task
         try:
-            notes = _new_notes()
-            part = evaluator._evaluate(*arrays, **options, notes=notes)
-            result = ("ok", (part, notes))
+            findings = _new_findings()
+            part = evaluator._evaluate(*arrays, **options, findings=findings)
+            result = ("ok", (part, findings))
         except Exception as exc:  # noqa: BLE001 - handed to the parent, which raises it
             result = ("error", exc)
         connection.send(result)

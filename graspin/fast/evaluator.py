@@ -14,7 +14,7 @@ singular equations, rolling contacts, joints of more than one degree of freedom)
 through :class:`~graspin.grasp.Grasp`, so results never depend on the path.
 
 A batch's options are one :class:`BatchOptions`; its chunks and worker processes are
-:mod:`graspin.fast._parallel`'s, its warnings :mod:`graspin.fast._notes`' and the contact
+:mod:`graspin.fast._parallel`'s, its warnings :mod:`graspin.fast._batch_warnings`' and the contact
 layout :mod:`graspin.fast._layout`'s. Batches from files (``graspin batch``) are
 :mod:`graspin.io.batch_file`'s.
 
@@ -38,17 +38,17 @@ import pinocchio as pin
 from graspin.contacts.contact import Contact
 from graspin.exceptions import GraspinWarning, InvalidInputError
 from graspin.fast import kernels
-from graspin.fast._layout import contact_layout, pack_layout
-from graspin.fast._notes import (
+from graspin.fast._batch_warnings import (
     _contact_status,
     _inward_details,
-    _new_notes,
+    _new_findings,
     _raise_unbalanced,
     _slipping_details,
     _warn_contacts,
     _warn_ill_conditioned,
     _warn_pulling,
 )
+from graspin.fast._layout import contact_layout, pack_layout
 from graspin.fast._parallel import evaluate_chunks
 from graspin.grasp import Grasp
 from graspin.hands.hand import UNIT_CIRCLE_TOLERANCE, Hand
@@ -348,13 +348,13 @@ class StiffnessEvaluator:
         if status:
             _raise_unbalanced(out[5], out[6], balance_tol, True)
             if status & _CONTACT_CHECKS:
-                notes = _new_notes()
+                findings = _new_findings()
                 self._note_contacts(out[5], q[None], out[7] if points is None else P, N, out[8],
-                                    lam, wext, balance_tol, 0, notes)
-                _warn_contacts(notes, "inward", 1, True, stacklevel=3)
+                                    lam, wext, balance_tol, 0, findings)
+                _warn_contacts(findings, "inward", 1, True, stacklevel=3)
             _warn_pulling(out[5], True, self.contacts, lam)
             if status & _CONTACT_CHECKS:
-                _warn_contacts(notes, "slipping", 1, True, stacklevel=3)
+                _warn_contacts(findings, "slipping", 1, True, stacklevel=3)
             if status & _EXACT:
                 ill = []
                 K = self._exact(
@@ -507,33 +507,33 @@ class StiffnessEvaluator:
         The warnings of all chunks (also from worker processes) are issued once at the end.
         """
         n = arrays[0].shape[0]
-        notes = _new_notes()
+        findings = _new_findings()
         yield from evaluate_chunks(
             self, arrays,
             dict(analyse=options.analyse, critical_load=options.critical_load,
                  balance_tol=options.balance_tol),
-            options.chunk_size, options.n_jobs, options.progress, notes, first,
+            options.chunk_size, options.n_jobs, options.progress, findings, first,
         )
         # the caller's line: here → _chunks → batch, iter_batch or run_batch_file → caller
-        _warn_contacts(notes, "inward", first + n, False, stacklevel=4)
-        if notes["pulling"]:
+        _warn_contacts(findings, "inward", first + n, False, stacklevel=4)
+        if findings["pulling"]:
             warnings.warn(
-                f"{len(notes['pulling'])} of {first + n} grasps have a contact pulling the object "
-                f"(first: grasp {notes['pulling'][0]}); they are treated as bilateral",
+                f"{len(findings['pulling'])} of {first + n} grasps have a contact pulling the "
+                f"object (first: grasp {findings['pulling'][0]}); they are treated as bilateral",
                 GraspinWarning,
                 stacklevel=3,
             )
-        _warn_contacts(notes, "slipping", first + n, False, stacklevel=4)
-        _warn_ill_conditioned(notes["ill"], first + n, False, stacklevel=4)
+        _warn_contacts(findings, "slipping", first + n, False, stacklevel=4)
+        _warn_ill_conditioned(findings["ill"], first + n, False, stacklevel=4)
 
     # -- the evaluation ----------------------------------------------------------------------
     def _evaluate(
         self, qs, points, normals, forces, origins, wrenches, *, analyse, critical_load,
-        balance_tol, single=False, offset=0, notes=None,
+        balance_tol, single=False, offset=0, findings=None,
     ) -> BatchStiffness:
         """Evaluate grasps ``offset``, ``offset + 1``, … of a batch (errors name them so).
 
-        Warnings are issued here, or added to ``notes`` (by index in the batch) for the
+        Warnings are issued here, or added to ``findings`` (by index in the batch) for the
         batch's caller to issue once.
         """
         n, k, nv = qs.shape[0], self.k, self.hand.nv
@@ -610,23 +610,23 @@ class StiffnessEvaluator:
                                         centroid, wrenches, balance_tol, ill=ill,
                                         status=status if self._exact_only else None)
             self._store(result, g, single_result, analyse, critical_load)
-        own = notes is None
+        own = findings is None
         if own:
-            notes = _new_notes()
-        notes["pulling"] += (offset + np.flatnonzero(status & kernels.PULLING)).tolist()
-        notes["ill"] += [(offset + g, found) for g, found in ill]
+            findings = _new_findings()
+        findings["pulling"] += (offset + np.flatnonzero(status & kernels.PULLING)).tolist()
+        findings["ill"] += [(offset + g, found) for g, found in ill]
         self._note_contacts(status, qs, points, normals, frames, forces, wrenches, balance_tol,
-                            offset, notes)
+                            offset, findings)
         if own:  # the caller's line: stiffness → _evaluate → here → warn
-            _warn_contacts(notes, "inward", n, single, stacklevel=4)
+            _warn_contacts(findings, "inward", n, single, stacklevel=4)
             _warn_pulling(status, single, self.contacts, forces, offset, stacklevel=4)
-            _warn_contacts(notes, "slipping", n, single, stacklevel=4)
+            _warn_contacts(findings, "slipping", n, single, stacklevel=4)
             _warn_ill_conditioned(ill, n, single, stacklevel=4, offset=offset)
         return result
 
     def _note_contacts(self, status, qs, points, normals, frames, forces, wrenches, balance_tol,
-                       offset, notes):
-        """Add the grasps with INWARD or SLIPPING to ``notes``: (count, first grasp, details).
+                       offset, findings):
+        """Add the grasps with INWARD or SLIPPING to ``findings``: (count, first grasp, details).
 
         The details (which contacts, n·(p − c) or α) are those of the first such grasp, worked
         out here as Grasp works them out: only one grasp per chunk pays for them.
@@ -640,7 +640,7 @@ class StiffnessEvaluator:
             details = _inward_details(contacts) if key == "inward" else _slipping_details(
                 contacts, forces[g], None if wrenches is None or not wrenches.shape[0]
                 else wrenches[g], balance_tol)
-            notes[key].append((flagged.size, offset + g, details))
+            findings[key].append((flagged.size, offset + g, details))
 
     def _grasp_contacts(self, g, qs, points, normals, frames):
         """Grasp g's contacts as the fast path placed them (given, or riding on links)."""

@@ -1,8 +1,8 @@
 """The warnings and errors of a batch evaluation, worded as the single-grasp path words them.
 
 A batch issues each kind of warning once (counting its grasps and naming the first), also when
-its chunks ran in worker processes: each chunk adds what it found to a ``notes`` dict
-(:func:`_new_notes`), which the batch's caller-facing function issues at the end. The details
+its chunks ran in worker processes: each chunk adds what it found to a ``findings`` dict
+(:func:`_new_findings`), which the batch's caller-facing function issues at the end. The details
 (which contacts, n·(p − c), used friction α) are those :class:`graspin.Grasp` gives.
 """
 
@@ -58,7 +58,7 @@ def _warn_ill_conditioned(ill, n, single, stacklevel, offset=0):
     )
 
 
-def _new_notes() -> dict:
+def _new_findings() -> dict:
     """A batch's warnings so far, for one warning of each kind at the end.
 
     "pulling": grasps; "ill": (grasp, fingers); "inward" and "slipping": (count, first grasp,
@@ -120,15 +120,15 @@ _SLIPPING_TAIL = ("those contacts would slip, while the stiffness and is_stable 
                   "they stick")
 
 
-def _warn_contacts(notes, key, n, single, stacklevel):
+def _warn_contacts(findings, key, n, single, stacklevel):
     """The inward-normal ("inward") or friction-cone ("slipping") warning of Grasp, once.
 
     A batch's counts its grasps and names the first. ``stacklevel`` is counted from here.
     """
-    if not notes[key]:
+    if not findings[key]:
         return
-    count = sum(c for c, _, _ in notes[key])
-    _, g, details = notes[key][0]
+    count = sum(c for c, _, _ in findings[key])
+    _, g, details = findings[key][0]
     if key == "inward":
         message = (f"contact normals point toward the centroid c of the contact points at "
                    f"{details}: {_INWARD_TAIL}" if single else
