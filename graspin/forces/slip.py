@@ -4,28 +4,10 @@ Cutkosky & Wright's Section 2.4 in 3D. The world applies W_ext(s) = W₀ + s·d 
 wrench direction [N; N·m about O], s ≥ 0 the load). Two hands:
 
 **Passive** (:func:`passive_slip`): the hand keeps its servo set points; the contact forces change
-by the grasp's stiffness. The linearised equations in the finger motion δq, the contact-force
-change δλ and the object twist δx (the KKT system of :mod:`graspin.mechanics.stiffness`, with the
-external wrench on the right) are
-
-    [L_qq   Jᵗ   L_qx] [δq]   [0   ]
-    [J     −C   −Gᵗ  ] [δλ] = [0   ]        (C = [Kc]⁻¹, zero for rigid contacts)
-    [L_xq  −G    L_xx] [δx]   [δW_ext]
-
-whose solution for δW_ext = d gives δx = K⁻¹ d on the resisted motions and the force change
-per unit load (:func:`passive_response`). At zero force (``geometric=False``, Cutkosky
-& Wright's first-order model) it is δλ = −(C + J Kq⁻¹ Jᵗ)⁻¹ Gᵗ δx. Where rigid contacts make
-the internal forces indeterminate (an over-constrained finger), the system is singular and δλ is its
-least-squares (minimum-norm) solution; a load along a motion that no contact resists (e.g. a
-rotation about the line through two point contacts) cannot be carried passively and is
-reported. With ``geometric=True`` (default) the terms of the preload enter, and with
-``frame="object"`` (default) the forces are taken in the object's contact frames (the friction
-cone lies on the object's surface, as for Cutkosky & Wright's pointed fingers); the object turning
-relative to the finger then tilts the force by δf_obj = δλ_f + ρ × f, ρ = R_cᵗ(ω_finger − δθ),
-and the moment by δm_obj = δλ_m + ½ ρ × m (the moment is Jlogᵗλ_m, see
-:mod:`graspin.mechanics.quasistatic`). ``frame="finger"`` gives the multipliers λ themselves, as
-:class:`graspin.mechanics.quasistatic.QuasiStaticSolver` reports them. Rolling contacts are not
-covered by the frame correction (their force axes follow the rolling point).
+by the grasp's stiffness, δλ per unit load from :func:`graspin.mechanics.response.passive_response`
+(the linearised equations of :mod:`graspin.mechanics.equations` with the external wrench on the
+right; rigid contacts, unresisted loads and the object-frame correction of the forces are
+described there).
 
 The contact forces along the load are λ(s) = λ₀ + s δλ; the first limit reached ends it:
 slip (‖t‖ = μ f_n with the exact cone, or a pyramid facet with ``cone="pyramid"``),
