@@ -17,7 +17,7 @@ import pinocchio as pin
 
 import graspin
 from graspin.io.grasp_file import load_grasp_file
-from graspin.view.live import LiveView
+from graspin.viewer.live import LiveView
 
 
 def moved_contacts(grasp, q):

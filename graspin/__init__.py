@@ -71,7 +71,7 @@ from graspin.io.grasp_file import default_grasp_path
 from graspin.mechanics.quasistatic import QuasiStaticResult, QuasiStaticSolver
 from graspin.mechanics.response import PassiveResponse, passive_response
 from graspin.mechanics.stiffness import GraspStiffness
-from graspin.view.api import view
+from graspin.viewer.api import view
 
 __version__ = "0.1.0"
 

@@ -41,7 +41,7 @@ from graspin.hands.hand import Hand
 from graspin.io.batch_file import batch_output_path, run_batch_file
 from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 from graspin.report import failed_analyses, hand_text, stiffness_report, stiffness_text
-from graspin.view.api import view_file
+from graspin.viewer.api import view_file
 
 logger = logging.getLogger("graspin.cli")
 

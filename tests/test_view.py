@@ -33,11 +33,11 @@ from graspin import (  # noqa: E402
     example_hands,
 )
 from graspin.io.grasp_file import load_grasp_file  # noqa: E402
-from graspin.view.api import view_file  # noqa: E402
-from graspin.view.compliance import ELLIPSOID_FRACTION, GHOST_FRACTION  # noqa: E402
-from graspin.view.html import scene_html  # noqa: E402
-from graspin.view.parts import ALPHA_STOPS, SLIPPING_COLOR, alpha_color  # noqa: E402
-from graspin.view.scene import ARROW_FRACTION, build_scene  # noqa: E402
+from graspin.viewer.api import view_file  # noqa: E402
+from graspin.viewer.compliance import ELLIPSOID_FRACTION, GHOST_FRACTION  # noqa: E402
+from graspin.viewer.html import scene_html  # noqa: E402
+from graspin.viewer.parts import ALPHA_STOPS, SLIPPING_COLOR, alpha_color  # noqa: E402
+from graspin.viewer.scene import ARROW_FRACTION, build_scene  # noqa: E402
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -451,7 +451,7 @@ class Recorder:
 
 def test_the_live_session_sends_every_part_to_meshcat(spec, scene):
     pytest.importorskip("meshcat")
-    from graspin.view.live import LiveView, meshcat_objects
+    from graspin.viewer.live import LiveView, meshcat_objects
 
     objects = meshcat_objects(scene)
     assert len(objects) == len(scene.all_meshes())
@@ -480,7 +480,7 @@ def test_graspin_view_writes_the_file_of_a_grasp_file(tmp_path, capsys):
 
 def test_a_live_session_starts_its_meshcat_server_offline_and_stops_it(spec):
     pytest.importorskip("meshcat")
-    from graspin.view.live import LiveView
+    from graspin.viewer.live import LiveView
 
     with LiveView(object=spec.object, slip=False) as live:
         assert live.url().startswith("http://127.0.0.1:")

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from graspin.view.tessellation import arrow_surface
+from graspin.viewer.tessellation import arrow_surface
 
 __all__ = ["ALPHA_STOPS", "COLORS", "SLIPPING_COLOR", "Arrow", "Ellipsoid", "Mesh", "alpha_color"]
 

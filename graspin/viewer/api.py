@@ -43,7 +43,7 @@ def view(
     translational and rotational compliance ellipsoids at O, free and rigid directions, a ghost
     of the object displaced along the softest mode, and a panel with stability, critical load,
     softest eigenvalue, used friction and passive slip margins. See
-    :func:`graspin.view.scene.build_scene` for the arguments.
+    :func:`graspin.viewer.scene.build_scene` for the arguments.
 
     Args:
         grasp: the grasp.
@@ -67,8 +67,8 @@ def view(
     """
     # loaded here, not at the top: import graspin must not load plotly and trimesh
     try:
-        from graspin.view.html import write_html
-        from graspin.view.scene import build_scene
+        from graspin.viewer.html import write_html
+        from graspin.viewer.scene import build_scene
     except ModuleNotFoundError as exc:
         raise ModuleNotFoundError(
             f"graspin.view needs {exc.name}: pip install 'graspin[view]'", name=exc.name

@@ -1,7 +1,7 @@
 """A backend-neutral 3-D scene of a grasp: triangle meshes, arrows, ellipsoids and panel numbers.
 
-Everything is in the hand's base frame [m]. The scene is plain data: :mod:`graspin.view.html`
-writes it as a self-contained HTML file and :mod:`graspin.view.live` sends it to a meshcat
+Everything is in the hand's base frame [m]. The scene is plain data: :mod:`graspin.viewer.html`
+writes it as a self-contained HTML file and :mod:`graspin.viewer.live` sends it to a meshcat
 session. Primitives are tessellated with trimesh.
 
 What is drawn (Cutkosky & Wright's quantities):
@@ -32,16 +32,16 @@ import trimesh
 from numpy.typing import ArrayLike
 
 from graspin import RollingContact, SingularGraspError, SoftCurvedContact, SoftFinger, friction_used
-from graspin.view.compliance import (
+from graspin.viewer.compliance import (
     axes_arrows,
     compliance_ellipsoids,
     free_arrows,
     rigid_markers,
     softest_mode_ghost,
 )
-from graspin.view.panel import panel_lines
-from graspin.view.parts import COLORS, Arrow, Ellipsoid, Mesh, alpha_color
-from graspin.view.tessellation import hand_surfaces, shape_surface
+from graspin.viewer.panel import panel_lines
+from graspin.viewer.parts import COLORS, Arrow, Ellipsoid, Mesh, alpha_color
+from graspin.viewer.tessellation import hand_surfaces, shape_surface
 
 if TYPE_CHECKING:
     from graspin import Grasp, GraspStiffness, Hand
@@ -119,7 +119,7 @@ def force_scale(grasp: Grasp, forces: ArrayLike) -> float | None:
 def hand_meshes(hand: Hand, q: ArrayLike, *, visual: bool = True) -> list[Mesh]:
     """The hand's geometry at configuration q as meshes (kind "hand").
 
-    See :func:`graspin.view.tessellation.hand_surfaces`: the visual geometry where the hand's
+    See :func:`graspin.viewer.tessellation.hand_surfaces`: the visual geometry where the hand's
     file has it (and ``visual``), else the collision geometry.
     """
     return [

@@ -2,7 +2,7 @@
 
 meshcat is the viewer Pinocchio's ``pinocchio.visualize.MeshcatVisualizer`` drives: a browser
 tab (or a notebook cell, ``viewer.jupyter_cell()``) served by a local ``meshcat-server``. The
-scene is the same as the HTML file's (:func:`graspin.view.scene.build_scene`); each part goes
+scene is the same as the HTML file's (:func:`graspin.viewer.scene.build_scene`); each part goes
 to the path ``graspin/<kind>/<name>`` so that the meshcat tree toggles the parts by kind.
 """
 
@@ -14,7 +14,7 @@ import meshcat
 import meshcat.geometry as mg
 import numpy as np
 
-from graspin.view.scene import Mesh, Scene, build_scene
+from graspin.viewer.scene import Mesh, Scene, build_scene
 
 if TYPE_CHECKING:
     from graspin.grasp import Grasp
@@ -56,7 +56,7 @@ class LiveView:
     Args:
         viewer: a ``meshcat.Visualizer`` to draw in; default a new one, which starts a local
             ``meshcat-server`` (its URL is :meth:`url`).
-        **scene_options: default keyword arguments of :func:`graspin.view.scene.build_scene`
+        **scene_options: default keyword arguments of :func:`graspin.viewer.scene.build_scene`
             (e.g. ``object=``, ``visual=``, ``slip=False`` for fast updates).
 
     Example:
@@ -96,7 +96,7 @@ class LiveView:
         self.scene = scene
 
     def update(self, grasp: Grasp, forces=None, **options) -> Scene:
-        """Draw ``grasp`` with ``forces`` (see :func:`graspin.view.scene.build_scene`).
+        """Draw ``grasp`` with ``forces`` (see :func:`graspin.viewer.scene.build_scene`).
 
         Args:
             grasp: the grasp (a new configuration q is a new :class:`graspin.Grasp`).

@@ -16,8 +16,8 @@ import pinocchio as pin
 import trimesh
 from numpy.typing import ArrayLike
 
-from graspin.view.parts import COLORS, Arrow, Ellipsoid, Mesh
-from graspin.view.tessellation import frame_along
+from graspin.viewer.parts import COLORS, Arrow, Ellipsoid, Mesh
+from graspin.viewer.tessellation import frame_along
 
 if TYPE_CHECKING:
     from graspin import GraspStiffness

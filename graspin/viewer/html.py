@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import plotly.graph_objects as go
 
-from graspin.view.scene import Mesh, Scene
+from graspin.viewer.scene import Mesh, Scene
 
 __all__ = ["scene_figure", "scene_html", "write_html"]
 
