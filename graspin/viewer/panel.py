@@ -10,25 +10,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from graspin import GraspinError, SingularGraspError, passive_slip
+from graspin.exceptions import GraspinError
+from graspin.forces.margins import slip_margins
 
 if TYPE_CHECKING:
     from graspin import Grasp, GraspStiffness
 
-__all__ = ["SLIP_DIRECTIONS", "panel_lines"]
-
-#: The load directions of the panel's slip margins (label, wrench [N; N·m about O]).
-SLIP_DIRECTIONS = (
-    ("force +x", (1, 0, 0, 0, 0, 0)),
-    ("force -x", (-1, 0, 0, 0, 0, 0)),
-    ("force +y", (0, 1, 0, 0, 0, 0)),
-    ("force -y", (0, -1, 0, 0, 0, 0)),
-    ("force +z", (0, 0, 1, 0, 0, 0)),
-    ("force -z", (0, 0, -1, 0, 0, 0)),
-    ("moment x", (0, 0, 0, 1, 0, 0)),
-    ("moment y", (0, 0, 0, 0, 1, 0)),
-    ("moment z", (0, 0, 0, 0, 0, 1)),
-)
+__all__ = ["panel_lines"]
 
 
 def panel_lines(
@@ -40,10 +28,13 @@ def panel_lines(
     alphas: Sequence[float],
     slip: bool,
 ) -> list[tuple[str, str]]:
-    """The panel's (label, value) lines; passive slip margins along SLIP_DIRECTIONS with ``slip``.
+    """The panel's (label, value) lines, with ``slip`` the passive hand's slip margins.
+
+    The margins are those of :func:`graspin.forces.margins.slip_margins` (as ``graspin
+    stiffness`` prints them).
 
     A margin that cannot be computed reads "not resisted" (the load pushes along a motion the
-    grasp does not resist) or "not computed (the error's type)": the other lines stand.
+    grasp does not resist) or "not computed (the reason)": the other lines stand.
     """
     lines = [
         ("hand", f"{Path(str(grasp.hand.path)).name} ({grasp.hand.nv} joints)"),
@@ -68,24 +59,17 @@ def panel_lines(
     for i, a in enumerate(alphas):
         lines.append((f"contact {i} used friction α", f"{a:.3g}"))
     if f is not None and slip:
-        for label, d in SLIP_DIRECTIONS:
-            try:
-                result = passive_slip(
-                    grasp,
-                    f,
-                    np.array(d, float),
-                    external_wrench=external_wrench,
-                    balance_tol=balance_tol,
-                )
-                unit = "N" if label.startswith("force") else "N·m"
-                value = (
-                    "never slips"
-                    if math.isinf(result.load)
-                    else f"{result.load:.4g} {unit} (contact {result.contact}, {result.event})"
-                )
-            except SingularGraspError:
+        margins = slip_margins(grasp, f, external_wrench=external_wrench, balance_tol=balance_tol)
+        for m in margins:
+            unit = "N" if m.label.startswith("force") else "N·m"
+            if m.passive_error is not None:
+                value = f"not computed ({m.passive_error})"
+            elif m.passive is None:
                 value = "not resisted"
-            except GraspinError as exc:
-                value = f"not computed ({type(exc).__name__})"
-            lines.append((f"slip margin {label}", value))
+            elif math.isinf(m.passive.load):
+                value = "never slips"
+            else:
+                p = m.passive
+                value = f"{p.load:.4g} {unit} (contact {p.contact}, {p.event})"
+            lines.append((f"slip margin {m.label}", value))
     return lines
