@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from graspin.io.grasp_file import load_grasp_file
+from graspin.tolerances import DEFAULT_BALANCE_TOL
 
 if TYPE_CHECKING:
     import trimesh
@@ -28,7 +29,7 @@ def view(
     *,
     stiffness: GraspStiffness | None = None,
     external_wrench: ArrayLike | None = None,
-    balance_tol: float = 1e-6,
+    balance_tol: float = DEFAULT_BALANCE_TOL,
     object: Shape | trimesh.Trimesh | None = None,  # noqa: A002 (the grasp file's name)
     path: str | Path = "grasp.html",
     visual: bool = True,

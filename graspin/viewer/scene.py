@@ -32,6 +32,7 @@ import trimesh
 from numpy.typing import ArrayLike
 
 from graspin import RollingContact, SingularGraspError, SoftCurvedContact, SoftFinger, friction_used
+from graspin.tolerances import DEFAULT_BALANCE_TOL
 from graspin.viewer.compliance import (
     axes_arrows,
     compliance_ellipsoids,
@@ -135,7 +136,7 @@ def build_scene(
     *,
     stiffness: GraspStiffness | None = None,
     external_wrench: ArrayLike | None = None,
-    balance_tol: float = 1e-6,
+    balance_tol: float = DEFAULT_BALANCE_TOL,
     object: Shape | trimesh.Trimesh | None = None,  # noqa: A002 (the grasp file's name)
     visual: bool = True,
     slip: bool = True,
