@@ -55,14 +55,15 @@ def test_rigid_and_feasible_motions_split_the_twists_and_the_kept_rows_are_indep
     assert indeterminate_forces(grasp.J, grasp.G, grasp.rigid_components).shape == (grasp.nc, 0)
 
 
-@pytest.mark.parametrize("seed", range(6))
+# random cases whose grasp resists every motion (cases 0 and 5 have rigid or free directions,
+# where K⁻¹ exists only on some motions)
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 6, 7])
 def test_the_passive_response_moves_the_object_by_the_compliance(seed):
     """δx = K⁻¹ δW_ext: the bordered solve and the Schur complement agree."""
     case = random_case(seed)
     grasp = case.grasp
     stiffness = grasp.stiffness(case.forces, external_wrench=case.external_wrench)
-    if stiffness.rigid.shape[1] or stiffness.free.shape[1]:
-        pytest.skip("K is invertible only on some motions here")
+    assert stiffness.rigid.shape[1] == stiffness.free.shape[1] == 0
     response = passive_response(
         grasp, case.forces, external_wrench=case.external_wrench, allow_unresisted=True
     )
