@@ -35,6 +35,10 @@ class ContactModel:
     indices: ClassVar[tuple[int, ...]] = ()
     #: True for models whose contact point moves on the surfaces as the finger rolls.
     rolls: ClassVar[bool] = False
+    #: True for models whose moment about the normal holds the relative spin at the velocity
+    #: level, n · (ω_finger − ω_object) = 0 with n turning with the object: not integrable, so
+    #: a torsion preload makes K non-symmetric (docs/contact_models.md).
+    spins: ClassVar[bool] = False
     mu: float
     stiffness: ArrayLike | None = None
     _stiffness_matrix: np.ndarray | None = field(init=False, repr=False, compare=False)
@@ -91,11 +95,17 @@ class PointContact(ContactModel):
 class SoftFinger(ContactModel):
     """Soft-finger contact: a point contact that also transmits the moment m_n about the normal.
 
+    The torsion m_n acts about the object's normal n (the contact patch lies on the object's
+    face, so n turns with the object) and forbids relative spin about it at the velocity level,
+    n · (ω_finger − ω_object) = 0 (Murray, Li & Sastry; Mason & Salisbury). That constraint is
+    not integrable: under a torsion preload K gets an antisymmetric part, as for rolling.
+
     Attributes:
         torsion_mu: torsional friction coefficient [m]: ``|m_n| ≤ torsion_mu · f_n``.
     """
 
     indices: ClassVar[tuple[int, ...]] = (0, 1, 2, 5)
+    spins: ClassVar[bool] = True
     torsion_mu: float = 0.0
     stiffness: ArrayLike | None = None
 

@@ -24,8 +24,10 @@ call costs more than its arithmetic (benchmarks/README.md); numba turns the whol
 into one call per batch.
 
 A grasp the kernel cannot take exactly gets ``FALLBACK`` in its status and is evaluated by
-:class:`graspin.grasp.Grasp` instead, so results never depend on the path: rigid contacts
-whose rows might be dependent (those block object motions and need the SVD compression of
+:class:`graspin.grasp.Grasp` instead, so results never depend on the path: a soft finger
+carrying a torsion (its spin constraint is not integrable and makes K non-symmetric, terms these
+kernels do not build), rigid contacts whose rows might be dependent (those block object
+motions and need the SVD compression of
 :func:`graspin.mechanics.equations.reduce_constraints`), or linearised equations that are
 singular or nearly so. The kernels never raise; bad values are reported in the status.
 
@@ -724,6 +726,11 @@ def evaluate(
                                       balance_tol, residual[grasp], work)
             for row in range(nc):
                 loaded |= lam[grasp, row] != 0.0
+                # a soft finger's torsion (torsion_mu ≥ 0 marks SoftFinger) adds the
+                # non-symmetric spin terms, which these kernels do not build: exact path
+                if (comp_index[row] == 5 and torsion_mu[comp_contact[row]] >= 0.0
+                        and lam[grasp, row] != 0.0):
+                    status[grasp] |= FALLBACK
         if status[grasp] & FALLBACK or not _rigid_rows_independent(
             J, rigid, grp_jptr, grp_j, grp_rptr, grp_r, W, v
         ) or not _structural(J, GT, C, Kq_inv, grp_jptr, grp_j, grp_rptr, grp_r, W, B, Kg):

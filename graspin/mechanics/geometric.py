@@ -23,6 +23,10 @@ contact frame's Jacobian and kinematic Hessian (base-aligned axes):
 The [f]× J terms come from the finger frame turning with the link (so the force of a compliant
 fingertip turns with it); the last term of L_θθ turns the Hessian of s into the derivative of
 the wrench, which differs from it by ½[W]× when the object carries an external moment.
+
+Two constraints are not integrable and are linearised from their velocity-level form instead:
+rolling (:func:`_rolling_terms`) and a soft finger's spin about the object's normal
+(:func:`_spin_terms`); both make the blocks non-symmetric (L_qx ≠ L_xqᵗ) under load.
 """
 
 from __future__ import annotations
@@ -46,7 +50,7 @@ def geometric_terms(
     Returns:
         L_qq of shape (nv, nv), L_xq of shape (6, nv), L_qx of shape (nv, 6), L_xx of shape
         (6, 6); all linear in the forces. L_qq excludes the joint stiffness Kq. L_qx = L_xqᵗ
-        unless a contact rolls.
+        unless a contact rolls or a soft finger carries a torsion.
     """
     k = len(grasp.contacts)
     full = np.zeros((k, 6))
@@ -89,7 +93,39 @@ def geometric_terms(
         L_qx += rqx
         L_xq += rxq
         L_xx += rxx
+    for i in np.flatnonzero([c.model.spins for c in grasp.contacts]):
+        sq, sqx, sxq, sxx = _spin_terms(m[i], Ja[i])
+        L_qq += sq
+        L_qx += sqx
+        L_xq += sxq
+        L_xx += sxx
     return L_qq, L_xq, L_qx, L_xx
+
+
+def _spin_terms(
+    m: np.ndarray, Ja: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What a velocity-level spin constraint adds to the terms of log(R_Oᵗ R_F) above.
+
+    A soft finger's torsion m = τ n acts about the object's normal n, which turns with the
+    object, and holds n · ω_rel = 0 with ω_rel = J_a δq − δθ (not integrable). Its moment
+    enters the equations as J_a(q)ᵗ m(x) on the finger and m(x) on the object, so
+
+        L_qq ∋ m·H_a (not symmetrised),  L_qx ∋ −J_aᵗ[m]× (θ columns),  L_xq ∋ 0,  L_xx ∋ [m]×,
+
+    where the integrable log model has sym(m·H_a), −½J_aᵗ[m]×, ½[m]×J_a and ½[m]×. The
+    difference is ½ Ωᵗ[m]×Ω with Ω = [J_a, −I] (the Lie bracket of the spin constraint):
+    antisymmetric, so it changes K's antisymmetric part only to first order in the torsion.
+    """
+    M = skew(m)
+    nv = Ja.shape[1]
+    L_qx = np.zeros((nv, 6))
+    L_qx[:, 3:] = -0.5 * Ja.T @ M
+    L_xq = np.zeros((6, nv))
+    L_xq[3:] = -0.5 * M @ Ja
+    L_xx = np.zeros((6, 6))
+    L_xx[3:, 3:] = 0.5 * M
+    return 0.5 * Ja.T @ M @ Ja, L_qx, L_xq, L_xx
 
 
 def _rolling_terms(

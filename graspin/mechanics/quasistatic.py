@@ -7,9 +7,12 @@ q₀ holds the given contact forces λ₀: Kq (q_ref ⊖ q₀) = J(q₀)ᵗ λ�
     Kq (q ⊖ q_ref) + Aq(q, x)ᵗ λ = 0,        ζ(q, x) − [Kc]⁻¹ (λ − λ₀) = 0,
 
 for q and λ, with ζ the transmitted contact displacements of :mod:`graspin.mechanics.geometric`
-computed exactly from Pinocchio placements and frame Jacobians. Only first derivatives enter the
-equations, so central differences of the returned wrench are an independent check of the
-stiffness, which uses second derivatives.
+computed exactly from Pinocchio placements and frame Jacobians. Rolling contacts and a soft
+finger's spin about the object's normal are not integrable: the force directions are those of
+the velocity-level constraints at the displaced state, the constraint values agree with their
+path integrals to first order (see ``_rolling`` and the soft-finger branch of ``_equations``).
+Only first derivatives enter the equations, so central differences of the returned wrench are
+an independent check of the stiffness, which uses second derivatives.
 """
 
 from __future__ import annotations
@@ -79,6 +82,11 @@ class QuasiStaticSolver:
         )
         self._length_scale = grasp.link_size
         self._rolling_contacts = [c for c in grasp.contacts if c.model.rolls]
+        # a torsion about the object's normal makes ∂E/∂q non-symmetric: Newton takes the
+        # differenced Jacobian, as for rolling
+        self._spinning = any(
+            c.model.spins and self.forces0[s][-1] != 0 for c, s in grasp.contact_blocks
+        )
         for c in self._rolling_contacts:
             if c.model.finger_radius is None:
                 raise InvalidInputError(
@@ -215,6 +223,16 @@ class QuasiStaticSolver:
                 zeta6 = np.concatenate([R_f.T @ u, rotation[:, 0]])
                 dzeta = dforce = np.vstack([R_f.T @ (Jf[:3] + skew(u) @ Jf[3:]), rotation[:, 1:]])
                 f, p = R_f @ full[:3], p_obj[i]
+            if c.model.spins:
+                # the torsion acts about the object's normal and its constraint holds the
+                # spin about it at the velocity level: its joint torques are J_aᵗ n τ with n
+                # the displaced object's normal. The constraint's value stays the n component
+                # of the log, which equals the path integral of n · ω_rel to first order in
+                # the displacement: all that central differences of the wrench see.
+                n_obj = R_objc[i][:, 2]
+                dforce = dforce.copy()
+                dforce[5] = n_obj @ Jf[3:]
+                m_world = n_obj * full[5]
             M = c.model.selection
             Aq[s], Bq[s] = M @ dzeta, M @ dforce
             E2[s] = M @ zeta6 - c.model.compliance() @ (lam[s] - self.forces0[s])
@@ -228,7 +246,7 @@ class QuasiStaticSolver:
             jac[:nv, nv:] = Bq.T
             jac[nv:, :nv] = Aq
             jac[nv:, nv:] = -g.compliance
-            if self._rolling_contacts:
+            if self._rolling_contacts or self._spinning:
                 jac[:, :nv] = self._q_jacobian(q, lam, p_obj, R_objc, origin, E)
             else:
                 jac[:nv, :nv] = g.joint_stiffness + self._finger_geometric(q, lam)
