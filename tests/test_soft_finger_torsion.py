@@ -15,7 +15,15 @@ import pytest
 from random_hands import random_case
 from test_geometric_stiffness import ALLEGRO_JOINTS, FD_STEP, TOL, tip_contacts
 
-from graspin import Grasp, SoftFinger, StiffnessEvaluator
+from graspin import (
+    Grasp,
+    PlanarContact,
+    PointContact,
+    RollingContact,
+    SoftCurvedContact,
+    SoftFinger,
+    StiffnessEvaluator,
+)
 from graspin.mechanics.equations import complement
 from graspin.mechanics.quasistatic import QuasiStaticSolver
 
@@ -46,14 +54,19 @@ def antisymmetry(K: np.ndarray) -> float:
 
 
 def check_against_solver(grasp, forces, external_wrench=None):
-    """K against the solver's central differences on the allowed motions; returns (K, fd)."""
+    """K against the solver's central differences on the allowed motions D.
+
+    Rigidly blocked motions are left out (the solver cannot move along them), and so are the
+    wrench components along them (reactions, which K does not describe). Returns
+    (K, Dᵗ K_fd D, Dᵗ K D).
+    """
     stiffness = grasp.stiffness(forces, external_wrench=external_wrench)
     D = complement(stiffness.rigid)
     solver = QuasiStaticSolver(grasp, forces, external_wrench=external_wrench)
-    fd = solver.wrench_jacobian(D, step=FD_STEP * grasp.link_size)
+    fd = D.T @ solver.wrench_jacobian(D, step=FD_STEP * grasp.link_size)
     K = stiffness.K
-    assert np.abs(fd - K @ D).max() / np.abs(K).max() < TOL
-    return K, D.T @ fd, D.T @ K @ D
+    assert np.abs(fd - D.T @ K @ D).max() / np.abs(K).max() < TOL
+    return K, fd, D.T @ K @ D
 
 
 @pytest.fixture(scope="module")
@@ -145,3 +158,32 @@ def test_the_fast_path_sends_torsion_to_the_exact_path_and_agrees(allegro_grasps
         ref = grasp.stiffness(forces)
         np.testing.assert_allclose(out.K[g], ref.K, rtol=1e-9, atol=1e-12 * np.abs(ref.K).max())
     assert antisymmetry(out.K[0]) > 5e-5
+
+
+TRIFINGER_MODELS = {
+    "point rigid": PointContact(0.8),
+    "point compliant": PointContact(0.8, stiffness=[2e3, 2e3, 5e3]),
+    "soft-finger rigid": SoftFinger(0.8, 0.01),  # 4 rigid rows on 3 joints: motions blocked
+    "soft-finger compliant": MODELS["compliant"],
+    "planar compliant": PlanarContact(0.8, stiffness=[2e3, 2e3, 5e3, 0.05, 0.05, 0.02]),
+    "rolling": RollingContact(0.8, finger_radius=0.01, object_radius=0.05),
+    "rolling compliant": RollingContact(0.8, 0.01, 0.05, stiffness=[2e3, 2e3, 5e3]),
+    "soft curved": SoftCurvedContact(
+        0.8, 0.01, stiffness=[2e3, 2e3, 5e3, 0.05, 0.05, 0.02], object_radius=0.05
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(TRIFINGER_MODELS))
+def test_every_model_on_trifinger_with_a_preload_matches_the_solver(trifinger, name):
+    # every contact model with a squeeze, tangential forces and (where transmitted) moments,
+    # held by an external wrench: K on the allowed motions against central differences
+    q = np.tile([0.2, 0.6, -1.3], 3)
+    model = TRIFINGER_MODELS[name]
+    grasp = Grasp(trifinger, q, tip_contacts(trifinger, q, model), joint_stiffness=2.0)
+    rng = np.random.default_rng(len(name))
+    f = np.zeros(grasp.nc)
+    for c, s in zip(grasp.contacts, grasp.slices, strict=True):
+        full = np.concatenate([0.2 * rng.normal(size=2), [-2.0], 2e-3 * rng.normal(size=3)])
+        f[s] = full[list(c.model.indices)]
+    check_against_solver(grasp, f, -grasp.G @ f)
