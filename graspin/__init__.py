@@ -20,6 +20,9 @@ from graspin.contacts.models import (
 )
 from graspin.contacts.shapes import Box, Capsule, Cylinder, Sphere
 from graspin.contacts.soft_pad import SoftPad, series_compliance
+from graspin.design.api import design_joint_stiffness
+from graspin.design.result import StiffnessDesign, Unreached
+from graspin.design.target import StiffnessTarget, compliance_centre
 from graspin.exceptions import (
     ContactGapError,
     ConvergenceError,
@@ -112,15 +115,20 @@ __all__ = [
     "SoftPad",
     "Sphere",
     "StableInternalForces",
+    "StiffnessDesign",
     "StiffnessEvaluator",
+    "StiffnessTarget",
     "TaskInternalForces",
     "URDFError",
     "UnbalancedForcesError",
     "UnknownNameError",
+    "Unreached",
     "active_slip",
     "batch_stiffness",
     "build_internal_force_qp",
+    "compliance_centre",
     "default_grasp_path",
+    "design_joint_stiffness",
     "example_hand_path",
     "example_hands",
     "find_contacts",

@@ -112,7 +112,7 @@ def design_joint_stiffness(
     diag = st.diagonal
     lo = np.where(diag, lower[st.rows], -np.inf)
     hi = np.where(diag, upper[st.rows], np.inf)
-    k0 = np.diag(Kq0)
+    k0 = np.diag(Kq0).copy()
     scale = np.sqrt(k0[st.rows] * k0[st.cols])
     problem = LeastSquaresProblem(smap, st, Kd, W, lo, hi, scale, nv)
     Kp = None
@@ -121,9 +121,23 @@ def design_joint_stiffness(
         Kq, Kp, iterations = exact.Kq, exact.Kp, 0
     else:
         sol = solve(problem, st.parameters(Kq0), max_iter=max_iter)
-        # joints outside the structure (none today) keep their gains; the structure's
-        # entries are set, the others are zero by the structure's definition
         Kq, iterations = st.matrix(sol.theta, nv), sol.iterations
+        if structure != "diagonal" and np.linalg.eigvalsh(Kq)[0] <= 0:
+            # Off the diagonal nothing keeps Kq positive definite, and a target that many
+            # Kq reach may be met by an indefinite one: start again from the best diagonal
+            # design (positive by its bounds), which the damped steps stay near.
+            diagonal = Structure.of("diagonal", grasp)
+            first = LeastSquaresProblem(smap, diagonal, Kd, W, lower, upper, k0, nv)
+            start = solve(first, k0.copy(), max_iter=max_iter)
+            again = solve(
+                problem, st.parameters(diagonal.matrix(start.theta, nv)), max_iter=max_iter
+            )
+            iterations += start.iterations + again.iterations
+            if (
+                again.cost <= sol.cost * 1.0001 + 1e-30
+                or np.linalg.eigvalsh(st.matrix(again.theta, nv))[0] > 0
+            ):
+                Kq = st.matrix(again.theta, nv)
     theta = st.parameters(Kq)
     r, Jr = problem.residual_and_jacobian(theta)
     achieved = Kd + r.reshape(Kd.shape) / W

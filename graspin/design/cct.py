@@ -16,9 +16,10 @@ then Tᵗ (Kq + L_qq⁰) T = G Kp Gᵗ with Kp block-diagonal over the fingers a
     K = K_f + G Kp Gᵗ,   K_f = L_xx + L_xq T + Tᵗ L_qx   (Cutkosky & Wright, Section 3.4, drop
     the finger-side term; here it is exact).
 
-Dᵗ K D = K_d is linear in the entries of the Kp_f: distributing the target over the fingers is
-a linear least-squares problem (minimum-norm where the distribution is not unique), and Kq
-follows in closed form.
+Dᵗ K D = K_d is affine in the entries of the Kp_f, and so in those of Kq's finger blocks:
+distributing the target over the fingers is a linear least-squares problem, solved in the
+entries of Kq (where the distribution is not unique, the Kq nearest the grasp's own), and Kp
+follows from Kq in closed form.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ class CCTDesign:
         Kp: block-diagonal contact-space stiffness (nc, nc), the fingers' Cartesian springs.
         geometric: K_g = −L_qq⁰ (nv, nv), the joint stiffness the grasp forces take back.
         K_fixed: K_f (6, 6), the part of K no Kq changes.
-        rank: rank of the linear map Kp -> Dᵗ G Kp Gᵗ D.
+        rank: rank of the linear map from the finger blocks of Kq to Dᵗ K D.
     """
 
     Kq: np.ndarray
@@ -111,26 +112,38 @@ def cct_design(
         T[v] = np.linalg.solve(grasp.J[np.ix_(rows, v)], grasp.G.T[rows])
     K_fixed = Lxx + Lxq @ T + T.T @ Lqx
     D = np.asarray(directions)
-    GD = D.T @ grasp.G  # (d, nc)
-    pairs = [(a, b) for _, rows in rows_of.values() for a in rows for b in rows if a <= b]
+    TD = T @ D  # (nv, d): Dᵗ Tᵗ E_ij T D = outer(TD[i], TD[j]) (+ transpose)
+    # The unknowns are the entries of each finger's block of Kq, in which Dᵗ K D is affine
+    # (the same as the entries of Kp_f = J_f⁻ᵗ (Kq_f + L_qq⁰_f) J_f⁻¹, but better scaled: a
+    # finger's torsion row makes J_f⁻¹ large). Where many blocks meet the target, the one
+    # nearest the grasp's own Kq in the scale of its gains is taken (a minimum-norm
+    # correction), so that the gains change no more than the target needs.
+    pairs = [
+        (i, j)
+        for finger, _ in rows_of.values()
+        for i in finger.velocity_indices
+        for j in finger.velocity_indices
+        if i <= j
+    ]
     cols = []
-    for a, b in pairs:
-        E = np.outer(GD[:, a], GD[:, b])
-        cols.append((weights * (E + E.T if a != b else E)).ravel())
+    for i, j in pairs:
+        E = np.outer(TD[i], TD[j])
+        cols.append((weights * (E + E.T if i != j else E)).ravel())
     A = np.array(cols).T
-    rhs = (weights * (target - D.T @ K_fixed @ D)).ravel()
-    # columns scaled to unit norm so that the minimum-norm choice does not favour a unit
-    norms = np.linalg.norm(A, axis=0)
-    norms[norms == 0] = 1.0
-    x, _, rank, _ = np.linalg.lstsq(A / norms, rhs, rcond=None)
-    x = x / norms
+    Kq0 = np.asarray(grasp.joint_stiffness)
+    k0 = np.diag(Kq0)
+    scale = np.array([np.sqrt(k0[i] * k0[j]) for i, j in pairs])
+    x0 = np.array([Kq0[i, j] for i, j in pairs])
+    fixed = K_fixed + T.T @ Lqq0 @ T
+    rhs = (weights * (target - D.T @ fixed @ D)).ravel() - A @ x0
+    dx, _, rank, _ = np.linalg.lstsq(A * scale, rhs, rcond=None)
+    x = x0 + dx * scale
+    Kq = np.array(Kq0, dtype=float)
+    for (i, j), value in zip(pairs, x):
+        Kq[i, j] = Kq[j, i] = value
     Kp = np.zeros((nc, nc))
-    for (a, b), value in zip(pairs, x):
-        Kp[a, b] = Kp[b, a] = value
-    Kq = np.array(grasp.joint_stiffness, dtype=float)
     for finger, rows in rows_of.values():
         v = list(finger.velocity_indices)
-        Jf = grasp.J[np.ix_(rows, v)]
-        Kq[np.ix_(v, v)] = Jf.T @ Kp[np.ix_(rows, rows)] @ Jf - Lqq0[np.ix_(v, v)]
-    Kq = 0.5 * (Kq + Kq.T)  # L_qq⁰ is symmetric; removes round-off only
+        Jinv = np.linalg.inv(grasp.J[np.ix_(rows, v)])
+        Kp[np.ix_(rows, rows)] = Jinv.T @ (Kq + Lqq0)[np.ix_(v, v)] @ Jinv
     return CCTDesign(Kq, Kp, -Lqq0, K_fixed, int(rank))

@@ -1,0 +1,274 @@
+"""The stiffness design (graspin.design): Kq for a target K, checked against independent references.
+
+References: the grasp stiffness of a known Kq (round trip), central differences of the objective,
+scipy.optimize.least_squares and the first-order optimality conditions, the closed form
+K = K_f + G Kp Gᵗ of the conservative congruence path, and the rigid and free motions of the
+grasp for targets that no Kq reaches.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.optimize
+from random_hands import random_case
+
+from graspin import (
+    Contact,
+    Grasp,
+    SoftFinger,
+    StiffnessTarget,
+    compliance_centre,
+    design_joint_stiffness,
+)
+from graspin.design.cct import cct_applicability, cct_design
+from graspin.design.least_squares import LeastSquaresProblem, solve
+from graspin.design.stiffness_map import StiffnessMap, Structure
+from graspin.design.target import stiffness_about
+from graspin.exceptions import InvalidInputError
+from graspin.io.grasp_file import default_grasp_path, load_grasp_file
+
+STRUCTURES = ("diagonal", "block", "full")
+
+
+def relative(A, B) -> float:
+    return float(np.abs(np.asarray(A) - np.asarray(B)).max() / np.abs(np.asarray(B)).max())
+
+
+def known_kq(grasp: Grasp, structure: str, seed: int) -> np.ndarray:
+    """A positive-definite Kq of ``structure``, away from the grasp's own (the design's start)."""
+    rng = np.random.default_rng([5, seed])
+    nv = grasp.hand.nv
+    st = Structure.of(structure, grasp)
+    k0 = np.diag(grasp.joint_stiffness)
+    Kq = np.diag(k0 * rng.uniform(0.7, 1.5, nv))
+    if structure != "diagonal":
+        A = rng.normal(size=(nv, nv)) * 0.1 * np.sqrt(np.outer(k0, k0))
+        Kq = Kq + st.matrix(st.parameters(A @ A.T / nv), nv)
+    assert np.linalg.eigvalsh(Kq)[0] > 0
+    return Kq
+
+
+def with_kq(grasp: Grasp, Kq) -> Grasp:
+    return Grasp(
+        grasp.hand, grasp.q, grasp.contacts, joint_stiffness=Kq, object_origin=grasp.object_origin
+    )
+
+
+# -- round trip --------------------------------------------------------------------------------
+@pytest.mark.parametrize("structure", STRUCTURES)
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 6, 7])
+def test_round_trip_random_hands(seed, structure):
+    """Design from the K of a known Kq (with forces) gives a Kq whose K is that K to 1e-8."""
+    case = random_case(seed)
+    grasp = case.grasp
+    target = with_kq(grasp, known_kq(grasp, structure, seed)).stiffness(
+        case.forces, external_wrench=case.external_wrench
+    )
+    design = design_joint_stiffness(
+        grasp,
+        target.K,
+        case.forces,
+        external_wrench=case.external_wrench,
+        structure=structure,
+        method="least_squares",
+    )
+    assert design.reached, design.summary()
+    assert design.unreachable == ()
+    # the independent reference: the grasp stiffness assembled for the designed Kq
+    assert relative(design.stiffness.K, target.K) <= 1e-8
+    assert relative(design.achieved, target.K) <= 1e-8
+    assert design.relative_residual <= 1e-8
+    assert set(design.block_residuals) == {"translation", "coupling", "rotation"}
+    Kq = design.joint_stiffness
+    st = Structure.of(structure, grasp)
+    assert np.array_equal(Kq, st.matrix(st.parameters(Kq), grasp.hand.nv))  # its structure
+
+
+# -- gradients -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", [1, 3, 6])
+@pytest.mark.parametrize("structure", STRUCTURES)
+def test_gradient_against_central_differences(seed, structure):
+    case = random_case(seed)
+    grasp = case.grasp
+    f = np.array(grasp.contact_forces(case.forces, external_wrench=case.external_wrench))
+    st = Structure.of(structure, grasp)
+    target = StiffnessTarget.centre(grasp.object_origin + [0, 0, 0.05], [300.0] * 3, [1.0] * 3)
+    target = target.about(grasp.object_origin)
+    smap = StiffnessMap(grasp, f, np.asarray(target.directions))
+    nv = grasp.hand.nv
+    k0 = np.diag(grasp.joint_stiffness)
+    problem = LeastSquaresProblem(
+        smap, st, np.asarray(target.stiffness), np.ones((6, 6)) / 300.0,
+        np.full(st.size, -np.inf), np.full(st.size, np.inf), np.sqrt(k0[st.rows] * k0[st.cols]), nv,
+    )  # fmt: skip
+    theta = st.parameters(known_kq(grasp, structure, seed))
+    g = problem.gradient(theta)
+    _, Jr = problem.residual_and_jacobian(theta)
+    for p in range(0, st.size, max(1, st.size // 12)):
+        h = 1e-4 * problem.scale[p]
+        e = np.zeros(st.size)
+        e[p] = h
+        fd = (problem.objective(theta + e) - problem.objective(theta - e)) / (2 * h)
+        assert abs(fd - g[p]) <= 1e-6 * np.abs(g).max()
+        fd_r = (problem.residual(theta + e) - problem.residual(theta - e)) / (2 * h)
+        assert np.abs(fd_r - Jr[:, p]).max() <= 1e-6 * np.abs(Jr).max()
+
+
+# -- the optimum --------------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", [1, 3, 4])
+def test_bounded_optimum_against_scipy_and_optimality(seed):
+    """An unreachable target within tight bounds: the optimum of scipy and the KKT conditions."""
+    case = random_case(seed)
+    grasp = case.grasp
+    f = np.array(grasp.contact_forces(case.forces, external_wrench=case.external_wrench))
+    st = Structure.of("diagonal", grasp)
+    nv = grasp.hand.nv
+    k0 = np.diag(grasp.joint_stiffness)
+    K = np.asarray(
+        with_kq(grasp, 2.0 * np.diag(k0)).stiffness(f, external_wrench=case.external_wrench).K
+    )
+    target = StiffnessTarget.full(K + np.diag([50.0, 0, 0, 0, 0, 0.02]))
+    smap = StiffnessMap(grasp, f, np.eye(6))
+    lo, hi = 0.5 * k0, 1.5 * k0
+    W = 1.0 / np.sqrt(np.outer(np.abs(np.diag(K)), np.abs(np.diag(K))))
+    problem = LeastSquaresProblem(smap, st, np.asarray(target.stiffness), W, lo, hi, k0, nv)
+    ours = solve(problem, k0.copy())
+    ref = scipy.optimize.least_squares(
+        problem.residual,
+        k0.copy(),
+        jac=lambda t: problem.residual_and_jacobian(t)[1],
+        bounds=(lo, hi),
+        x_scale=k0,
+        xtol=1e-15,
+        ftol=1e-15,
+        gtol=1e-15,
+        method="trf",
+    )
+    assert ours.cost <= ref.cost * (1 + 1e-8)
+    assert relative(ours.theta, ref.x) <= 1e-5
+    # first-order conditions with bounds: zero gradient on free gains, pointing out at a bound
+    g = problem.gradient(ours.theta) * k0
+    scale = np.abs(g).max()
+    at_lo, at_hi = ours.theta <= lo * (1 + 1e-12), ours.theta >= hi * (1 - 1e-12)
+    inside = ~(at_lo | at_hi)
+    assert (at_lo | at_hi).any()  # the bounds bind: the target is out of reach
+    assert np.all(np.abs(g[inside]) <= 1e-6 * scale)
+    assert np.all(g[at_lo] >= -1e-6 * scale) and np.all(g[at_hi] <= 1e-6 * scale)
+    # the entry point says the same: not reached, because of the bounds
+    design = design_joint_stiffness(
+        grasp, target, f, external_wrench=case.external_wrench, bounds=(lo, hi)
+    )
+    assert not design.reached
+    assert all("bounds" in u.reason for u in design.unreachable)
+    assert any("K[x,x]" == u.component for u in design.unreachable)
+    assert relative(np.diag(design.joint_stiffness), ours.theta) <= 1e-8
+
+
+# -- the conservative congruence path -------------------------------------------------------
+@pytest.fixture(scope="module")
+def soft_allegro():
+    """The default Allegro grasp with rigid soft-finger contacts: 4 components, 4 joints each."""
+    spec = load_grasp_file(default_grasp_path())
+    g = spec.grasp
+    contacts = [Contact(c.link, c.point, c.normal, SoftFinger(0.5, 0.01)) for c in g.contacts]
+    grasp = Grasp(
+        g.hand, g.q, contacts, joint_stiffness=g.joint_stiffness, object_origin=g.object_origin
+    )
+    forces = np.zeros(grasp.nc)
+    for (_, s_new), (_, s_old) in zip(grasp.contact_blocks, g.contact_blocks, strict=True):
+        forces[s_new][:3] = spec.forces[s_old]  # the point forces, no torsion
+    return grasp, forces, spec.external_wrench
+
+
+def test_cct_closed_form_and_least_squares(soft_allegro):
+    grasp, forces, w_ext = soft_allegro
+    assert cct_applicability(grasp) is None
+    Kq_true = known_kq(grasp, "block", 0)
+    target = with_kq(grasp, Kq_true).stiffness(forces, external_wrench=w_ext).K
+    exact = design_joint_stiffness(
+        grasp, target, forces, external_wrench=w_ext, structure="block", method="cct"
+    )
+    assert exact.method == "cct" and exact.reached, exact.summary()
+    assert relative(exact.stiffness.K, target) <= 1e-8
+    # K = K_f + G Kp Gᵗ: the Cartesian springs seen by the object (the CCT's statement)
+    f = np.array(grasp.contact_forces(forces, external_wrench=w_ext))
+    parts = cct_design(grasp, f, np.eye(6), np.asarray(target), np.ones((6, 6)))
+    Kp = parts.Kp
+    closed = parts.K_fixed + grasp.G @ Kp @ grasp.G.T
+    assert (
+        relative(with_kq(grasp, parts.Kq).stiffness(forces, external_wrench=w_ext).K, closed)
+        <= 1e-9
+    )
+    # the least-squares path reaches the same K
+    lsq = design_joint_stiffness(
+        grasp, target, forces, external_wrench=w_ext, structure="block", method="least_squares"
+    )
+    assert lsq.reached, lsq.summary()
+    assert relative(lsq.stiffness.K, exact.stiffness.K) <= 1e-8
+    # auto picks the exact path for blocks without bounds
+    auto = design_joint_stiffness(grasp, target, forces, external_wrench=w_ext, structure="block")
+    assert auto.method == "cct"
+
+
+def test_cct_refuses_where_it_does_not_apply(default_grasp):
+    reason = cct_applicability(default_grasp)
+    assert "3 transmitted contact components and 4 joints" in reason
+    with pytest.raises(InvalidInputError, match="does not apply"):
+        design_joint_stiffness(default_grasp, np.eye(6), structure="block", method="cct")
+
+
+# -- targets no Kq reaches -------------------------------------------------------------------------
+def test_free_direction_is_named():
+    case = random_case(0)  # two fingers with rigid point contacts: a free rotation
+    grasp = case.grasp
+    design0 = design_joint_stiffness(grasp, np.eye(6))
+    free = design0.free
+    assert free.shape[1] == 1
+    target = StiffnessTarget.directions_of(free, [[5.0]], labels=("spin",))
+    design = design_joint_stiffness(grasp, target)
+    assert not design.reached
+    (miss,) = design.unreachable
+    assert miss.component == "K[spin,spin]"
+    assert "moves no contact" in miss.reason
+    assert miss.target == 5.0 and abs(miss.achieved) <= 1e-9
+
+
+def test_rigid_direction_is_named():
+    case = random_case(0)
+    grasp = case.grasp
+    rigid = design_joint_stiffness(grasp, np.eye(6)).rigid
+    assert rigid.shape[1] >= 1
+    target = StiffnessTarget.directions_of(rigid[:, :1], [[100.0]])
+    design = design_joint_stiffness(grasp, target)
+    assert not design.reached
+    assert "rigid contacts block" in design.unreachable[0].reason
+
+
+# -- targets -------------------------------------------------------------------------------------
+def test_compliance_centre_target_closed_form():
+    c, origin = np.array([0.1, -0.02, 0.3]), np.array([0.05, 0.01, 0.2])
+    target = StiffnessTarget.centre(c, [100.0, 200.0, 300.0], [1.0, 2.0, 3.0]).about(origin)
+    K = np.asarray(target.stiffness)
+    # a translation δp of the body about O moves c by δp; a rotation δθ moves c by δθ × (c − O)
+    # and the wrench about O of a force F at c has the moment (c − O) × F
+    r = c - origin
+    dtheta = np.array([0.0, 0.0, 1e-3])
+    dp_c = np.cross(dtheta, r)
+    F = -np.diag([100.0, 200.0, 300.0]) @ dp_c
+    M = -np.diag([1.0, 2.0, 3.0]) @ dtheta + np.cross(r, F)
+    assert np.allclose(-K @ np.concatenate([np.zeros(3), dtheta]), np.concatenate([F, M]))
+    found, coupling = compliance_centre(K, origin)
+    assert np.allclose(found, c, atol=1e-12) and coupling <= 1e-12
+    assert np.allclose(stiffness_about(K, origin, c), stiffness_about(K, origin, c).T)
+
+
+def test_bad_inputs(default_grasp):
+    with pytest.raises(InvalidInputError, match="structure"):
+        design_joint_stiffness(default_grasp, np.eye(6), structure="banded")
+    with pytest.raises(InvalidInputError, match="k_min"):
+        design_joint_stiffness(default_grasp, np.eye(6), bounds=(2.0, 1.0))
+    with pytest.raises(InvalidInputError, match="rotational"):
+        StiffnessTarget.centre([0, 0, 0], [1, 1, 1], [1, 0, 1])
+    with pytest.raises(InvalidInputError, match="invertible"):
+        StiffnessTarget.from_compliance(np.zeros((6, 6)))
