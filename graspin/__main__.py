@@ -1,6 +1,7 @@
 """The ``graspin`` command: grasp stiffness from a grasp file, and help to write one.
 
     graspin stiffness [GRASP.toml] [--json] [-v]   K, its principal directions, rigid/free motions
+    graspin design GRASP.toml [--json]             servo gains Kq for the target in [design]
     graspin hand NAME_OR_PATH                      a hand's links, fingers and joints
     graspin examples                               the bundled example hands (alias: hands)
     graspin batch GRASP.toml CONFIGS -o OUT.npz    K, eigenvalues, verdicts of many configurations
@@ -34,7 +35,8 @@ from types import FrameType
 from typing import NoReturn, TextIO
 
 from graspin import __version__
-from graspin.exceptions import GraspinError, GraspinWarning
+from graspin.design.report import design_report, design_text
+from graspin.exceptions import GraspinError, GraspinWarning, InvalidInputError
 from graspin.fast.evaluator import DEFAULT_CHUNK_SIZE
 from graspin.hands.catalog import example_hands
 from graspin.hands.hand import Hand
@@ -94,6 +96,37 @@ def _run_stiffness(args: argparse.Namespace) -> int:
     for analysis, reason in failed:
         print(f"graspin: warning: {analysis} failed: {reason}", file=sys.stderr)
     return 0
+
+
+# -- graspin design -----------------------------------------------------------------------------
+
+
+def _design_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "grasp_file", type=Path, metavar="GRASP.toml", help="grasp file with a [design] table"
+    )
+    parser.add_argument("--json", action="store_true", help="print the results as JSON")
+    parser.epilog = (
+        "Exit status: 0 when the target was reached, 1 when it was not (the report says "
+        "which components and why), 2 when the grasp file or the design fails."
+    )
+
+
+def _run_design(args: argparse.Namespace) -> int:
+    logger.info("reading grasp file %s", args.grasp_file)
+    spec = load_grasp_file(args.grasp_file)
+    if spec.design is None:
+        raise InvalidInputError(
+            f"{args.grasp_file}: no [design] table: give the target stiffness there "
+            "(stiffness, compliance, or centre with translational and rotational)"
+        )
+    before = spec.stiffness()
+    design = spec.design.run(spec.grasp, spec.forces, spec.external_wrench)
+    if args.json:
+        print(json.dumps(design_report(spec, before, design), indent=2))
+    else:
+        print(design_text(spec, before, design, str(args.grasp_file)))
+    return 0 if design.reached else 1
 
 
 # -- graspin hand -------------------------------------------------------------------------------
@@ -244,6 +277,12 @@ COMMANDS: list[Command] = [
         "grasp stiffness K of a grasp file (default: the bundled Allegro grasp)",
         _stiffness_arguments,
         _run_stiffness,
+    ),
+    Command(
+        "design",
+        "servo gains Kq for the target stiffness of a grasp file's [design] table",
+        _design_arguments,
+        _run_design,
     ),
     Command(
         "hand",

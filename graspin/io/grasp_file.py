@@ -36,6 +36,12 @@ A grasp file names everything :class:`graspin.Grasp` needs (README, "Grasp files
     balance_tol = 1e-3                # optional: relative tolerance of the balance check
     project = true                    # optional, with values: use the nearest balanced forces
 
+    [design]                          # optional: servo gains for a target stiffness
+    centre = [0.09, 0.0, 0.08]        # compliance centre [m] (or stiffness = 6x6, compliance)
+    translational = [300, 300, 600]   # principal stiffnesses there [N/m] ...
+    rotational = [0.5, 0.5, 0.5]      # ... and [N·m/rad]
+    structure = "diagonal"            # or "block" (per finger), "full"; bounds = [lo, hi]
+
 Every mistake raises a graspin error whose message starts with the file and the key
 (``grasp.toml: contacts[1].model.mu: ...``); unknown keys are errors that list the known ones.
 
@@ -69,6 +75,10 @@ from graspin.contacts.models import (
     SoftFinger,
 )
 from graspin.contacts.shapes import Shape, shape_from_mapping
+from graspin.design.api import METHODS
+from graspin.design.request import DesignRequest
+from graspin.design.stiffness_map import STRUCTURES
+from graspin.design.target import StiffnessTarget
 from graspin.exceptions import GraspFileError, GraspinError, InvalidInputError, UnknownNameError
 from graspin.forces.limits import ForceLimits
 from graspin.forces.margins import SlipMargin, slip_margins
@@ -127,6 +137,8 @@ class GraspSpec:
             default 1e-6); analyses of ``forces`` should check them with it.
         force_change: with ``[forces] project = true``, the change made to the values to
             balance them (nc,) [N, N·m] (``forces`` − values); else None.
+        design: the ``[design]`` table as a :class:`graspin.design.request.DesignRequest`,
+            or None.
     """
 
     grasp: Grasp
@@ -139,6 +151,7 @@ class GraspSpec:
     force_options: Mapping[str, Any] | None = None
     balance_tol: float = DEFAULT_BALANCE_TOL
     force_change: np.ndarray | None = None
+    design: DesignRequest | None = None
 
     def stiffness(self) -> GraspStiffness:
         """``grasp.stiffness(forces, external_wrench=...)``: a :class:`graspin.GraspStiffness`."""
@@ -337,7 +350,11 @@ def grasp_from_dict(
         forces, wrench, selection, options, balance_tol, change = _forces(
             Table(data["forces"], source, "forces", FORCES_KEYS), grasp
         )
+    design = None
+    if "design" in data:
+        design = _design(Table(data["design"], source, "design", DESIGN_KEYS))
     return GraspSpec(
+        design=design,
         grasp=grasp,
         forces=forces,
         external_wrench=wrench,
@@ -368,6 +385,22 @@ TOP_LEVEL_KEYS = {
     "external_wrench",
     "geometry": "the path of a Pinocchio geometry archive, for a hand that is a Pinocchio model "
     "archive (geometry_model.saveToXML or Hand.save)",
+    "design": "a table [design]: the target stiffness (stiffness, compliance, or centre with "
+    "translational and rotational) and optional structure, bounds, method",
+}
+
+#: Keys of ``[design]`` (graspin.design_joint_stiffness).
+DESIGN_KEYS = {
+    "stiffness": "the target K about O, 6 rows of 6 numbers (with directions: d rows of d)",
+    "compliance": "the target compliance about O, 6 rows of 6 numbers",
+    "centre": "the compliance centre [m] in the hand's base frame, 3 numbers",
+    "translational": "the principal translational stiffnesses at the centre [N/m], 3 numbers",
+    "rotational": "the principal rotational stiffnesses at the centre [N·m/rad], 3 numbers",
+    "axes": "optional principal axes at the centre: a rotation matrix, 3 rows of 3 numbers",
+    "directions": "the object motions the stiffness is given on, d rows of 6 numbers [m; rad]",
+    "structure": '"diagonal" (default), "block" (per finger) or "full"',
+    "bounds": "gain bounds [k_min, k_max] on each joint [N·m/rad, N/m]",
+    "method": '"auto" (default), "least_squares" or "cct"',
 }
 
 CONTACT_KEYS = {
@@ -717,7 +750,7 @@ def _tip_shapes(value: Any, at: str, hand: Hand) -> dict[str, Shape]:
         _link(link, f"{at}.{link}", hand)
         if not isinstance(table, dict):
             raise InvalidInputError(
-                f"{at}.{link}: expected a table such as {{ shape = \"sphere\", radius = 0.01 }}, "
+                f'{at}.{link}: expected a table such as {{ shape = "sphere", radius = 0.01 }}, '
                 f"got {short(table)}"
             )
         with context(*split(f"{at}.{link}")):
@@ -809,6 +842,71 @@ def _forces(table: Table, grasp: Grasp):
         MappingProxyType(options),
         balance_tol,
         None,
+    )
+
+
+def _design(table: Table) -> DesignRequest:
+    """The [design] table: a target (one of three forms) and the design's options."""
+    forms = [name for name in ("stiffness", "compliance", "centre") if name in table.data]
+    if len(forms) != 1:
+        raise InvalidInputError(
+            f"{table.source}: design: expected exactly one target, stiffness, compliance or "
+            f"centre (with translational and rotational), got {forms or 'none'}"
+        )
+
+    def matrix(rows: int | None, cols: int):
+        def parse(value: Any, at: str) -> np.ndarray:
+            if not isinstance(value, list) or not value:
+                raise InvalidInputError(
+                    f"{at}: expected rows of {cols} numbers, got {short(value)}"
+                )
+            n = len(value) if rows is None else rows
+            if len(value) != n:
+                raise InvalidInputError(f"{at}: expected {n} rows, got {len(value)}")
+            return np.array([vector(row, f"{at}[{i}]", cols) for i, row in enumerate(value)])
+
+        return parse
+
+    with context(table.source, "design"):
+        if "directions" in table.data:
+            D = table.take("directions", matrix(None, 6))
+            K = table.take("stiffness", matrix(D.shape[0], D.shape[0]))
+            target = StiffnessTarget.directions_of(D.T, K)
+        elif forms == ["stiffness"]:
+            target = StiffnessTarget.full(table.take("stiffness", matrix(6, 6)))
+        elif forms == ["compliance"]:
+            target = StiffnessTarget.from_compliance(table.take("compliance", matrix(6, 6)))
+        else:
+            target = StiffnessTarget.centre(
+                table.take("centre", lambda v, at: vector(v, at, 3)),
+                table.take("translational", lambda v, at: vector(v, at, 3)),
+                table.take("rotational", lambda v, at: vector(v, at, 3)),
+                table.take("axes", matrix(3, 3), default=None),
+            )
+    for name in ("translational", "rotational", "axes"):
+        if name in table.data and forms != ["centre"]:
+            raise InvalidInputError(f"{table.at(name)}: only read with centre")
+    structure = table.take(
+        "structure", lambda v, at: string(v, at, DESIGN_KEYS["structure"]), default="diagonal"
+    )
+    if structure not in STRUCTURES:
+        raise InvalidInputError(
+            f"{table.at('structure')}: expected {DESIGN_KEYS['structure']}, got {structure!r}"
+        )
+    method = table.take(
+        "method", lambda v, at: string(v, at, DESIGN_KEYS["method"]), default="auto"
+    )
+    if method not in METHODS:
+        raise InvalidInputError(
+            f"{table.at('method')}: expected {DESIGN_KEYS['method']}, got {method!r}"
+        )
+    bounds = table.take("bounds", lambda v, at: vector(v, at, 2), default=None)
+    if bounds is not None and not 0 < bounds[0] <= bounds[1]:
+        raise InvalidInputError(
+            f"{table.at('bounds')}: expected 0 < k_min <= k_max, got {bounds.tolist()}"
+        )
+    return DesignRequest(
+        target, structure, None if bounds is None else (float(bounds[0]), float(bounds[1])), method
     )
 
 
