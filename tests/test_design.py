@@ -8,6 +8,11 @@ grasp for targets that no Kq reaches.
 
 from __future__ import annotations
 
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import scipy.optimize
@@ -21,6 +26,7 @@ from graspin import (
     compliance_centre,
     design_joint_stiffness,
 )
+from graspin.__main__ import main
 from graspin.design.cct import cct_applicability, cct_design
 from graspin.design.least_squares import LeastSquaresProblem, solve
 from graspin.design.stiffness_map import StiffnessMap, Structure
@@ -272,3 +278,73 @@ def test_bad_inputs(default_grasp):
         StiffnessTarget.centre([0, 0, 0], [1, 1, 1], [1, 0, 1])
     with pytest.raises(InvalidInputError, match="invertible"):
         StiffnessTarget.from_compliance(np.zeros((6, 6)))
+
+
+# -- grasp file, command, example --------------------------------------------------------------
+PEG = Path(__file__).parents[1] / "examples" / "design_peg.toml"
+
+
+def test_design_command_json_puts_the_compliance_centre_at_the_tip(capsys):
+    status = main(["design", str(PEG), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert status == 0 and data["reached"]
+    tip = [0.0845667062921, 0.00097274680583, -0.0433970354979]  # the file's centre
+    assert np.allclose(data["compliance_centre_after"]["point"], tip, atol=1e-9)
+    assert data["compliance_centre_after"]["coupling_left"] <= 1e-9
+    assert data["stable_after"] is True
+    assert len(data["gains"]) == 16 and data["structure"] == "full"
+
+
+def test_design_command_text_and_unreached_status(tmp_path, capsys):
+    text = PEG.read_text().replace('structure = "full"', 'structure = "diagonal"')
+    path = tmp_path / "peg_diagonal.toml"
+    path.write_text(text)
+    status = main(["design", str(path)])
+    out = capsys.readouterr().out
+    assert status == 1  # not reached: said in the report and in the status
+    assert "target NOT reached (diagonal Kq" in out
+    assert "Not reached:" in out and "K[x,x]:" in out
+    assert "Compliance centre" in out and "Joint stiffness Kq" in out
+
+
+def test_design_table_errors(tmp_path):
+    base = PEG.read_text().split("[design]")[0]
+    cases = {
+        "[design]\nstructure = 'full'\n": "exactly one target",
+        "[design]\nstiffness = [[1, 2]]\n": "expected 6 rows",
+        "[design]\ncentre = [0, 0, 0]\ntranslational = [1, 1, 1]\n": "rotational: missing",
+        "[design]\ncompliance = "
+        + str(np.eye(6).tolist())
+        + "\nstructure = 'banded'\n": "design.structure",
+        "[design]\nstiffness = " + str(np.eye(6).tolist()) + "\nspeed = 1\n": "unknown key",
+    }
+    for table, message in cases.items():
+        path = tmp_path / "bad.toml"
+        path.write_text(base + table)
+        with pytest.raises(InvalidInputError, match=message):
+            load_grasp_file(path)
+
+
+def test_design_table_directions(tmp_path):
+    text = PEG.read_text().split("[design]")[0] + (
+        "[design]\ndirections = [[1, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 1]]\n"
+        "stiffness = [[200, 0], [0, 0.3]]\nstructure = 'block'\n"
+    )
+    path = tmp_path / "partial.toml"
+    path.write_text(text)
+    spec = load_grasp_file(path)
+    design = spec.design.run(spec.grasp, spec.forces, spec.external_wrench)
+    assert design.reached, design.summary()
+    K = np.asarray(design.stiffness.K)
+    assert np.allclose(K[np.ix_([0, 5], [0, 5])], [[200, 0], [0, 0.3]], rtol=0, atol=1e-6)
+    assert set(design.block_residuals) == {"directions"}
+
+
+def test_peg_example_claims(tmp_path):
+    sys.path.insert(0, str(PEG.parent))
+    spec = importlib.util.spec_from_file_location("example_design_peg", PEG.with_suffix(".py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    result = module.main(["--out", str(tmp_path)])
+    assert all(result["claims"].values()), result["claims"]
+    assert (tmp_path / "design_peg.png").exists()
