@@ -20,7 +20,13 @@ def numbers(text: str) -> np.ndarray:
 
 
 @pytest.mark.parametrize(
-    "section", ["## Internal forces and slip", "## Contact models", "## Many grasps"]
+    "section",
+    [
+        "## Internal forces and slip",
+        "## Designing the stiffness",
+        "## Contact models",
+        "## Many grasps",
+    ],
 )
 def test_a_readme_example_prints_what_the_readme_shows(section, capsys):
     exec(compile(block("python", section), "README.md", "exec"), {"__name__": "readme"})

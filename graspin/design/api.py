@@ -59,7 +59,7 @@ def design_joint_stiffness(
         bounds: gain bounds (k_min, k_max) on Kq's diagonal, scalars or per joint (nv,);
             default [1e-6, 1e6] times the grasp's own gains.
         weights: W, per target direction (d,) or per entry (d, d), multiplying the default
-            weights 1/sqrt(|K_d[i, i] K_d[j, j]|) that make the residual relative.
+            weights 1/sqrt(abs(K_d[i, i] K_d[j, j])) that make the residual relative.
         method: ``least_squares``; ``cct`` (exact: the conservative congruence of Chen & Kao,
             block structure, rigid contacts fixing each finger's motion; no bounds); ``auto``
             is ``cct`` where it applies and no bounds are given, else ``least_squares``.
