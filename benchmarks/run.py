@@ -14,7 +14,9 @@ hand (2), the median time per evaluation, all measured in this one run, of
   (b)  the structural part alone, the same three ways;
   (c)  the Pinocchio floor: ``computeJointJacobians`` plus one ``getFrameJacobian`` per contact;
   (d)  the nonlinear alternative: central differences of ``QuasiStaticSolver`` (12 solves);
-  (e)  the internal-force QP (``select_internal_forces``, proxsuite), cold and warm-started.
+  (e)  the internal-force QP (``select_internal_forces``, proxsuite), cold and warm-started;
+  (f)  one stiffness design (``design_joint_stiffness``, a diagonal Kq for the K of 1.5 times
+       the grasp's gains, from its own gains).
 
 Each row is timed in rounds that alternate with the floor (c): a round times the floor, then
 the row, each the fastest of 3 ``timeit`` runs; a row's time is the median over its rounds and
@@ -42,6 +44,7 @@ import pinocchio as pin
 
 from graspin.contacts.contact import Contact
 from graspin.contacts.models import PointContact
+from graspin.design.api import design_joint_stiffness
 from graspin.exceptions import GraspinWarning
 from graspin.fast.evaluator import StiffnessEvaluator
 from graspin.grasp import Grasp
@@ -229,6 +232,7 @@ def bench_hand(name, quick, batch_n):
                                                        per)
         rows["d_quasistatic_fd"] = per_call(finite_differences, max(3, repeat // 3), 1)
         rows.update(qp_rows(grasp, repeat, n))
+        rows.update(design_rows(grasp, forces, repeat, n))
         # a second floor measurement, to see how much the load moved during the run
         rows["c_floor_again"] = per_call(floor, 3, fn_floor)
     ratios = {
@@ -270,6 +274,18 @@ def qp_rows(grasp, repeat, n):
     return {"e_qp_cold": per_call(cold, repeat, n(50)), "e_qp_warm": per_call(warm, repeat, n(50))}
 
 
+def design_rows(grasp, forces, repeat, n):
+    """(f): one stiffness design: diagonal Kq for the K of 1.5 times the grasp's gains."""
+    stiffer = Grasp(grasp.hand, grasp.q, grasp.contacts, object_origin=grasp.object_origin,
+                    joint_stiffness=1.5 * np.asarray(grasp.joint_stiffness))
+    target = stiffer.stiffness(forces).K
+
+    def design():
+        design_joint_stiffness(grasp, target, forces, method="least_squares")
+
+    return {"f_design": per_call(design, max(3, repeat // 2), n(5))}
+
+
 # -- reporting ----------------------------------------------------------------------------------
 LABELS = {
     "c_floor": "(c) Pinocchio floor: computeJointJacobians + frame Jacobians",
@@ -283,6 +299,7 @@ LABELS = {
     "d_quasistatic_fd": "(d) quasi-static solver, central differences",
     "e_qp_cold": "(e) internal-force QP (select_internal_forces), cold",
     "e_qp_warm": "(e) internal-force QP, warm start",
+    "f_design": "(f) one stiffness design (design_joint_stiffness, diagonal Kq)",
     "c_floor_again": "(c) floor again, end of run (load drift)",
 }
 

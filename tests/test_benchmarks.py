@@ -21,7 +21,7 @@ def test_benchmark_script_writes_json_and_markdown(tmp_path, monkeypatch, capsys
     (row,) = result["results"]
     assert row["hand"] == "cutkosky_two_finger" and row["batch_n"] == 20
     for key in ("c_floor", "a1_user_full", "a2_eval_full", "a3_batch_full", "b3_batch_structural",
-                "d_quasistatic_fd", "e_qp_cold", "e_qp_warm"):
+                "d_quasistatic_fd", "e_qp_cold", "e_qp_warm", "f_design"):
         assert row["seconds"][key] > 0, key
     for key in ("a1/c", "a2/c", "a3/c", "d/a1"):
         assert row["ratios"][key] > 0, key
