@@ -20,11 +20,13 @@ from random_hands import random_case
 
 from graspin import (
     Contact,
+    ForceLimits,
     Grasp,
     SoftFinger,
     StiffnessTarget,
     compliance_centre,
     design_joint_stiffness,
+    select_internal_forces,
 )
 from graspin.__main__ import main
 from graspin.design.cct import cct_applicability, cct_design
@@ -348,3 +350,18 @@ def test_peg_example_claims(tmp_path):
     result = module.main(["--out", str(tmp_path)])
     assert all(result["claims"].values()), result["claims"]
     assert (tmp_path / "design_peg.png").exists()
+
+
+def test_forces_chosen_with_the_design(default_grasp):
+    """With ForceLimits the forces are the QP's gentlest; the design is made at them."""
+    load = np.array([0, 0, -0.4905, 0, 0, 0])
+    limits = ForceLimits(min_normal=1.0, friction_scale=0.8)
+    chosen = select_internal_forces(default_grasp, load, limits=limits).forces
+    target = with_kq(default_grasp, known_kq(default_grasp, "diagonal", 3)).stiffness(
+        chosen, external_wrench=load
+    )
+    design = design_joint_stiffness(default_grasp, target.K, limits, external_wrench=load)
+    assert np.allclose(design.forces, chosen, rtol=0, atol=1e-9)
+    assert design.reached, design.summary()
+    assert relative(design.stiffness.K, target.K) <= 1e-8
+    assert design.stiffness.is_stable

@@ -13,6 +13,8 @@ from graspin.design.result import StiffnessDesign, Unreached
 from graspin.design.stiffness_map import STRUCTURES, StiffnessMap, Structure
 from graspin.design.target import StiffnessTarget
 from graspin.exceptions import InvalidInputError
+from graspin.forces.limits import ForceLimits
+from graspin.forces.selection import select_internal_forces
 from graspin.mechanics.equations import numerical_rank
 from graspin.mechanics.stiffness import grasp_stiffness
 from graspin.validation import finite_array, positive, readonly
@@ -31,7 +33,7 @@ OVERLAP_TOL = 1e-6
 def design_joint_stiffness(
     grasp: Grasp,
     target: StiffnessTarget | ArrayLike,
-    forces: ArrayLike | None = None,
+    forces: ArrayLike | ForceLimits | None = None,
     *,
     structure: str = "diagonal",
     bounds: tuple[ArrayLike, ArrayLike] | None = None,
@@ -53,7 +55,12 @@ def design_joint_stiffness(
         grasp: the grasp (its Kq is the starting point and keeps the gains of joints the
             design does not use).
         target: a :class:`graspin.StiffnessTarget`, or a 6 × 6 stiffness about O.
-        forces: contact forces (nc,) held during the design (None: no forces).
+        forces: contact forces (nc,) held during the design (None: no forces), or a
+            :class:`graspin.ForceLimits`: the forces are then chosen with the design, the
+            gentlest within those limits that balance ``external_wrench``
+            (:func:`graspin.select_internal_forces`; they do not depend on Kq, while the
+            design depends on them through the geometric terms); ``stiffness.is_stable``
+            says whether the grasp with the designed Kq is stable at them.
         structure: ``diagonal`` (independent servos), ``block`` (a symmetric block per finger)
             or ``full`` (symmetric nv × nv).
         bounds: gain bounds (k_min, k_max) on Kq's diagonal, scalars or per joint (nv,);
@@ -87,7 +94,10 @@ def design_joint_stiffness(
         target = StiffnessTarget.full(target)
     target = target.about(grasp.object_origin)
     f = None
-    if forces is not None:
+    if isinstance(forces, ForceLimits):
+        chosen = select_internal_forces(grasp, external_wrench, limits=forces)
+        f = np.array(grasp.contact_forces(chosen.forces, external_wrench=external_wrench))
+    elif forces is not None:
         f = np.array(grasp.contact_forces(forces, external_wrench=external_wrench))
     elif external_wrench is not None:
         raise InvalidInputError("an external_wrench needs contact forces that balance it")
@@ -189,6 +199,7 @@ def design_joint_stiffness(
         cartesian_stiffness=None if Kp is None else readonly(Kp),
         iterations=iterations,
         tol=tol,
+        forces=None if f is None else readonly(f),
     )
 
 

@@ -43,7 +43,8 @@ class StiffnessDesign:
         relative_residual: ‖W ∘ residual‖ / ‖W ∘ target‖ (W the weights).
         block_residuals: the same per block: ``translation``, ``coupling``, ``rotation`` for
             a full target, ``directions`` for a partial one.
-        reached: True when relative_residual ≤ tol and Kq is positive definite.
+        reached: True when relative_residual ≤ tol and Kq is positive definite (whether
+            the designed grasp is stable is ``stiffness.is_stable``, also in ``summary``).
         unreachable: what was not reached and why (empty when ``reached``).
         stiffness: the grasp stiffness with the designed Kq (from
             :func:`graspin.mechanics.stiffness.grasp_stiffness`), None when Kq is not
@@ -59,6 +60,7 @@ class StiffnessDesign:
             None.
         iterations: solver iterations (0 for the CCT path).
         tol: the relative tolerance ``reached`` used.
+        forces: the contact forces of the design (nc,) (given or chosen), or None.
     """
 
     joint_stiffness: np.ndarray
@@ -80,6 +82,7 @@ class StiffnessDesign:
     cartesian_stiffness: np.ndarray | None
     iterations: int
     tol: float
+    forces: np.ndarray | None = None
 
     @property
     def gains(self) -> dict[str, float]:
@@ -88,14 +91,17 @@ class StiffnessDesign:
 
     def summary(self) -> str:
         """One line: reached or not, the residual, and the first reason when not."""
+        unstable = ""
+        if self.stiffness is not None and not self.stiffness.is_stable:
+            unstable = "; the designed grasp is NOT stable at these forces"
         if self.reached:
             return (
                 f"target reached by {self.method} ({self.structure} Kq): relative residual "
-                f"{self.relative_residual:.2e}"
+                f"{self.relative_residual:.2e}{unstable}"
             )
         first = self.unreachable[0]
         return (
             f"target NOT reached ({self.structure} Kq, {self.method}): relative residual "
             f"{self.relative_residual:.2e}; {len(self.unreachable)} components missed, e.g. "
-            f"{first.component}: {first.reason}"
+            f"{first.component}: {first.reason}{unstable}"
         )
