@@ -35,6 +35,7 @@ from graspin.design.stiffness_map import StiffnessMap, Structure
 from graspin.design.target import stiffness_about
 from graspin.exceptions import InvalidInputError
 from graspin.io.grasp_file import default_grasp_path, load_grasp_file
+from graspin.mechanics.quasistatic import QuasiStaticSolver
 
 STRUCTURES = ("diagonal", "block", "full")
 
@@ -365,3 +366,19 @@ def test_forces_chosen_with_the_design(default_grasp):
     assert design.reached, design.summary()
     assert relative(design.stiffness.K, target.K) <= 1e-8
     assert design.stiffness.is_stable
+
+
+def test_designed_peg_grasp_against_the_quasi_static_solver():
+    """The nonlinear oracle agrees: the compliance centre is at the peg's tip by a second path.
+
+    Central differences of the quasi-static wrench with the designed Kq give the designed K.
+    """
+    spec = load_grasp_file(PEG)
+    design = spec.design.run(spec.grasp, spec.forces, spec.external_wrench)
+    designed = with_kq(spec.grasp, design.joint_stiffness)
+    solver = QuasiStaticSolver(designed, spec.forces, external_wrench=spec.external_wrench)
+    K = solver.wrench_jacobian()
+    assert relative(K, np.asarray(design.stiffness.K)) <= 1e-5
+    centre, coupling = compliance_centre(0.5 * (K + K.T), spec.grasp.object_origin)
+    assert np.linalg.norm(centre - spec.design.target.point) <= 1e-5 * 0.08
+    assert coupling <= 1e-5
