@@ -434,12 +434,12 @@ def test_an_object_file_and_its_errors_on_the_command_line(tmp_path, capsys):
 
 
 def test_readme_object_and_qp_blocks_use_the_files_keys(tmp_path, capsys):
-    from graspin.io.grasp_file import FORCES_KEYS, OBJECT_KEYS
+    from graspin.io.grasp_file import DESIGN_KEYS, FORCES_KEYS, OBJECT_KEYS
 
     text = (ROOT / "README.md").read_text()
     start = text.index("## Grasp files")
     blocks = text[start : text.index("## The `graspin` command")].split("```toml\n")[2:]
-    obj, forces = (tomllib.loads(block[: block.index("```")]) for block in blocks)
+    obj, forces, design = (tomllib.loads(block[: block.index("```")]) for block in blocks)
     assert set(obj["object"]) <= set(OBJECT_KEYS) and obj["object"]["shape"] == "sphere"
     assert set(forces["forces"]) <= set(FORCES_KEYS) and forces["forces"]["method"] == "qp"
     # the [forces] block on the default's ball and joints runs
@@ -448,6 +448,12 @@ def test_readme_object_and_qp_blocks_use_the_files_keys(tmp_path, capsys):
     from graspin.io.grasp_file import grasp_from_dict
 
     assert grasp_from_dict(default).stiffness().is_stable
+    # the [design] block too: its target is the peg example's, reached within its bounds
+    assert set(design["design"]) <= set(DESIGN_KEYS)
+    default["design"] = design["design"]
+    spec = grasp_from_dict(default)
+    result = spec.design.run(spec.grasp, spec.forces, spec.external_wrench)
+    assert result.reached, result.summary()
 
 
 # -- a hand nobody picked, and analyses that fail -----------------------------------------------
