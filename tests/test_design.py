@@ -382,3 +382,10 @@ def test_designed_peg_grasp_against_the_quasi_static_solver():
     centre, coupling = compliance_centre(0.5 * (K + K.T), spec.grasp.object_origin)
     assert np.linalg.norm(centre - spec.design.target.point) <= 1e-5 * 0.08
     assert coupling <= 1e-5
+
+
+def test_design_command_without_a_design_table(capsys):
+    status = main(["design", str(default_grasp_path())])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert "no [design] table" in err
