@@ -389,3 +389,24 @@ def test_design_command_without_a_design_table(capsys):
     err = capsys.readouterr().err
     assert status == 2
     assert "no [design] table" in err
+
+
+def test_zero_weights_leave_components_free():
+    """A zero weight frees a component: the achieved K is reported, not divided by the weight."""
+    case = random_case(1)
+    grasp = case.grasp
+    target = with_kq(grasp, known_kq(grasp, "diagonal", 1)).stiffness(
+        case.forces, external_wrench=case.external_wrench
+    )
+    K = np.array(target.K)
+    wrong = K.copy()
+    wrong[0, 0] += 1e3  # unreachable together with the rest, but weighted 0
+    weights = np.ones((6, 6))
+    weights[0, 0] = 0.0
+    design = design_joint_stiffness(
+        grasp, wrong, case.forces, external_wrench=case.external_wrench, weights=weights
+    )
+    assert design.reached, design.summary()
+    assert np.all(np.isfinite(design.achieved))
+    assert relative(design.stiffness.K, K) <= 1e-8
+    assert abs(design.residual[0, 0] + 1e3) <= 1e-6 * 1e3

@@ -150,7 +150,7 @@ def design_joint_stiffness(
                 Kq = st.matrix(again.theta, nv)
     theta = st.parameters(Kq)
     r, Jr = problem.residual_and_jacobian(theta)
-    achieved = Kd + r.reshape(Kd.shape) / W
+    achieved, _ = smap.evaluate(Kq)  # not from r: a weight may be zero
     residual = achieved - Kd
     size = float(np.linalg.norm(W * Kd))
     rel = float(np.linalg.norm(r)) / size if size > 0 else float(np.linalg.norm(r))
@@ -170,8 +170,8 @@ def design_joint_stiffness(
                 float("nan"),
                 eig_min,
                 f"the designed joint stiffness is not positive definite (smallest eigenvalue "
-                f"{eig_min:.3g}): a {structure} Kq reaches the target only with a negative "
-                "servo stiffness; bound the gains or choose another structure",
+                f"{eig_min:.3g}): no servos realise it (the {structure} Kq that comes nearest "
+                "the target is indefinite); bound the gains or choose another structure",
             )
         )
     if rel > tol:
