@@ -8,6 +8,9 @@ the tip turns it without moving the tip. ``examples/design_peg.toml`` asks for t
 principal stiffnesses 150, 150, 300 N/m and 0.4 N·m/rad; graspin designs a full (coupled) Kq,
 geometric terms of the grasp forces included, and this script shows the grasp before and after.
 
+It writes the 3-D views before and after (``design_peg_before.html``, ``design_peg_after.html``:
+the compliance ellipsoids at O) and a plot of the gains and the compliance centres.
+
 Run: python examples/design_peg.py [--out DIR]   (same as: graspin design examples/design_peg.toml)
 """
 
@@ -19,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from _common import Claims, parse_args, pyplot, save
 
+from graspin import Grasp, view
 from graspin.design.report import design_report
 from graspin.io.grasp_file import load_grasp_file
 
@@ -29,6 +33,13 @@ def tip_response(K_compliance: np.ndarray, tip: np.ndarray, origin: np.ndarray) 
     """The object twist about O (6,) under a 1 N force along x applied at the peg's tip."""
     wrench = np.concatenate([[1.0, 0.0, 0.0], np.cross(tip - origin, [1.0, 0.0, 0.0])])
     return K_compliance @ wrench
+
+
+def designed_grasp(grasp: Grasp, Kq: np.ndarray) -> Grasp:
+    """The same grasp with the designed joint stiffness."""
+    return Grasp(
+        grasp.hand, grasp.q, grasp.contacts, joint_stiffness=Kq, object_origin=grasp.object_origin
+    )
 
 
 def main(argv=None) -> dict:
@@ -59,6 +70,18 @@ def main(argv=None) -> dict:
         turn["after"] <= 1e-9 * turn["before"],
     )
     claims.check("the designed grasp is stable", bool(design.stiffness.is_stable))
+    if not args.no_plots:  # the 3-D views before and after (compliance ellipsoids at O)
+        args.out.mkdir(parents=True, exist_ok=True)
+        for when, grasp, stiffness in (
+            ("before", spec.grasp, before),
+            ("after", designed_grasp(spec.grasp, design.joint_stiffness), design.stiffness),
+        ):
+            path = view(
+                grasp, spec.forces, stiffness=stiffness, external_wrench=spec.external_wrench,
+                object=spec.object, path=args.out / f"design_peg_{when}.html", slip=False,
+                title=f"Allegro holding a peg: servo gains {when} the design",
+            )  # fmt: skip
+            print(f"wrote {path}")
     plt = pyplot(args)
     if plt is not None:
         fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))

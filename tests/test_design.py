@@ -350,7 +350,8 @@ def test_peg_example_claims(tmp_path):
     spec.loader.exec_module(module)
     result = module.main(["--out", str(tmp_path)])
     assert all(result["claims"].values()), result["claims"]
-    assert (tmp_path / "design_peg.png").exists()
+    for name in ("design_peg.png", "design_peg_before.html", "design_peg_after.html"):
+        assert (tmp_path / name).stat().st_size > 0, name
 
 
 def test_forces_chosen_with_the_design(default_grasp):
