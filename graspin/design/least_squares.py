@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
 
 from graspin.design.stiffness_map import StiffnessMap, Structure
 from graspin.exceptions import SingularGraspError
@@ -115,6 +114,10 @@ def solve(problem: LeastSquaresProblem, theta0: np.ndarray, *, max_iter: int = 2
             gain = np.where(sv > 1e-12 * sv[0], sv / (sv**2 + mu), 0.0)
             step = -Vt.T @ (gain * Utr)
             if np.any(u + step < lo) or np.any(u + step > hi):
+                # scipy.optimize is imported here, on the first bounded step, not on
+                # ``import graspin`` (as graspin.forces.lp does)
+                import scipy.optimize
+
                 A = np.vstack([Ju, np.sqrt(mu) * np.eye(u.size)])
                 b = np.concatenate([-r, np.zeros(u.size)])
                 step = scipy.optimize.lsq_linear(

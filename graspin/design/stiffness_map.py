@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg
 
 from graspin.exceptions import InvalidInputError, SingularGraspError
 from graspin.mechanics.equations import kkt_matrix, null_space, reduce_constraints
@@ -124,6 +123,9 @@ class StiffnessMap:
         Raises:
             SingularGraspError: the linearised equations are singular at this Kq.
         """
+        # scipy.linalg is imported on the first evaluation, not on ``import graspin``
+        import scipy.linalg
+
         M = kkt_matrix(Kq + self.Lqq0, self.cons.Aq, self.cons.C)
         try:
             lu = scipy.linalg.lu_factor(M, check_finite=False)
