@@ -34,7 +34,8 @@ def finite_array(
         raw = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged nesting
         raise InvalidInputError(
-            f"{name} must be numeric (a number or a regular array of numbers), got {_short(value)}"
+            f"{name} must be numeric (a number or a regular array of numbers), got "
+            f"{_short(value)}"
         ) from exc
     if isinstance(value, (list, tuple)) and _holds_non_number(value):
         # NumPy reads [True, 1] as integers and ["1", 2] as strings: look at the items

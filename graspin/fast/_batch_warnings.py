@@ -45,9 +45,8 @@ def _warn_ill_conditioned(ill, n, single, stacklevel, offset=0):
     if not ill:
         return
     g, found = ill[0]
-    fingers = ", ".join(
-        f"finger {name!r} (sigma_min/sigma_max = {r:.2g})" for name, r in found.items()
-    )
+    fingers = ", ".join(f"finger {name!r} (sigma_min/sigma_max = {r:.2g})"
+                        for name, r in found.items())
     where = "" if single else f"{len(ill)} of {n} grasps (first: grasp {offset + g}): "
     warnings.warn(
         f"the linearised grasp equations are ill-conditioned: {where}{fingers} near a singular "
@@ -87,7 +86,7 @@ def _slipping_details(contacts, forces, wrench, balance_tol) -> str:
     scale_f = float(np.abs(forces).sum() + (0.0 if wrench is None else np.abs(wrench[:3]).sum()))
     outside, start = [], 0
     for i, c in enumerate(contacts):
-        f = forces[start : start + c.size]
+        f = forces[start:start + c.size]
         start += c.size
         if -f[2] < pulling_threshold(scale_f, balance_tol):
             continue  # pulls: the pulling warning names it
@@ -114,14 +113,11 @@ def _contact_status(contacts, forces, wrench, balance_tol) -> int:
     return status
 
 
-_INWARD_TAIL = (
-    "expected the object's outward normals (the finger presses along -normal); "
-    "flipped normals make pressing forces pull. Ignore this only for a concave "
-    "contact site"
-)
-_SLIPPING_TAIL = (
-    "those contacts would slip, while the stiffness and is_stable assume that they stick"
-)
+_INWARD_TAIL = ("expected the object's outward normals (the finger presses along -normal); "
+                "flipped normals make pressing forces pull. Ignore this only for a concave "
+                "contact site")
+_SLIPPING_TAIL = ("those contacts would slip, while the stiffness and is_stable assume that "
+                  "they stick")
 
 
 def _warn_contacts(findings, key, n, single, stacklevel):
@@ -134,21 +130,15 @@ def _warn_contacts(findings, key, n, single, stacklevel):
     count = sum(c for c, _, _ in findings[key])
     _, g, details = findings[key][0]
     if key == "inward":
-        message = (
-            f"contact normals point toward the centroid c of the contact points at "
-            f"{details}: {_INWARD_TAIL}"
-            if single
-            else f"{count} of {n} grasps have contact normals pointing toward the centroid c "
-            f"of the contact points (first: grasp {g}, at {details}): {_INWARD_TAIL}"
-        )
+        message = (f"contact normals point toward the centroid c of the contact points at "
+                   f"{details}: {_INWARD_TAIL}" if single else
+                   f"{count} of {n} grasps have contact normals pointing toward the centroid c "
+                   f"of the contact points (first: grasp {g}, at {details}): {_INWARD_TAIL}")
     else:
-        message = (
-            "contact forces lie outside the friction cone (used friction alpha > 1) at "
-            f"{details}: {_SLIPPING_TAIL}"
-            if single
-            else f"{count} of {n} grasps have contact forces outside the friction cone (used "
-            f"friction alpha > 1; first: grasp {g}, at {details}): {_SLIPPING_TAIL}"
-        )
+        message = ("contact forces lie outside the friction cone (used friction alpha > 1) at "
+                   f"{details}: {_SLIPPING_TAIL}" if single else
+                   f"{count} of {n} grasps have contact forces outside the friction cone (used "
+                   f"friction alpha > 1; first: grasp {g}, at {details}): {_SLIPPING_TAIL}")
     warnings.warn(message, GraspinWarning, stacklevel=stacklevel)
 
 
@@ -164,15 +154,11 @@ def _warn_pulling(status, single, contacts, forces, offset=0, stacklevel=None):
     if single:
         f_n = -forces[0, np.concatenate([np.array(c.model.indices) == 2 for c in contacts])]
         i = int(np.argmin(f_n))
-        message = (
-            f"contact {i} on {contacts[i].link!r} pulls the object (f_n = {f_n[i]:.6g} N "
-            "< 0); it is treated as a bilateral contact"
-        )
+        message = (f"contact {i} on {contacts[i].link!r} pulls the object (f_n = {f_n[i]:.6g} N "
+                   "< 0); it is treated as a bilateral contact")
     else:
-        message = (
-            f"{pulling.size} of {status.size} grasps have a contact pulling the object "
-            f"(first: grasp {offset + int(pulling[0])}); they are treated as bilateral"
-        )
+        message = (f"{pulling.size} of {status.size} grasps have a contact pulling the object "
+                   f"(first: grasp {offset + int(pulling[0])}); they are treated as bilateral")
     if stacklevel is None:  # the caller's line: stiffness → here, or batch → _chunks → _evaluate
         stacklevel = 3 if single else 5
     warnings.warn(message, GraspinWarning, stacklevel=stacklevel)

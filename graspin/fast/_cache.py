@@ -36,14 +36,11 @@ def _announce_compile(cached: bool) -> None:
         return
     _compile_announced = True
     if cached:
-        logger.info(
-            "compiling graspin's kernel, once (about 20 s); later runs load it from the cache"
-        )
+        logger.info("compiling graspin's kernel, once (about 20 s); later runs load it from "
+                    "the cache")
     else:
-        logger.info(
-            "compiling graspin's kernel (about 20 s); no writable cache folder, so "
-            "each process compiles it again (set NUMBA_CACHE_DIR to a writable folder)"
-        )
+        logger.info("compiling graspin's kernel (about 20 s); no writable cache folder, so "
+                    "each process compiles it again (set NUMBA_CACHE_DIR to a writable folder)")
 
 
 if FunctionCache is not None:

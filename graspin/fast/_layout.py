@@ -68,22 +68,15 @@ def contact_layout(
     layout = dict(
         chains=chains,
         components=[(i, j) for i, c in enumerate(contacts) for j in c.model.indices],
-        groups=groups,
-        rigid=rigid,
+        groups=groups, rigid=rigid,
         has_tangent=[c.tangent is not None for c in contacts],
-        Kq=Kq,
-        Kq_inv=np.linalg.inv(Kq),
-        C=C,
-        Kc=Kc,
-        others_ev=others_ev,
-        local_p=np.zeros((k, 3)),
-        local_R=np.zeros((k, 3, 3)),  # set by from_grasp
+        Kq=Kq, Kq_inv=np.linalg.inv(Kq), C=C, Kc=Kc, others_ev=others_ev,
+        local_p=np.zeros((k, 3)), local_R=np.zeros((k, 3, 3)),  # set by from_grasp
         tangents=[np.zeros(3) if c.tangent is None else c.tangent for c in contacts],
         # the friction limits that graspin.contacts.friction.friction_used checks
         mu=[c.model.mu for c in contacts],
-        torsion_mu=[
-            c.model.torsion_mu if isinstance(c.model, SoftFinger) else -1.0 for c in contacts
-        ],
+        torsion_mu=[c.model.torsion_mu if isinstance(c.model, SoftFinger) else -1.0
+                    for c in contacts],
     )
     return layout, parent_joints
 
@@ -125,23 +118,8 @@ def contact_groups(
     return groups
 
 
-def pack_layout(
-    chains,
-    components,
-    groups,
-    rigid,
-    has_tangent,
-    Kq,
-    Kq_inv,
-    C,
-    Kc,
-    others_ev,
-    local_p,
-    local_R,
-    tangents,
-    mu,
-    torsion_mu,
-):
+def pack_layout(chains, components, groups, rigid, has_tangent, Kq, Kq_inv, C, Kc, others_ev,
+                local_p, local_R, tangents, mu, torsion_mu):
     """The constants of a hand and contact layout as two flat arrays (int64, float64).
 
     Args:
@@ -188,12 +166,8 @@ def pack_layout(
         has_tangent,
     ]
     ints = np.concatenate([np.asarray(x, dtype=np.int64).ravel() for x in parts])
-    floats = np.concatenate(
-        [
-            np.asarray(x, dtype=float).ravel()
-            for x in (Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu, torsion_mu)
-        ]
-    )
+    floats = np.concatenate([np.asarray(x, dtype=float).ravel() for x in (
+        Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu, torsion_mu)])
     return ints, floats
 
 
@@ -202,57 +176,38 @@ def _unpack_layout(ints, floats):
     """The views of :func:`pack_layout`'s arrays, in its order."""
     k, nv, nc, ng = ints[0], ints[1], ints[2], ints[3]
     o = 4
-    chain_ptr = ints[o : o + k + 1]
+    chain_ptr = ints[o:o + k + 1]
     o += k + 1
-    chain_idx = ints[o : o + chain_ptr[k]]
+    chain_idx = ints[o:o + chain_ptr[k]]
     o += chain_ptr[k]
-    comp_contact = ints[o : o + nc]
-    comp_index = ints[o + nc : o + 2 * nc]
+    comp_contact = ints[o:o + nc]
+    comp_index = ints[o + nc:o + 2 * nc]
     o += 2 * nc
-    grp_jptr = ints[o : o + ng + 1]
+    grp_jptr = ints[o:o + ng + 1]
     o += ng + 1
-    grp_j = ints[o : o + grp_jptr[ng]]
+    grp_j = ints[o:o + grp_jptr[ng]]
     o += grp_jptr[ng]
-    grp_rptr = ints[o : o + ng + 1]
+    grp_rptr = ints[o:o + ng + 1]
     o += ng + 1
-    grp_r = ints[o : o + grp_rptr[ng]]
+    grp_r = ints[o:o + grp_rptr[ng]]
     o += grp_rptr[ng]
-    rigid = ints[o : o + nc]
-    has_tangent = ints[o + nc : o + nc + k]
+    rigid = ints[o:o + nc]
+    has_tangent = ints[o + nc:o + nc + k]
     f = 0
-    Kq = floats[f : f + nv * nv].reshape((nv, nv))
-    Kq_inv = floats[f + nv * nv : f + 2 * nv * nv].reshape((nv, nv))
+    Kq = floats[f:f + nv * nv].reshape((nv, nv))
+    Kq_inv = floats[f + nv * nv:f + 2 * nv * nv].reshape((nv, nv))
     f += 2 * nv * nv
-    C = floats[f : f + nc * nc].reshape((nc, nc))
-    Kc = floats[f + nc * nc : f + 2 * nc * nc].reshape((nc, nc))
+    C = floats[f:f + nc * nc].reshape((nc, nc))
+    Kc = floats[f + nc * nc:f + 2 * nc * nc].reshape((nc, nc))
     f += 2 * nc * nc
-    others_ev = floats[f : f + 2]
-    local_p = floats[f + 2 : f + 2 + 3 * k].reshape((k, 3))
+    others_ev = floats[f:f + 2]
+    local_p = floats[f + 2:f + 2 + 3 * k].reshape((k, 3))
     f += 2 + 3 * k
-    local_R = floats[f : f + 9 * k].reshape((k, 3, 3))
-    tangents = floats[f + 9 * k : f + 12 * k].reshape((k, 3))
+    local_R = floats[f:f + 9 * k].reshape((k, 3, 3))
+    tangents = floats[f + 9 * k:f + 12 * k].reshape((k, 3))
     f += 12 * k
-    mu = floats[f : f + k]
-    torsion_mu = floats[f + k : f + 2 * k]
-    return (
-        chain_ptr,
-        chain_idx,
-        comp_contact,
-        comp_index,
-        grp_jptr,
-        grp_j,
-        grp_rptr,
-        grp_r,
-        rigid,
-        has_tangent,
-        Kq,
-        Kq_inv,
-        C,
-        Kc,
-        others_ev,
-        local_p,
-        local_R,
-        tangents,
-        mu,
-        torsion_mu,
-    )
+    mu = floats[f:f + k]
+    torsion_mu = floats[f + k:f + 2 * k]
+    return (chain_ptr, chain_idx, comp_contact, comp_index, grp_jptr, grp_j, grp_rptr, grp_r,
+            rigid, has_tangent, Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu,
+            torsion_mu)

@@ -65,9 +65,8 @@ def evaluate_chunks(
     try:
         if n_jobs == 1 or len(starts) < 2:
             for start in starts:
-                part = evaluator._evaluate(
-                    *piece(start), **options, offset=first + start, findings=findings
-                )
+                part = evaluator._evaluate(*piece(start), **options, offset=first + start,
+                                           findings=findings)
                 if bar:
                     bar.update(len(part))
                 yield first + start, part
@@ -75,16 +74,11 @@ def evaluate_chunks(
             # compile (or load) the kernel here once, not in every worker
             evaluator._evaluate(*(None if a is None else a[:0] for a in arrays), **options)
             with _Workers(evaluator, min(n_jobs, len(starts))) as workers:
-                tasks = (
-                    (
-                        tuple(None if a is None else np.ascontiguousarray(a) for a in piece(s)),
-                        dict(options, offset=first + s),
-                    )
-                    for s in starts
-                )
-                for start, (part, found) in zip(
-                    starts, workers.map(tasks, len(starts)), strict=True
-                ):
+                tasks = ((tuple(None if a is None else np.ascontiguousarray(a)
+                                for a in piece(s)), dict(options, offset=first + s))
+                         for s in starts)
+                for start, (part, found) in zip(starts, workers.map(tasks, len(starts)),
+                                                strict=True):
                     for key in findings:
                         findings[key] += found[key]
                     if bar:
@@ -113,10 +107,8 @@ class _Workers:
             for _ in range(n):
                 ours, theirs = context.Pipe()
                 process = context.Process(
-                    target=_worker_main,
-                    args=(theirs, evaluator, os.getpid()),
-                    name="graspin-batch-worker",
-                    daemon=True,
+                    target=_worker_main, args=(theirs, evaluator, os.getpid()),
+                    name="graspin-batch-worker", daemon=True,
                 )
                 process.start()
                 theirs.close()

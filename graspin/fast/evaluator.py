@@ -239,18 +239,12 @@ class StiffnessEvaluator:
             return self._local.state
         except AttributeError:
             k = self.k
-            out = (
-                np.empty((1, 6, 6)),
-                np.empty((1, 6, 6)),
-                np.empty((1, 6)),
-                np.empty(1, dtype=np.int64),
-                np.empty(1, dtype=bool),
-                np.empty(1, dtype=np.int64),
-                np.empty((1, 6)),
-                np.empty((1, k, 3)),
-                np.empty((1, k, 3, 3)),
-            )
-            state = self._local.state = (self.hand.model.createData(), out, np.empty((1, k, 4, 4)))
+            out = (np.empty((1, 6, 6)), np.empty((1, 6, 6)), np.empty((1, 6)),
+                   np.empty(1, dtype=np.int64), np.empty(1, dtype=bool),
+                   np.empty(1, dtype=np.int64), np.empty((1, 6)), np.empty((1, k, 3)),
+                   np.empty((1, k, 3, 3)))
+            state = self._local.state = (self.hand.model.createData(), out,
+                                         np.empty((1, k, 4, 4)))
             return state
 
     # -- public API ------------------------------------------------------------------------
@@ -305,7 +299,8 @@ class StiffnessEvaluator:
             raise InvalidInputError("give both points and normals, or neither")
         if forces is None:
             if external_wrench is not None:
-                raise InvalidInputError("an external_wrench needs contact forces that balance it")
+                raise InvalidInputError(
+                    "an external_wrench needs contact forces that balance it")
             lam = self._no_forces
         else:
             lam = np.array(forces, dtype=float, ndmin=2)
@@ -314,27 +309,19 @@ class StiffnessEvaluator:
                     f"contact forces must have shape ({self.nc},), got {np.shape(forces)}"
                 )
         # (non-finite values are sent to the exact path by the kernel, which names them)
-        wext = (
-            self._no_wrench
-            if external_wrench is None
-            else _row("external_wrench", external_wrench, 6)
-        )
+        wext = self._no_wrench if external_wrench is None else _row(
+            "external_wrench", external_wrench, 6)
         if object_origin is not None:
             origin, centroid = _row("object_origin", object_origin, 3), False
         else:
             origin, centroid = self._one_origin, self._origin is None
         if self._exact_only or points is None and not self._attached:
             return self._evaluate(
-                q[None],
-                None if points is None else np.array(points, dtype=float)[None],
+                q[None], None if points is None else np.array(points, dtype=float)[None],
                 None if normals is None else np.array(normals, dtype=float)[None],
-                None if forces is None else lam,
-                None if object_origin is None else origin,
-                None if external_wrench is None else wext,
-                analyse=False,
-                critical_load=False,
-                balance_tol=balance_tol,
-                single=True,
+                None if forces is None else lam, None if object_origin is None else origin,
+                None if external_wrench is None else wext, analyse=False,
+                critical_load=False, balance_tol=balance_tol, single=True,
             ).K[0]
         try:  # inlined _thread_state: this path's cost is its Python-level calls
             data, out, placements = self._local.state
@@ -355,38 +342,15 @@ class StiffnessEvaluator:
                     f"contact points and normals must have shape ({self.k}, 3), got "
                     f"{np.shape(points)} and {np.shape(normals)}"
                 )
-        kernels.evaluate(
-            Jw,
-            mode,
-            P,
-            N,
-            H,
-            origin,
-            centroid,
-            lam,
-            wext,
-            float(balance_tol),
-            False,
-            *self._packed,
-            *out,
-        )
+        kernels.evaluate(Jw, mode, P, N, H, origin, centroid, lam, wext, float(balance_tol),
+                         False, *self._packed, *out)
         status = int(out[5][0])
         if status:
             _raise_unbalanced(out[5], out[6], balance_tol, True)
             if status & _CONTACT_CHECKS:
                 findings = _new_findings()
-                self._note_contacts(
-                    out[5],
-                    q[None],
-                    out[7] if points is None else P,
-                    N,
-                    out[8],
-                    lam,
-                    wext,
-                    balance_tol,
-                    0,
-                    findings,
-                )
+                self._note_contacts(out[5], q[None], out[7] if points is None else P, N, out[8],
+                                    lam, wext, balance_tol, 0, findings)
                 _warn_contacts(findings, "inward", 1, True, stacklevel=3)
             _warn_pulling(out[5], True, self.contacts, lam)
             if status & _CONTACT_CHECKS:
@@ -394,17 +358,9 @@ class StiffnessEvaluator:
             if status & _EXACT:
                 ill = []
                 K = self._exact(
-                    0,
-                    q[None],
-                    out[7] if points is None else P,
-                    N,
-                    out[8],
-                    None if forces is None else lam,
-                    origin,
-                    centroid,
-                    None if external_wrench is None else wext,
-                    balance_tol,
-                    ill=ill,
+                    0, q[None], out[7] if points is None else P, N, out[8],
+                    None if forces is None else lam, origin, centroid,
+                    None if external_wrench is None else wext, balance_tol, ill=ill,
                 ).K
                 _warn_ill_conditioned(ill, 1, True, stacklevel=3)
                 return K
@@ -525,8 +481,8 @@ class StiffnessEvaluator:
                 raise InvalidInputError(
                     f"continuous joint {name!r}: q[{i}:{i + 2}] must be (cos θ, sin θ), on the "
                     f"unit circle; configuration {g} has ({qs[g, i]:.6g}, {qs[g, i + 1]:.6g}) "
-                    f"of norm {norm[g]:.6g}"
-                    + (f" (and {bad.size - 1} more)" if bad.size > 1 else "")
+                    f"of norm {norm[g]:.6g}" + (f" (and {bad.size - 1} more)" if bad.size > 1
+                                                else "")
                 )
         if idx.size and limits:
             outside = (qs[:, idx] < lower) | (qs[:, idx] > upper)
@@ -534,11 +490,8 @@ class StiffnessEvaluator:
             if rows.size:
                 g = int(rows[0])
                 a = int(np.flatnonzero(outside[g])[0])
-                name, lo, hi = (
-                    single[a][1],
-                    self.hand.model.lowerPositionLimit[idx[a]],
-                    self.hand.model.upperPositionLimit[idx[a]],
-                )
+                name, lo, hi = single[a][1], self.hand.model.lowerPositionLimit[idx[a]], \
+                    self.hand.model.upperPositionLimit[idx[a]]
                 warnings.warn(
                     f"{rows.size} of {qs.shape[0]} configurations have joints outside their "
                     f"limits [rad or m] (first: configuration {g}, {name!r} = "
@@ -556,18 +509,10 @@ class StiffnessEvaluator:
         n = arrays[0].shape[0]
         findings = _new_findings()
         yield from evaluate_chunks(
-            self,
-            arrays,
-            dict(
-                analyse=options.analyse,
-                critical_load=options.critical_load,
-                balance_tol=options.balance_tol,
-            ),
-            options.chunk_size,
-            options.n_jobs,
-            options.progress,
-            findings,
-            first,
+            self, arrays,
+            dict(analyse=options.analyse, critical_load=options.critical_load,
+                 balance_tol=options.balance_tol),
+            options.chunk_size, options.n_jobs, options.progress, findings, first,
         )
         # the caller's line: here → _chunks → batch, iter_batch or run_batch_file → caller
         _warn_contacts(findings, "inward", first + n, False, stacklevel=4)
@@ -583,20 +528,8 @@ class StiffnessEvaluator:
 
     # -- the evaluation ----------------------------------------------------------------------
     def _evaluate(
-        self,
-        qs,
-        points,
-        normals,
-        forces,
-        origins,
-        wrenches,
-        *,
-        analyse,
-        critical_load,
-        balance_tol,
-        single=False,
-        offset=0,
-        findings=None,
+        self, qs, points, normals, forces, origins, wrenches, *, analyse, critical_load,
+        balance_tol, single=False, offset=0, findings=None,
     ) -> BatchStiffness:
         """Evaluate grasps ``offset``, ``offset + 1``, … of a batch (errors name them so).
 
@@ -630,9 +563,8 @@ class StiffnessEvaluator:
             mode = kernels.POINTS_AND_NORMALS
         centroid = origins is None and self._origin is None
         if origins is None:
-            origins = np.broadcast_to(
-                self._origin if self._origin is not None else np.zeros(3), (n, 3)
-            )
+            origins = np.broadcast_to(self._origin if self._origin is not None else np.zeros(3),
+                                      (n, 3))
         result = BatchStiffness(
             K=np.empty((n, 6, 6)),
             K_structural=np.empty((n, 6, 6)),
@@ -644,33 +576,15 @@ class StiffnessEvaluator:
         )
         status, frames = np.full(n, kernels.FALLBACK), None
         if not self._exact_only:
-            residual, points_used, frames = (
-                np.empty((n, 6)),
-                np.empty((n, k, 3)),
-                np.empty((n, k, 3, 3)),
-            )
+            residual, points_used, frames = np.empty((n, 6)), np.empty((n, k, 3)), np.empty(
+                (n, k, 3, 3))
             kernels.evaluate(
-                Jw,
-                mode,
-                _c(points),
-                _c(normals),
-                placements,
-                _c(origins),
-                centroid,
+                Jw, mode, _c(points), _c(normals), placements, _c(origins), centroid,
                 self._no_forces if forces is None else _c(forces),
                 self._no_wrench if wrenches is None else _c(wrenches),
-                float(balance_tol),
-                bool(analyse),
-                *self._packed,
-                result.K,
-                result.K_structural,
-                result.eigenvalues,
-                result.n_free,
-                result.is_stable,
-                status,
-                residual,
-                points_used,
-                frames,
+                float(balance_tol), bool(analyse), *self._packed,
+                result.K, result.K_structural, result.eigenvalues, result.n_free,
+                result.is_stable, status, residual, points_used, frames,
             )
             if analyse:
                 result.n_rigid[result.n_free >= 0] = 0
@@ -686,48 +600,23 @@ class StiffnessEvaluator:
             loaded = np.zeros(n, dtype=bool) if forces is None else np.any(forces != 0, axis=1)
             for g in np.flatnonzero((status & _EXACT) == 0):
                 # the generalised eigenproblem is per grasp in graspin.mechanics.equations; reuse it
-                result.critical_load[g] = (
-                    np.inf
-                    if not loaded[g]
-                    else self._exact(
-                        g,
-                        qs,
-                        points,
-                        normals,
-                        frames,
-                        forces,
-                        origins,
-                        centroid,
-                        wrenches,
-                        balance_tol,
-                    ).critical_load
-                )
+                result.critical_load[g] = np.inf if not loaded[g] else self._exact(
+                    g, qs, points, normals, frames, forces, origins, centroid, wrenches,
+                    balance_tol).critical_load
         ill = []  # (grasp, {finger: σ_min/σ_max}) of ill-conditioned grasps
         for g in exact:
             # the kernel checked the contacts of the grasps it saw; rolling ones it did not see
-            single_result = self._exact(
-                g,
-                qs,
-                points,
-                normals,
-                frames,
-                forces,
-                origins,
-                centroid,
-                wrenches,
-                balance_tol,
-                ill=ill,
-                status=status if self._exact_only else None,
-            )
+            single_result = self._exact(g, qs, points, normals, frames, forces, origins,
+                                        centroid, wrenches, balance_tol, ill=ill,
+                                        status=status if self._exact_only else None)
             self._store(result, g, single_result, analyse, critical_load)
         own = findings is None
         if own:
             findings = _new_findings()
         findings["pulling"] += (offset + np.flatnonzero(status & kernels.PULLING)).tolist()
         findings["ill"] += [(offset + g, found) for g, found in ill]
-        self._note_contacts(
-            status, qs, points, normals, frames, forces, wrenches, balance_tol, offset, findings
-        )
+        self._note_contacts(status, qs, points, normals, frames, forces, wrenches, balance_tol,
+                            offset, findings)
         if own:  # the caller's line: stiffness → _evaluate → here → warn
             _warn_contacts(findings, "inward", n, single, stacklevel=4)
             _warn_pulling(status, single, self.contacts, forces, offset, stacklevel=4)
@@ -735,9 +624,8 @@ class StiffnessEvaluator:
             _warn_ill_conditioned(ill, n, single, stacklevel=4, offset=offset)
         return result
 
-    def _note_contacts(
-        self, status, qs, points, normals, frames, forces, wrenches, balance_tol, offset, findings
-    ):
+    def _note_contacts(self, status, qs, points, normals, frames, forces, wrenches, balance_tol,
+                       offset, findings):
         """Add the grasps with INWARD or SLIPPING to ``findings``: (count, first grasp, details).
 
         The details (which contacts, n·(p − c) or α) are those of the first such grasp, worked
@@ -749,48 +637,23 @@ class StiffnessEvaluator:
                 continue
             g = int(flagged[0])
             contacts = self._grasp_contacts(g, qs, points, normals, frames)
-            details = (
-                _inward_details(contacts)
-                if key == "inward"
-                else _slipping_details(
-                    contacts,
-                    forces[g],
-                    None if wrenches is None or not wrenches.shape[0] else wrenches[g],
-                    balance_tol,
-                )
-            )
+            details = _inward_details(contacts) if key == "inward" else _slipping_details(
+                contacts, forces[g], None if wrenches is None or not wrenches.shape[0]
+                else wrenches[g], balance_tol)
             findings[key].append((flagged.size, offset + g, details))
 
     def _grasp_contacts(self, g, qs, points, normals, frames):
         """Grasp g's contacts as the fast path placed them (given, or riding on links)."""
         if normals.shape[0]:  # the caller's points and normals, with the tangent hints
-            return [
-                Contact(c.link, p, nrm, c.model, tangent=c.tangent)
-                for c, p, nrm in zip(self.contacts, points[g], normals[g], strict=True)
-            ]
+            return [Contact(c.link, p, nrm, c.model, tangent=c.tangent)
+                    for c, p, nrm in zip(self.contacts, points[g], normals[g], strict=True)]
         if frames is not None:  # contacts riding on their links, as the kernel placed them
-            return [
-                Contact(c.link, p, R[:, 2], c.model, tangent=R[:, 0])
-                for c, p, R in zip(self.contacts, points[g], frames[g], strict=True)
-            ]
+            return [Contact(c.link, p, R[:, 2], c.model, tangent=R[:, 0])
+                    for c, p, R in zip(self.contacts, points[g], frames[g], strict=True)]
         return self._attached_contacts(qs[g])
 
-    def _exact(
-        self,
-        g,
-        qs,
-        points,
-        normals,
-        frames,
-        forces,
-        origins,
-        centroid,
-        wrenches,
-        balance_tol,
-        *,
-        ill=None,
-        status=None,
-    ):
+    def _exact(self, g, qs, points, normals, frames, forces, origins, centroid, wrenches,
+               balance_tol, *, ill=None, status=None):
         """Grasp g through the exact single-grasp path, :class:`graspin.grasp.Grasp`.
 
         Its ill-conditioned fingers (:func:`graspin.mechanics.stiffness.finger_conditioning`) are
@@ -803,30 +666,22 @@ class StiffnessEvaluator:
         contacts = self._grasp_contacts(g, qs, points, normals, frames)
         if status is not None:
             status[g] |= _contact_status(
-                contacts,
-                None if forces is None else forces[g],
-                None if wrenches is None else wrenches[g],
-                balance_tol,
-            )
+                contacts, None if forces is None else forces[g],
+                None if wrenches is None else wrenches[g], balance_tol)
         with warnings.catch_warnings():
             # geometry and pulling warnings were raised (or not) for the batch already
             warnings.simplefilter("ignore", GraspinWarning)
             grasp = Grasp(
-                self.hand,
-                qs[g],
-                contacts,
-                joint_stiffness=self.joint_stiffness,
+                self.hand, qs[g], contacts, joint_stiffness=self.joint_stiffness,
                 object_origin=None if centroid else origins[g],
             )
             if ill is not None:
                 found = finger_conditioning(grasp)
                 if found:
                     ill.append((g, found))
-            return grasp.stiffness(
-                None if forces is None else forces[g],
-                external_wrench=None if wrenches is None else wrenches[g],
-                balance_tol=balance_tol,
-            )
+            return grasp.stiffness(None if forces is None else forces[g],
+                                   external_wrench=None if wrenches is None else wrenches[g],
+                                   balance_tol=balance_tol)
 
     def _attached_contacts(self, q):
         """The contacts riding on their links at q (for an evaluator made by from_grasp)."""
@@ -837,15 +692,8 @@ class StiffnessEvaluator:
         for c, j, p, R in zip(self.contacts, self._parent_joints, *local, strict=True):
             oMi = data.oMi[j]
             frame = oMi.rotation @ R
-            contacts.append(
-                Contact(
-                    c.link,
-                    oMi.rotation @ p + oMi.translation,
-                    frame[:, 2],
-                    c.model,
-                    tangent=frame[:, 0],
-                )
-            )
+            contacts.append(Contact(c.link, oMi.rotation @ p + oMi.translation, frame[:, 2],
+                                    c.model, tangent=frame[:, 0]))
         return contacts
 
     @staticmethod
@@ -930,13 +778,8 @@ def batch_stiffness(
     """
     evaluator = StiffnessEvaluator(hand, contacts, joint_stiffness=joint_stiffness)
     return evaluator.batch(
-        qs,
-        points,
-        normals,
-        forces,
-        object_origins=object_origins,
-        external_wrenches=external_wrenches,
-        options=options,
+        qs, points, normals, forces,
+        object_origins=object_origins, external_wrenches=external_wrenches, options=options,
         **keywords,
     )
 
@@ -949,9 +792,8 @@ def _stack(name: str, value, shape: tuple[int, ...], n: int | None = None) -> np
             f"{name} must have shape (N, {', '.join(map(str, shape))}), got {array.shape}"
         )
     if n is not None and array.shape[0] != n:
-        raise InvalidInputError(
-            f"{name} must have {n} rows (one per configuration), got {array.shape[0]}"
-        )
+        raise InvalidInputError(f"{name} must have {n} rows (one per configuration), got "
+                                f"{array.shape[0]}")
     if not np.isfinite(array).all():
         bad = int(np.flatnonzero(~np.isfinite(array).reshape(array.shape[0], -1).all(axis=1))[0])
         raise InvalidInputError(f"{name} must be finite; row {bad} is {finite_repr(array[bad])}")

@@ -72,7 +72,6 @@ SLIPPING = 32  # a contact's forces lie outside its friction cone (Grasp.contact
 POINTS_AND_NORMALS = 0
 JOINT_PLACEMENTS = 1
 
-
 # -- the stages of one grasp -----------------------------------------------------------------
 # (explicit loops rather than array expressions: those take Numba far longer to compile)
 @_jit
@@ -160,9 +159,8 @@ def _contact_rows(Jw, P, R, r, chain_ptr, chain_idx, comp_contact, comp_index, J
             J[row, c] = 0.0
         for e in range(chain_ptr[i], chain_ptr[i + 1]):
             c = chain_idx[e]
-            J[row, c] = (
-                R[i, 0, a] * src[i, 0, c] + R[i, 1, a] * src[i, 1, c] + R[i, 2, a] * src[i, 2, c]
-            )
+            J[row, c] = (R[i, 0, a] * src[i, 0, c] + R[i, 1, a] * src[i, 1, c]
+                         + R[i, 2, a] * src[i, 2, c])
         u0, u1, u2 = R[i, 0, a], R[i, 1, a], R[i, 2, a]
         if j < 3:  # a force component: [u; r × u]
             GT[row, 0], GT[row, 1], GT[row, 2] = u0, u1, u2
@@ -189,10 +187,12 @@ def _inward(P, R):
     c0, c1, c2 = c0 / k, c1 / k, c2 / k
     size = 0.0
     for i in range(k):
-        size = max(size, np.sqrt((P[i, 0] - c0) ** 2 + (P[i, 1] - c1) ** 2 + (P[i, 2] - c2) ** 2))
+        size = max(size, np.sqrt((P[i, 0] - c0) ** 2 + (P[i, 1] - c1) ** 2
+                                 + (P[i, 2] - c2) ** 2))
     size = max(size, TINY)
     for i in range(k):
-        d = R[i, 0, 2] * (P[i, 0] - c0) + R[i, 1, 2] * (P[i, 1] - c1) + R[i, 2, 2] * (P[i, 2] - c2)
+        d = R[i, 0, 2] * (P[i, 0] - c0) + R[i, 1, 2] * (P[i, 1] - c1) + R[i, 2, 2] * (
+            P[i, 2] - c2)
         if d < -NORMAL_TOLERANCE * size:
             return INWARD
     return 0
@@ -217,9 +217,8 @@ def _friction_used(fl, fm, fn, mn, mu, torsion_mu):
 
 
 @_jit
-def _balance(
-    lam, wext, GT, comp_contact, comp_index, mu, torsion_mu, size, balance_tol, residual, work
-):
+def _balance(lam, wext, GT, comp_contact, comp_index, mu, torsion_mu, size, balance_tol,
+             residual, work):
     """The checks of Grasp.contact_forces: residual ← G f + W_ext; status bits.
 
     PULLING for a contact with f_n < 0 beyond the tolerance; SLIPPING for another contact
@@ -264,10 +263,8 @@ def _balance(
     for i in range(k):
         if work[i, 2] > pull:
             continue  # a pulling contact: its warning says so (as Grasp.contact_forces)
-        if (
-            _friction_used(work[i, 0], work[i, 1], -work[i, 2], work[i, 3], mu[i], torsion_mu[i])
-            > 1 + FRICTION_TOL
-        ):
+        if _friction_used(work[i, 0], work[i, 1], -work[i, 2], work[i, 3], mu[i],
+                          torsion_mu[i]) > 1 + FRICTION_TOL:
             status |= SLIPPING
             break
     return status
@@ -294,8 +291,8 @@ def _rigid_rows_independent(J, rigid, grp_jptr, grp_j, grp_rptr, grp_r, W, v):
     """
     lower, upper = np.inf, 0.0
     for g in range(grp_jptr.shape[0] - 1):
-        rows = grp_r[grp_rptr[g] : grp_rptr[g + 1]]
-        joints = grp_j[grp_jptr[g] : grp_jptr[g + 1]]
+        rows = grp_r[grp_rptr[g]:grp_rptr[g + 1]]
+        joints = grp_j[grp_jptr[g]:grp_jptr[g + 1]]
         nr = 0
         for ra in rows:
             if rigid[ra]:
@@ -343,8 +340,8 @@ def _structural(J, GT, C, Kq_inv, grp_jptr, grp_j, grp_rptr, grp_r, W, B, K):
     """K ← Σ_g G_g S_g⁻¹ G_gᵗ, S_g = C_g + J_g Kq_g⁻¹ J_gᵗ; False if some S_g is not PD."""
     _fill(K, 0.0)
     for g in range(grp_jptr.shape[0] - 1):
-        rows = grp_r[grp_rptr[g] : grp_rptr[g + 1]]
-        joints = grp_j[grp_jptr[g] : grp_jptr[g + 1]]
+        rows = grp_r[grp_rptr[g]:grp_rptr[g + 1]]
+        joints = grp_j[grp_jptr[g]:grp_jptr[g + 1]]
         s_g = rows.shape[0]
         for a in range(s_g):
             ra = rows[a]
@@ -368,9 +365,8 @@ def _structural(J, GT, C, Kq_inv, grp_jptr, grp_j, grp_rptr, grp_r, W, B, K):
 
 
 @_jit
-def _geometric(
-    lam, R, r, Jl, Ja, chain_ptr, chain_idx, comp_contact, comp_index, f, m, Lqq, Lqx, Lxx
-):
+def _geometric(lam, R, r, Jl, Ja, chain_ptr, chain_idx, comp_contact, comp_index, f, m, Lqq,
+               Lqx, Lxx):
     """The geometric terms of graspin.mechanics.geometric for fixed contacts.
 
     Lqq (nv, nv) on and below the diagonal (joint b ≤ a carries a: the Lie-bracket Hessians),
@@ -423,9 +419,7 @@ def _geometric(
             for eb in range(chain_ptr[i], ea + 1):
                 cb = chain_idx[eb]
                 Lqq[ca, cb] -= (
-                    y0 * Jl[i, 0, cb]
-                    + y1 * Jl[i, 1, cb]
-                    + y2 * Jl[i, 2, cb]
+                    y0 * Jl[i, 0, cb] + y1 * Jl[i, 1, cb] + y2 * Jl[i, 2, cb]
                     + 0.5 * (h0 * Ja[i, 0, cb] + h1 * Ja[i, 1, cb] + h2 * Ja[i, 2, cb])
                 )
     _fill(Lxx, 0.0)
@@ -505,9 +499,8 @@ def _loaded(J, GT, Kq, C, Lqq, Lqx, grp_jptr, grp_j, grp_rptr, grp_r, W, B, B0, 
 
 
 @_jit
-def _fingers_stable(
-    Kq, Lqq, J, Kc, rigid, grp_jptr, grp_j, grp_rptr, grp_r, others_ev, A, H, Q, E, v, ev
-):
+def _fingers_stable(Kq, Lqq, J, Kc, rigid, grp_jptr, grp_j, grp_rptr, grp_r, others_ev, A, H,
+                    Q, E, v, ev):
     """graspin.mechanics.equations.fingers_stable, group by group.
 
     Kq + L_qq plus the compliant contacts' springs, positive definite on the finger motions the
@@ -517,8 +510,8 @@ def _fingers_stable(
     """
     lo, hi = others_ev[0], max(others_ev[1], 0.0)
     for g in range(grp_jptr.shape[0] - 1):
-        rows = grp_r[grp_rptr[g] : grp_rptr[g + 1]]
-        joints = grp_j[grp_jptr[g] : grp_jptr[g + 1]]
+        rows = grp_r[grp_rptr[g]:grp_rptr[g + 1]]
+        joints = grp_j[grp_jptr[g]:grp_jptr[g + 1]]
         p = joints.shape[0]
         nr = 0
         for ra in rows:
@@ -623,28 +616,9 @@ def outside_limits(q, lower, upper):
 # -- the kernel --------------------------------------------------------------------------------
 @_jit
 def evaluate(
-    Jw,
-    mode,
-    P_in,
-    N_in,
-    H_in,
-    O_in,
-    centroid,
-    lam,
-    wext,
-    balance_tol,
-    analyse,
-    layout_ints,
-    layout_floats,
-    K_out,
-    Ks_out,
-    eig_out,
-    nfree_out,
-    stable_out,
-    status,
-    residual,
-    P,
-    R,
+    Jw, mode, P_in, N_in, H_in, O_in, centroid, lam, wext, balance_tol, analyse,
+    layout_ints, layout_floats,
+    K_out, Ks_out, eig_out, nfree_out, stable_out, status, residual, P, R,
 ):
     """Stiffness of n grasps of one hand and contact layout (k contacts, nc components).
 
@@ -678,28 +652,9 @@ def evaluate(
         P: the contact points used (n, k, 3).
         R: the contact frames used (n, k, 3, 3).
     """
-    (
-        chain_ptr,
-        chain_idx,
-        comp_contact,
-        comp_index,
-        grp_jptr,
-        grp_j,
-        grp_rptr,
-        grp_r,
-        rigid,
-        has_tangent,
-        Kq,
-        Kq_inv,
-        C,
-        Kc,
-        others_ev,
-        local_p,
-        local_R,
-        tangents,
-        mu,
-        torsion_mu,
-    ) = _unpack_layout(layout_ints, layout_floats)
+    (chain_ptr, chain_idx, comp_contact, comp_index, grp_jptr, grp_j, grp_rptr, grp_r, rigid,
+     has_tangent, Kq, Kq_inv, C, Kc, others_ev, local_p, local_R, tangents, mu,
+     torsion_mu) = _unpack_layout(layout_ints, layout_floats)
     n, nv = Jw.shape[0], Jw.shape[2]
     k, nc = tangents.shape[0], comp_contact.shape[0]
     # work arrays, reused grasp after grasp
@@ -759,81 +714,36 @@ def evaluate(
             for a in range(3):
                 r[i, a] = Pg[i, a] - origin[a]
             size = max(size, np.sqrt(r[i, 0] ** 2 + r[i, 1] ** 2 + r[i, 2] ** 2))
-        _contact_rows(
-            Jw[grasp], Pg, Rg, r, chain_ptr, chain_idx, comp_contact, comp_index, Jl, Ja, J, GT
-        )
+        _contact_rows(Jw[grasp], Pg, Rg, r, chain_ptr, chain_idx, comp_contact, comp_index,
+                      Jl, Ja, J, GT)
 
         loaded = False
         if lam.shape[0]:
-            status[grasp] |= _balance(
-                lam[grasp],
-                wext[grasp] if wext.shape[0] else no_wrench,
-                GT,
-                comp_contact,
-                comp_index,
-                mu,
-                torsion_mu,
-                size,
-                balance_tol,
-                residual[grasp],
-                work,
-            )
+            status[grasp] |= _balance(lam[grasp], wext[grasp] if wext.shape[0] else no_wrench,
+                                      GT, comp_contact, comp_index, mu, torsion_mu, size,
+                                      balance_tol, residual[grasp], work)
             for row in range(nc):
                 loaded |= lam[grasp, row] != 0.0
-        if (
-            status[grasp] & FALLBACK
-            or not _rigid_rows_independent(J, rigid, grp_jptr, grp_j, grp_rptr, grp_r, W, v)
-            or not _structural(J, GT, C, Kq_inv, grp_jptr, grp_j, grp_rptr, grp_r, W, B, Kg)
-        ):
+        if status[grasp] & FALLBACK or not _rigid_rows_independent(
+            J, rigid, grp_jptr, grp_j, grp_rptr, grp_r, W, v
+        ) or not _structural(J, GT, C, Kq_inv, grp_jptr, grp_j, grp_rptr, grp_r, W, B, Kg):
             status[grasp] |= FALLBACK
             continue
         _copy(Kg, Ks_out[grasp])
         fingers = True
         if loaded:
-            _geometric(
-                lam[grasp],
-                Rg,
-                r,
-                Jl,
-                Ja,
-                chain_ptr,
-                chain_idx,
-                comp_contact,
-                comp_index,
-                f,
-                m,
-                Lqq,
-                Lqx,
-                Kg,
-            )
-            if not _loaded(
-                J, GT, Kq, C, Lqq, Lqx, grp_jptr, grp_j, grp_rptr, grp_r, W, B, B0, Y, Kg
-            ):
+            _geometric(lam[grasp], Rg, r, Jl, Ja, chain_ptr, chain_idx, comp_contact,
+                       comp_index, f, m, Lqq, Lqx, Kg)
+            if not _loaded(J, GT, Kq, C, Lqq, Lqx, grp_jptr, grp_j, grp_rptr, grp_r, W, B, B0, Y,
+                           Kg):
                 status[grasp] |= FALLBACK
                 continue
             if analyse:
-                fingers = _fingers_stable(
-                    Kq,
-                    Lqq,
-                    J,
-                    Kc,
-                    rigid,
-                    grp_jptr,
-                    grp_j,
-                    grp_rptr,
-                    grp_r,
-                    others_ev,
-                    A,
-                    H,
-                    Q,
-                    E,
-                    v,
-                    ev,
-                )
+                fingers = _fingers_stable(Kq, Lqq, J, Kc, rigid, grp_jptr, grp_j, grp_rptr,
+                                          grp_r, others_ev, A, H, Q, E, v, ev)
         _copy(Kg, K_out[grasp])
         if analyse:
-            rank, scale = _analyse(
-                K_out[grasp], Ks_out[grasp], GT, U, V, sigma, E, ev, eig_out[grasp]
-            )
+            rank, scale = _analyse(K_out[grasp], Ks_out[grasp], GT, U, V, sigma, E, ev,
+                                   eig_out[grasp])
             nfree_out[grasp] = 6 - rank
             stable_out[grasp] = fingers and (rank == 0 or eig_out[grasp, 0] > RANK_TOL * scale)

@@ -31,9 +31,8 @@ logger = logging.getLogger(__name__)
 def batch_output_path(out_path: str | os.PathLike[str]) -> Path:
     """The file :func:`run_batch_file` writes for ``out_path``: ``.npz`` is added if missing."""
     out_path = Path(out_path)
-    return (
-        out_path if out_path.name.endswith(".npz") else out_path.with_name(out_path.name + ".npz")
-    )
+    return out_path if out_path.name.endswith(".npz") else out_path.with_name(
+        out_path.name + ".npz")
 
 
 def run_batch_file(
@@ -114,14 +113,9 @@ def run_batch_file(
     evaluator = StiffnessEvaluator.from_grasp(spec.grasp)
     q = configs.pop("q")
     try:
-        arrays = evaluator._check(
-            q,
-            configs.get("points"),
-            configs.get("normals"),
-            configs.get("forces"),
-            configs.get("object_origins"),
-            configs.get("external_wrenches"),
-        )
+        arrays = evaluator._check(q, configs.get("points"), configs.get("normals"),
+                                  configs.get("forces"), configs.get("object_origins"),
+                                  configs.get("external_wrenches"))
     except InvalidInputError as exc:
         raise InvalidInputError(f"{configs_path}: {exc}") from exc
     n = q.shape[0]
@@ -154,9 +148,8 @@ def run_batch_file(
         }
         _checkpoint(partial, fingerprint, done, arrays_out)
         options = BatchOptions(chunk_size=chunk_size, n_jobs=n_jobs, progress=progress)
-        chunks = evaluator._chunks(
-            tuple(None if a is None else a[done:] for a in arrays), options, first=done
-        )
+        chunks = evaluator._chunks(tuple(None if a is None else a[done:] for a in arrays),
+                                   options, first=done)
         saved = time.monotonic()
         for start, part in chunks:
             stop = start + len(part)
@@ -175,10 +168,8 @@ def run_batch_file(
         del arrays_out
         os.replace(written, out_path)  # atomic; a symlink at out_path is replaced, not followed
     except OSError as exc:  # a full disk, a file-size limit: name the output
-        raise OSError(
-            exc.errno,
-            f"writing {out_path} failed: {exc.strerror or exc}; the output is left as it was",
-        ) from exc
+        raise OSError(exc.errno, f"writing {out_path} failed: {exc.strerror or exc}; the "
+                      "output is left as it was") from exc
     finally:
         if chunks is not None:
             chunks.close()  # ends worker processes at once if the loop did not finish
@@ -227,7 +218,7 @@ def _remove_stale_partials(out_path: Path, fingerprint: str | None = None):
         name = path.name
         if not (name.startswith(prefix) and name.endswith(suffix)):
             continue
-        pid = name[len(prefix) : -len(suffix)]
+        pid = name[len(prefix):-len(suffix)]
         if pid.isdigit() and not _alive(int(pid)):
             stale.append(path)
     kept = None

@@ -116,9 +116,8 @@ def _read_csv(path: Path, hand: Hand) -> dict[str, np.ndarray]:
                 f"expected {list(hand.joint_names)}, got {header}"
             )
     try:
-        q = np.loadtxt(
-            path, delimiter=",", skiprows=0 if header is None else 1, ndmin=2, encoding="utf-8"
-        )
+        q = np.loadtxt(path, delimiter=",", skiprows=0 if header is None else 1, ndmin=2,
+                       encoding="utf-8")
     except (ValueError, UnicodeDecodeError) as exc:
         raise InvalidInputError(_csv_problem(path, exc)) from exc
     if q.size == 0:
@@ -150,17 +149,13 @@ def _csv_problem(path: Path, exc: Exception) -> str:
                     continue  # the header
                 for column, cell in enumerate(cells, start=1):
                     if not _is_number(cell):
-                        return (
-                            f"{path}: row {number}, column {column}: expected a number, "
-                            f"got {cell[:40]!r}"
-                        )
+                        return (f"{path}: row {number}, column {column}: expected a number, "
+                                f"got {cell[:40]!r}")
                 if width is None:
                     width = len(cells)
                 elif len(cells) != width:
-                    return (
-                        f"{path}: row {number} has {len(cells)} columns, the rows before it "
-                        f"{width} (every row must hold one q)"
-                    )
+                    return (f"{path}: row {number} has {len(cells)} columns, the rows before it "
+                            f"{width} (every row must hold one q)")
     except UnicodeDecodeError as inner:
         return f"{path}: not a text CSV file (not UTF-8: {inner})"
     return f"{path}: cannot be read as CSV ({exc})"

@@ -750,7 +750,7 @@ def _tip_shapes(value: Any, at: str, hand: Hand) -> dict[str, Shape]:
         _link(link, f"{at}.{link}", hand)
         if not isinstance(table, dict):
             raise InvalidInputError(
-                f'{at}.{link}: expected a table such as {{ shape = "sphere", radius = 0.01 }}, '
+                f"{at}.{link}: expected a table such as {{ shape = \"sphere\", radius = 0.01 }}, "
                 f"got {short(table)}"
             )
         with context(*split(f"{at}.{link}")):
