@@ -3,6 +3,7 @@
 import inspect
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import graspin
@@ -98,3 +99,22 @@ def test_every_public_callable_is_fully_annotated():
 
 def test_the_package_ships_its_py_typed_marker():
     assert (Path(graspin.__file__).parent / "py.typed").is_file()
+
+
+
+def test_every_subpackage_is_installed():
+    """Pyproject lists every folder of the source tree's graspin/ that holds modules.
+
+    A plain install ships only the listed packages: a new room missing there still imports in
+    an editable install, and only a fresh ``pip install .`` finds out.
+    """
+    repo = Path(__file__).resolve().parents[1]
+    pyproject = tomllib.loads((repo / "pyproject.toml").read_text())
+    listed = set(pyproject["tool"]["setuptools"]["packages"])
+    source = repo / "graspin"
+    found = {
+        ".".join(("graspin", *p.parent.relative_to(source).parts))
+        for p in source.rglob("__init__.py")
+        if "__pycache__" not in p.parts
+    }
+    assert found - listed == set()
