@@ -27,6 +27,7 @@ joints' rows.
 from __future__ import annotations
 
 import abc
+import itertools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -167,20 +168,30 @@ class ConstraintRows:
         if not blocks:
             empty = np.zeros(0)
             return cls(np.zeros((0, nc)), empty, empty, empty, (), (), (), ())
+        if len(blocks) == 1:
+            return blocks[0]
+
+        def chain(name: str) -> tuple:
+            return tuple(itertools.chain.from_iterable(getattr(b, name) for b in blocks))
+
         return cls(
             C=np.vstack([b.C for b in blocks]),
             l=np.concatenate([b.l for b in blocks]),
             u=np.concatenate([b.u for b in blocks]),
             l_relaxed=np.concatenate([b.l_relaxed for b in blocks]),
-            family=sum((b.family for b in blocks), ()),
-            index=sum((b.index for b in blocks), ()),
-            task=sum((b.task for b in blocks), ()),
-            label=sum((b.label for b in blocks), ()),
+            family=chain("family"),
+            index=chain("index"),
+            task=chain("task"),
+            label=chain("label"),
         )
 
     def take(self, order: np.ndarray) -> ConstraintRows:
         """The rows in ``order`` (indices into these rows)."""
-        pick = lambda values: tuple(values[k] for k in order)  # noqa: E731
+        keys = order.tolist()
+
+        def pick(values: tuple) -> tuple:
+            return tuple(values[k] for k in keys)
+
         return ConstraintRows(
             C=self.C[order],
             l=self.l[order],
