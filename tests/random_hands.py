@@ -250,7 +250,7 @@ MODEL_NAMES = (
     "rolling compliant",
 )
 #: Models drawn only when asked for by name (outside the cycle that RNG seeds walk).
-EXTRA_MODEL_NAMES = ("soft curved",)
+EXTRA_MODEL_NAMES = ("soft curved", "point zero-length")
 
 
 def contact_model(name: str, rng: np.random.Generator, tip_radius: float, object_radius: float):
@@ -262,6 +262,8 @@ def contact_model(name: str, rng: np.random.Generator, tip_radius: float, object
         return PointContact(mu)
     if name == "point compliant":
         return PointContact(mu, stiffness=[k_t, k_t, k_n])
+    if name == "point zero-length":  # anisotropic: the spring's own terms differ from a pad's
+        return PointContact(mu, stiffness=[k_t, k_t, k_n], spring="zero_length")
     if name == "soft-finger rigid":
         return SoftFinger(mu, 0.01)
     if name == "soft-finger compliant":

@@ -39,6 +39,9 @@ class ContactModel:
     #: level, n · (ω_finger − ω_object) = 0 with n turning with the object: not integrable, so
     #: a torsion preload makes K non-symmetric (docs/contact_models.md).
     spins: ClassVar[bool] = False
+    #: True for a compliant contact modelled as a stretched zero-length spring between the
+    #: finger's and the object's material points (``PointContact(..., spring="zero_length")``).
+    zero_length: ClassVar[bool] = False
     mu: float
     stiffness: ArrayLike | None = None
     _stiffness_matrix: np.ndarray | None = field(init=False, repr=False, compare=False)
@@ -84,11 +87,42 @@ class ContactModel:
         return tuple(COMPONENTS[i] for i in self.indices)
 
 
+#: The physical springs a compliant :class:`PointContact` can be (docs/contact_models.md).
+SPRINGS = ("finger", "zero_length")
+
+
 @dataclass(frozen=True)
 class PointContact(ContactModel):
-    """Point contact with friction (Cutkosky & Wright's pointed tip): transmits f_l, f_m, f_n."""
+    """Point contact with friction (Cutkosky & Wright's pointed tip): transmits f_l, f_m, f_n.
+
+    Attributes:
+        spring: which physical spring a compliant contact is; it changes K only under load.
+            ``"finger"`` (default): a pad on the fingertip, its force in the axes of the finger
+            link, acting on the object's material point at the contact. ``"zero_length"``: a
+            stretched zero-length spring between a material point of the finger and one of the
+            object (a physics engine's soft pin), its force along the stretch, its stiffness
+            axes those of the contact frame at the grasp configuration. Needs ``stiffness``.
+    """
 
     indices: ClassVar[tuple[int, ...]] = (0, 1, 2)
+    spring: str = "finger"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.spring not in SPRINGS:
+            raise InvalidInputError(
+                f"PointContact spring must be one of {SPRINGS}, got {self.spring!r}"
+            )
+        if self.spring == "zero_length" and self.stiffness is None:
+            raise InvalidInputError(
+                "PointContact spring='zero_length' needs the spring's stiffness (3 components); "
+                "a rigid contact has no spring"
+            )
+
+    @property
+    def zero_length(self) -> bool:  # type: ignore[override]
+        """True for the zero-length-spring model."""
+        return self.spring == "zero_length"
 
 
 @dataclass(frozen=True)

@@ -183,7 +183,8 @@ class StiffnessEvaluator:
         self.nc = nc = int(sum(c.size for c in contacts))
         self._layout, self._parent_joints = contact_layout(hand, contacts, Kq)
         # rolling contacts move their contact points on the links: the exact path
-        self._exact_only = any(c.model.rolls for c in contacts)
+        # rolling and zero-length springs: terms the kernels do not build
+        self._exact_only = any(c.model.rolls or c.model.zero_length for c in contacts)
         self._packed = pack_layout(**self._layout)  # the kernel's two layout arrays
         self._no_forces = np.zeros((0, nc))
         self._no_wrench = np.zeros((0, 6))

@@ -24,6 +24,20 @@ The [f]× J terms come from the finger frame turning with the link (so the force
 fingertip turns with it); the last term of L_θθ turns the Hessian of s into the derivative of
 the wrench, which differs from it by ½[W]× when the object carries an external moment.
 
+A zero-length-spring contact (``PointContact(..., spring="zero_length")``) is a potential of
+its own, ½ sᵗ K_w s with s = x_F − x_O the stretch between a material point of the finger and
+one of the object and K_w = R [Kc] Rᵗ in the axes of the contact frame at the grasp configuration.
+Under a preload f₀ the two points are apart by d₀ = K_w⁻¹ f₀: x_O is the contact point, x_F is
+p + d₀ on the link. The force f = K_w s keeps world axes, so its terms are those of a point
+force at x_F on the finger and at p on the object (no [f]× J terms), the finger's Jacobian
+being that of x_F, J_l − [d₀]× J_a (:func:`hand_jacobian`), and its Hessian
+
+    ∂²x_F/∂q_a∂q_b = H_l + H_a × d₀ + J_a,a × (J_a,b × d₀),
+
+so L_qq ∋ sym(f·H_l + (d₀ × f)·H_a + J_aᵗ (d₀ fᵗ − (f·d₀) I) J_a). For an isotropic spring
+(d₀ ∥ f₀) the first-order force change equals the finger-axes pad's, k [δφ]× d₀ = [δφ]× f₀, and
+the two models differ by terms of order |f₀|²/k.
+
 Two constraints are not integrable and are linearised from their velocity-level form instead:
 rolling (:func:`_rolling_terms`) and a soft finger's spin about the object's normal
 (:func:`_spin_terms`); both make the blocks non-symmetric (L_qx ≠ L_xqᵗ) under load.
@@ -61,6 +75,9 @@ def geometric_terms(
     m = np.einsum("kab,kb->ka", R, full[:, 3:])
     rolls = np.array([c.model.rolls for c in grasp.contacts])
     fixed = ~rolls
+    d = spring_offsets(grasp, forces)
+    springs = np.array([c.model.zero_length for c in grasp.contacts])
+    pad = fixed & ~springs  # force axes turning with the finger link
     r = grasp.arms
     Jl = grasp.frame_jacobians[:, :3]
     Ja = grasp.frame_jacobians[:, 3:]
@@ -71,12 +88,18 @@ def geometric_terms(
     # Moments (soft, planar and soft curved contacts) act through the relative rotation of the
     # two frames whether or not the contact point rolls.
     T = np.einsum("ka,kaij->ij", f, H[:, :3]) + np.einsum("ka,kaij->ij", m, H[:, 3:])
-    X = np.einsum("kai,kab,kbj->ij", Ja[fixed], F[fixed], Jl[fixed])  # Σ J_aᵗ [f]× J_l
+    # the zero-length springs' finger points sit at p + d₀ on the link (module doc)
+    T += np.einsum("ka,kaij->ij", np.cross(d[springs], f[springs]), H[springs, 3:])
+    S = np.einsum("ka,kb->kab", d[springs], f[springs]) - np.einsum(
+        "k,ab->kab", np.einsum("ka,ka->k", f[springs], d[springs]), np.eye(3)
+    )
+    T += np.einsum("kai,kab,kbj->ij", Ja[springs], S, Ja[springs])
+    X = np.einsum("kai,kab,kbj->ij", Ja[pad], F[pad], Jl[pad])  # Σ J_aᵗ [f]× J_l
     L_qq = 0.5 * (T + T.T) + X + X.T
 
     L_xq = np.zeros((6, grasp.hand.nv))
-    L_xq[:3] = np.einsum("kab,kbj->aj", F[fixed], Ja[fixed])
-    L_xq[3:] = np.einsum("kab,kbc,kcj->aj", skew_stack(r[fixed]), F[fixed], Ja[fixed]) + 0.5 * (
+    L_xq[:3] = np.einsum("kab,kbj->aj", F[pad], Ja[pad])
+    L_xq[3:] = np.einsum("kab,kbc,kcj->aj", skew_stack(r[pad]), F[pad], Ja[pad]) + 0.5 * (
         np.einsum("kab,kbj->aj", skew_stack(m), Ja)
     )
     L_qx = L_xq.T.copy()
@@ -100,6 +123,38 @@ def geometric_terms(
         L_xq += sxq
         L_xx += sxx
     return L_qq, L_xq, L_qx, L_xx
+
+
+def spring_offsets(grasp: Grasp, forces: np.ndarray | None) -> np.ndarray:
+    """The stretch d₀ = K_w⁻¹ f₀ of each contact [m], shape (k, 3), world axes.
+
+    Zero but for zero-length-spring contacts, whose finger material point lies at the contact
+    point plus d₀ under the contact forces ``forces`` (nc,) (module doc).
+    """
+    d = np.zeros((len(grasp.contacts), 3))
+    if forces is None:
+        return d
+    for i, (c, s) in enumerate(grasp.contact_blocks):
+        if c.model.zero_length:
+            d[i] = c.rotation @ (c.model.compliance() @ forces[s])
+    return d
+
+
+def hand_jacobian(grasp: Grasp, forces: np.ndarray | None) -> np.ndarray:
+    """The hand Jacobian under the contact forces ``forces`` (nc,), shape (nc, nv).
+
+    :attr:`graspin.grasp.Grasp.J`, but a zero-length-spring contact's rows are those of its
+    finger material point p + d₀, Rᵗ(J_l − [d₀]× J_a): they depend on the forces.
+    """
+    d = spring_offsets(grasp, forces)
+    if not d.any():
+        return grasp.J
+    J = np.array(grasp.J)
+    for i, (c, s) in enumerate(grasp.contact_blocks):
+        if c.model.zero_length:
+            Jf = grasp.frame_jacobians[i]
+            J[s] = c.rotation.T @ (Jf[:3] - skew(d[i]) @ Jf[3:])
+    return J
 
 
 def _spin_terms(

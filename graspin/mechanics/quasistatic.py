@@ -73,9 +73,29 @@ class QuasiStaticSolver:
             self.forces0 = np.array(grasp.contact_forces(forces, external_wrench=external_wrench))
         self._model, self._data = grasp.model, grasp.model.createData()
         Kq = grasp.joint_stiffness
-        self._q_ref = pin.integrate(
-            self._model, grasp.q, np.linalg.solve(Kq, grasp.J.T @ self.forces0)
-        )
+        # a zero-length spring's finger material point, in the link's contact frame: the
+        # preload stretches the spring by Kc⁻¹λ₀ from the object's material point (the contact)
+        self._spring_points = {
+            i: c.model.compliance() @ self.forces0[s]
+            for i, (c, s) in enumerate(grasp.contact_blocks)
+            if c.model.zero_length
+        }
+        torques = grasp.J.T @ self.forces0
+        if self._spring_points:
+            # the preload acts at the springs' finger points: their Jacobians, from Pinocchio
+            data = grasp.model.createData()
+            pin.computeJointJacobians(grasp.model, data, grasp.q)
+            pin.updateFramePlacements(grasp.model, data)
+            for i, local in self._spring_points.items():
+                c, s, fid = grasp.contacts[i], grasp.slices[i], grasp.frame_ids[i]
+                Jf = np.reshape(
+                    pin.getFrameJacobian(grasp.model, data, fid, pin.LOCAL_WORLD_ALIGNED),
+                    (6, grasp.hand.nv),
+                )
+                arm = data.oMf[fid].rotation @ local
+                J_point = c.rotation.T @ (Jf[:3] - skew(arm) @ Jf[3:])
+                torques += (J_point - grasp.J[s]).T @ self.forces0[s]
+        self._q_ref = pin.integrate(self._model, grasp.q, np.linalg.solve(Kq, torques))
         self._torque_scale = (
             max(float(np.abs(grasp.J.T @ self.forces0).max()), 1e-12)
             + float(np.abs(Kq).max()) * 1e-6
@@ -212,7 +232,17 @@ class QuasiStaticSolver:
             Jlog = pin.Jlog3(R_rel)
             rotation = np.column_stack([pin.log3(R_rel), Jlog @ R_f.T @ Jf[3:]])  # ζ_r, ∂ζ_r/∂q
             m_world = R_f @ (Jlog.T @ full[3:])
-            if c.model.rolls:
+            if c.model.zero_length:
+                # a zero-length spring between the finger's material point x_F and the
+                # object's (the contact point), its force K_w (x_F − x_O) in fixed axes
+                arm = R_f @ self._spring_points[i]
+                R_c = c.rotation
+                zeta6 = np.concatenate(
+                    [R_c.T @ (p_f + arm - p_obj[i]) - self._spring_points[i], rotation[:, 0]]
+                )
+                dzeta = dforce = np.vstack([R_c.T @ (Jf[:3] - skew(arm) @ Jf[3:]), rotation[:, 1:]])
+                f, p = R_c @ full[:3], p_obj[i]
+            elif c.model.rolls:
                 translation, Bt, p = self._rolling(c, R_f, p_f, Jf, p_obj[i], R_objc[i])
                 f = c.rotation @ full[:3]
                 zeta6 = np.concatenate([translation[:, 0], rotation[:, 0]])
@@ -246,7 +276,7 @@ class QuasiStaticSolver:
             jac[:nv, nv:] = Bq.T
             jac[nv:, :nv] = Aq
             jac[nv:, nv:] = -g.compliance
-            if self._rolling_contacts or self._spinning:
+            if self._rolling_contacts or self._spinning or self._spring_points:
                 jac[:, :nv] = self._q_jacobian(q, lam, p_obj, R_objc, origin, E)
             else:
                 jac[:nv, :nv] = g.joint_stiffness + self._finger_geometric(q, lam)

@@ -27,7 +27,7 @@ from graspin.mechanics.equations import (
     schur_complement,
     singular_fingers,
 )
-from graspin.mechanics.geometric import geometric_terms
+from graspin.mechanics.geometric import geometric_terms, hand_jacobian
 from graspin.tolerances import (
     DEFAULT_BALANCE_TOL,
     ILL_CONDITIONED,
@@ -212,7 +212,13 @@ def _assemble(grasp: Grasp, forces: np.ndarray | None) -> GraspStiffness:
 
     scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), TINY)
     loaded = forces is not None and np.any(forces != 0)
+    springs = loaded and any(c.model.zero_length for c in grasp.contacts)
     if loaded:
+        if springs:
+            # a zero-length spring's finger point moves with the forces (geometric.py)
+            cons = reduce_constraints(
+                hand_jacobian(grasp, forces), -grasp.G.T, grasp.compliance, grasp.rigid_components
+            )
         Gqq, Gxq, Gqx, Gxx = geometric_terms(grasp, forces)
         try:
             K = schur_complement(Gxx, Gxq, Gqx, Kq + Gqq, cons, cons.feasible)
@@ -222,8 +228,12 @@ def _assemble(grasp: Grasp, forces: np.ndarray | None) -> GraspStiffness:
             modes_basis,
             RANK_TOL * scale,
             fingers_stable=lambda: fingers_stable(Kq + Gqq, cons),
-            critical_load=lambda: critical_load(
-                (Gxx, Gxq, Gqx, Gqq), Kq, cons, modes_basis, RANK_TOL * scale
+            critical_load=(
+                (lambda: _scanned_critical_load(grasp, forces, modes_basis))
+                if springs
+                else lambda: critical_load(
+                    (Gxx, Gxq, Gqx, Gqq), Kq, cons, modes_basis, RANK_TOL * scale
+                )
             ),
         )
     else:
@@ -241,6 +251,44 @@ def _assemble(grasp: Grasp, forces: np.ndarray | None) -> GraspStiffness:
         forces=None if forces is None else readonly(np.array(forces)),
         _analysis=analysis,
     )
+
+
+def _scanned_critical_load(grasp: Grasp, forces: np.ndarray, Q: np.ndarray) -> float:
+    """The critical load of a grasp whose equations are not linear in the forces.
+
+    A zero-length spring's constraint rows and geometric terms depend on its stretch d₀ ∝ f₀, so
+    K(α) is not the Schur complement of a linear pencil (:func:`critical_load` would be wrong):
+    the smallest eigenvalue of K(α)'s symmetric part on Q is scanned on a geometric grid of α
+    (eight points per factor of two, up to a million times the forces) and its first crossing of
+    zero is bisected: where definiteness is lost, as the pencil's eigenvalue gives for a
+    symmetric K.
+    """
+    if Q.shape[1] == 0:
+        return np.inf
+    Kq = grasp.joint_stiffness
+
+    def smallest(alpha: float) -> float:
+        f = alpha * forces
+        cons = reduce_constraints(
+            hand_jacobian(grasp, f), -grasp.G.T, grasp.compliance, grasp.rigid_components
+        )
+        Gqq, Gxq, Gqx, Gxx = geometric_terms(grasp, f)
+        try:
+            K = Q.T @ schur_complement(Gxx, Gxq, Gqx, Kq + Gqq, cons, Q) @ Q
+        except SingularGraspError:
+            return -np.inf
+        return float(np.linalg.eigvalsh(0.5 * (K + K.T))[0])
+
+    previous = 0.0
+    for alpha in 2.0 ** (np.arange(-48, 161) / 8):  # 2⁻⁶ … 2²⁰
+        if smallest(alpha) <= 0.0:
+            lo, hi = previous, float(alpha)
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if smallest(mid) <= 0.0 else (mid, hi)
+            return hi
+        previous = float(alpha)
+    return np.inf
 
 
 def ill_conditioning(singular_values: np.ndarray) -> float | None:
