@@ -10,13 +10,16 @@ only: its central differences check K, the spring's shifted finger Jacobian and 
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from random_hands import random_case
 from test_geometric_stiffness import ALLEGRO_JOINTS, FD_STEP, TOL, tip_contacts
 
-from graspin import Grasp, InvalidInputError, PointContact, StiffnessEvaluator
+from graspin import Grasp, InvalidInputError, PointContact, StiffnessEvaluator, passive_response
+from graspin.design.stiffness_map import StiffnessMap
 from graspin.mechanics.equations import complement
 from graspin.mechanics.quasistatic import QuasiStaticSolver
+from graspin.spatial import so3_exp
 
 SOFT = [300.0, 300.0, 500.0]  # [N/m] a soft anisotropic tip: d₀ of millimetres at a few N
 MODELS = {
@@ -152,3 +155,43 @@ def test_the_scanned_critical_load_of_an_isotropic_spring_is_the_pads(trifinger)
         loads.append(grasp.stiffness(squeeze(grasp, 0.05)).critical_load)
     assert np.isfinite(loads[0])
     assert loads[1] == pytest.approx(loads[0], rel=1e-9)
+
+
+@pytest.mark.parametrize("frame", ["finger", "object"])
+def test_the_passive_response_matches_the_solver(allegro_grasps, frame):
+    # the response's forces and finger motion against central differences of the solver along
+    # the motion it predicts; "finger" forces of a zero-length spring are in its fixed axes
+    grasp = allegro_grasps["zero_length"]
+    forces = squeeze(grasp, 3.0)
+    d = np.array([0.3, -0.2, 0.5, 0.01, -0.02, 0.015])
+    resp = passive_response(grasp, forces, d, frame=frame)
+    dx = resp.displacement[:, 0]
+    np.testing.assert_allclose(grasp.stiffness(forces).K @ dx, d, atol=1e-9 * np.abs(d).max())
+    solver = QuasiStaticSolver(grasp, forces)
+    t = 1e-4 / np.linalg.norm(dx)
+    plus, minus = solver.solve(t * dx), solver.solve(-t * dx)
+
+    def seen(result, twist):
+        if frame == "finger":
+            return result.forces
+        R_obj = so3_exp(twist[3:])  # components in the displaced object's contact frames
+        return np.concatenate(
+            [(R_obj @ c.rotation).T @ c.rotation @ result.forces[s]
+             for c, s in grasp.contact_blocks]
+        )  # fmt: skip
+
+    fd = (seen(plus, t * dx) - seen(minus, -t * dx)) / (2 * t)
+    np.testing.assert_allclose(resp.forces[:, 0], fd, rtol=0, atol=1e-6 * np.abs(fd).max())
+    dq = pin.difference(grasp.model, minus.q, plus.q) / (2 * t)
+    np.testing.assert_allclose(resp.joints[:, 0], dq, rtol=0, atol=1e-6 * np.abs(dq).max())
+
+
+def test_the_design_map_is_the_stiffness_of_the_spring_model(trifinger):
+    # graspin.design evaluates K(Kq) on its own assembly: it must see the spring's Jacobian
+    q = np.tile([0.2, 0.6, -1.3], 3)
+    grasp = Grasp(trifinger, q, tip_contacts(trifinger, q, MODELS["zero_length"]),
+                  joint_stiffness=2.0)  # fmt: skip
+    f = squeeze(grasp, 3.0)
+    K_map, _ = StiffnessMap(grasp, f, np.eye(6)).evaluate(np.asarray(grasp.joint_stiffness))
+    K = grasp.stiffness(f).K
+    np.testing.assert_allclose(K_map, K, rtol=0, atol=1e-10 * np.abs(K).max())

@@ -19,7 +19,7 @@ import numpy as np
 
 from graspin.exceptions import InvalidInputError, SingularGraspError
 from graspin.mechanics.equations import kkt_matrix, null_space, reduce_constraints
-from graspin.mechanics.geometric import geometric_terms
+from graspin.mechanics.geometric import geometric_terms, hand_jacobian
 
 if TYPE_CHECKING:
     from graspin.grasp import Grasp
@@ -103,8 +103,9 @@ class StiffnessMap:
 
     def __init__(self, grasp: Grasp, forces: np.ndarray | None, directions: np.ndarray) -> None:
         self.nv = grasp.hand.nv
+        # a zero-length spring's finger point moves with the forces (graspin.mechanics.geometric)
         self.cons = reduce_constraints(
-            grasp.J, -grasp.G.T, grasp.compliance, grasp.rigid_components
+            hand_jacobian(grasp, forces), -grasp.G.T, grasp.compliance, grasp.rigid_components
         )
         self.free = null_space(grasp.G.T)
         self.Lqq0, Lxq, Lqx, Lxx = force_terms(grasp, forces)

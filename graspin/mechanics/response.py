@@ -35,7 +35,7 @@ import numpy as np
 
 from graspin.exceptions import InvalidInputError, SingularGraspError
 from graspin.mechanics.equations import bordered_matrix, indeterminate_forces, solve_bordered
-from graspin.mechanics.geometric import geometric_terms
+from graspin.mechanics.geometric import geometric_terms, hand_jacobian
 from graspin.tolerances import DEFAULT_BALANCE_TOL, TINY, UNRESISTED_TOL
 from graspin.validation import finite_array, readonly
 
@@ -93,7 +93,8 @@ def passive_response(
         external_wrench: W₀ that ``forces`` balance (for the balance check).
         geometric: include the terms of the preload (False: the structural response).
         frame: "object" (forces in the object's contact frames) or "finger" (in the finger's,
-            as :class:`graspin.mechanics.quasistatic.QuasiStaticSolver` reports them).
+            as :class:`graspin.mechanics.quasistatic.QuasiStaticSolver` reports them; for a
+            zero-length spring, in its fixed axes).
         allow_unresisted: return even if a wrench has an unresisted component (the
             :attr:`PassiveResponse.unresisted` basis says which).
         balance_tol: relative tolerance of the balance check of ``forces`` (see
@@ -125,7 +126,9 @@ def passive_response(
             np.zeros((nv, 6)),
             np.zeros((6, 6)),
         )
-    J, G, C = np.asarray(grasp.J), np.asarray(grasp.G), np.asarray(grasp.compliance)
+    # a zero-length spring's finger point moves with the preload (graspin.mechanics.geometric)
+    J = np.asarray(hand_jacobian(grasp, lam0) if geometric else grasp.J)
+    G, C = np.asarray(grasp.G), np.asarray(grasp.compliance)
     z, unresisted = solve_bordered(bordered_matrix(Kq + Gqq, Gqx, Gxq, Gxx, J, C, G), W)
     dq, dlam, dx = z[:nv], z[nv : nv + nc], z[nv + nc :]
     # indeterminate internal forces (Jᵗδλ = 0, Gδλ = 0 on rigid components): minimum norm
@@ -161,7 +164,9 @@ def _frame_tilt(grasp: Grasp, lam0: np.ndarray, dq: np.ndarray, dx: np.ndarray) 
         full = np.zeros(6)
         full[list(c.model.indices)] = lam0[s]
         R = np.asarray(c.rotation)
-        rho = R.T @ (Jf[3:] @ dq - dx[3:])  # (3, k), contact axes
+        # a zero-length spring's force keeps fixed axes: only the object's frame turns
+        omega = 0.0 if c.model.zero_length else Jf[3:] @ dq
+        rho = R.T @ (omega - dx[3:])  # (3, k), contact axes
         # force: R_Oᵗ R_F f ≈ f + ρ × f. Moment: the physical moment is Jlog(R_rel)ᵗ λ_m
         # (the multiplier of the log-map constraint), Jlogᵗ ≈ I − ½[ρ]×, so in the object
         # frame it changes by ρ × m − ½ ρ × m = ½ ρ × m beyond δλ_m.
