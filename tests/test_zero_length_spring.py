@@ -17,6 +17,7 @@ from test_geometric_stiffness import ALLEGRO_JOINTS, FD_STEP, TOL, tip_contacts
 
 from graspin import Grasp, InvalidInputError, PointContact, StiffnessEvaluator, passive_response
 from graspin.design.stiffness_map import StiffnessMap
+from graspin.io.grasp_file import load_grasp_file
 from graspin.mechanics.equations import complement
 from graspin.mechanics.quasistatic import QuasiStaticSolver
 from graspin.spatial import so3_exp
@@ -195,3 +196,42 @@ def test_the_design_map_is_the_stiffness_of_the_spring_model(trifinger):
     K_map, _ = StiffnessMap(grasp, f, np.eye(6)).evaluate(np.asarray(grasp.joint_stiffness))
     K = grasp.stiffness(f).K
     np.testing.assert_allclose(K_map, K, rtol=0, atol=1e-10 * np.abs(K).max())
+
+
+def _two_finger_file(tmp_path, spring):
+    model = '{ type = "point", mu = 0.5, stiffness = [300, 300, 1000]' + (
+        f', spring = "{spring}" }}' if spring else " }"
+    )
+    text = f"""hand = "cutkosky_two_finger"
+joint_stiffness = [100, 100, 1, 100, 100, 1]
+[[contacts]]
+link = "left_tip"
+point = [-0.025, 0, 0]
+normal = [-1, 0, 0]
+model = {model}
+[[contacts]]
+link = "right_tip"
+point = [0.025, 0, 0]
+normal = [1, 0, 0]
+model = {model}
+[forces]
+values = [0, 0, -1, 0, 0, -1]
+"""
+    path = tmp_path / "grasp.toml"
+    path.write_text(text)
+    return path
+
+
+
+def test_a_grasp_file_chooses_the_spring_per_contact(tmp_path):
+    spring = load_grasp_file(_two_finger_file(tmp_path, "zero_length"))
+    for c in spring.grasp.contacts:
+        assert type(c.model) is PointContact and c.model.spring == "zero_length"
+        np.testing.assert_allclose(c.model.compliance(), np.diag(1 / np.array([300, 300, 1e3])))
+    pad = load_grasp_file(_two_finger_file(tmp_path, None))
+    assert [c.model.spring for c in pad.grasp.contacts] == ["finger", "finger"]
+    # the same grasp, the two springs: their K differ (anisotropic tips under a squeeze)
+    K_spring, K_pad = spring.stiffness().K, pad.stiffness().K
+    assert np.abs(K_spring - K_pad).max() > 1e-6 * np.abs(K_pad).max()
+    with pytest.raises(InvalidInputError, match=r"spring must be one of .*'zero'"):
+        load_grasp_file(_two_finger_file(tmp_path, "zero"))

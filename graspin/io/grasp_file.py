@@ -454,7 +454,7 @@ class ModelType:
 #: The ``type`` values of a contact's ``model`` table; a new model is one entry here (and its
 #: parameters' descriptions in MODEL_KEYS).
 MODEL_TYPES: dict[str, ModelType] = {
-    "point": ModelType(PointContact, ("mu",)),
+    "point": ModelType(PointContact, ("mu",), ("stiffness", "spring")),
     "soft_finger": ModelType(SoftFinger, ("mu", "torsion_mu")),
     "planar": ModelType(PlanarContact, ("mu",)),
     "rolling": ModelType(
@@ -481,6 +481,8 @@ MODEL_KEYS = {
     "soft_curved; inf or absent: a flat face)",
     "stiffness": "fingertip stiffness on the transmitted components: a number, a list "
     "(diagonal) or a matrix [N/m, N·m/rad]",
+    "spring": '"finger" (default: the force turns with the finger link) or "zero_length" (a '
+    "stretched spring between material points of finger and object; point, with stiffness)",
 }
 
 FORCES_KEYS = {
@@ -655,6 +657,8 @@ def _model(
     for name in model.parameters:
         if name == "stiffness":
             parse = _stiffness_value
+        elif name == "spring":
+            parse = lambda v, a: string(v, a, MODEL_KEYS["spring"])  # noqa: E731
         else:
             parse = number_of(MODEL_KEYS[name], infinite=name in model.may_be_infinite)
         required = name in model.required and not (from_geometry and name == "finger_radius")
