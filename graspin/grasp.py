@@ -34,7 +34,7 @@ from graspin.tolerances import (
     forces_balance,
     pulling_threshold,
 )
-from graspin.validation import finite_array, positive, readonly, spd_matrix
+from graspin.validation import caller_stacklevel, finite_array, positive, readonly, spd_matrix
 
 logger = logging.getLogger(__name__)
 
@@ -301,7 +301,7 @@ class Grasp:
                     "< 0); it is treated as a bilateral contact (is its normal the object's "
                     "outward normal?)",
                     GraspinWarning,
-                    stacklevel=3,
+                    stacklevel=caller_stacklevel(),
                 )
                 continue
             alpha = friction_used(c.model, f[s])
@@ -313,7 +313,7 @@ class Grasp:
                 f"{', '.join(outside)}: those contacts would slip, while the stiffness and "
                 "is_stable assume that they stick",
                 GraspinWarning,
-                stacklevel=3,
+                stacklevel=caller_stacklevel(),
             )
         return readonly(f)
 
@@ -328,7 +328,7 @@ class Grasp:
                 f"(norm of the change [N, N·m]; largest {change[j]:+.3g} at "
                 f"{self.component_labels()[j]})",
                 GraspinWarning,
-                stacklevel=4,
+                stacklevel=caller_stacklevel(),
             )
         return f + change
 

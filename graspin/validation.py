@@ -6,10 +6,29 @@ Validate at construction; never ``assert`` on user input (it vanishes under ``py
 from __future__ import annotations
 
 import numbers
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from graspin.exceptions import InvalidInputError
+
+_PACKAGE = str(Path(__file__).resolve().parent)
+
+
+def caller_stacklevel() -> int:
+    """The ``stacklevel`` for ``warnings.warn`` that names the first caller outside graspin.
+
+    Call it in the argument list of ``warnings.warn``: a method that users call directly and
+    that graspin also calls from its own analyses then points its warnings at the user's line
+    either way (a fixed stacklevel is right for one call depth only).
+    """
+    frame, level = sys._getframe(1), 1
+    while frame.f_back is not None and str(Path(frame.f_code.co_filename).resolve()).startswith(
+        _PACKAGE
+    ):
+        frame, level = frame.f_back, level + 1
+    return level
 
 #: The smallest eigenvalue a stiffness matrix may have [N/m, N·m/rad]: 1/1e-150 and its
 #: products with Jacobians stay far from overflow.

@@ -23,6 +23,7 @@ from graspin import (
     SoftFinger,
     UnbalancedForcesError,
     UnknownNameError,
+    passive_slip,
     select_internal_forces,
 )
 
@@ -522,3 +523,30 @@ def test_the_critical_load_is_where_a_non_symmetric_k_stops_being_stable(allegro
     alpha = stiffness.critical_load
     assert grasp.stiffness((1 - 1e-4) * alpha * f).is_stable
     assert not grasp.stiffness((1 + 1e-4) * alpha * f).is_stable
+
+
+@pytest.mark.parametrize("call", ["contact_forces", "stiffness", "passive_slip", "project"])
+def test_force_warnings_name_the_users_line_however_deep_graspin_calls(two_finger, call):
+    """A warning of Grasp.contact_forces points at the caller's line, however it is reached.
+
+    Directly, or through an analysis at a call depth graspin chooses.
+    """
+    model = PointContact(0.5, stiffness=1e3)
+    contacts = [
+        Contact("left_tip", [-W / 2, 0, 0], [-1.0, 0, 0], model),
+        Contact("right_tip", [W / 2, 0, 0], [1.0, 0, 0], model),
+    ]
+    grasp = Grasp(two_finger, two_finger.neutral(), contacts, joint_stiffness=[100, 100, 1] * 2)
+    pulling = np.array([0.0, 0.0, 1.0] * 2)  # both contacts pull: balanced, but f_n < 0
+    with pytest.warns(GraspinWarning) as record:
+        if call == "contact_forces":
+            grasp.contact_forces(pulling)
+        elif call == "stiffness":
+            grasp.stiffness(pulling)
+        elif call == "passive_slip":
+            passive_slip(grasp, pulling, [1.0, 0, 0, 0, 0, 0])
+        else:  # unbalanced forces projected onto the balanced set
+            grasp.stiffness(np.array([0.0, 0.0, -1.0, 0.0, 0.0, -1.2]), project=True)
+    assert record and all(w.filename == __file__ for w in record), [
+        (w.filename, str(w.message)[:40]) for w in record
+    ]
