@@ -13,12 +13,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from random_hands import random_case
-from test_geometric_stiffness import ALLEGRO_JOINTS, FD_STEP, TOL, tip_contacts
+from test_geometric_stiffness import ALLEGRO_JOINTS, FD_STEP, tip_contacts
+from test_soft_finger_torsion import check_against_solver
 
 from graspin import Grasp, InvalidInputError, PointContact, StiffnessEvaluator, passive_response
 from graspin.design.stiffness_map import StiffnessMap
 from graspin.io.grasp_file import load_grasp_file
-from graspin.mechanics.equations import complement
 from graspin.mechanics.quasistatic import QuasiStaticSolver
 from graspin.spatial import so3_exp
 
@@ -27,18 +27,6 @@ MODELS = {
     "finger": PointContact(0.8, stiffness=SOFT),
     "zero_length": PointContact(0.8, stiffness=SOFT, spring="zero_length"),
 }
-
-
-def check_against_solver(grasp, forces, external_wrench=None):
-    """K against the solver's central differences on the motions not rigidly blocked."""
-    stiffness = grasp.stiffness(forces, external_wrench=external_wrench)
-    D = complement(stiffness.rigid)
-    solver = QuasiStaticSolver(grasp, forces, external_wrench=external_wrench)
-    fd = D.T @ solver.wrench_jacobian(D, step=FD_STEP * grasp.link_size)
-    K = stiffness.K
-    error = np.abs(fd - D.T @ K @ D).max() / np.abs(K).max()
-    assert error < TOL, error
-    return K, fd
 
 
 def squeeze(grasp: Grasp, magnitude: float) -> np.ndarray:
