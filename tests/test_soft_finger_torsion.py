@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from random_hands import random_case
+from test_batch import exact_calls
 from test_geometric_stiffness import ALLEGRO_JOINTS, FD_STEP, TOL, tip_contacts
 
 from graspin import (
@@ -136,14 +137,7 @@ def test_random_hands_with_torsion_match_the_solver(seed, model):
 
 def test_the_fast_path_sends_torsion_to_the_exact_path_and_agrees(allegro_grasps, monkeypatch):
     grasp = allegro_grasps["compliant"]
-    calls = []
-    exact = StiffnessEvaluator._exact
-
-    def recording(self, g, *args, **kwargs):
-        calls.append(g)
-        return exact(self, g, *args, **kwargs)
-
-    monkeypatch.setattr(StiffnessEvaluator, "_exact", recording)
+    calls = exact_calls(monkeypatch)
     ev = StiffnessEvaluator.from_grasp(grasp)
     with_torsion = squeeze_with_torsion(grasp, 3.0, TORSION)
     no_torsion = with_torsion.copy()
