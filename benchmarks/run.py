@@ -14,7 +14,7 @@ hand (2), the median time per evaluation, all measured in this one run, of
   (b)  the structural part alone, the same three ways;
   (c)  the Pinocchio floor: ``computeJointJacobians`` plus one ``getFrameJacobian`` per contact;
   (d)  the nonlinear alternative: central differences of ``QuasiStaticSolver`` (12 solves);
-  (e)  the internal-force QP (``select_internal_forces``, proxsuite), cold and warm-started;
+  (e)  the internal-force QP (``select_internal_forces``, DAQP), cold and warm-started;
   (f)  one stiffness design (``design_joint_stiffness``, a diagonal Kq for the K of 1.5 times
        the grasp's gains, from its own gains).
 
@@ -257,7 +257,7 @@ def bench_hand(name, quick, batch_n):
         "a3/c best": best["a3_batch_full"],
         **batch_qp_ratios,
     }
-    ratios.update(qp_ratios)  # (e) against bare proxsuite on the same QP, same rounds
+    ratios.update(qp_ratios)  # (e) against bare DAQP on the same QP, same rounds
     ratios.update(slip_ratios)
     flags = {
         "single_within_12x_floor": ratios["a2/c"] <= TARGET_SINGLE,
@@ -287,14 +287,15 @@ def nearby_grasps(grasp, count, seed=1, spread=0.02):
 
 
 def qp_rows(grasp, repeat, n, rounds=3):
-    """(e): the internal-force QP, cold, warm and on the next grasp, each paired with proxsuite.
+    """(e): the internal-force QP, cold, warm and on the next grasp, each paired with DAQP.
 
-    The anchors solve the very QPs that ``select_internal_forces`` builds, with its settings:
-    cold, a new proxsuite object (construct, ``init``, ``solve``); warm, one proxsuite object
-    holding the QP, solved again from the solution's x, y, z; next, one proxsuite object
-    updated with each nearby grasp's QP in turn (preconditioner recomputed, as graspin does)
-    and solved from the previous grasp's solution. A row's ratio is the median over rounds of
-    row / anchor, both timed in the same round (:func:`paired`): the wrapper's overhead factor.
+    The anchors solve the very QPs that ``select_internal_forces`` builds, with its settings,
+    by ``daqp.solve`` itself (the solver graspin calls): cold, from no working set; warm,
+    from the solution's multipliers; next, each nearby grasp's QP from the previous grasp's
+    multipliers. A row's ratio is the median over rounds of row / anchor, both timed in the
+    same round (:func:`paired`): the wrapper's overhead factor. proxsuite's own cold and warm
+    solves of the same QP (construct, ``init``, ``solve``; one object solved again from x, y,
+    z) are timed too: the solver the selection used before.
     """
     try:
         from graspin.forces.limits import ForceLimits
@@ -335,6 +336,27 @@ def qp_rows(grasp, repeat, n, rounds=3):
     def bare_warm():
         held.solve(x, y, z)
 
+    import daqp
+
+    from graspin.forces import active_set
+
+    def daqp_args(result):
+        p, d = result.problem, result.problem.data
+        upper, lower = np.concatenate([p.b, p.u]), np.concatenate([p.b, p.l])
+        tol = dict(primal_tol=active_set.PRIMAL_TOL * p.scale, dual_tol=active_set.DUAL_TOL,
+                   iter_limit=active_set.ITER_LIMIT, eps_prox=0.0)
+        return (np.array(p.H), np.array(p.g), np.array(d.rows), upper, lower,
+                np.array(d.sense)), tol
+
+    D, D_tol = daqp_args(first)
+    multipliers = np.concatenate([first.qp.y, first.qp.z])
+
+    def daqp_cold():
+        daqp.solve(*D, **D_tol)
+
+    def daqp_warm():
+        daqp.solve(*D, **D_tol, dual_start=multipliers)
+
     def cold():
         select_internal_forces(grasp, limits=limits)
 
@@ -360,22 +382,32 @@ def qp_rows(grasp, repeat, n, rounds=3):
             moving.update(**qp_arrays, update_preconditioner=True)
             moving.solve(*start)
 
+    ring_daqp = [daqp_args(result) for _, result in ring]
+    ring_multipliers = [np.concatenate([s.qp.y, s.qp.z]) for s in starts]
+
+    def daqp_next():
+        for (args, tol), start in zip(ring_daqp, ring_multipliers):
+            daqp.solve(*args, **tol, dual_start=start)
+
     def next_grasp():
         for (g, _), start in zip(ring, starts):
             select_internal_forces(g, limits=limits, warm_start=start)
 
     rows, ratios = {}, {}
     number = n(50)
-    rows["e_bare_cold"] = per_call(bare_cold, repeat, number)
-    rows["e_bare_warm"] = per_call(bare_warm, repeat, number)
+    rows["e_bare_cold"] = per_call(daqp_cold, repeat, number)
+    rows["e_bare_warm"] = per_call(daqp_warm, repeat, number)
+    rows["e_proxsuite_cold"] = per_call(bare_cold, repeat, number)
+    rows["e_proxsuite_warm"] = per_call(bare_warm, repeat, number)
     per_ring = max(1, number // len(ring))
-    for key, fn, anchor, count, per in (("e_qp_cold", cold, bare_cold, number, 1),
-                                        ("e_qp_warm", warm, bare_warm, number, 1),
-                                        ("e_qp_next", next_grasp, bare_next, per_ring, len(ring))):
+    for key, fn, anchor, count, per in (("e_qp_cold", cold, daqp_cold, number, 1),
+                                        ("e_qp_warm", warm, daqp_warm, number, 1),
+                                        ("e_qp_next", next_grasp, daqp_next, per_ring, len(ring))):
         seconds, ratios[key.replace("e_qp_", "e_") + "/bare"], _ = paired(
             fn, anchor, count, count, rounds)
         rows[key] = seconds / per
-    rows["e_bare_next"] = per_call(bare_next, repeat, per_ring) / len(ring)
+    rows["e_bare_next"] = per_call(daqp_next, repeat, per_ring) / len(ring)
+    rows["e_proxsuite_next"] = per_call(bare_next, repeat, per_ring) / len(ring)
     # the ring's grasps are visited again, so their own part of the QP (G's SVD, the torque
     # rows) is kept; a grasp's first visit adds this
     from graspin.forces import qp_data
@@ -384,10 +416,37 @@ def qp_rows(grasp, repeat, n, rounds=3):
     rows["e_qp_grasp_data"] = per_call(lambda: qp_data._build(grasp, layout), repeat, number)
     iterations = [select_internal_forces(g, limits=limits, warm_start=s).iterations
                   for (g, _), s in zip(ring, starts)]
-    # proxsuite's iterations (not times): the cold solve's, and the mean over the next grasps
+    # DAQP's iterations (working-set changes, not times): cold, and the mean over the next grasps
     ratios["e_cold iterations"] = float(first.iterations)
     ratios["e_next iterations"] = float(np.mean(iterations))
     return rows, ratios
+
+
+def batch_daqp_anchor(problems):
+    """A callable timing ``daqp.solve`` alone on the prebuilt ``problems``, one after another.
+
+    The arrays are stacked beforehand as graspin hands them to DAQP
+    (:mod:`graspin.forces.active_set`); it returns the seconds of the solves alone.
+    """
+    import daqp
+
+    from graspin.forces import active_set
+
+    args = []
+    for p in problems:
+        upper, lower = np.concatenate([p.b, p.u]), np.concatenate([p.b, p.l])
+        args.append(((np.array(p.H), np.array(p.g), np.array(p.data.rows), upper, lower,
+                      np.array(p.data.sense)),
+                     dict(primal_tol=active_set.PRIMAL_TOL * p.scale, dual_tol=active_set.DUAL_TOL,
+                          iter_limit=active_set.ITER_LIMIT, eps_prox=0.0)))
+
+    def run():
+        start = time.perf_counter()
+        for a, kw in args:
+            daqp.solve(*a, **kw)
+        return time.perf_counter() - start
+
+    return run
 
 
 def batch_qp_anchor(problems, threads):
@@ -416,11 +475,11 @@ def qp_batch_rows(grasp, forces, batch_n, rounds):
     """(e'): forces selected by QP for N grasps and K at them, batched, per grasp.
 
     ``StiffnessEvaluator.batch(qs, ..., forces=ForceLimits(min_normal=0.5))`` (QP set-up, the
-    parallel solve in proxsuite's threads, checks, then K) against proxsuite's own
-    ``solve_in_parallel`` on the same QPs prebuilt (``build_internal_force_qp`` per grasp),
-    round by round as ``paired`` times against the floor. Only grasps with forces are timed
-    (the single-grasp selection succeeds on each): proxsuite runs infeasible problems to its
-    iteration limit, which would time that limit, not the solver.
+    DAQP solves, checks, then K; one process) against ``daqp.solve`` alone on the same QPs
+    prebuilt (``build_internal_force_qp`` per grasp), round by round as ``paired`` times
+    against the floor; proxsuite's own ``solve_in_parallel`` on them (all cores) is timed too.
+    Only grasps with forces are timed (the single-grasp selection succeeds on each): an
+    infeasible one goes on to proxsuite, which runs to its iteration limit.
     """
     try:
         from graspin.exceptions import GraspinError
@@ -448,14 +507,15 @@ def qp_batch_rows(grasp, forces, batch_n, rounds):
     hint_free = [Contact(c.link, c.point, c.normal, c.model) for c in grasp.contacts]
     ev = StiffnessEvaluator(grasp.hand, hint_free, joint_stiffness=grasp.joint_stiffness)
     threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    anchor = batch_qp_anchor(problems, threads)
+    anchor = batch_daqp_anchor(problems)
+    proxsuite_parallel = batch_qp_anchor(problems, threads)
 
     def selected():
         start = time.perf_counter()
         ev.batch(qs, P, N, limits, object_origins=origins, analyse=False)
         return time.perf_counter() - start
 
-    selected()  # first use: the kernel is loaded, proxsuite's threads started
+    selected()  # first use: the kernel and DAQP are loaded
     times, anchors, ratios = [], [], []
     for _ in range(rounds):
         t_anchor = min(anchor() for _ in range(2)) / batch_n
@@ -463,7 +523,8 @@ def qp_batch_rows(grasp, forces, batch_n, rounds):
         times.append(t), anchors.append(t_anchor), ratios.append(t / t_anchor)
     status = ev.batch(qs, P, N, limits, object_origins=origins, analyse=False).force_status
     rows = {"e_qp_batch": statistics.median(times),
-            "e_qp_batch_anchor": statistics.median(anchors)}
+            "e_qp_batch_anchor": statistics.median(anchors),
+            "e_qp_batch_proxsuite": min(proxsuite_parallel() for _ in range(2)) / batch_n}
     return rows, {"e_batch/anchor": statistics.median(ratios),
                   "e_batch grasps (all ok)": float(batch_n if (status == 0).all() else -1)}
 
@@ -493,8 +554,9 @@ def slip_rows(grasp, forces, rounds, n):
     s_passive / s_active: one direction of a prepared ``SlipAnalysis`` (its shared work done),
     the mean over the nine directions; the passive anchor is three ``np.linalg.solve`` of the
     bordered system's size (nv + nc + 6) with one right-hand side, the re-optimising one
-    HiGHS's own solve of the same LPs (``highspy``: pass the model, run; without highspy,
-    ``scipy.optimize.linprog``). s_nine: ``slip_margins`` (both hands, nine directions, its
+    ``daqp.solve`` of the same LPs (the solver graspin calls first); HiGHS's own solve of
+    them (``highspy``: pass the model, run; without highspy, ``scipy.optimize.linprog``) is
+    timed too. s_nine: ``slip_margins`` (both hands, nine directions, its
     set-up included), against the floor (c). *_ref: the reference code of one direction
     (``_reference_passive_slip``, ``_reference_active_slip``: everything from scratch).
     """
@@ -533,6 +595,7 @@ def slip_rows(grasp, forces, rounds, n):
             prepared.active(d)
 
     bare = bare_lp_solves(prepared, resisted)
+    bare_daqp = bare_daqp_lp_solves(prepared, resisted)
 
     def nine():
         slip_margins(grasp, forces, limits=options)
@@ -555,8 +618,9 @@ def slip_rows(grasp, forces, rounds, n):
         passive, solves, m, n(200), rounds, k
     )
     seconds["s_passive_solves"] = per_call(solves, 3, n(200))
-    seconds["s_active"], ratios["s_active/highs"], _ = paired(active, bare, m, m, rounds)
+    seconds["s_active"], ratios["s_active/daqp"], _ = paired(active, bare_daqp, m, m, rounds)
     seconds["s_active"] /= k  # per direction; the ratio is of k directions to k bare solves
+    seconds["s_active_daqp"] = per_call(bare_daqp, 3, m) / k
     seconds["s_active_highs"] = per_call(bare, 3, m) / k
     seconds["s_nine"], ratios["s_nine/c"], _ = paired(nine, floor, n(5), n(5000), rounds)
     seconds["s_passive_ref"] = per_call(passive_ref, 3, 1)
@@ -580,6 +644,31 @@ def bench_floor(grasp):
             pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
 
     return floor
+
+
+def bare_daqp_lp_solves(prepared, directions):
+    """``daqp.solve`` of the analysis's LPs, one per direction, as graspin hands them to it."""
+    import daqp
+
+    from graspin.forces import active_set
+
+    active = prepared._active
+    H = np.zeros((active.g.shape[0],) * 2)
+    upper = np.concatenate([active.b, active.hi_clipped])
+    lower = np.concatenate([active.b, active.lo_clipped])
+    rows = []
+    for d in directions:
+        r = np.array(active.rows)
+        r[:6, -1] = d
+        rows.append(r)
+    tol = dict(primal_tol=active_set.PRIMAL_TOL * active.bound_scale, dual_tol=active_set.DUAL_TOL,
+               iter_limit=active_set.ITER_LIMIT, eps_prox=active_set.LP_PROX)
+
+    def run():
+        for r in rows:
+            daqp.solve(H, active.g, r, upper, lower, active.sense, **tol)
+
+    return run
 
 
 def bare_lp_solves(prepared, directions):
@@ -646,12 +735,16 @@ LABELS = {
     "e_qp_cold": "(e) internal-force QP (select_internal_forces), cold",
     "e_qp_warm": "(e) internal-force QP, warm start",
     "e_qp_next": "(e) internal-force QP, next nearby grasp, warm from the previous one",
-    "e_bare_cold": "(e) anchor: bare proxsuite on that QP, cold (construct + init + solve)",
-    "e_bare_warm": "(e) anchor: bare proxsuite, that QP again, warm from its solution",
-    "e_bare_next": "(e) anchor: bare proxsuite, update to the next grasp's QP + warm solve",
+    "e_bare_cold": "(e) anchor: daqp.solve on that QP, cold",
+    "e_bare_warm": "(e) anchor: daqp.solve, that QP again, warm from its multipliers",
+    "e_bare_next": "(e) anchor: daqp.solve, the next grasp's QP, warm from the previous one",
+    "e_proxsuite_cold": "(e) proxsuite on that QP, cold (construct + init + solve)",
+    "e_proxsuite_warm": "(e) proxsuite, that QP again, warm from its solution",
+    "e_proxsuite_next": "(e) proxsuite, update to the next grasp's QP + warm solve",
     "e_qp_grasp_data": "(e) a grasp's own part of the QP, first use (SVD of G, torque rows)",
     "e_qp_batch": "(e') QP forces + K, batched (forces=ForceLimits), per grasp",
-    "e_qp_batch_anchor": "(e') anchor: proxsuite solve_in_parallel on prebuilt QPs, per grasp",
+    "e_qp_batch_anchor": "(e') anchor: daqp.solve on the prebuilt QPs, one by one, per grasp",
+    "e_qp_batch_proxsuite": "(e') proxsuite solve_in_parallel on the prebuilt QPs, per grasp",
     "f_design": "(f) one stiffness design (design_joint_stiffness, diagonal Kq)",
     "c_floor_again": "(c) floor again, end of run (load drift)",
 }
@@ -661,7 +754,8 @@ LABELS.update({
     "s_passive": "(s) passive slip, one direction (prepared SlipAnalysis)",
     "s_passive_solves": "(s) anchor: 3 np.linalg.solve of the bordered system's size",
     "s_active": "(s) re-optimising slip, one direction (prepared, one LP)",
-    "s_active_highs": "(s) anchor: HiGHS's own solve of the same LP (pass model, run)",
+    "s_active_highs": "(s) HiGHS's own solve of the same LP (pass model, run)",
+    "s_active_daqp": "(s) anchor: daqp.solve of the same LP (proximal iterations)",
     "s_nine": "(s) slip_margins: nine directions, both hands, set-up included",
     "s_passive_ref": "(s) passive slip, one direction, reference code",
     "s_active_ref": "(s) re-optimising slip, one direction, reference code",

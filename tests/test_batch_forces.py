@@ -3,8 +3,9 @@
 The reference is the single-grasp path: :func:`graspin.select_internal_forces` on the
 :class:`graspin.Grasp` of each configuration (its contacts placed here, independently of the
 evaluator), and ``Grasp.stiffness`` at the forces. Both paths solve the same strictly convex QP
-with proxsuite at eps_abs = 1e-10 (the optimum is unique), so the forces agree to solver
-tolerance: FORCE_TOL relative to the largest force; K to 1e-12 relative as in
+with DAQP (the optimum is unique; the batch's QPs are assembled independently, with array
+operations), so the forces agree to rounding of the two assemblies: FORCE_TOL relative to the
+largest force; K to 1e-12 relative as in
 tests/test_batch.py. Infeasible configurations must be exactly those where the reference raises
 InfeasibleError.
 """
@@ -42,8 +43,8 @@ from graspin.grasp import Grasp
 from graspin.io.batch_file import run_batch_file
 from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 
-#: Both paths stop at proxsuite residuals <= 1e-10 on one strictly convex QP (weights >= 1/L²
-#: with L <= 0.2 m here): their optima agree far below this (1e-13 is typical).
+#: Both paths solve one strictly convex QP (weights >= 1/L² with L <= 0.2 m here) by an active
+#: set, exactly: their optima agree far below this (1e-13 is typical).
 FORCE_TOL = 1e-8
 K_RTOL = 1e-12
 
@@ -230,8 +231,6 @@ def test_frames_from_normals_are_the_contacts_frames(allegro):
 # -- forces, status and K against the single-grasp path ----------------------------------------
 @pytest.mark.parametrize("n_jobs", [1, 2])
 def test_allegro_batch_forces_equal_select_internal_forces(n_jobs, monkeypatch):
-    if n_jobs == 1:  # chunks of 5 grasps handed to proxsuite 2 at a time
-        monkeypatch.setattr(batch_forces, "QP_BATCH", 2)
     spec = load_grasp_file(default_grasp_path())
     grasp = spec.grasp
     limits = spec.internal_forces.problem.limits  # min_normal 1 N, friction 0.8, URDF torques
@@ -309,8 +308,8 @@ def test_a_load_outside_the_grasp_matrixs_range_is_infeasible(two_finger):
 
 
 def test_grasps_the_batched_solve_gives_up_take_the_single_grasp_path(monkeypatch, allegro):
-    # one outer iteration solves nothing: every grasp is settled by the single-grasp path,
-    # and the results are the same
+    # one working-set change solves nothing: every grasp is settled by the single-grasp
+    # path, and the results are the same
     spec = load_grasp_file(default_grasp_path())
     qs = near(spec.grasp, 4, seed=6, spread=0.03)
     limits = ForceLimits(min_normal=0.5)
@@ -363,7 +362,7 @@ def test_random_hands_batch_forces_equal_select_internal_forces(seed):
 def test_the_batched_solve_alone_gives_the_single_grasp_forces(trifinger):
     grasp = trifinger_grasp(trifinger, PointContact(0.8, stiffness=2e3))
     qp = batch_qp_of(grasp, LIMITS[0], None)
-    forces, passed = solve_batch_force_qp(qp, num_threads=2)
+    forces, passed = solve_batch_force_qp(qp)
     ref = select_internal_forces(grasp, limits=LIMITS[0]).forces
     assert passed.tolist() == [True]
     np.testing.assert_allclose(forces[0], ref, rtol=0, atol=FORCE_TOL * np.abs(ref).max())

@@ -358,17 +358,21 @@ def test_default_text_prints_the_forces_origin_and_the_slip_margins(capsys, defa
 
 QUICK = """
 import contextlib, io, json, sys
-import graspin.forces.selection, graspin.forces.lp, graspin.forces.qp
+import graspin.forces.selection, graspin.forces.lp, graspin.forces.qp, graspin.forces.active_set
 from numba.core.registry import CPUDispatcher
-calls = {"qp": 0, "lp": 0}
+calls = {"daqp_qp": 0, "daqp_lp": 0, "proxsuite": 0, "lp": 0, "kept_lp": 0}
 def counted(kind, solve):
-    def wrapper(**kwargs):
-        calls[kind] += 1
-        return solve(**kwargs)
+    def wrapper(*args, **kwargs):
+        calls[kind(kwargs) if callable(kind) else kind] += 1
+        return solve(*args, **kwargs)
     return wrapper
 qp, lp, selection = graspin.forces.qp, graspin.forces.lp, graspin.forces.selection
-qp.solve_qp = selection.solve_qp = counted("qp", qp.solve_qp)
+daqp = graspin.forces.active_set
+daqp.solve_stacked = selection.solve_stacked = counted(
+    lambda kw: "daqp_lp" if kw.get("lp") else "daqp_qp", daqp.solve_stacked)
+qp.solve_qp = selection.solve_qp = counted("proxsuite", qp.solve_qp)
 lp.solve_lp = selection.solve_lp = counted("lp", lp.solve_lp)
+lp.ColumnLP.solve = counted("kept_lp", lp.ColumnLP.solve)
 from graspin.__main__ import main
 with contextlib.redirect_stdout(io.StringIO()):
     status = main(["stiffness"])
@@ -384,17 +388,15 @@ def test_the_default_command_is_quick():
     # What makes it quick, counted rather than timed (a wall-clock bound fails on a loaded
     # machine): no numba kernel is compiled (the first-use compile takes tens of seconds), and
     # the solves are one force-selection QP, one more for the re-optimising hand's forces at
-    # the load W₀ (shared by the nine slip directions), and the nine slip LPs on one kept HiGHS
-    # model (graspin.forces.lp.ColumnLP), none through solve_lp; without highspy, nine solve_lp.
-    from graspin.forces.lp import column_lp_available
-
+    # the load W₀ (shared by the nine slip directions), and the nine slip LPs, all by DAQP:
+    # none by proxsuite or HiGHS (their fallbacks).
     done = subprocess.run(
         [sys.executable, "-c", QUICK], capture_output=True, text=True, check=False, timeout=300
     )
     assert done.returncode == 0, done.stderr
     counts = json.loads(done.stdout)
-    lps = 0 if column_lp_available() else 9
-    assert counts == {"status": 0, "compiled": [], "qp": 2, "lp": lps}
+    assert counts == {"status": 0, "compiled": [], "daqp_qp": 2, "daqp_lp": 9, "proxsuite": 0,
+                      "lp": 0, "kept_lp": 0}  # fmt: skip
 
 
 def test_a_direction_the_grasp_does_not_resist_is_named(tmp_path, capsys):

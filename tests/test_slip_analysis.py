@@ -17,6 +17,7 @@ import pytest
 from random_hands import FORMATS, random_case
 from test_slip import COMPLIANT, allegro_grasp, gripper_grasp, pinwheel, squeeze
 
+import graspin.forces.active_set
 import graspin.forces.lp
 import graspin.forces.slip_analysis
 from graspin import SlipAnalysis, active_slip, passive_response, passive_slip
@@ -274,22 +275,32 @@ def test_a_prepared_analysis_of_another_grasp_or_other_options_is_refused():
         SlipAnalysis(grasp, forces, cone="round")
 
 
-def test_without_highspy_the_re_optimising_hand_uses_solve_lp(monkeypatch):
+def no_optimum(*args, **kwargs):
+    """DAQP's answer where it finds no optimum (cycling): the callers must ask HiGHS."""
+    from graspin.forces.solution import Solution
+
+    nan = np.full(args[1].shape[0], np.nan)
+    return Solution(x=nan, y=nan[:6], z=nan, status="cycling", iterations=0, setup_time=0.0,
+                    solve_time=0.0, objective=np.nan, primal_residual=np.nan,
+                    dual_residual=np.nan, method="daqp")  # fmt: skip
+
+
+def test_without_daqp_optimum_nor_highspy_the_re_optimising_hand_uses_solve_lp(monkeypatch):
     calls = []
 
     def counted(**kwargs):
         calls.append(1)
         return solve_lp(**kwargs)
 
+    monkeypatch.setattr(graspin.forces.active_set, "solve_stacked", no_optimum)
     monkeypatch.setattr(graspin.forces.lp, "column_lp_available", lambda: False)
     monkeypatch.setattr(graspin.forces.lp, "solve_lp", counted)
     grasp, _ = GRASPS["allegro_right"]
     limits = ForceLimits(0.5, torque_limits="urdf")
     prepared = SlipAnalysis(grasp, limits=limits)
     for d in DIRECTIONS:
-        assert_same(
-            ("ok", prepared.active(d)), ("ok", _reference_active_slip(grasp, d, limits=limits))
-        )
+        reference = ("ok", _reference_active_slip(grasp, d, limits=limits))
+        assert_same_optimum(("ok", prepared.active(d)), reference, grasp, d, limits, None)
     assert len(calls) == 2 * len(DIRECTIONS)  # the fast path's and the reference's
 
 
@@ -342,6 +353,26 @@ def test_the_used_friction_of_every_contact_model_is_friction_useds(planar):
 
 
 @pytest.mark.skipif(not column_lp_available(), reason="highspy is not installed")
+def test_without_daqp_optimum_the_kept_highs_model_answers(monkeypatch):
+    calls = []
+    real = ColumnLP.solve
+
+    def counted(self, column_values):
+        calls.append(1)
+        return real(self, column_values)
+
+    monkeypatch.setattr(graspin.forces.active_set, "solve_stacked", no_optimum)
+    monkeypatch.setattr(ColumnLP, "solve", counted)
+    grasp, _ = GRASPS["allegro_right"]
+    limits = ForceLimits(0.5, torque_limits="urdf")
+    prepared = SlipAnalysis(grasp, limits=limits)
+    for d in DIRECTIONS:
+        reference = ("ok", _reference_active_slip(grasp, d, limits=limits))
+        assert_same_optimum(("ok", prepared.active(d)), reference, grasp, d, limits, None)
+    assert len(calls) == len(DIRECTIONS)
+
+
+@pytest.mark.skipif(not column_lp_available(), reason="highspy is not installed")
 def test_an_answer_the_kept_model_does_not_certify_goes_to_solve_lp(monkeypatch):
     from graspin.forces.solution import Solution
 
@@ -358,6 +389,7 @@ def test_an_answer_the_kept_model_does_not_certify_goes_to_solve_lp(monkeypatch)
                         setup_time=0.0, solve_time=0.0, objective=np.nan,
                         primal_residual=np.nan, dual_residual=np.nan, method="highspy")  # fmt: skip
 
+    monkeypatch.setattr(graspin.forces.active_set, "solve_stacked", no_optimum)
     monkeypatch.setattr(graspin.forces.lp, "solve_lp", counted)
     monkeypatch.setattr(ColumnLP, "solve", uncertified)
     grasp, _ = GRASPS["trifinger_edu"]

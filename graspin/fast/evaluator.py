@@ -566,8 +566,7 @@ class StiffnessEvaluator:
         n = arrays[0].shape[0]
         findings = _new_findings()
         selection = {} if force_limits is None else dict(
-            force_limits=check_selection(self, force_limits),
-            qp_threads=1 if options.n_jobs > 1 else None)  # worker processes: one thread each
+            force_limits=check_selection(self, force_limits))
         yield from evaluate_chunks(
             self, arrays,
             dict(analyse=options.analyse, critical_load=options.critical_load,
@@ -591,7 +590,7 @@ class StiffnessEvaluator:
     def _evaluate(
         self, qs, points, normals, forces, origins, wrenches, *, analyse, critical_load,
         balance_tol, single=False, offset=0, findings=None, indices=False, exact=False,
-        force_limits=None, qp_threads=None,
+        force_limits=None,
     ) -> BatchStiffness:
         """Evaluate grasps ``offset``, ``offset + 1``, … of a batch (errors name them so).
 
@@ -634,7 +633,7 @@ class StiffnessEvaluator:
         if force_limits is not None:  # each grasp's forces by QP (graspin.fast.forces)
             selection, forces, wrenches = select_forces(
                 self, qs, Jw, mode, points, normals, placements, origins, centroid, wrenches,
-                force_limits, num_threads=qp_threads)
+                force_limits)
         result = BatchStiffness(
             K=np.empty((n, 6, 6)),
             K_structural=np.empty((n, 6, 6)),

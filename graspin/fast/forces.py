@@ -13,16 +13,15 @@ For every grasp of a chunk the contact forces f (nc,) solve the problem of
 contact forces stay inside their friction cones). :func:`build_batch_force_qp` assembles the N
 problems with array operations from each grasp's G (6, nc) and J (nc, nv), in the row order of
 :func:`graspin.build_internal_force_qp` (tests: the same matrices); the pyramid and normal rows
-depend on the contact models only and are shared. :func:`solve_batch_force_qp` hands them to
-proxsuite's ``BatchQP`` and ``solve_in_parallel`` (threads) and checks every answer as
+depend on the contact models only and are shared. :func:`solve_batch_force_qp` solves them one
+by one with DAQP (:mod:`graspin.forces.active_set`, as the single-grasp selection does) and
+checks every answer as
 :func:`graspin.forces.selection.solve_internal_force_qp` does: equilibrium residual and
 inequalities within 1e-9 relative. A grasp whose solve fails or whose answer fails a check goes
 to the single-grasp path, which proves it infeasible (HiGHS elastic LPs,
 :mod:`graspin.forces.infeasibility`) or solves it cold; a batch therefore returns what
 :func:`graspin.select_internal_forces` returns, grasp by grasp, and a per-grasp status says
-where no forces exist (:data:`FORCE_STATUS`). (Besides :mod:`graspin.forces.qp`, this is the one
-module that calls proxsuite: its batch API has no single-problem counterpart there; the
-settings are that wrapper's.)
+where no forces exist (:data:`FORCE_STATUS`).
 
 :meth:`graspin.StiffnessEvaluator.batch` calls :func:`select_forces` on each chunk when its
 ``forces`` are a :class:`graspin.ForceLimits` (``graspin batch``: a grasp file's
@@ -32,7 +31,6 @@ settings are that wrapper's.)
 from __future__ import annotations
 
 import dataclasses
-import os
 import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -49,6 +47,7 @@ from graspin.exceptions import (
     InvalidInputError,
 )
 from graspin.fast.status import JOINT_PLACEMENTS  # the evaluator's placement modes
+from graspin.forces import active_set
 from graspin.forces.infeasibility import raise_infeasible
 from graspin.forces.limits import ForceLimits
 from graspin.forces.selection import (
@@ -73,20 +72,10 @@ if TYPE_CHECKING:
 FORCE_STATUS = ("ok", "infeasible", "not_converged")
 OK, INFEASIBLE, NOT_CONVERGED = 0, 1, 2
 
-#: Outer iterations of the batched solves. Feasible grasp-force problems need 10–25 at
-#: eps_abs = 1e-10; proxsuite runs infeasible ones to the limit, so it is kept low here and
-#: the grasps that reach it are settled by the single-grasp path (300 iterations, HiGHS).
+#: DAQP's iteration limit (working-set changes) in the batch. Grasp-force problems take
+#: 2–20; a grasp that reaches it is settled by the single-grasp path (DAQP's own limit,
+#: proxsuite, then the elastic LPs of the diagnosis).
 BATCH_MAX_ITER = 100
-
-#: QPs handed to proxsuite at once: a dense QP's workspace is about 0.15 MB for the Allegro
-#: hand's 12 forces and 44 rows, so a chunk of 4096 grasps in one BatchQP held 0.6 GB per
-#: process; 256 at a time keep it near 40 MB and both threads busy.
-QP_BATCH = 256
-
-# proxsuite settings of graspin.forces.qp.solve_qp, so that both solve the same problem alike
-_EPS_ABS = 1e-10
-_MAX_ITER_IN = 100
-_EPS_INFEASIBLE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -382,14 +371,15 @@ def _torque_limits(hand: Hand, limits: ForceLimits) -> np.ndarray | None:
     return tau
 
 
-def solve_batch_force_qp(
-    problem: BatchForceQP, *, num_threads: int | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Solve the N QPs with proxsuite's BatchQP in parallel threads, and check each answer.
+def solve_batch_force_qp(problem: BatchForceQP) -> tuple[np.ndarray, np.ndarray]:
+    """Solve the N QPs one after another with DAQP, and check each answer.
+
+    DAQP solves one of these QPs in 5–15 µs (:mod:`graspin.forces.active_set`), less than
+    proxsuite's batched parallel solve took per QP on two threads (124–170 µs); it holds the
+    GIL, so a batch's parallelism is its worker processes (``n_jobs``).
 
     Args:
         problem: the QPs, from :func:`build_batch_force_qp`.
-        num_threads: proxsuite's threads; None: the cores this process may use.
 
     Returns:
         (forces (N, nc), passed (N,)): the solutions, and which passed the checks of
@@ -398,45 +388,29 @@ def solve_batch_force_qp(
         1e-9 of the force scale). Rows that did not pass hold NaN.
     """
     n, nc = problem.weights.shape
-    m = problem.C.shape[1]
     finite = np.isfinite(problem.G).all(axis=(1, 2)) & np.isfinite(problem.weights).all(axis=1)
     todo = np.flatnonzero(finite & ~problem.outside)
     forces = np.full((n, nc), np.nan)
-    if not todo.size:
-        return forces, np.zeros(n, dtype=bool)
-    import proxsuite  # loaded at the first batched solve, not at import graspin
-
-    threads = int(num_threads if num_threads is not None else _cores())
-    zeros = np.zeros(nc)
     solved = np.zeros(n, dtype=bool)
-    for start in range(0, todo.size, QP_BATCH):
-        part = todo[start : start + QP_BATCH]
-        batch = proxsuite.proxqp.dense.BatchQP(int(part.size))
-        for g in part:
-            r = int(problem.rank[g])
-            qp = batch.init_qp_in_place(nc, r, m)
-            settings = qp.settings
-            settings.eps_abs = _EPS_ABS
-            settings.eps_rel = 0.0
-            settings.max_iter = BATCH_MAX_ITER
-            settings.max_iter_in = _MAX_ITER_IN
-            settings.eps_primal_inf = _EPS_INFEASIBLE
-            settings.eps_dual_inf = _EPS_INFEASIBLE
-            qp.init(
-                H=np.diag(problem.weights[g]),
-                g=zeros,
-                A=problem.A[g, :r],
-                b=problem.b[g, :r],
-                C=problem.C[g],
-                l=problem.l[g],
-                u=problem.u[g],
-            )
-        proxsuite.proxqp.dense.solve_in_parallel(qps=batch, num_threads=threads)
-        for index, g in enumerate(part):
-            results = batch.get(index).results
-            solved[g] = results.info.status == proxsuite.proxqp.PROXQP_SOLVED
-            forces[g] = results.x
-        del batch  # its workspaces (about 0.15 MB per QP of a 16-joint hand) go now
+    if not todo.size:
+        return forces, solved
+    rows = np.concatenate([problem.A, problem.C], axis=1)  # (N, 6 + m, nc): [A; C] per grasp
+    m = problem.C.shape[1]
+    senses = {}
+    for g in todo:
+        r = int(problem.rank[g])
+        sense = senses.get(r)
+        if sense is None:
+            sense = senses[r] = np.zeros(r + m, dtype=np.int32)
+            sense[:r] = active_set.EQUALITY
+        stacked = rows[g] if r == 6 else np.vstack([problem.A[g, :r], problem.C[g]])
+        sol = active_set.solve_stacked(
+            np.diag(problem.weights[g]), np.zeros(nc), stacked, sense, problem.b[g, :r],
+            problem.l[g], problem.u[g], scale=float(problem.scale[g]), iter_limit=BATCH_MAX_ITER,
+        )  # fmt: skip
+        if sol.solved:
+            solved[g] = True
+            forces[g] = sol.x
     passed = solved & _checks(problem, forces)
     forces[~passed] = np.nan
     return forces, passed
@@ -469,13 +443,6 @@ def _residual(problem: BatchForceQP, f: np.ndarray) -> np.ndarray:
     return np.linalg.norm(r, axis=1) / scale
 
 
-def _cores() -> int:
-    try:
-        return max(len(os.sched_getaffinity(0)), 1)
-    except AttributeError:  # not on Linux
-        return max(os.cpu_count() or 1, 1)
-
-
 def select_chunk_forces(
     evaluator: StiffnessEvaluator,
     qs: np.ndarray,
@@ -485,8 +452,6 @@ def select_chunk_forces(
     origins: np.ndarray,
     wrenches: np.ndarray | None,
     limits: ForceLimits,
-    *,
-    num_threads: int | None = None,
 ) -> BatchForces:
     """The QP forces of a chunk of an evaluator's grasps (the hook of its batch).
 
@@ -505,14 +470,13 @@ def select_chunk_forces(
         origins: object origins (N, 3) [m].
         wrenches: W_ext (N, 6) [N; N·m about O], or None.
         limits: the limits of the forces.
-        num_threads: proxsuite's threads (None: the cores this process may use).
     """
     contacts = evaluator.contacts
     G, J, L = contact_geometry(
         evaluator.hand, contacts, evaluator._layout["chains"], Jw, points, frames, origins
     )
     problem = build_batch_force_qp(evaluator.hand, contacts, G, J, L, wrenches, limits=limits)
-    forces, passed = solve_batch_force_qp(problem, num_threads=num_threads)
+    forces, passed = solve_batch_force_qp(problem)
     status = np.where(passed, OK, NOT_CONVERGED).astype(np.int8)
     reasons = {}
     for g in np.flatnonzero(~passed):
@@ -565,7 +529,7 @@ def _single(evaluator, q, points, frames, origin, wrench, limits):
             objective=float("nan"),
             primal_residual=float("nan"),
             dual_residual=float("nan"),
-            method="proxsuite",
+            method="daqp",
         )
         try:
             raise_infeasible(problem, failed)
@@ -619,8 +583,6 @@ def select_forces(
     centroid: bool,
     wrenches: np.ndarray | None,
     limits: ForceLimits,
-    *,
-    num_threads: int | None = None,
 ) -> tuple[BatchForces, np.ndarray, np.ndarray | None]:
     """A chunk's QP forces from the evaluator's kinematics (its ``_evaluate`` calls this).
 
@@ -643,9 +605,7 @@ def select_forces(
         P = points
         frames = frames_from_normals(normals, [c.tangent for c in evaluator.contacts])
     origin = P.mean(axis=1) if centroid else np.asarray(origins)
-    selection = select_chunk_forces(
-        evaluator, qs, Jw, P, frames, origin, wrenches, limits, num_threads=num_threads
-    )
+    selection = select_chunk_forces(evaluator, qs, Jw, P, frames, origin, wrenches, limits)
     ok = selection.status == OK
     kernel_forces = np.where(ok[:, None], selection.forces, 0.0)
     kernel_wrenches = None if wrenches is None else np.where(ok[:, None], wrenches, 0.0)

@@ -188,6 +188,69 @@ def _elastic_infeasibility(problem) -> float:
     return float(res.fun) / problem.scale(np.asarray(res.x[:n]))
 
 
+def polished_vertex(
+    sol: Solution,
+    *,
+    g: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    C: np.ndarray,
+    l: np.ndarray,  # noqa: E741
+    u: np.ndarray,
+    max_tries: int = 5000,
+) -> np.ndarray:
+    """The optimal vertex of a solved LP met exactly, near HiGHS's answer ``sol``.
+
+    HiGHS meets rows to its tolerance on its own scaled problem, which was seen to leave rows
+    2e-9 of their bound beyond it and a slip load 1e-9 off the exact vertex; at a degenerate
+    optimum its multipliers may even name a row that does not bind at the exact vertex. The
+    exact optimum is a vertex of the rows near their bounds at HiGHS's x: each set of them that
+    completes the equalities to a square system of full rank gives a point; of the points that
+    meet every row to 1e-12 of the scale (the largest row value at x), the one with the least
+    gᵗx is returned (x itself where none does, or where more than ``max_tries`` sets would have
+    to be tried).
+
+    Args:
+        sol: a solved LP's :class:`Solution`.
+        g: that LP's objective (n,).
+        A: its equalities (n_eq, n).
+        b: their right-hand side (n_eq,).
+        C: its inequalities (n_in, n).
+        l: their lower bounds (n_in,).
+        u: their upper bounds (n_in,) (bounds ±inf or clipped to ±:data:`INFINITY`).
+        max_tries: the most square systems solved.
+    """
+    from itertools import combinations
+    from math import comb
+
+    x = np.asarray(sol.x, dtype=float)
+    n = x.shape[0]
+    problem = _Problem(g, A, b, C, np.asarray(l, dtype=float), np.asarray(u, dtype=float))
+    # the size of the row values at x (a far bound such as a cap on the load does not count)
+    activity = np.abs(np.vstack([A, C])) @ np.abs(x)
+    scale = max(1.0, float(np.abs(b).max(initial=0.0)), float(activity.max(initial=0.0)))
+    Cx = C @ x
+    near_upper = np.flatnonzero(np.abs(Cx - problem.hi) <= 1e-7 * scale)
+    near_lower = np.flatnonzero(np.abs(Cx - problem.lo) <= 1e-7 * scale)
+    candidates = [(r, problem.hi[r]) for r in near_upper] + [(r, problem.lo[r]) for r in near_lower]
+    need = n - np.linalg.matrix_rank(A) if A.size else n
+    if need > len(candidates) or comb(len(candidates), need) > max_tries:
+        return x
+    best, best_value = x, np.inf
+    for chosen in combinations(candidates, need):
+        rows = np.vstack([A, C[[r for r, _ in chosen]]])
+        if np.linalg.matrix_rank(rows) < n:
+            continue
+        rhs = np.concatenate([b, [bound for _, bound in chosen]])
+        vertex = np.linalg.lstsq(rows, rhs, rcond=None)[0]
+        if problem.violation(vertex) > 1e-12 * scale:
+            continue
+        value = float(g @ vertex)
+        if value < best_value:
+            best, best_value = vertex, value
+    return best
+
+
 @dataclass(frozen=True)
 class _Problem:
     g: np.ndarray

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from graspin.forces.active_set import stacked
 from graspin.forces.layout import ForceLayout, force_layout
 from graspin.forces.limits import ConstraintFamily, ForceLimits
 from graspin.forces.solution import frozen_instance
@@ -52,6 +53,8 @@ class InternalForceQPData:
             ±:data:`graspin.forces.solution.INFINITY`; the tags of the rows are the layout's
             (``layout.rows``).
         families: the constraint families of C's rows, in diagnosis order.
+        rows, sense: DAQP's constraint matrix [A; C] and its row flags
+            (:func:`graspin.forces.active_set.stacked`).
         readout: [G; C; Jᵗ; the f_l, f_m, f_n rows of the identity] (6 + m + nv + 3k, nc):
             what the checks and the result read from the forces, in one product (the
             selection's checks make a dozen small numpy calls fewer with it).
@@ -71,6 +74,8 @@ class InternalForceQPData:
     u: np.ndarray
     l_relaxed: np.ndarray
     families: tuple[ConstraintFamily, ...]
+    rows: np.ndarray
+    sense: np.ndarray
     readout: np.ndarray
 
     def rhs(self, external_wrench: np.ndarray) -> np.ndarray:
@@ -119,6 +124,8 @@ def _build(grasp: Grasp, layout: ForceLayout) -> InternalForceQPData:
     rows = layout.rows
     C = rows.C if torque is None else np.vstack([rows.C, torque.Jt[layout.torque_joints]])
     readout = np.vstack([G, C, np.asarray(J).T, layout.component_picks])
+    A = readonly(sv[:rank, None] * Vt[:rank])
+    stacked_rows, sense = stacked(A, C)
     return frozen_instance(
         InternalForceQPData,
         dict(
@@ -128,7 +135,7 @@ def _build(grasp: Grasp, layout: ForceLayout) -> InternalForceQPData:
             link_size=L,
             weights=readonly(weights),
             H=readonly(H),
-            A=readonly(sv[:rank, None] * Vt[:rank]),
+            A=A,
             range_basis=readonly(np.ascontiguousarray(U[:, :rank])),
             null_basis=readonly(np.ascontiguousarray(U[:, rank:])),
             C=readonly(C),
@@ -136,6 +143,8 @@ def _build(grasp: Grasp, layout: ForceLayout) -> InternalForceQPData:
             u=rows.u,
             l_relaxed=rows.l_relaxed,
             families=families,
+            rows=readonly(stacked_rows),
+            sense=readonly(sense),
             readout=readonly(readout),
         ),
     )

@@ -13,8 +13,9 @@ contact frames) solve
                 f_n,i ≥ min_normal     (pressing force f_n = −(n component), n outward)
                 |Jᵗf| ≤ τ_max          (joint torque limits, optional)
 
-with the limits of a :class:`graspin.forces.limits.ForceLimits`, solved by proxsuite
-(:mod:`graspin.forces.qp`) for the QP and HiGHS (:mod:`graspin.forces.lp`) for the LP. The
+with the limits of a :class:`graspin.forces.limits.ForceLimits`, solved by DAQP's active-set
+method (:mod:`graspin.forces.active_set`; proxsuite, :mod:`graspin.forces.qp`, where DAQP finds
+no optimum) for the QP and HiGHS (:mod:`graspin.forces.lp`) for the LP. The
 inequalities are the rows of the constraint families of :mod:`graspin.forces.limits`, stacked.
 The equalities are first reduced to an independent set (G can be rank deficient: two point
 contacts do not resist rotation about their line), and a wrench outside G's range is reported as
@@ -41,6 +42,7 @@ from numpy.typing import ArrayLike
 
 from graspin.contacts.friction import friction_used
 from graspin.exceptions import ConvergenceError, InfeasibleError, InvalidInputError
+from graspin.forces.active_set import solve_stacked, stacked
 from graspin.forces.infeasibility import raise_infeasible
 from graspin.forces.layout import ForceLayout
 from graspin.forces.limits import (
@@ -95,11 +97,12 @@ class InternalForceQP:
             in diagnosis order: friction cones, minimum normal force, then the torque limits
             and the task wrenches where given.
         layout: the :class:`graspin.forces.layout.ForceLayout` the problem was built from
-            (None for a problem made by hand): :meth:`solve` solves the QP in that layout's
-            proxsuite workspace of this thread instead of a new solver object (the same
-            answer). Not compared.
+            (None for a problem made by hand): where proxsuite solves it, :meth:`solve` does so
+            in that layout's proxsuite workspace of this thread instead of a new solver object
+            (the same answer). Not compared.
         data: the grasp's :class:`graspin.forces.qp_data.InternalForceQPData` the problem
-            was built from (None for a problem made by hand). Not compared.
+            was built from (None for a problem made by hand or with task wrenches): its
+            stacked rows are DAQP's. Not compared.
     """
 
     H: np.ndarray
@@ -127,11 +130,30 @@ class InternalForceQP:
     def solve(self, *, warm_start: Solution | None = None) -> Solution:
         """Solve this problem (no checks: see :func:`solve_internal_force_qp`).
 
-        The QP (``min_squeeze``) with proxsuite (:mod:`graspin.forces.qp`); the LP (``sum_normal``,
-        H = 0) with HiGHS (:mod:`graspin.forces.lp`), which ignores ``warm_start``.
+        The QP (``min_squeeze``) with DAQP's active-set method (:mod:`graspin.forces.active_set`),
+        and where DAQP reports no optimum (an infeasible problem, cycling) with proxsuite
+        (:mod:`graspin.forces.qp`), whose answer is then the one returned; the LP
+        (``sum_normal``, H = 0) with HiGHS (:mod:`graspin.forces.lp`), which ignores
+        ``warm_start``.
+
+        Raises:
+            InvalidInputError: ``warm_start`` comes from a problem of other sizes.
         """
         if self.objective == "sum_normal":
             return solve_lp(g=self.g, A=self.A, b=self.b, C=self.C, l=self.l, u=self.u)
+        data = self.data
+        if data is not None:
+            rows, sense, lower, upper = data.rows, data.sense, self.l, self.u
+        else:  # a problem made by hand: its bounds may be ±inf
+            rows, sense = stacked(self.A, self.C)
+            lower = np.clip(self.l, -INFINITY, INFINITY)
+            upper = np.clip(self.u, -INFINITY, INFINITY)
+        sol = solve_stacked(
+            self.H, self.g, rows, sense, self.b, lower, upper,
+            warm_start=warm_start, scale=self.scale,
+        )  # fmt: skip
+        if sol.solved:
+            return sol
         workspace = None
         if self.layout is not None:
             workspace = thread_workspace(
@@ -169,8 +191,8 @@ class InternalForces:
         wall_time: wall-clock time of the solve call, checks included [s].
         objective: the objective's value at ``forces``.
         equilibrium_residual: ‖G f + W_ext‖ relative to the force scale.
-        qp: the solver's raw :class:`graspin.forces.solution.Solution` (proxsuite's: pass it as
-            ``warm_start`` to re-solve; HiGHS's for the ``sum_normal`` LP).
+        qp: the solver's raw :class:`graspin.forces.solution.Solution` (DAQP's or proxsuite's:
+            pass it as ``warm_start`` to re-solve; HiGHS's for the ``sum_normal`` LP).
         problem: the :class:`InternalForceQP` that was solved.
     """
 
@@ -335,7 +357,8 @@ def solve_internal_force_qp(
     Args:
         grasp: the grasp ``problem`` was built for.
         problem: the QP, from :func:`build_internal_force_qp`.
-        warm_start: a previous proxsuite solution of a problem of the same sizes.
+        warm_start: a previous QP solution (DAQP's or proxsuite's) of a problem of the same
+            sizes.
 
     Raises:
         InfeasibleError: no forces satisfy the constraints; the message names the family and

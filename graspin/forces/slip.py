@@ -349,7 +349,8 @@ def _reference_active_slip(
             f"the re-optimising slip LP along {d.tolist()} ended with status {sol.status!r} "
             f"({sol.message}), although the load W₀ alone is held (s = 0 is feasible)"
         )
-    f, s = np.array(sol.x[:nc]), max(float(sol.x[-1]), 0.0)  # not -0.0 at s = 0
+    x = lp.polished_vertex(sol, g=g, A=A, b=-w0, C=C, l=lo, u=hi)
+    f, s = x[:nc], max(float(x[-1]), 0.0)  # not -0.0 at s = 0
     if s >= max_load * (1 - 1e-9):
         return unlimited
     # the binding contacts: rows with a multiplier; the largest names the limiting one

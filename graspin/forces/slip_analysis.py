@@ -36,9 +36,9 @@ from graspin.contacts.friction import PlanarLimits, linearized_cone
 from graspin.contacts.models import PlanarContact, SoftFinger
 from graspin.exceptions import ConvergenceError, InvalidInputError, SingularGraspError
 
-# the LP wrappers are looked up on their module at call time (lp.solve_lp), so that a
+# the LP solvers are looked up on their modules at call time (lp.solve_lp), so that a
 # substitute set there (a test counting the solves) is the one called
-from graspin.forces import lp
+from graspin.forces import active_set, lp
 from graspin.forces.selection import select_internal_forces
 from graspin.forces.slip import (
     BINDING_TOL,
@@ -48,6 +48,7 @@ from graspin.forces.slip import (
     _linear_crossing,
     _quadratic_crossing,
 )
+from graspin.forces.solution import INFINITY
 from graspin.mechanics.response import check_resisted, solve_response
 from graspin.tolerances import DEFAULT_BALANCE_TOL, EQUILIBRATED_RANK_TOL, TINY
 from graspin.validation import finite_array, readonly
@@ -382,6 +383,18 @@ class _Active:
         self.g[-1] = -1.0
         self.alpha_now = readonly(np.array(self.base.alpha))
         self.friction = _Friction(grasp, self.limits.planar)
+        # DAQP's stacked rows [G d; C] (d set per direction) and their bounds
+        self.rows = np.vstack([np.hstack([G, np.zeros((6, 1))]), C])
+        self.sense = np.zeros(self.rows.shape[0], dtype=np.int32)
+        self.sense[:6] = active_set.EQUALITY
+        self.b = -self.w0
+        self.lo_clipped = np.clip(self.lo, -INFINITY, INFINITY)
+        self.hi_clipped = np.clip(self.hi, -INFINITY, INFINITY)
+        self.row_lo = np.concatenate([self.b, self.lo_clipped])
+        self.row_hi = np.concatenate([self.b, self.hi_clipped])
+        # the problem's own bounds (not the cap on s): DAQP's tolerance is relative to them
+        finite = np.abs(np.concatenate([self.row_lo[:-1], self.row_hi[:-1]]))
+        self.bound_scale = max(1.0, float(finite[finite < INFINITY].max(initial=0.0)))
         self.kept = None
         if lp.column_lp_available():
             A = np.hstack([G, np.zeros((6, 1))])
@@ -397,7 +410,9 @@ class _Active:
                 f"no contact force balances a load along {d.tolist()}: its component "
                 f"{np.array2string(outside, precision=4)} is a wrench the contacts do not transmit"
             )
-        sol = self.kept.solve(d) if self.kept is not None else None
+        sol = self._active_set(d)
+        if sol is None and self.kept is not None:
+            sol = self.kept.solve(d)
         if sol is None or not sol.solved:
             A = np.hstack([self.G, d[:, None]])
             sol = lp.solve_lp(g=self.g, A=A, b=-self.w0, C=self.C, l=self.lo, u=self.hi)
@@ -446,3 +461,21 @@ class _Active:
             displacement=None,
             tied_contacts=tuple(tied),
         )
+
+    def _active_set(self, d: np.ndarray):
+        """DAQP's answer to the LP along ``d``, or None where it has no certified optimum.
+
+        Taken as HiGHS's answers are (:class:`graspin.forces.lp.ColumnLP`): optimal by the
+        solver, and every row met to :data:`graspin.forces.lp.FEASIBILITY_TOL` of the scale.
+        """
+        rows = self.rows
+        rows[:6, -1] = d
+        sol = active_set.solve_stacked(None, self.g, rows, self.sense, self.b, self.lo_clipped,
+                            self.hi_clipped, lp=True, scale=self.bound_scale)  # fmt: skip
+        if not sol.solved:
+            return None
+        x = sol.x
+        activity = rows @ x
+        violation = float(np.max(np.maximum(activity - self.row_hi, self.row_lo - activity)))
+        scale = max(self.bound_scale, float(np.max(np.abs(rows) @ np.abs(x))))
+        return sol if violation <= lp.FEASIBILITY_TOL * scale else None

@@ -1,6 +1,7 @@
-"""What a QP or LP solver returned: one :class:`Solution` type for proxsuite and HiGHS.
+"""What a QP or LP solver returned: one :class:`Solution` type for DAQP, proxsuite and HiGHS.
 
-Both wrappers (:func:`graspin.forces.qp.solve_qp`, :func:`graspin.forces.lp.solve_lp`) solve
+The wrappers (:func:`graspin.forces.active_set.solve_active_set`,
+:func:`graspin.forces.qp.solve_qp`, :func:`graspin.forces.lp.solve_lp`) solve
 
     minimise ½ xᵗHx + gᵗx   subject to   A x = b,   l ≤ C x ≤ u
 
@@ -34,20 +35,24 @@ class Solution:
             negative where the lower one is.
         status: "solved" or the reason there is no solution: proxsuite's "primal_infeasible",
             "dual_infeasible", "max_iter_reached", "solved_closest_primal_feasible",
-            "not_run"; HiGHS's "infeasible", "unbounded", "inaccurate", "failed",
-            "iteration_limit", "numerical_difficulties".
-        iterations: the solver's iteration count (proxsuite: inner iterations of all outer
-            ones together; HiGHS: of the attempt that gave the answer).
+            "not_run"; DAQP's "primal_infeasible", "cycling", "unbounded",
+            "max_iter_reached", "nonconvex", "overdetermined_initial_active_set"; HiGHS's
+            "infeasible", "unbounded", "inaccurate", "failed", "iteration_limit",
+            "numerical_difficulties".
+        iterations: the solver's iteration count (DAQP: working-set changes; proxsuite: inner
+            iterations of all outer ones together; HiGHS: of the attempt that gave the answer).
         setup_time: time to set the problem up [s] (proxsuite's factorisation and
             preconditioning; 0.0 for HiGHS, whose set-up is inside ``solve_time``).
         solve_time: time to solve it [s] (HiGHS: wall-clock time of all attempts, checks
             included).
         objective: ½ xᵗHx + gᵗx at ``x`` (NaN without a solution).
         primal_residual: proxsuite's primal residual (max-norm of the violation); for HiGHS the
-            largest violation of an equality or a bound at ``x`` (absolute).
-        dual_residual: proxsuite's dual residual; for HiGHS the largest ``|g + Aᵗy + Cᵗz|``.
-        method: the solver that gave the answer: "proxsuite", or the HiGHS method ("highs",
-            "highs-ds" or "highs-ipm").
+            largest violation of an equality or a bound at ``x`` (absolute); NaN for DAQP (its
+            callers check x against the rows themselves).
+        dual_residual: proxsuite's dual residual; for HiGHS the largest ``|g + Aᵗy + Cᵗz|``;
+            NaN for DAQP.
+        method: the solver that gave the answer: "daqp", "proxsuite", or the HiGHS method
+            ("highs", "highs-ds", "highs-ipm" or "highspy").
         infeasibility: HiGHS only: the elastic LP's optimum relative to the problem's scale,
             computed when a method claimed infeasibility (0 when the problem is feasible); NaN
             where it was not computed (always for proxsuite).
