@@ -532,22 +532,20 @@ def test_the_three_finger_grippers_nine_slip_lps_solve(tmp_path, capsys):
 
 
 def _failing(real, bad_direction, exc):
-    """``real`` (a slip analysis), raising ``exc`` for ``bad_direction`` only."""
+    """``real`` (a SlipAnalysis method), raising ``exc`` for ``bad_direction`` only."""
 
-    def analysis(grasp, *args, **kwargs):
-        direction = args[1] if real.__name__ == "passive_slip" else args[0]
+    def analysis(self, direction):
         if np.array_equal(direction, bad_direction):
             raise exc
-        return real(grasp, *args, **kwargs)
+        return real(self, direction)
 
-    analysis.__name__ = real.__name__
     return analysis
 
 
 def test_a_failing_analysis_is_marked_and_the_rest_of_the_report_stands(
     tmp_path, capsys, monkeypatch
 ):
-    import graspin.forces.slip
+    from graspin import SlipAnalysis
     from graspin.exceptions import ConvergenceError, InfeasibleError
 
     path = gripper_file(tmp_path)
@@ -555,14 +553,14 @@ def test_a_failing_analysis_is_marked_and_the_rest_of_the_report_stands(
     reference = json.loads(reference)
     moment_y, force_z = np.eye(6)[4], np.eye(6)[2]
     monkeypatch.setattr(
-        graspin.forces.slip,
-        "active_slip",
-        _failing(graspin.forces.slip.active_slip, moment_y, InfeasibleError("the LP gave up")),
+        SlipAnalysis,
+        "active",
+        _failing(SlipAnalysis.active, moment_y, InfeasibleError("the LP gave up")),
     )
     monkeypatch.setattr(
-        graspin.forces.slip,
-        "passive_slip",
-        _failing(graspin.forces.slip.passive_slip, force_z, ConvergenceError("no\nway")),
+        SlipAnalysis,
+        "passive",
+        _failing(SlipAnalysis.passive, force_z, ConvergenceError("no\nway")),
     )
     status, out, err = run(capsys, "stiffness", str(path))
     assert status == 0
@@ -601,15 +599,13 @@ def test_a_failing_analysis_is_marked_and_the_rest_of_the_report_stands(
 
 
 def test_an_error_that_is_no_graspin_error_is_marked_with_its_type(tmp_path, capsys, monkeypatch):
-    import graspin.forces.slip
+    from graspin import SlipAnalysis
 
     path = gripper_file(tmp_path)
     monkeypatch.setattr(
-        graspin.forces.slip,
-        "active_slip",
-        _failing(
-            graspin.forces.slip.active_slip, np.eye(6)[0], np.linalg.LinAlgError("Singular matrix")
-        ),
+        SlipAnalysis,
+        "active",
+        _failing(SlipAnalysis.active, np.eye(6)[0], np.linalg.LinAlgError("Singular matrix")),
     )
     status, out, err = run(capsys, "stiffness", str(path), "--json")
     assert status == 0 and "Traceback" not in err

@@ -22,10 +22,6 @@ import numpy as np
 
 from graspin.contacts.friction import friction_used
 from graspin.exceptions import GraspinError, SingularGraspError
-
-# The slip analyses are looked up on their module at call time (slip.passive_slip), so that a
-# substitute set there (a test's failing analysis) is the one called.
-from graspin.forces import slip
 from graspin.forces.limits import ForceLimits
 from graspin.forces.slip_analysis import SlipAnalysis
 from graspin.tolerances import DEFAULT_BALANCE_TOL
@@ -145,14 +141,7 @@ def slip_margins(
         d = np.array(d, dtype=float)
         passive, passive_error = None, None
         try:
-            passive = slip.passive_slip(
-                grasp,
-                forces,
-                d,
-                external_wrench=external_wrench,
-                balance_tol=balance_tol,
-                prepared=prepared,
-            )
+            passive = prepared.passive(d)  # = slip.passive_slip(..., prepared=prepared)
         except SingularGraspError:
             pass  # "not resisted" is a result, not a failure
         except ANALYSIS_ERRORS as exc:
@@ -162,13 +151,7 @@ def slip_margins(
             try:
                 if limits_error is not None:
                     raise limits_error
-                active = slip.active_slip(
-                    grasp,
-                    d,
-                    external_wrench=external_wrench,
-                    limits=active_limits,
-                    prepared=prepared,
-                )
+                active = prepared.active(d)  # = slip.active_slip(..., prepared=prepared)
             except SingularGraspError:
                 resisted = False
             except ANALYSIS_ERRORS as exc:

@@ -198,23 +198,31 @@ class _Friction:
                 demands.append((5, torsion))
             self.demands.append(demands)
             self.mu.append(model.mu)
+        self.k = k
+        self.mu = np.array(self.mu, dtype=float)
+        pairs = [(i, comp, coef) for i, dem in enumerate(self.demands) for comp, coef in dem]
+        self.demand_contact = np.array([p[0] for p in pairs], dtype=int)
+        self.demand_component = np.array([p[1] for p in pairs], dtype=int)
+        self.demand_coefficient = np.array([p[2] for p in pairs], dtype=float)
 
     def alphas(self, lam: np.ndarray) -> np.ndarray:
-        full = (self.E @ lam).tolist()
-        out = []
-        for i, (mu, demands) in enumerate(zip(self.mu, self.demands)):
-            f = full[6 * i : 6 * i + 6]
-            fn = -f[2]
-            alpha = 0.0
-            for load, coefficient in [(float(np.hypot(f[0], f[1])), mu)] + [
-                (abs(f[comp]), coef) for comp, coef in demands
-            ]:
-                capacity = coefficient * fn
-                if load == 0.0:
-                    continue
-                alpha = max(alpha, load / capacity if capacity > 0 else np.inf)
-            out.append(np.inf if fn < 0 else float(alpha))
-        return np.array(out)
+        full = (self.E @ lam).reshape(self.k, 6)
+        fn = -full[:, 2]
+        alpha = _ratio(np.hypot(full[:, 0], full[:, 1]), self.mu * fn)
+        if self.demand_contact.size:
+            contact = self.demand_contact
+            load = np.abs(full[contact, self.demand_component])
+            np.maximum.at(alpha, contact, _ratio(load, self.demand_coefficient * fn[contact]))
+        alpha[fn < 0] = np.inf
+        return alpha
+
+
+def _ratio(load: np.ndarray, capacity: np.ndarray) -> np.ndarray:
+    """The ratio load / capacity: ∞ where the capacity is not positive, 0 where no load."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(capacity > 0, load / capacity, np.inf)
+    ratio[load == 0.0] = 0.0
+    return ratio
 
 
 def _copy(value):
@@ -242,7 +250,12 @@ def _same(a, b) -> bool:
 
 
 def _direction(direction: ArrayLike) -> np.ndarray:
-    d = finite_array("direction", direction, (6,))
+    if type(direction) is np.ndarray and direction.dtype == np.float64 and direction.shape == (6,):
+        d = direction.copy()  # a float vector: only its values to check (finite_array's path)
+        if not np.isfinite(d).all():
+            d = finite_array("direction", direction, (6,))  # its error
+    else:
+        d = finite_array("direction", direction, (6,))
     if not np.any(d):
         raise InvalidInputError("direction must be a non-zero wrench")
     return d
@@ -395,11 +408,8 @@ class _Active:
         # the problem's own bounds (not the cap on s): DAQP's tolerance is relative to them
         finite = np.abs(np.concatenate([self.row_lo[:-1], self.row_hi[:-1]]))
         self.bound_scale = max(1.0, float(finite[finite < INFINITY].max(initial=0.0)))
-        self.kept = None
-        if lp.column_lp_available():
-            A = np.hstack([G, np.zeros((6, 1))])
-            self.kept = lp.ColumnLP(g=self.g, A=A, b=-self.w0, C=C, l=self.lo, u=self.hi,
-                                    column=nc)  # fmt: skip
+        self.abs_rows = np.abs(self.rows)  # its last column set per direction
+        self._kept = None  # the HiGHS model, built where DAQP first gives no answer
 
     def slip(self, d: np.ndarray) -> SlipResult:
         nc = self.nc
@@ -411,8 +421,12 @@ class _Active:
                 f"{np.array2string(outside, precision=4)} is a wrench the contacts do not transmit"
             )
         sol = self._active_set(d)
-        if sol is None and self.kept is not None:
-            sol = self.kept.solve(d)
+        if sol is None and lp.column_lp_available():
+            if self._kept is None:
+                A = np.hstack([self.G, np.zeros((6, 1))])
+                self._kept = lp.ColumnLP(g=self.g, A=A, b=-self.w0, C=self.C, l=self.lo,
+                                         u=self.hi, column=nc)  # fmt: skip
+            sol = self._kept.solve(d)
         if sol is None or not sol.solved:
             A = np.hstack([self.G, d[:, None]])
             sol = lp.solve_lp(g=self.g, A=A, b=-self.w0, C=self.C, l=self.lo, u=self.hi)
@@ -476,6 +490,8 @@ class _Active:
             return None
         x = sol.x
         activity = rows @ x
-        violation = float(np.max(np.maximum(activity - self.row_hi, self.row_lo - activity)))
-        scale = max(self.bound_scale, float(np.max(np.abs(rows) @ np.abs(x))))
+        violation = np.maximum.reduce(np.maximum(activity - self.row_hi, self.row_lo - activity))
+        abs_rows = self.abs_rows
+        abs_rows[:6, -1] = np.abs(d)
+        scale = max(self.bound_scale, float(np.maximum.reduce(abs_rows @ np.abs(x))))
         return sol if violation <= lp.FEASIBILITY_TOL * scale else None
