@@ -474,8 +474,9 @@ def batch_qp_anchor(problems, threads):
 def qp_batch_rows(grasp, forces, batch_n, rounds):
     """(e'): forces selected by QP for N grasps and K at them, batched, per grasp.
 
-    ``StiffnessEvaluator.batch(qs, ..., forces=ForceLimits(min_normal=0.5))`` (QP set-up, the
-    DAQP solves, checks, then K; one process) against ``daqp.solve`` alone on the same QPs
+    ``StiffnessEvaluator.batch(qs, ..., forces=ForceLimits(min_normal=0.5), n_jobs=cores)``
+    (QP set-up, the DAQP solves, checks, then K; worker processes on every core this process
+    may use, two here) against ``daqp.solve`` alone (one core) on the same QPs
     prebuilt (``build_internal_force_qp`` per grasp), round by round as ``paired`` times
     against the floor; proxsuite's own ``solve_in_parallel`` on them (all cores) is timed too.
     Only grasps with forces are timed (the single-grasp selection succeeds on each): an
@@ -510,9 +511,9 @@ def qp_batch_rows(grasp, forces, batch_n, rounds):
     anchor = batch_daqp_anchor(problems)
     proxsuite_parallel = batch_qp_anchor(problems, threads)
 
-    def selected():
+    def selected():  # on every core this process may use (the issue's "on 2 cores")
         start = time.perf_counter()
-        ev.batch(qs, P, N, limits, object_origins=origins, analyse=False)
+        ev.batch(qs, P, N, limits, object_origins=origins, analyse=False, n_jobs=threads)
         return time.perf_counter() - start
 
     selected()  # first use: the kernel and DAQP are loaded
@@ -521,7 +522,8 @@ def qp_batch_rows(grasp, forces, batch_n, rounds):
         t_anchor = min(anchor() for _ in range(2)) / batch_n
         t = min(selected() for _ in range(2)) / batch_n
         times.append(t), anchors.append(t_anchor), ratios.append(t / t_anchor)
-    status = ev.batch(qs, P, N, limits, object_origins=origins, analyse=False).force_status
+    status = ev.batch(qs, P, N, limits, object_origins=origins, analyse=False,
+                      n_jobs=threads).force_status  # fmt: skip
     rows = {"e_qp_batch": statistics.median(times),
             "e_qp_batch_anchor": statistics.median(anchors),
             "e_qp_batch_proxsuite": min(proxsuite_parallel() for _ in range(2)) / batch_n}
@@ -742,7 +744,7 @@ LABELS = {
     "e_proxsuite_warm": "(e) proxsuite, that QP again, warm from its solution",
     "e_proxsuite_next": "(e) proxsuite, update to the next grasp's QP + warm solve",
     "e_qp_grasp_data": "(e) a grasp's own part of the QP, first use (SVD of G, torque rows)",
-    "e_qp_batch": "(e') QP forces + K, batched (forces=ForceLimits), per grasp",
+    "e_qp_batch": "(e') QP forces + K, batched (forces=ForceLimits, n_jobs=cores), per grasp",
     "e_qp_batch_anchor": "(e') anchor: daqp.solve on the prebuilt QPs, one by one, per grasp",
     "e_qp_batch_proxsuite": "(e') proxsuite solve_in_parallel on the prebuilt QPs, per grasp",
     "f_design": "(f) one stiffness design (design_joint_stiffness, diagonal Kq)",

@@ -219,8 +219,7 @@ class _Friction:
 
 def _ratio(load: np.ndarray, capacity: np.ndarray) -> np.ndarray:
     """The ratio load / capacity: ∞ where the capacity is not positive, 0 where no load."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(capacity > 0, load / capacity, np.inf)
+    ratio = np.divide(load, capacity, out=np.full(load.shape, np.inf), where=capacity > 0)
     ratio[load == 0.0] = 0.0
     return ratio
 

@@ -300,11 +300,19 @@ def equilibration(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n, m = M.shape
     r = np.ones(n)
     c = np.ones(m)
+    A = np.abs(M)
+    zero_rows, zero_cols = ~A.any(axis=1), ~A.any(axis=0)  # these keep scale 1
+    some_rows, some_cols = zero_rows.any(), zero_cols.any()
+    # |r_i M_ij c_j| = r_i |M_ij| c_j with r, c > 0: a row's largest entry is r_i max_j(|M_ij| c_j)
     for _ in range(8):
-        big = np.abs(r[:, None] * M * c[None, :]).max(axis=1)
-        r = np.where(big > 0, r / np.sqrt(np.where(big > 0, big, 1.0)), r)
-        big = np.abs(r[:, None] * M * c[None, :]).max(axis=0)
-        c = np.where(big > 0, c / np.sqrt(np.where(big > 0, big, 1.0)), c)
+        big = r * (A * c).max(axis=1)
+        if some_rows:
+            big[zero_rows] = 1.0
+        r /= np.sqrt(big)
+        big = c * (A * r[:, None]).max(axis=0)
+        if some_cols:
+            big[zero_cols] = 1.0
+        c /= np.sqrt(big)
     return r, c
 
 
