@@ -55,9 +55,11 @@ class InternalForceQPData:
         families: the constraint families of C's rows, in diagnosis order.
         rows, sense: DAQP's constraint matrix [A; C] and its row flags
             (:func:`graspin.forces.active_set.stacked`).
-        readout: [G; C; Jᵗ; the f_l, f_m, f_n rows of the identity] (6 + m + nv + 3k, nc):
-            what the checks and the result read from the forces, in one product (the
-            selection's checks make a dozen small numpy calls fewer with it).
+        readout: [G; C; −C; Jᵗ; the f_l, f_m, f_n rows of the identity]
+            (6 + 2m + nv + 3k, nc): what the checks and the result read from the forces, in
+            one product (the selection's checks make a dozen small numpy calls fewer with it).
+        bounds: [u; −l] (2m,): ``readout[6 : 6 + 2m] @ f − bounds`` is every bound's
+            violation (positive where broken).
     """
 
     layout: ForceLayout
@@ -77,6 +79,7 @@ class InternalForceQPData:
     rows: np.ndarray
     sense: np.ndarray
     readout: np.ndarray
+    bounds: np.ndarray
 
     def rhs(self, external_wrench: np.ndarray) -> np.ndarray:
         """The right-hand side b = −U_rᵗ W_ext (r,) of a checked wrench W_ext (6,) [N; N·m]."""
@@ -123,7 +126,7 @@ def _build(grasp: Grasp, layout: ForceLayout) -> InternalForceQPData:
     families = (layout.cones, layout.normal) + (() if torque is None else (torque,))
     rows = layout.rows
     C = rows.C if torque is None else np.vstack([rows.C, torque.Jt[layout.torque_joints]])
-    readout = np.vstack([G, C, np.asarray(J).T, layout.component_picks])
+    readout = np.vstack([G, C, -C, np.asarray(J).T, layout.component_picks])
     A = readonly(sv[:rank, None] * Vt[:rank])
     stacked_rows, sense = stacked(A, C)
     return frozen_instance(
@@ -146,5 +149,6 @@ def _build(grasp: Grasp, layout: ForceLayout) -> InternalForceQPData:
             rows=readonly(stacked_rows),
             sense=readonly(sense),
             readout=readonly(readout),
+            bounds=readonly(np.concatenate([rows.u, -rows.l])),
         ),
     )

@@ -383,6 +383,8 @@ def solve_internal_force_qp(
         readout.setflags(write=False)
         m, nv = problem.C.shape[0], grasp.J.shape[1]
         residual = _equilibrium_residual_of(problem, data, f, readout[:6])
+        if residual <= CHECK_TOL:
+            violation = max(float(np.maximum.reduce(readout[6 : 6 + 2 * m] - data.bounds)), 0.0)
     else:
         residual = _equilibrium_residual(problem, f)
     if residual > CHECK_TOL:
@@ -390,9 +392,7 @@ def solve_internal_force_qp(
         f = f + np.linalg.lstsq(problem.A, problem.b - problem.A @ f, rcond=None)[0]
         residual = _equilibrium_residual(problem, f)
         objective, data = None, None
-    if data is not None:
-        violation = _worst_violation(problem, f, readout[6 : 6 + m])
-    else:
+    if data is None:
         violation = _worst_violation(problem, f)
     if residual > CHECK_TOL or violation > CHECK_TOL * problem.scale:
         raise ConvergenceError(
@@ -402,10 +402,10 @@ def solve_internal_force_qp(
         )
     wall = time.perf_counter() - start
     if data is not None:  # the same α and f_n, all contacts at once
-        components = readout[6 + m + nv :]
+        components = readout[6 + 2 * m + nv :]
         alpha = data.layout.alpha(f, components)
         normals = -components[2 * len(grasp.contacts) :]
-        torques = readout[6 + m : 6 + m + nv]
+        torques = readout[6 + 2 * m : 6 + 2 * m + nv]  # read-only: a view of readout
     else:
         planar = None if problem.limits is None else problem.limits.planar
         alpha = np.array(
@@ -423,11 +423,11 @@ def solve_internal_force_qp(
     return frozen_instance(
         InternalForces,
         dict(
-            forces=readonly(f),
+            forces=f if not f.flags.writeable else readonly(f),
             alpha=readonly(alpha),
             friction_margin=readonly(1.0 - alpha),
             normal_forces=readonly(normals),
-            torques=readonly(torques),
+            torques=torques if not torques.flags.writeable else readonly(torques),
             status=sol.status,
             iterations=sol.iterations,
             setup_time=sol.setup_time,
