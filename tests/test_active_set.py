@@ -16,9 +16,9 @@ from test_lp import random_lp
 from test_qp import quadprog_solution, random_qp
 
 import graspin.forces.selection
-from graspin import ForceLimits, GraspinError, select_internal_forces
+from graspin import ForceLimits, GraspinError, build_internal_force_qp, select_internal_forces
 from graspin.exceptions import InvalidInputError
-from graspin.forces.active_set import solve_active_set
+from graspin.forces.active_set import ActiveSetModel, solve_active_set
 from graspin.forces.lp import polished_vertex, solve_lp
 from graspin.forces.qp import solve_qp
 from graspin.forces.solution import INFINITY
@@ -125,6 +125,62 @@ def test_where_daqp_finds_no_optimum_proxsuite_answers(monkeypatch):
     limits = ForceLimits(min_normal=0.5)
     expected = select_internal_forces(case.grasp, WEIGHT, limits=limits)
     monkeypatch.setattr(graspin.forces.selection, "solve_stacked", no_optimum)
+    # the grasp's kept workspace (it was solved once) finds none either
+    monkeypatch.setattr(
+        ActiveSetModel, "solve", lambda self, b, l, u, **kw: no_optimum(None, self.g)
+    )  # noqa: E741
     fallback = select_internal_forces(case.grasp, WEIGHT, limits=limits)
     assert fallback.qp.method == "proxsuite"
     np.testing.assert_allclose(fallback.forces, expected.forces, rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_grasp_selected_again_gives_a_fresh_solves_forces_for_every_load(seed):
+    # the second selection of a grasp in a thread goes through its kept DAQP workspace,
+    # started from the last working set: each load's forces are those of a fresh solve
+    case = random_case(seed)
+    if case.grasp is None:
+        pytest.skip(f"no grasp: {case.error!r}")
+    grasp, limits = case.grasp, ForceLimits(min_normal=0.5)
+    rng = np.random.default_rng(seed)
+    loads = [WEIGHT * s for s in (1.0, 0.5, 2.0)] + [rng.normal(size=6) * 0.05 for _ in range(3)]
+    for load in loads:
+        try:
+            kept = select_internal_forces(grasp, load, limits=limits)
+        except GraspinError:  # then a fresh solve finds no forces either
+            try:
+                p = build_internal_force_qp(grasp, load, limits=limits)
+            except GraspinError:
+                continue  # a load outside G's range: refused before any solve
+            assert not solve_active_set(H=p.H, g=p.g, A=p.A, b=p.b, C=p.C, l=p.l, u=p.u).solved
+            continue
+        p = kept.problem
+        fresh = solve_active_set(H=p.H, g=p.g, A=p.A, b=p.b, C=p.C, l=p.l, u=p.u)
+        assert kept.qp.method == "daqp" and fresh.solved
+        np.testing.assert_allclose(kept.forces, fresh.x, rtol=0, atol=1e-12 * max(1, p.scale))
+    assert p.data.active_set_model() is not None  # this thread's workspace was used
+
+
+def test_threads_keep_their_own_workspaces_and_get_the_same_forces():
+    import threading
+
+    case = next(c for c in map(random_case, range(20)) if c.grasp is not None)
+    grasp, limits = case.grasp, ForceLimits(min_normal=0.5)
+    expected = [select_internal_forces(grasp, WEIGHT * s, limits=limits).forces
+                for s in (1.0, 3.0)]  # fmt: skip
+    results, errors = {}, []
+
+    def work(name):
+        try:
+            results[name] = [select_internal_forces(grasp, WEIGHT * s, limits=limits).forces
+                             for _ in range(5) for s in (1.0, 3.0)]  # fmt: skip
+        except Exception as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(3)]
+    [t.start() for t in threads]
+    [t.join() for t in threads]
+    assert not errors
+    for forces in results.values():
+        for k, f in enumerate(forces):
+            np.testing.assert_allclose(f, expected[k % 2], rtol=0, atol=1e-12)

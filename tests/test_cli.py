@@ -370,6 +370,7 @@ qp, lp, selection = graspin.forces.qp, graspin.forces.lp, graspin.forces.selecti
 daqp = graspin.forces.active_set
 daqp.solve_stacked = selection.solve_stacked = counted(
     lambda kw: "daqp_lp" if kw.get("lp") else "daqp_qp", daqp.solve_stacked)
+daqp.ActiveSetModel.solve = counted("daqp_qp", daqp.ActiveSetModel.solve)
 qp.solve_qp = selection.solve_qp = counted("proxsuite", qp.solve_qp)
 lp.solve_lp = selection.solve_lp = counted("lp", lp.solve_lp)
 lp.ColumnLP.solve = counted("kept_lp", lp.ColumnLP.solve)

@@ -193,7 +193,7 @@ def assert_same_outcome(fast, reference, context):
     np.testing.assert_allclose(fast.normal_forces, reference.normal_forces, atol=1e-10 * scale)
     np.testing.assert_allclose(fast.torques, reference.torques, atol=1e-10 * scale)
     assert fast.status == reference.status, context
-    assert fast.iterations == reference.iterations, context
+    # (not the iterations: a grasp solved again starts from its own last working set)
     assert fast.objective == pytest.approx(reference.objective, rel=1e-9, abs=1e-12)
 
 

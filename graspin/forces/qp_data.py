@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import threading
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from graspin.forces.active_set import stacked
+from graspin.forces.active_set import ActiveSetModel, stacked
 from graspin.forces.layout import ForceLayout, force_layout
 from graspin.forces.limits import ConstraintFamily, ForceLimits
 from graspin.forces.solution import frozen_instance
@@ -60,6 +60,9 @@ class InternalForceQPData:
             one product (the selection's checks make a dozen small numpy calls fewer with it).
         bounds: [u; −l] (2m,): ``readout[6 : 6 + 2m] @ f − bounds`` is every bound's
             violation (positive where broken).
+
+    :meth:`active_set_model` keeps, per thread, a DAQP workspace of the ``"min_squeeze"`` QP
+    for a grasp whose forces are selected again (another load, a planner's second visit).
     """
 
     layout: ForceLayout
@@ -80,6 +83,25 @@ class InternalForceQPData:
     sense: np.ndarray
     readout: np.ndarray
     bounds: np.ndarray
+    _models: dict = field(compare=False, repr=False)  # thread → its ActiveSetModel, or 1
+
+    def active_set_model(self) -> ActiveSetModel | None:
+        """This thread's DAQP workspace of the ``"min_squeeze"`` QP, made at its second solve.
+
+        None at the first solve in a thread: a one-off selection is cheaper by
+        :func:`graspin.forces.active_set.solve_stacked` than by setting a workspace up.
+        """
+        thread = threading.get_ident()
+        kept = self._models.get(thread)
+        if kept is None:
+            self._models[thread] = 1
+            return None
+        if kept == 1:
+            no_wrench = np.zeros(self.A.shape[0])
+            kept = ActiveSetModel(self.H, self.layout.zeros, self.rows, self.sense, no_wrench,
+                                  self.l, self.u)  # fmt: skip
+            self._models[thread] = kept
+        return kept
 
     def rhs(self, external_wrench: np.ndarray) -> np.ndarray:
         """The right-hand side b = −U_rᵗ W_ext (r,) of a checked wrench W_ext (6,) [N; N·m]."""
@@ -150,5 +172,6 @@ def _build(grasp: Grasp, layout: ForceLayout) -> InternalForceQPData:
             sense=readonly(sense),
             readout=readonly(readout),
             bounds=readonly(np.concatenate([rows.u, -rows.l])),
+            _models={},
         ),
     )

@@ -35,6 +35,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -134,7 +135,9 @@ class InternalForceQP:
         and where DAQP reports no optimum (an infeasible problem, cycling) with proxsuite
         (:mod:`graspin.forces.qp`), whose answer is then the one returned; the LP
         (``sum_normal``, H = 0) with HiGHS (:mod:`graspin.forces.lp`), which ignores
-        ``warm_start``.
+        ``warm_start``. A grasp's QP solved again in the same thread starts from its own last
+        working set (:meth:`graspin.forces.qp_data.InternalForceQPData.active_set_model`)
+        rather than from ``warm_start``: the same optimum, to rounding.
 
         Raises:
             InvalidInputError: ``warm_start`` comes from a problem of other sizes.
@@ -143,6 +146,11 @@ class InternalForceQP:
             return solve_lp(g=self.g, A=self.A, b=self.b, C=self.C, l=self.l, u=self.u)
         data = self.data
         if data is not None:
+            model = data.active_set_model()
+            if model is not None:  # solved here before: from its last working set
+                sol = model.solve(self.b, self.l, self.u, scale=self.scale)
+                if sol.solved:
+                    return sol
             rows, sense, lower, upper = data.rows, data.sense, self.l, self.u
         else:  # a problem made by hand: its bounds may be ±inf
             rows, sense = stacked(self.A, self.C)
@@ -194,13 +202,13 @@ class InternalForces:
         qp: the solver's raw :class:`graspin.forces.solution.Solution` (DAQP's or proxsuite's:
             pass it as ``warm_start`` to re-solve; HiGHS's for the ``sum_normal`` LP).
         problem: the :class:`InternalForceQP` that was solved.
+
+    ``alpha``, ``friction_margin``, ``normal_forces`` and ``torques`` are computed on first
+    use, from the product of the forces with the problem's read-out rows (a planner that
+    selects forces for many grasps reads the forces only).
     """
 
     forces: np.ndarray
-    alpha: np.ndarray
-    friction_margin: np.ndarray
-    normal_forces: np.ndarray
-    torques: np.ndarray
     status: str
     iterations: int
     setup_time: float
@@ -210,6 +218,26 @@ class InternalForces:
     equilibrium_residual: float
     qp: Solution
     problem: InternalForceQP
+    #: (layout, the read-out's contact components, its Jᵗf part), read by the properties
+    _readout: tuple = field(default=None, compare=False, repr=False)
+
+    @cached_property
+    def alpha(self) -> np.ndarray:  # noqa: D102 (the class text)
+        layout, components, _ = self._readout
+        return readonly(layout.alpha(self.forces, components))
+
+    @cached_property
+    def friction_margin(self) -> np.ndarray:  # noqa: D102
+        return readonly(1.0 - self.alpha)
+
+    @cached_property
+    def normal_forces(self) -> np.ndarray:  # noqa: D102
+        layout, components, _ = self._readout
+        return readonly(-components[2 * layout.normal_index.shape[0] :])
+
+    @cached_property
+    def torques(self) -> np.ndarray:  # noqa: D102
+        return self._readout[2]
 
 
 def build_internal_force_qp(
@@ -401,44 +429,45 @@ def solve_internal_force_qp(
             f"(expected <= {CHECK_TOL * problem.scale:.3g}); solver status {sol.status}"
         )
     wall = time.perf_counter() - start
-    if data is not None:  # the same α and f_n, all contacts at once
-        components = readout[6 + 2 * m + nv :]
-        alpha = data.layout.alpha(f, components)
-        normals = -components[2 * len(grasp.contacts) :]
-        torques = readout[6 + 2 * m : 6 + 2 * m + nv]  # read-only: a view of readout
-    else:
-        planar = None if problem.limits is None else problem.limits.planar
-        alpha = np.array(
-            [
-                friction_used(c.model, f[s], planar=planar)
-                for c, s in zip(grasp.contacts, grasp.slices)
-            ]
-        )
-        normals = np.array(
-            [-f[s][c.model.indices.index(2)] for c, s in zip(grasp.contacts, grasp.slices)]
-        )
-        torques = f.dot(grasp.J)  # Jᵗf
     if objective is None:
         objective = float(0.5 * f.dot(problem.H.dot(f)) + problem.g.dot(f))
-    return frozen_instance(
-        InternalForces,
-        dict(
-            forces=f if not f.flags.writeable else readonly(f),
-            alpha=readonly(alpha),
-            friction_margin=readonly(1.0 - alpha),
-            normal_forces=readonly(normals),
-            torques=torques if not torques.flags.writeable else readonly(torques),
-            status=sol.status,
-            iterations=sol.iterations,
-            setup_time=sol.setup_time,
-            solve_time=sol.solve_time,
-            wall_time=wall,
-            objective=objective,
-            equilibrium_residual=residual,
-            qp=sol,
-            problem=problem,
-        ),
+    values = dict(
+        forces=f if not f.flags.writeable else readonly(f),
+        status=sol.status,
+        iterations=sol.iterations,
+        setup_time=sol.setup_time,
+        solve_time=sol.solve_time,
+        wall_time=wall,
+        objective=objective,
+        equilibrium_residual=residual,
+        qp=sol,
+        problem=problem,
     )
+    if data is not None:  # α, f_n and Jᵗf read from the one product, when first asked
+        # (read-only views of readout)
+        values["_readout"] = (
+            data.layout,
+            readout[6 + 2 * m + nv :],
+            readout[6 + 2 * m : 6 + 2 * m + nv],
+        )
+        return frozen_instance(InternalForces, values)
+    planar = None if problem.limits is None else problem.limits.planar
+    alpha = np.array(
+        [friction_used(c.model, f[s], planar=planar) for c, s in zip(grasp.contacts, grasp.slices)]
+    )
+    normals = np.array(
+        [-f[s][c.model.indices.index(2)] for c, s in zip(grasp.contacts, grasp.slices)]
+    )
+    torques = f.dot(grasp.J)  # Jᵗf
+    result = frozen_instance(InternalForces, values)
+    # computed here (a problem made by hand has no read-out rows): the properties' values
+    result.__dict__.update(
+        alpha=readonly(alpha),
+        friction_margin=readonly(1.0 - alpha),
+        normal_forces=readonly(normals),
+        torques=readonly(torques),
+    )
+    return result
 
 
 def select_internal_forces(
