@@ -71,11 +71,10 @@ def geometric_terms(
     for i, (c, s) in enumerate(grasp.contact_blocks):
         full[i, list(c.model.indices)] = forces[s]
     R = np.stack([c.rotation for c in grasp.contacts])  # (k, 3, 3)
-    f = np.einsum("kab,kb->ka", R, full[:, :3])
-    m = np.einsum("kab,kb->ka", R, full[:, 3:])
+    fm = np.concatenate([R @ full[:, :3, None], R @ full[:, 3:, None]], axis=1)[..., 0]  # (k, 6)
+    f, m = fm[:, :3], fm[:, 3:]
     rolls = np.array([c.model.rolls for c in grasp.contacts])
     fixed = ~rolls
-    d = spring_offsets(grasp, forces)
     springs = np.array([c.model.zero_length for c in grasp.contacts])
     pad = fixed & ~springs  # force axes turning with the finger link
     r = grasp.arms
@@ -86,27 +85,34 @@ def geometric_terms(
 
     # Contacts whose point is fixed on the finger: the Lagrangian terms of the module doc.
     # Moments (soft, planar and soft curved contacts) act through the relative rotation of the
-    # two frames whether or not the contact point rolls.
-    T = np.einsum("ka,kaij->ij", f, H[:, :3]) + np.einsum("ka,kaij->ij", m, H[:, 3:])
-    # the zero-length springs' finger points sit at p + d₀ on the link (module doc)
-    T += np.einsum("ka,kaij->ij", np.cross(d[springs], f[springs]), H[springs, 3:])
-    S = np.einsum("ka,kb->kab", d[springs], f[springs]) - np.einsum(
-        "k,ab->kab", np.einsum("ka,ka->k", f[springs], d[springs]), np.eye(3)
-    )
-    T += np.einsum("kai,kab,kbj->ij", Ja[springs], S, Ja[springs])
-    X = np.einsum("kai,kab,kbj->ij", Ja[pad], F[pad], Jl[pad])  # Σ J_aᵗ [f]× J_l
+    # two frames whether or not the contact point rolls. (Products by contact, summed: the
+    # same sums as the module doc's, without a masked copy where every contact is a pad.)
+    T = np.tensordot(fm, H, axes=([0, 1], [0, 1]))  # Σ f·H_l + m·H_a
+    if springs.any():
+        # the zero-length springs' finger points sit at p + d₀ on the link (module doc)
+        d = spring_offsets(grasp, forces)
+        ds, fs, Js = d[springs], f[springs], Ja[springs]
+        T += np.tensordot(np.cross(ds, fs), H[springs, 3:], axes=([0, 1], [0, 1]))
+        dot = np.einsum("ka,ka->k", fs, ds)
+        S = ds[:, :, None] * fs[:, None, :] - dot[:, None, None] * np.eye(3)
+        T += np.tensordot(Js, S @ Js, axes=([0, 1], [0, 1]))
+    if pad.all():
+        Fp, Jap, Jlp, rp = F, Ja, Jl, r
+    else:
+        Fp, Jap, Jlp, rp = F[pad], Ja[pad], Jl[pad], r[pad]
+    FJa = Fp @ Jap  # (k, 3, nv): [f]× J_a per contact
+    X = np.tensordot(Jap, Fp @ Jlp, axes=([0, 1], [0, 1]))  # Σ J_aᵗ [f]× J_l
     L_qq = 0.5 * (T + T.T) + X + X.T
 
     L_xq = np.zeros((6, grasp.hand.nv))
-    L_xq[:3] = np.einsum("kab,kbj->aj", F[pad], Ja[pad])
-    L_xq[3:] = np.einsum("kab,kbc,kcj->aj", skew_stack(r[pad]), F[pad], Ja[pad]) + 0.5 * (
-        np.einsum("kab,kbj->aj", skew_stack(m), Ja)
-    )
+    L_xq[:3] = FJa.sum(axis=0)
+    L_xq[3:] = (skew_stack(rp) @ FJa).sum(axis=0) + 0.5 * (skew_stack(m) @ Ja).sum(axis=0)
     L_qx = L_xq.T.copy()
 
-    fr = np.einsum("ka,ka->k", f[fixed], r[fixed])
-    outer = np.einsum("ka,kb->ab", f[fixed], r[fixed])
-    moment = np.cross(r[fixed], f[fixed]).sum(axis=0) + m.sum(axis=0)
+    ff, rf = (f, r) if fixed.all() else (f[fixed], r[fixed])
+    fr = np.einsum("ka,ka->k", ff, rf)
+    outer = ff.T @ rf
+    moment = np.cross(rf, ff).sum(axis=0) + m.sum(axis=0)
     L_xx = np.zeros((6, 6))
     L_xx[3:, 3:] = fr.sum() * np.eye(3) - 0.5 * (outer + outer.T) + 0.5 * skew_stack(moment)
 
