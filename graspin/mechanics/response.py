@@ -36,6 +36,7 @@ import numpy as np
 from graspin.exceptions import InvalidInputError, SingularGraspError
 from graspin.mechanics.equations import bordered_matrix, indeterminate_forces, solve_bordered
 from graspin.mechanics.geometric import geometric_terms, hand_jacobian
+from graspin.spatial import skew_stack
 from graspin.tolerances import DEFAULT_BALANCE_TOL, TINY, UNRESISTED_TOL
 from graspin.validation import finite_array, readonly
 
@@ -182,25 +183,25 @@ def solve_response(
 
 def _frame_tilt(grasp: Grasp, lam0: np.ndarray, dq: np.ndarray, dx: np.ndarray) -> np.ndarray:
     """δλ_obj − δλ_finger: components of λ₀ turned by ρ = R_cᵗ(ω_finger − δθ) (nc, k)."""
-    out = np.zeros((grasp.nc, dq.shape[1]))
-    for (c, s), Jf in zip(grasp.contact_blocks, grasp.frame_jacobians):
-        if getattr(c.model, "rolls", False):
-            continue  # not covered (module text)
-        full = np.zeros(6)
-        full[list(c.model.indices)] = lam0[s]
-        R = np.asarray(c.rotation)
-        # a zero-length spring's force keeps fixed axes: only the object's frame turns
-        omega = 0.0 if c.model.zero_length else Jf[3:] @ dq
-        rho = R.T @ (omega - dx[3:])  # (3, k), contact axes
-        # force: R_Oᵗ R_F f ≈ f + ρ × f. Moment: the physical moment is Jlog(R_rel)ᵗ λ_m
-        # (the multiplier of the log-map constraint), Jlogᵗ ≈ I − ½[ρ]×, so in the object
-        # frame it changes by ρ × m − ½ ρ × m = ½ ρ × m beyond δλ_m.
-        # ρ × v = −[v]× ρ for every column of ρ (one product, not np.cross per column set)
-        tilt = np.vstack([-(_skew(full[:3]) @ rho), -0.5 * (_skew(full[3:]) @ rho)])
-        out[s] = tilt[list(c.model.indices)]
+    contacts = grasp.contacts
+    owner = np.concatenate([np.full(s.stop - s.start, i) for i, s in enumerate(grasp.slices)])
+    component = np.concatenate([c.model.indices for c in contacts])
+    full = np.zeros((len(contacts), 6))
+    full[owner, component] = lam0
+    R = np.stack([np.asarray(c.rotation) for c in contacts])  # (k, 3, 3)
+    omega = grasp.frame_jacobians[:, 3:] @ dq  # (k, 3, m)
+    # a zero-length spring's force keeps fixed axes: only the object's frame turns
+    omega[[c.model.zero_length for c in contacts]] = 0.0
+    rho = R.transpose(0, 2, 1) @ (omega - dx[3:])  # (k, 3, m), contact axes
+    # force: R_Oᵗ R_F f ≈ f + ρ × f. Moment: the physical moment is Jlog(R_rel)ᵗ λ_m
+    # (the multiplier of the log-map constraint), Jlogᵗ ≈ I − ½[ρ]×, so in the object
+    # frame it changes by ρ × m − ½ ρ × m = ½ ρ × m beyond δλ_m.
+    # ρ × v = −[v]× ρ for every column of ρ (one product per contact, all contacts at once)
+    tilt = np.concatenate(
+        [-(skew_stack(full[:, :3]) @ rho), -0.5 * (skew_stack(full[:, 3:]) @ rho)], axis=1
+    )  # (k, 6, m)
+    out = tilt[owner, component]  # (nc, m): each contact's own components
+    rolling = np.array([getattr(c.model, "rolls", False) for c in contacts])
+    if rolling.any():
+        out[rolling[owner]] = 0.0  # not covered (module text)
     return out
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    """[v]×, the matrix of v × · (3, 3)."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
