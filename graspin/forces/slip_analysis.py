@@ -382,9 +382,12 @@ class _Active:
         nc = self.nc = grasp.nc
         G = self.G = np.asarray(grasp.G)
         self.w0 = problem.external_wrench
-        U, sv, _ = np.linalg.svd(G)
-        rank = int(np.sum(sv > EQUILIBRATED_RANK_TOL * max(sv.max(initial=0.0), TINY)))
-        self.outside = U[:, rank:]
+        if problem.data is not None:  # the selection's own SVD of G
+            self.outside = problem.data.null_basis
+        else:
+            U, sv, _ = np.linalg.svd(G)
+            rank = int(np.sum(sv > EQUILIBRATED_RANK_TOL * max(sv.max(initial=0.0), TINY)))
+            self.outside = U[:, rank:]
         C = np.zeros((problem.C.shape[0] + 1, nc + 1))
         C[:-1, :nc] = problem.C
         C[-1, -1] = 1.0
