@@ -410,7 +410,6 @@ class _Active:
         # the problem's own bounds (not the cap on s): DAQP's tolerance is relative to them
         finite = np.abs(np.concatenate([self.row_lo[:-1], self.row_hi[:-1]]))
         self.bound_scale = max(1.0, float(finite[finite < INFINITY].max(initial=0.0)))
-        self.abs_rows = np.abs(self.rows)  # its last column set per direction
         self._kept = None  # the HiGHS model, built where DAQP first gives no answer
 
     def slip(self, d: np.ndarray) -> SlipResult:
@@ -484,7 +483,7 @@ class _Active:
         Taken as HiGHS's answers are (:class:`graspin.forces.lp.ColumnLP`): optimal by the
         solver, and every row met to :data:`graspin.forces.lp.FEASIBILITY_TOL` of the scale.
         """
-        rows = self.rows
+        rows = self.rows.copy()  # its own copy: an analysis may serve several threads
         rows[:6, -1] = d
         sol = active_set.solve_stacked(None, self.g, rows, self.sense, self.b, self.lo_clipped,
                             self.hi_clipped, lp=True, scale=self.bound_scale)  # fmt: skip
@@ -493,7 +492,5 @@ class _Active:
         x = sol.x
         activity = rows @ x
         violation = np.maximum.reduce(np.maximum(activity - self.row_hi, self.row_lo - activity))
-        abs_rows = self.abs_rows
-        abs_rows[:6, -1] = np.abs(d)
-        scale = max(self.bound_scale, float(np.maximum.reduce(abs_rows @ np.abs(x))))
+        scale = max(self.bound_scale, float(np.maximum.reduce(np.abs(rows) @ np.abs(x))))
         return sol if violation <= lp.FEASIBILITY_TOL * scale else None
