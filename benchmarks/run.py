@@ -357,10 +357,16 @@ def qp_rows(grasp, repeat, n, rounds=3):
     def daqp_warm():
         daqp.solve(*D, **D_tol, dual_start=multipliers)
 
+    # a grasp solved before in this thread keeps a DAQP workspace and starts from its last
+    # working set (InternalForceQPData.active_set_model); "cold" and "next" forget it first,
+    # so that they time what they say: no start at all, the previous grasp's solution
+    kept = first.problem.data._models
+
     def cold():
+        kept.clear()
         select_internal_forces(grasp, limits=limits)
 
-    def warm():
+    def warm():  # the grasp again, from its kept workspace
         select_internal_forces(grasp, limits=limits, warm_start=first)
 
     # the next grasps: a ring of nearby ones, each warm-started from the one before
@@ -389,8 +395,11 @@ def qp_rows(grasp, repeat, n, rounds=3):
         for (args, tol), start in zip(ring_daqp, ring_multipliers):
             daqp.solve(*args, **tol, dual_start=start)
 
+    ring_kept = [result.problem.data._models for _, result in ring]
+
     def next_grasp():
-        for (g, _), start in zip(ring, starts):
+        for (g, _), start, models in zip(ring, starts, ring_kept):
+            models.clear()
             select_internal_forces(g, limits=limits, warm_start=start)
 
     rows, ratios = {}, {}
@@ -414,8 +423,10 @@ def qp_rows(grasp, repeat, n, rounds=3):
 
     layout = first.problem.layout
     rows["e_qp_grasp_data"] = per_call(lambda: qp_data._build(grasp, layout), repeat, number)
-    iterations = [select_internal_forces(g, limits=limits, warm_start=s).iterations
-                  for (g, _), s in zip(ring, starts)]
+    iterations = []
+    for (g, _), s, models in zip(ring, starts, ring_kept):
+        models.clear()
+        iterations.append(select_internal_forces(g, limits=limits, warm_start=s).iterations)
     # DAQP's iterations (working-set changes, not times): cold, and the mean over the next grasps
     ratios["e_cold iterations"] = float(first.iterations)
     ratios["e_next iterations"] = float(np.mean(iterations))
