@@ -30,6 +30,7 @@ The code they ran before, one direction from scratch, is kept as ``_reference_pa
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -439,9 +440,9 @@ def _quadratic_crossing(a, b, c, n0, n1) -> float:
         # or one through its apex (the force vanishes: separation, which the caller detects).
         if disc <= 1e-9 * b * b:
             return np.inf
-        sq = np.sqrt(disc)
+        sq = math.sqrt(disc)
         # numerically stable pair of roots
-        q = -0.5 * (b + np.copysign(sq, b))
+        q = -0.5 * (b + math.copysign(sq, b))
         roots = [q / a] + ([c / q] if q != 0 else [])
     valid = [s for s in roots if s >= 0 and n0 + s * n1 >= -1e-12 * max(abs(n0), 1e-300)]
     # the quadratic's value must rise through zero there (leaving the cone, not entering it)

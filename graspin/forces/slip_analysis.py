@@ -213,12 +213,15 @@ class _Friction:
             contact = self.demand_contact
             load = np.abs(full[contact, self.demand_component])
             np.maximum.at(alpha, contact, _ratio(load, self.demand_coefficient * fn[contact]))
-        alpha[fn < 0] = np.inf
+        if np.minimum.reduce(fn) < 0:
+            alpha[fn < 0] = np.inf
         return alpha
 
 
 def _ratio(load: np.ndarray, capacity: np.ndarray) -> np.ndarray:
     """The ratio load / capacity: ∞ where the capacity is not positive, 0 where no load."""
+    if np.minimum.reduce(capacity) > 0:  # the usual case: 0 / capacity is 0 already
+        return load / capacity
     ratio = np.divide(load, capacity, out=np.full(load.shape, np.inf), where=capacity > 0)
     ratio[load == 0.0] = 0.0
     return ratio
@@ -458,8 +461,9 @@ class _Active:
                 f"no contact force balances a load along {d.tolist()}: the equilibrium alone "
                 f"stops it at s = {s:.3g} (no friction, normal-force or torque limit binds)"
             )
-        binding = np.flatnonzero(z > BINDING_TOL * top)
-        k = int(np.flatnonzero(z >= top * (1 - BINDING_TOL))[0])
+        values = z.tolist()  # a few dozen rows: plain Python is quicker than NumPy calls
+        binding = [j for j, v in enumerate(values) if v > BINDING_TOL * top]
+        k = next(j for j in binding if values[j] >= top * (1 - BINDING_TOL))
         family, who = problem.row_family[k], problem.row_contact[k]
         tied = sorted(
             {problem.row_contact[j] for j in binding if problem.row_family[j] != "torque"}
