@@ -12,9 +12,10 @@ configurations are drawn block by block and only counts are kept, so memory stay
 whatever N is (peak resident memory, ``resource.getrusage``, of this process and of the worker
 processes, is printed).
 
-The throughput is also given as a ratio to an anchor measured in the same run: proxsuite's own
-``solve_in_parallel`` on 256 prebuilt QPs of the same grasps (:func:`run.batch_qp_anchor`),
-timed before and after the long run (the machine is shared; its speed drifts).
+The throughput is also given as a ratio to an anchor measured in the same run: DAQP's own
+``daqp.solve`` on 256 prebuilt QPs of the same grasps, one after another on one core
+(:func:`run.batch_daqp_anchor`, the solver the batch calls), timed before and after the long
+run (the machine is shared; its speed drifts).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from graspin.grasp import Grasp
 from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from run import batch_qp_anchor  # noqa: E402
+from run import batch_daqp_anchor  # noqa: E402
 
 SPREAD = 0.03  # [rad] per joint around the grasp file's q
 
@@ -82,7 +83,7 @@ def main(argv=None) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GraspinWarning)
         problems = anchor_problems(spec, evaluator, limits, 256, rng)
-    anchor = batch_qp_anchor(problems, 2)
+    anchor = batch_daqp_anchor(problems)
     anchors = [min(anchor() for _ in range(3)) / len(problems)]
 
     counts = np.zeros(len(FORCE_STATUS), dtype=np.int64)
