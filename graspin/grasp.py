@@ -150,53 +150,83 @@ class Grasp:
         self.slices = tuple(slice(int(a), int(b)) for a, b in zip(offsets[:-1], offsets[1:]))
         self.nc = int(offsets[-1])
 
-        # The hand's own model, no copy: each contact's frame Jacobian is its link's, shifted
-        # to the contact point; the model with a frame per contact (self.model) is built when
-        # asked for (the quasi-static solver uses it).
+        # Only what raises or warns is computed here: the kinematics for the geometry check,
+        # then the checks. The Jacobians, G and J are computed at first use (cached
+        # properties): a one-off stiffness on the compiled path needs none of them.
         data = _kinematics_data(hand.model)
         pin.computeJointJacobians(hand.model, data, self.q)
         pin.updateFramePlacements(hand.model, data)
-        # (k, 6, nv) frame Jacobians at the contact points, base-aligned axes
-        self.frame_jacobians = readonly(np.stack(self._contact_jacobians(data)))
-        self.G = readonly(self._grasp_matrix())
-        self.J = readonly(self._hand_jacobian())
+        self._check_geometry(data)
         _check_normals(contacts)
 
     # -- construction -----------------------------------------------------------------------
+    def _check_geometry(self, data: pin.Data) -> None:
+        """Warn about contact points far from their link's geometry.
+
+        ``data`` holds the hand's frame placements at q.
+        """
+        for i, c in enumerate(self.contacts):
+            oMl = data.oMf[self.hand.link_frame_id(c.link)]
+            point_in_link = oMl.rotation.T @ (c.point - oMl.translation)
+            tip_shape = self.tip_shapes.get(c.link)
+            if self.hand.near_geometry(
+                c.link, point_in_link, GEOMETRY_TOLERANCE, tip_shape=tip_shape
+            ):
+                continue
+            distance = self.hand.geometry_distance(c.link, point_in_link, tip_shape=tip_shape)
+            warnings.warn(
+                f"contact {i} at {c.point.tolist()} is {distance:.3g} m from the geometry "
+                f"of link {c.link!r} at this configuration (expected within "
+                f"{GEOMETRY_TOLERANCE} m); is it on the right link?",
+                GraspinWarning,
+                stacklevel=4,
+            )
+
+    @cached_property
+    def frame_jacobians(self) -> np.ndarray:
+        """Frame Jacobians (k, 6, nv) at the contact points, base-aligned axes."""
+        data = _kinematics_data(self.hand.model)  # this thread's, shared: recomputed
+        pin.computeJointJacobians(self.hand.model, data, self.q)
+        pin.updateFramePlacements(self.hand.model, data)
+        return readonly(np.stack(self._contact_jacobians(data)))
+
+    @cached_property
+    def _link_placements(self) -> tuple[pin.SE3, ...]:
+        """Each contact's placement in its link's frame, at q."""
+        self.frame_jacobians  # noqa: B018 - computes them with the placements
+        return self.__dict__["_link_placements"]
+
+    @cached_property
+    def G(self) -> np.ndarray:  # noqa: N802 - the grasp matrix's name in the field
+        """Grasp matrix (6, nc) (see the class's attributes)."""
+        return readonly(self._grasp_matrix())
+
+    @cached_property
+    def J(self) -> np.ndarray:  # noqa: N802 - the hand Jacobian's name in the field
+        """Hand Jacobian (nc, nv) (see the class's attributes)."""
+        return readonly(self._hand_jacobian())
+
     def _contact_jacobians(self, data: pin.Data) -> list[np.ndarray]:
         """Each contact's frame Jacobian (6, nv), LOCAL_WORLD_ALIGNED, from its link's.
 
         ``data`` holds the hand's joint Jacobians and frame placements at q. A point p on the
         link moves with v_p = v_l + ω × (p − p_l), the link frame's origin p_l and angular
         velocity ω: Pinocchio's frame Jacobian of a frame added at p, to rounding. Also
-        keeps each contact's placement in its link's frame (for :attr:`model`) and warns
-        about contact points far from their link's geometry.
+        keeps each contact's placement in its link's frame (for :attr:`model`).
         """
         model, jacobians, placements = self.hand.model, [], []
-        for i, c in enumerate(self.contacts):
+        for c in self.contacts:
             link_id = self.hand.link_frame_id(c.link)
             oMl = data.oMf[link_id]
             oMc = pin.SE3(np.asarray(c.rotation), np.asarray(c.point))
-            lMc = oMl.actInv(oMc)
-            placements.append(lMc)
-            distance = self.hand.geometry_distance(
-                c.link, lMc.translation, tip_shape=self.tip_shapes.get(c.link)
-            )
-            if distance > GEOMETRY_TOLERANCE:
-                warnings.warn(
-                    f"contact {i} at {c.point.tolist()} is {distance:.3g} m from the geometry "
-                    f"of link {c.link!r} at this configuration (expected within "
-                    f"{GEOMETRY_TOLERANCE} m); is it on the right link?",
-                    GraspinWarning,
-                    stacklevel=4,
-                )
+            placements.append(oMl.actInv(oMc))
             # reshaped: for nv == 1 Pinocchio hands back a vector of shape (6,)
             J = np.reshape(
                 pin.getFrameJacobian(model, data, link_id, pin.LOCAL_WORLD_ALIGNED), (6, model.nv)
             )
             J[:3] -= skew(c.point - oMl.translation) @ J[3:]  # ω × r = −[r]× ω
             jacobians.append(J)
-        self._link_placements = tuple(placements)
+        self.__dict__["_link_placements"] = tuple(placements)
         return jacobians
 
     @cached_property

@@ -774,6 +774,36 @@ class Hand:
             distances.append(float(np.linalg.norm(point - t * end)))
         return float(min(distances))
 
+    def near_geometry(
+        self,
+        link: str,
+        point_in_link: ArrayLike,
+        tolerance: float,
+        *,
+        tip_shape: Shape | None = None,
+    ) -> bool:
+        """Whether :meth:`geometry_distance` is at most ``tolerance`` [m]: the same verdict.
+
+        The distance is a minimum, so any part of the chain within ``tolerance`` decides it:
+        the link's origin, mesh origins and joint segments (a vector norm each) are tried
+        before the collision primitives (a coal query each), which only a point far from all
+        of them pays for.
+        """
+        frame_id = self.link_frame_id(link)
+        point = np.asarray(point_in_link, dtype=float)
+        if math.sqrt(float(point @ point)) <= tolerance:  # np.linalg.norm's formula
+            return True
+        for o in self._mesh_origins.get(link, ()):
+            d = point - o
+            if math.sqrt(float(d @ d)) <= tolerance:
+                return True
+        for end in self._child_ends(frame_id):
+            t = np.clip(point @ end / max(end @ end, 1e-300), 0.0, 1.0)
+            d = point - t * end
+            if math.sqrt(float(d @ d)) <= tolerance:
+                return True
+        return self.geometry_distance(link, point, tip_shape=tip_shape) <= tolerance
+
     def _child_ends(self, frame_id: int) -> list[np.ndarray]:
         """``_child_joint_origins`` of a link, kept per model size (a loop over all frames)."""
         key = (frame_id, self.model.nframes, self.model.njoints)
