@@ -191,6 +191,11 @@ def grasp_stiffness(
         UnbalancedForcesError: the forces do not balance the external wrench.
         SingularGraspError: the linearised grasp equations are singular (it names the fingers).
     """
+    from graspin.fast import one_off  # the compiled path imports graspin.grasp
+
+    fast = one_off.stiffness(grasp, forces, external_wrench, balance_tol, project)
+    if fast is not None:  # the same result, and the reference would not have warned
+        return fast
     f = None
     if forces is not None:
         f = grasp.contact_forces(

@@ -1,0 +1,270 @@
+"""The one-off path: ``Grasp(...).stiffness(f)`` on the compiled kernels, where they agree.
+
+:meth:`graspin.Grasp.stiffness` first asks :func:`stiffness` here. It evaluates the grasp with
+the compiled kernel of :mod:`graspin.fast.kernels` through a :class:`StiffnessEvaluator` kept
+per hand, contact layout and joint stiffness (:func:`evaluator_for`), and returns the
+:class:`graspin.GraspStiffness` that the reference code of :mod:`graspin.mechanics.stiffness`
+would, or None: the caller then takes the reference code. None is the answer
+
+- until the kernels are ready (:func:`graspin.fast.compiled.use_kernels`; they compile in the
+  background at the first evaluator), or when they failed to load;
+- for grasps the evaluator refuses or the kernel does not build: joint couplings, compliant
+  synergies, rolling contacts, zero-length springs, forces to project;
+- for every grasp on which the reference would raise or warn: the kernel's status reports
+  unbalanced, pulling or slipping forces, inward normals, a bad frame or equations it cannot
+  take exactly (singular or nearly so, dependent rigid rows); and a finger of rigid contacts
+  whose Jacobian block is within a factor 10 of the ill-conditioning threshold
+  (:func:`graspin.mechanics.stiffness.finger_conditioning`) is left to the reference, which
+  decides whether to warn.
+
+So the fast path never has a warning to issue. K and K_structural are the kernel's (equal to
+the reference's to rounding, tests/test_one_off_fast_path.py); the free motions are the null
+space of the grasp's own G, as in the reference; the kernel only takes grasps without rigidly
+blocked motions. The lazy analyses that need the reference's finger-side terms (finger
+stability, critical load) run the reference assembly at first access.
+
+Set :data:`enabled` to False to make every ``Grasp.stiffness`` take the reference code (the test
+suite does, so that its comparisons of the fast paths against ``Grasp.stiffness`` compare
+against the reference).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from graspin.exceptions import GraspinError
+from graspin.fast import compiled
+from graspin.fast.compiled import kernels
+from graspin.tolerances import ILL_CONDITIONED, RANK_TOL, TINY
+from graspin.validation import readonly
+
+if TYPE_CHECKING:
+    from graspin.fast.evaluator import StiffnessEvaluator
+    from graspin.grasp import Grasp
+    from graspin.mechanics.stiffness import GraspStiffness
+
+__all__ = ["enabled", "evaluator_for", "stiffness"]
+
+#: False: ``Grasp.stiffness`` always takes the reference code.
+enabled = True
+
+#: Layouts (hand, contact links, models and tangents, Kq) whose evaluator is kept.
+CACHE_SIZE = 32
+#: A finger whose σ_min/σ_max is at most this goes to the reference, which decides whether it
+#: warns (a factor 10 above the warning's threshold: rounding never decides the path's warning).
+_CONDITIONING_MARGIN = 10 * ILL_CONDITIONED
+_INF = float("inf")
+
+_lock = threading.Lock()
+_cache: OrderedDict[tuple, _Entry | None] = OrderedDict()
+
+
+class _Entry:
+    """An evaluator and what the path needs of its layout, for one cache key."""
+
+    __slots__ = ("evaluator", "hand", "models", "chains", "fingers", "no_rigid_fingers")
+
+    def __init__(self, evaluator: StiffnessEvaluator, grasp: Grasp) -> None:
+        self.evaluator = evaluator
+        # held, so that the ids in the key stay theirs while the entry lives
+        self.hand = grasp.hand
+        self.models = tuple(c.model for c in grasp.contacts)
+        # per contact, a mask (nv,) of the joints that carry its link
+        self.chains = np.zeros((len(grasp.contacts), grasp.hand.nv))
+        for i, columns in enumerate(evaluator._layout["chains"]):
+            self.chains[i, columns] = 1.0
+        # per finger with rigid contacts: (contact indices, their component indices, the
+        # finger's velocity indices), the block finger_conditioning takes the SVD of
+        hand, found = grasp.hand, {}
+        for i, c in enumerate(grasp.contacts):
+            finger = hand.finger_of(c.link)
+            if finger is not None and c.model.is_rigid:
+                rows = found.setdefault(finger.name, ([], [], list(finger.velocity_indices)))
+                for j in c.model.indices:
+                    rows[0].append(i)
+                    rows[1].append(j)
+        # fingers with blocks of one shape go to one stacked SVD
+        alike: dict[tuple[int, int], list] = {}
+        for contacts, components, joints in found.values():
+            alike.setdefault((len(contacts), len(joints)), []).append(
+                (contacts, components, joints))
+        self.fingers = [
+            tuple(np.array([block[a] for block in blocks], dtype=int) for a in range(3))
+            for blocks in alike.values()
+        ]
+        self.no_rigid_fingers = not self.fingers
+
+
+def _key(grasp: Grasp) -> tuple:
+    hand = grasp.hand
+    contacts = tuple(
+        (c.link, id(c.model), None if c.tangent is None else c.tangent.tobytes())
+        for c in grasp.contacts
+    )
+    return (id(hand), hand.model.nframes, hand.model.njoints, contacts,
+            grasp.joint_stiffness.tobytes())
+
+
+def evaluator_for(grasp: Grasp) -> StiffnessEvaluator | None:
+    """The kept evaluator of ``grasp``'s hand, contact layout and Kq; None if it is refused.
+
+    Built at the first grasp of a layout (which starts the kernels' compile) and kept for the
+    last :data:`CACHE_SIZE` layouts. A grasp whose hand, contact links, contact models (the
+    same objects), tangent hints or Kq differ gets another. Thread-safe; an evaluator keeps
+    its Pinocchio data per thread.
+    """
+    entry = _entry(grasp)
+    return None if entry is None else entry.evaluator
+
+
+def _entry(grasp: Grasp) -> _Entry | None:
+    key = _key(grasp)
+    with _lock:
+        if key in _cache:
+            _cache.move_to_end(key)
+            entry = _cache[key]
+            if entry is None or (entry.hand is grasp.hand and all(
+                    a is c.model for a, c in zip(entry.models, grasp.contacts, strict=True))):
+                return entry
+    from graspin.fast.evaluator import StiffnessEvaluator  # imports graspin.grasp
+
+    try:
+        entry = _Entry(
+            StiffnessEvaluator(grasp.hand, grasp.contacts, joint_stiffness=grasp.joint_stiffness),
+            grasp,
+        )
+    except GraspinError:  # a layout the evaluator refuses: the reference, from now on
+        entry = None
+    with _lock:
+        _cache[key] = entry
+        _cache.move_to_end(key)
+        while len(_cache) > CACHE_SIZE:
+            _cache.popitem(last=False)
+    return entry
+
+
+def stiffness(
+    grasp: Grasp,
+    forces: object,
+    external_wrench: object,
+    balance_tol: object,
+    project: object,
+) -> GraspStiffness | None:
+    """``grasp.stiffness(forces, ...)`` on the compiled path, or None for the reference.
+
+    The arguments are those of :func:`graspin.mechanics.stiffness.grasp_stiffness`, unchecked:
+    anything the reference would refuse gets None, and the reference raises.
+    """
+    if not enabled or project is not False:
+        return None
+    if type(balance_tol) is not float or not 0.0 < balance_tol < _INF:
+        return None
+    act = grasp.actuation
+    if act.coupled or act.synergy_stiffness is not None:
+        return None
+    if any(c.model.rolls or c.model.zero_length for c in grasp.contacts):
+        return None
+    entry = _entry(grasp)
+    if entry is None:
+        return None
+    try:
+        if not compiled.use_kernels():
+            return None
+    except Exception:  # noqa: BLE001 - the kernels failed to load: the reference is the path
+        return None
+    ev = entry.evaluator
+    if forces is None:
+        if external_wrench is not None:
+            return None
+        lam, f = ev._no_forces, None
+    else:
+        lam = np.array(forces, dtype=float, ndmin=2)
+        if lam.shape != (1, ev.nc) or not np.isfinite(lam).all():
+            return None
+        f = lam[0]
+    if external_wrench is None:
+        wext = ev._no_wrench
+    else:
+        wext = np.array(external_wrench, dtype=float, ndmin=2)
+        if wext.shape != (1, 6) or not np.isfinite(wext).all():
+            return None
+    contacts = grasp.contacts
+    points = np.array([[c.point for c in contacts]])
+    normals = np.array([[c.normal for c in contacts]])
+    origin = np.array(grasp.object_origin, ndmin=2)
+    data, out, _ = ev._thread_state()
+    Jw = pin.computeJointJacobians(grasp.hand.model, data, grasp.q)[None]
+    kernels.evaluate(Jw, kernels.POINTS_AND_NORMALS, points, normals, ev._no_placements, origin,
+                     False, lam, wext, balance_tol, False, *ev._packed, *out)
+    if out[5][0]:  # anything the reference raises or warns about, or cannot be taken exactly
+        return None
+    if not entry.no_rigid_fingers and not _well_conditioned(entry, Jw[0], out[7][0], out[8][0]):
+        return None
+    return _result(grasp, out[0][0].copy(), out[1][0].copy(), f)
+
+
+def _well_conditioned(entry: _Entry, Jw: np.ndarray, P: np.ndarray, R: np.ndarray) -> bool:
+    """Whether every finger's rigid block of J is far from ill-conditioned (see the module).
+
+    J's rows from the world joint Jacobian Jw (6, nv): contact i's point moves with
+    v = v₀ + ω × p_i on the joints that carry its link, components in its frame R_i (3, 3).
+    """
+    v, w = Jw[:3], Jw[3:]  # (3, nv): linear velocity at the world origin, angular
+    p = P[:, :, None]  # (k, 3, 1)
+    lin = v + np.stack(
+        [w[1] * p[:, 2] - w[2] * p[:, 1], w[2] * p[:, 0] - w[0] * p[:, 2],
+         w[0] * p[:, 1] - w[1] * p[:, 0]],
+        axis=1,
+    )
+    Rt = R.transpose(0, 2, 1)
+    local = np.concatenate([Rt @ lin, Rt @ w], axis=1) * entry.chains[:, None, :]  # (k, 6, nv)
+    for contacts, components, joints in entry.fingers:  # (F, r), (F, r), (F, c): alike blocks
+        blocks = local[contacts[:, :, None], components[:, :, None], joints[:, None, :]]
+        s = np.linalg.svd(blocks, compute_uv=False)  # (F, min(r, c)), descending
+        if not s.shape[1] or not np.all(s[:, -1] > _CONDITIONING_MARGIN * s[:, 0]):
+            return False
+    return True
+
+
+def _result(grasp: Grasp, K: np.ndarray, K_s: np.ndarray, f: np.ndarray | None):
+    """The :class:`GraspStiffness` of the reference, from the kernel's K and K_structural."""
+    from graspin.mechanics.equations import complement, null_space
+    from graspin.mechanics.stiffness import GraspStiffness, _Analysis, _assemble
+
+    free = null_space(grasp.G.T)
+    rigid = np.zeros((6, 0))  # the kernel takes no grasp with rigidly blocked motions
+    modes_basis = complement(np.hstack([rigid, free]))
+    scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), TINY)
+    loaded = f is not None and bool(np.any(f != 0))
+    if loaded:
+        reference = []  # the reference assembly, run once at the first analysis needing it
+
+        def analysis() -> _Analysis:
+            if not reference:
+                reference.append(_assemble(grasp, readonly(f))._analysis)
+            return reference[0]
+
+        lazy = _Analysis(
+            modes_basis,
+            RANK_TOL * scale,
+            fingers_stable=lambda: analysis().fingers_stable(),
+            critical_load=lambda: analysis().critical_load(),
+        )
+    else:
+        lazy = _Analysis(modes_basis, RANK_TOL * scale, fingers_stable=lambda: True,
+                         critical_load=lambda: np.inf)
+    return GraspStiffness(
+        K=readonly(K),
+        K_structural=readonly(K_s),
+        K_geometric=readonly(K - K_s),
+        rigid=readonly(rigid),
+        free=readonly(free),
+        origin=readonly(np.array(grasp.object_origin)),
+        forces=None if f is None else readonly(np.array(f)),
+        _analysis=lazy,
+    )
