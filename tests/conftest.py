@@ -18,7 +18,7 @@ import functools
 
 import pytest
 
-from graspin.fast import compiled
+from graspin.fast import compiled, one_off
 from graspin.grasp import Grasp
 from graspin.hands.hand import Hand
 from graspin.io.grasp_file import default_grasp_path, load_grasp_file
@@ -28,6 +28,10 @@ from graspin.io.grasp_file import default_grasp_path, load_grasp_file
 # test, whatever the speed of the machine or the state of numba's cache (tests/test_compiled.py
 # tests the path taken before they are ready).
 compiled.background = False
+# Grasp.stiffness takes the reference code, never the compiled one-off path
+# (graspin.fast.one_off): the tests that compare the fast paths with Grasp.stiffness compare
+# them with the reference; tests/test_one_off_fast_path.py turns it on.
+one_off.enabled = False
 
 
 @functools.cache

@@ -67,13 +67,26 @@ _cache: OrderedDict[tuple, _Entry | None] = OrderedDict()
 class _Entry:
     """An evaluator and what the path needs of its layout, for one cache key."""
 
-    __slots__ = ("evaluator", "hand", "models", "chains", "fingers", "no_rigid_fingers")
+    __slots__ = (
+        "evaluator",
+        "hand",
+        "models",
+        "chains",
+        "components",
+        "fingers",
+        "no_rigid_fingers",
+    )
 
     def __init__(self, evaluator: StiffnessEvaluator, grasp: Grasp) -> None:
         self.evaluator = evaluator
         # held, so that the ids in the key stay theirs while the entry lives
         self.hand = grasp.hand
         self.models = tuple(c.model for c in grasp.contacts)
+        # G's columns: (contact, component) pairs
+        self.components = tuple(
+            np.array(a, dtype=int)
+            for a in zip(*[(i, j) for i, c in enumerate(grasp.contacts) for j in c.model.indices])
+        )
         # per contact, a mask (nv,) of the joints that carry its link
         self.chains = np.zeros((len(grasp.contacts), grasp.hand.nv))
         for i, columns in enumerate(evaluator._layout["chains"]):
@@ -92,7 +105,8 @@ class _Entry:
         alike: dict[tuple[int, int], list] = {}
         for contacts, components, joints in found.values():
             alike.setdefault((len(contacts), len(joints)), []).append(
-                (contacts, components, joints))
+                (contacts, components, joints)
+            )
         self.fingers = [
             tuple(np.array([block[a] for block in blocks], dtype=int) for a in range(3))
             for blocks in alike.values()
@@ -106,8 +120,13 @@ def _key(grasp: Grasp) -> tuple:
         (c.link, id(c.model), None if c.tangent is None else c.tangent.tobytes())
         for c in grasp.contacts
     )
-    return (id(hand), hand.model.nframes, hand.model.njoints, contacts,
-            grasp.joint_stiffness.tobytes())
+    return (
+        id(hand),
+        hand.model.nframes,
+        hand.model.njoints,
+        contacts,
+        grasp.joint_stiffness.tobytes(),
+    )
 
 
 def evaluator_for(grasp: Grasp) -> StiffnessEvaluator | None:
@@ -128,8 +147,10 @@ def _entry(grasp: Grasp) -> _Entry | None:
         if key in _cache:
             _cache.move_to_end(key)
             entry = _cache[key]
-            if entry is None or (entry.hand is grasp.hand and all(
-                    a is c.model for a, c in zip(entry.models, grasp.contacts, strict=True))):
+            if entry is None or (
+                entry.hand is grasp.hand
+                and all(a is c.model for a, c in zip(entry.models, grasp.contacts, strict=True))
+            ):
                 return entry
     from graspin.fast.evaluator import StiffnessEvaluator  # imports graspin.grasp
 
@@ -199,13 +220,32 @@ def stiffness(
     origin = np.array(grasp.object_origin, ndmin=2)
     data, out, _ = ev._thread_state()
     Jw = pin.computeJointJacobians(grasp.hand.model, data, grasp.q)[None]
-    kernels.evaluate(Jw, kernels.POINTS_AND_NORMALS, points, normals, ev._no_placements, origin,
-                     False, lam, wext, balance_tol, False, *ev._packed, *out)
+    kernels.evaluate(
+        Jw,
+        kernels.POINTS_AND_NORMALS,
+        points,
+        normals,
+        ev._no_placements,
+        origin,
+        False,
+        lam,
+        wext,
+        balance_tol,
+        False,
+        *ev._packed,
+        *out,
+    )
     if out[5][0]:  # anything the reference raises or warns about, or cannot be taken exactly
         return None
     if not entry.no_rigid_fingers and not _well_conditioned(entry, Jw[0], out[7][0], out[8][0]):
         return None
-    return _result(grasp, out[0][0].copy(), out[1][0].copy(), f)
+    return _result(
+        grasp,
+        out[0][0].copy(),
+        out[1][0].copy(),
+        f,
+        _full_rank(entry, out[7][0], out[8][0], origin[0]),
+    )
 
 
 def _well_conditioned(entry: _Entry, Jw: np.ndarray, P: np.ndarray, R: np.ndarray) -> bool:
@@ -217,28 +257,69 @@ def _well_conditioned(entry: _Entry, Jw: np.ndarray, P: np.ndarray, R: np.ndarra
     v, w = Jw[:3], Jw[3:]  # (3, nv): linear velocity at the world origin, angular
     p = P[:, :, None]  # (k, 3, 1)
     lin = v + np.stack(
-        [w[1] * p[:, 2] - w[2] * p[:, 1], w[2] * p[:, 0] - w[0] * p[:, 2],
-         w[0] * p[:, 1] - w[1] * p[:, 0]],
+        [
+            w[1] * p[:, 2] - w[2] * p[:, 1],
+            w[2] * p[:, 0] - w[0] * p[:, 2],
+            w[0] * p[:, 1] - w[1] * p[:, 0],
+        ],
         axis=1,
     )
     Rt = R.transpose(0, 2, 1)
     local = np.concatenate([Rt @ lin, Rt @ w], axis=1) * entry.chains[:, None, :]  # (k, 6, nv)
     for contacts, components, joints in entry.fingers:  # (F, r), (F, r), (F, c): alike blocks
         blocks = local[contacts[:, :, None], components[:, :, None], joints[:, None, :]]
-        s = np.linalg.svd(blocks, compute_uv=False)  # (F, min(r, c)), descending
-        if not s.shape[1] or not np.all(s[:, -1] > _CONDITIONING_MARGIN * s[:, 0]):
+        # σ² are the eigenvalues of the smaller Gram matrix; their rounding (~1e-16 of
+        # σ_max²) is far below the margin's 1e-10 of σ_max²
+        wide = blocks.shape[1] <= blocks.shape[2]
+        Bt = blocks.transpose(0, 2, 1)
+        s2 = np.linalg.eigvalsh(blocks @ Bt if wide else Bt @ blocks)  # ascending
+        if not np.all(s2[:, 0] > _CONDITIONING_MARGIN**2 * s2[:, -1]):
             return False
     return True
 
 
-def _result(grasp: Grasp, K: np.ndarray, K_s: np.ndarray, f: np.ndarray | None):
-    """The :class:`GraspStiffness` of the reference, from the kernel's K and K_structural."""
+def _full_rank(entry: _Entry, P: np.ndarray, R: np.ndarray, origin: np.ndarray) -> bool:
+    """Whether G (6, nc) has rank 6 by a margin of 1e3 over the reference's rank test.
+
+    G's columns from the contact points P (k, 3) and frames R (k, 3, 3): a force along a
+    frame axis a gives [a; r × a], a moment [0; a], r = p − O. σ² are the eigenvalues of
+    G Gᵗ (rounding ~1e-16 of σ_max², far below the margin's 1e-12). Then the reference finds
+    no free motion (:func:`graspin.mechanics.equations.null_space` at RANK_TOL).
+    """
+    r = (P - origin)[:, :, None]  # (k, 3, 1)
+    moments = np.stack(  # r × each axis (k, 3, 3), axes in columns
+        [
+            r[:, 1] * R[:, 2] - r[:, 2] * R[:, 1],
+            r[:, 2] * R[:, 0] - r[:, 0] * R[:, 2],
+            r[:, 0] * R[:, 1] - r[:, 1] * R[:, 0],
+        ],
+        axis=1,
+    )
+    W = np.zeros((P.shape[0], 6, 6))  # each contact's wrench transform
+    W[:, :3, :3] = R
+    W[:, 3:, :3] = moments
+    W[:, 3:, 3:] = R
+    contact, component = entry.components
+    G = W[contact, :, component].T
+    s2 = np.linalg.eigvalsh(G @ G.T)
+    return bool(s2[0] > (1e3 * RANK_TOL) ** 2 * max(s2[-1], 1.0))
+
+
+def _result(grasp: Grasp, K: np.ndarray, K_s: np.ndarray, f: np.ndarray | None, full_rank: bool):
+    """The :class:`GraspStiffness` of the reference, from the kernel's K and K_structural.
+
+    ``full_rank``: G certified of rank 6 (:func:`_full_rank`), so that the reference's free
+    motions are none; else they are the reference's own, from the grasp's G.
+    """
     from graspin.mechanics.equations import complement, null_space
     from graspin.mechanics.stiffness import GraspStiffness, _Analysis, _assemble
 
-    free = null_space(grasp.G.T)
     rigid = np.zeros((6, 0))  # the kernel takes no grasp with rigidly blocked motions
-    modes_basis = complement(np.hstack([rigid, free]))
+    if full_rank:
+        free, modes_basis = np.zeros((6, 0)), np.eye(6)  # null_space's and complement's
+    else:
+        free = null_space(grasp.G.T)
+        modes_basis = complement(np.hstack([rigid, free]))
     scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), TINY)
     loaded = f is not None and bool(np.any(f != 0))
     if loaded:
@@ -256,8 +337,9 @@ def _result(grasp: Grasp, K: np.ndarray, K_s: np.ndarray, f: np.ndarray | None):
             critical_load=lambda: analysis().critical_load(),
         )
     else:
-        lazy = _Analysis(modes_basis, RANK_TOL * scale, fingers_stable=lambda: True,
-                         critical_load=lambda: np.inf)
+        lazy = _Analysis(
+            modes_basis, RANK_TOL * scale, fingers_stable=lambda: True, critical_load=lambda: np.inf
+        )
     return GraspStiffness(
         K=readonly(K),
         K_structural=readonly(K_s),
