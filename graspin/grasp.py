@@ -127,16 +127,23 @@ class Grasp:
         _check_duplicates(contacts)
         self.contacts = contacts
         coupling = hand.coupling  # q honours it: check_configuration checked
-        self.joint_stiffness = readonly(
-            joint_stiffness_matrix(joint_stiffness, hand.nv, coupled=coupling is not None)
-        )
-        self.actuation = actuation(
-            hand.joint_names,
-            self.joint_stiffness,
-            None if coupling is None else coupling.basis(self.q),
-            synergies,
-            synergy_stiffness,
-        )
+        plain = coupling is None and synergies is None and synergy_stiffness is None
+        cached = _plain_actuation(hand, joint_stiffness) if plain else None
+        if cached is not None:
+            self.joint_stiffness, self.actuation = cached
+        else:
+            self.joint_stiffness = readonly(
+                joint_stiffness_matrix(joint_stiffness, hand.nv, coupled=coupling is not None)
+            )
+            self.actuation = actuation(
+                hand.joint_names,
+                self.joint_stiffness,
+                None if coupling is None else coupling.basis(self.q),
+                synergies,
+                synergy_stiffness,
+            )
+            if plain:
+                _keep_plain_actuation(hand, joint_stiffness, self.joint_stiffness, self.actuation)
         self.synergies = self.actuation.synergies
         self.synergy_stiffness = self.actuation.synergy_stiffness
         self.coupling_basis = self.actuation.coupling_basis
@@ -145,10 +152,12 @@ class Grasp:
             object_origin = np.mean([c.point for c in contacts], axis=0)
         self.object_origin = readonly(finite_array("object_origin", object_origin, (3,)))
 
-        sizes = [c.size for c in contacts]
-        offsets = np.concatenate([[0], np.cumsum(sizes)])
-        self.slices = tuple(slice(int(a), int(b)) for a, b in zip(offsets[:-1], offsets[1:]))
-        self.nc = int(offsets[-1])
+        slices, start = [], 0
+        for c in contacts:
+            slices.append(slice(start, start + int(c.size)))
+            start += int(c.size)
+        self.slices = tuple(slices)
+        self.nc = start
 
         # Only what raises or warns is computed here: the kinematics for the geometry check,
         # then the checks. The Jacobians, G and J are computed at first use (cached
@@ -514,6 +523,48 @@ def _kinematics_data(model: pin.Model) -> pin.Data:
     return entry[1]
 
 
+_ACTUATIONS_KEPT = 16  # Kq of hands without couplings and synergies whose checks are kept
+_actuations: OrderedDict[tuple, tuple] = OrderedDict()
+_actuations_lock = threading.Lock()
+
+
+def _actuation_key(hand: Hand, joint_stiffness: ArrayLike) -> tuple | None:
+    """Kq's value as given (shape and bytes) with the hand; None for what is not a number."""
+    try:
+        array = np.asarray(joint_stiffness, dtype=float)
+    except (TypeError, ValueError):
+        return None  # the checks name it
+    return (id(hand), array.shape, array.tobytes())
+
+
+def _plain_actuation(hand: Hand, joint_stiffness: ArrayLike) -> tuple | None:
+    """(Kq, actuation) of an earlier grasp on ``hand`` given the same Kq, or None.
+
+    Only checks that passed are kept: both depend on the hand and Kq's value alone (no
+    couplings, no synergies), and both are read-only, so grasps share them. A Kq that fails
+    the checks is checked, and refused, each time.
+    """
+    key = _actuation_key(hand, joint_stiffness)
+    if key is None:
+        return None
+    with _actuations_lock:
+        entry = _actuations.get(key)
+        if entry is None or entry[0] is not hand:
+            return None
+        _actuations.move_to_end(key)
+        return entry[1:]
+
+
+def _keep_plain_actuation(hand: Hand, joint_stiffness: ArrayLike, Kq, act) -> None:
+    key = _actuation_key(hand, joint_stiffness)
+    if key is None:
+        return
+    with _actuations_lock:
+        _actuations[key] = (hand, Kq, act)  # the hand held: its id stays its own
+        while len(_actuations) > _ACTUATIONS_KEPT:
+            _actuations.popitem(last=False)
+
+
 def _check_duplicates(contacts: Sequence[Contact]) -> None:
     """Refuse two contacts on the same link at the same point: their springs would add up."""
     for j, b in enumerate(contacts):
@@ -539,11 +590,15 @@ def _check_normals(contacts: Sequence[Contact]) -> None:
         return
     points = np.array([c.point for c in contacts])
     centroid = points.mean(axis=0)
-    size = max(float(np.max(np.linalg.norm(points - centroid, axis=1))), TINY)
+    arms = points - centroid
+    size = max(float(np.sqrt(np.max(np.einsum("ij,ij->i", arms, arms)))), TINY)
+    reach = np.einsum("ij,ij->i", np.array([c.normal for c in contacts]), arms)  # n·(p − c)
+    if not np.any(reach < -NORMAL_TOLERANCE * size):
+        return
     inward = [
-        f"contact {i} on {c.link!r} (n·(p − c) = {float(c.normal @ (c.point - centroid)):.3g} m)"
+        f"contact {i} on {c.link!r} (n·(p − c) = {float(reach[i]):.3g} m)"
         for i, c in enumerate(contacts)
-        if c.normal @ (c.point - centroid) < -NORMAL_TOLERANCE * size
+        if reach[i] < -NORMAL_TOLERANCE * size
     ]
     if inward:
         warnings.warn(

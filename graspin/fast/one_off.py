@@ -68,6 +68,7 @@ class _Entry:
     """An evaluator and what the path needs of its layout, for one cache key."""
 
     __slots__ = (
+        "maybe_full_rank",
         "evaluator",
         "hand",
         "models",
@@ -82,6 +83,10 @@ class _Entry:
         # held, so that the ids in the key stay theirs while the entry lives
         self.hand = grasp.hand
         self.models = tuple(c.model for c in grasp.contacts)
+        # G has rank 6 only with six components, and never with one or two point contacts
+        # (rotations about the line through them move no contact)
+        forces_only = all(max(c.model.indices) < 3 for c in grasp.contacts)
+        self.maybe_full_rank = evaluator.nc >= 6 and not (forces_only and evaluator.k <= 2)
         # G's columns: (contact, component) pairs
         self.components = tuple(
             np.array(a, dtype=int)
@@ -239,13 +244,47 @@ def stiffness(
         return None
     if not entry.no_rigid_fingers and not _well_conditioned(entry, Jw[0], out[7][0], out[8][0]):
         return None
-    return _result(
-        grasp,
-        out[0][0].copy(),
-        out[1][0].copy(),
-        f,
-        _full_rank(entry, out[7][0], out[8][0], origin[0]),
-    )
+    free, modes_basis = _motions(grasp, entry, out[7][0], out[8][0], origin[0])
+    return _result(grasp, out[0][0].copy(), out[1][0].copy(), f, free, modes_basis)
+
+
+_MOTIONS_KEPT = 64  # contact sets whose free motions are kept
+_motions_kept: OrderedDict[tuple, tuple] = OrderedDict()
+
+
+def _motions(
+    grasp: Grasp, entry: _Entry, P: np.ndarray, R: np.ndarray, origin: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The reference's free motions null(Gᵗ) (6, k) and their complement (6, 6 − k).
+
+    G depends on the contacts and O alone, so the answer is kept per contact set (the same
+    Contact objects, which are immutable) and O: a grasp re-evaluated at another q with the
+    same contacts reuses it. Otherwise G certified of rank 6 (:func:`_full_rank`) has none
+    (the reference's own empty basis and identity complement); else they are the reference's
+    own, from the grasp's G, as is any G assigned to the grasp.
+    """
+    from graspin.mechanics.equations import complement, null_space
+
+    if "G" in grasp.__dict__:  # computed or assigned: the reference reads that one
+        free = null_space(grasp.G.T)
+        return free, complement(free)
+    contacts = grasp.contacts
+    key = (tuple(map(id, contacts)), origin.tobytes())
+    with _lock:
+        kept = _motions_kept.get(key)
+        if kept is not None and all(a is b for a, b in zip(kept[0], contacts, strict=True)):
+            _motions_kept.move_to_end(key)
+            return kept[1], kept[2]
+    if entry.maybe_full_rank and _full_rank(entry, P, R, origin):
+        free, modes_basis = readonly(np.zeros((6, 0))), readonly(np.eye(6))
+    else:
+        free = readonly(null_space(grasp.G.T))
+        modes_basis = readonly(complement(free))
+    with _lock:
+        _motions_kept[key] = (contacts, free, modes_basis)  # held: their ids stay theirs
+        while len(_motions_kept) > _MOTIONS_KEPT:
+            _motions_kept.popitem(last=False)
+    return free, modes_basis
 
 
 def _well_conditioned(entry: _Entry, Jw: np.ndarray, P: np.ndarray, R: np.ndarray) -> bool:
@@ -305,21 +344,18 @@ def _full_rank(entry: _Entry, P: np.ndarray, R: np.ndarray, origin: np.ndarray) 
     return bool(s2[0] > (1e3 * RANK_TOL) ** 2 * max(s2[-1], 1.0))
 
 
-def _result(grasp: Grasp, K: np.ndarray, K_s: np.ndarray, f: np.ndarray | None, full_rank: bool):
-    """The :class:`GraspStiffness` of the reference, from the kernel's K and K_structural.
-
-    ``full_rank``: G certified of rank 6 (:func:`_full_rank`), so that the reference's free
-    motions are none; else they are the reference's own, from the grasp's G.
-    """
-    from graspin.mechanics.equations import complement, null_space
+def _result(
+    grasp: Grasp,
+    K: np.ndarray,
+    K_s: np.ndarray,
+    f: np.ndarray | None,
+    free: np.ndarray,
+    modes_basis: np.ndarray,
+) -> GraspStiffness:
+    """The :class:`GraspStiffness` of the reference, from the kernel's K and K_structural."""
     from graspin.mechanics.stiffness import GraspStiffness, _Analysis, _assemble
 
     rigid = np.zeros((6, 0))  # the kernel takes no grasp with rigidly blocked motions
-    if full_rank:
-        free, modes_basis = np.zeros((6, 0)), np.eye(6)  # null_space's and complement's
-    else:
-        free = null_space(grasp.G.T)
-        modes_basis = complement(np.hstack([rigid, free]))
     scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), TINY)
     loaded = f is not None and bool(np.any(f != 0))
     if loaded:
