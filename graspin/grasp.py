@@ -8,6 +8,7 @@ frame O has base-aligned axes.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import warnings
 from collections import OrderedDict
@@ -165,18 +166,27 @@ class Grasp:
         data = _kinematics_data(hand.model)
         pin.computeJointJacobians(hand.model, data, self.q)
         pin.updateFramePlacements(hand.model, data)
+        points = np.array([c.point for c in contacts])
         self._check_geometry(data)
-        _check_normals(contacts)
+        _check_normals(contacts, points)
 
     # -- construction -----------------------------------------------------------------------
     def _check_geometry(self, data: pin.Data) -> None:
         """Warn about contact points far from their link's geometry.
 
-        ``data`` holds the hand's frame placements at q.
+        ``data`` holds the hand's frame placements at q. A point within the tolerance of its
+        link's origin is near (the first part of the chain :meth:`graspin.Hand.near_geometry`
+        tries, tried here first).
         """
+        # a few contacts: Python floats cost less than NumPy calls
+        hand, far = self.hand, []
         for i, c in enumerate(self.contacts):
-            oMl = data.oMf[self.hand.link_frame_id(c.link)]
-            point_in_link = oMl.rotation.T @ (c.point - oMl.translation)
+            local = data.oMf[hand.link_frame_id(c.link)].actInv(c.point)  # Rᵀ(p − t)
+            x, y, z = local.tolist()
+            if x * x + y * y + z * z > GEOMETRY_TOLERANCE**2:
+                far.append((i, local))
+        for i, point_in_link in far:
+            c = self.contacts[i]
             tip_shape = self.tip_shapes.get(c.link)
             if self.hand.near_geometry(
                 c.link, point_in_link, GEOMETRY_TOLERANCE, tip_shape=tip_shape
@@ -577,7 +587,7 @@ def _check_duplicates(contacts: Sequence[Contact]) -> None:
                 )
 
 
-def _check_normals(contacts: Sequence[Contact]) -> None:
+def _check_normals(contacts: Sequence[Contact], points: np.ndarray) -> None:
     """Warn about normals that point into the object rather than out of it.
 
     The centroid c of the contact points lies in the convex hull of the object's surface, so
@@ -588,17 +598,23 @@ def _check_normals(contacts: Sequence[Contact]) -> None:
     """
     if len(contacts) < 2:
         return
-    points = np.array([c.point for c in contacts])
-    centroid = points.mean(axis=0)
-    arms = points - centroid
-    size = max(float(np.sqrt(np.max(np.einsum("ij,ij->i", arms, arms)))), TINY)
-    reach = np.einsum("ij,ij->i", np.array([c.normal for c in contacts]), arms)  # n·(p − c)
-    if not np.any(reach < -NORMAL_TOLERANCE * size):
+    # a few contacts: Python floats cost less than NumPy calls
+    pts = points.tolist()
+    k = len(pts)
+    centroid = [sum(p[a] for p in pts) / k for a in range(3)]
+    arms = [[p[0] - centroid[0], p[1] - centroid[1], p[2] - centroid[2]] for p in pts]
+    size = max(math.sqrt(max(a[0] * a[0] + a[1] * a[1] + a[2] * a[2] for a in arms)), TINY)
+    reach = [  # n·(p − c)
+        n[0] * a[0] + n[1] * a[1] + n[2] * a[2]
+        for n, a in zip((c.normal.tolist() for c in contacts), arms, strict=True)
+    ]
+    limit = -NORMAL_TOLERANCE * size
+    if min(reach) >= limit:
         return
     inward = [
-        f"contact {i} on {c.link!r} (n·(p − c) = {float(reach[i]):.3g} m)"
+        f"contact {i} on {c.link!r} (n·(p − c) = {reach[i]:.3g} m)"
         for i, c in enumerate(contacts)
-        if reach[i] < -NORMAL_TOLERANCE * size
+        if reach[i] < limit
     ]
     if inward:
         warnings.warn(

@@ -146,7 +146,34 @@ def evaluator_for(grasp: Grasp) -> StiffnessEvaluator | None:
     return None if entry is None else entry.evaluator
 
 
+_recent: OrderedDict[tuple, tuple] = OrderedDict()  # by the objects' ids: the common case
+
+
 def _entry(grasp: Grasp) -> _Entry | None:
+    """The entry of ``grasp``'s layout (None: refused).
+
+    A grasp of the same hand, Kq and Contact objects as a recent one finds it by their ids
+    (held, and compared by identity), without building the layout's key.
+    """
+    quick = (id(grasp.hand), id(grasp.joint_stiffness), tuple(map(id, grasp.contacts)))
+    with _lock:
+        hit = _recent.get(quick)
+    if (
+        hit is not None
+        and hit[0] is grasp.hand
+        and hit[1] is grasp.joint_stiffness
+        and all(a is b for a, b in zip(hit[2], grasp.contacts, strict=True))
+    ):
+        return hit[3]
+    entry = _layout_entry(grasp)
+    with _lock:
+        _recent[quick] = (grasp.hand, grasp.joint_stiffness, grasp.contacts, entry)
+        while len(_recent) > CACHE_SIZE:
+            _recent.popitem(last=False)
+    return entry
+
+
+def _layout_entry(grasp: Grasp) -> _Entry | None:
     key = _key(grasp)
     with _lock:
         if key in _cache:
