@@ -16,7 +16,7 @@ import pinocchio as pin
 import pytest
 from random_hands import MODEL_NAMES, random_case
 
-from graspin import Contact, Grasp, PointContact, RollingContact
+from graspin import Contact, Grasp, PointContact, RollingContact, SoftFinger
 from graspin.contacts.friction import friction_used
 from graspin.exceptions import GraspinWarning, UnbalancedForcesError
 from graspin.fast import one_off
@@ -83,7 +83,7 @@ def tip_grasp(hand: Hand, q, model, joint_stiffness=1.0, **keywords) -> tuple[Gr
     centre = points.mean(axis=0)
     contacts = [Contact(f.tip, p, p - centre, model) for f, p in zip(hand.fingers, points)]
     grasp = Grasp(hand, q, contacts, joint_stiffness=joint_stiffness, **keywords)
-    f0 = np.tile([0.0, 0.0, -2.0], len(contacts))
+    f0 = np.concatenate([np.eye(c.size)[2] * -2.0 for c in contacts])  # f_n = 2 N each
     return grasp, f0 - np.linalg.pinv(grasp.G) @ (grasp.G @ f0)
 
 
@@ -375,3 +375,58 @@ def test_disabled_the_fast_path_is_never_taken(default_grasp):
     grasp, forces = allegro_case(default_grasp)
     one_off.enabled = False
     assert fast(grasp, forces) is None
+
+
+# -- the conditioning check against finger_conditioning's SVD --------------------------------
+
+
+def reference_ratios(grasp: Grasp) -> list[float]:
+    """σ_min/σ_max of each finger's rigid block of the reference J, as finger_conditioning."""
+    rows_of: dict = {}
+    for c, s in grasp.contact_blocks:
+        finger = grasp.hand.finger_of(c.link)
+        if finger is not None and c.model.is_rigid:
+            rows_of.setdefault(finger.name, (finger, []))[1].extend(range(s.start, s.stop))
+    ratios = []
+    for finger, rows in rows_of.values():
+        sv = np.linalg.svd(grasp.J[np.ix_(rows, list(finger.velocity_indices))], compute_uv=False)
+        ratios.append(sv.min() / sv.max())
+    return ratios
+
+
+def conditioning_verdict(grasp: Grasp) -> bool:
+    """The fast path's verdict (graspin.fast.one_off._well_conditioned) on ``grasp``."""
+    entry = one_off._entry(grasp)
+    data = grasp.hand.model.createData()
+    Jw = pin.computeJointJacobians(grasp.hand.model, data, grasp.q)
+    P = np.array([c.point for c in grasp.contacts])
+    R = np.array([c.rotation for c in grasp.contacts])
+    return one_off._well_conditioned(entry, Jw, P, R)
+
+
+@pytest.mark.parametrize("model", [PointContact(0.8), SoftFinger(0.8, 0.01)])
+def test_the_conditioning_check_agrees_with_the_svd_of_the_reference_jacobian(model, trifinger):
+    verdicts = []
+    for q_value in (0.3, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8):
+        q = np.tile([0.2, 0.6, -1.3], 3)
+        q[1:3] = [0.0, q_value]  # finger 0 bent by q_value from straight
+        grasp, _ = tip_grasp(trifinger, q, model)
+        ratios = reference_ratios(grasp)
+        if abs(np.log10(min(ratios) / 1e-5)) < 0.05:
+            continue  # within rounding of the margin: either verdict is right
+        expected = min(ratios) > 1e-5
+        assert conditioning_verdict(grasp) == expected, (q_value, ratios)
+        verdicts.append(expected)
+    assert True in verdicts
+    if isinstance(model, PointContact):  # a straight finger's torsion row keeps its rank
+        assert False in verdicts  # both sides of the margin were seen
+
+
+@pytest.mark.parametrize("seed", [0, 2, 7, 9, 14, 16])  # point rigid and soft-finger rigid
+def test_the_conditioning_check_on_random_hands(seed):
+    case = random_case(seed)
+    if case.grasp is None:
+        pytest.skip(f"no grasp: {case.error}")
+    ratios = reference_ratios(case.grasp)
+    assert ratios  # rigid contacts on fingers
+    assert conditioning_verdict(case.grasp) == (min(ratios) > 1e-5)

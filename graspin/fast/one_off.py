@@ -112,10 +112,19 @@ class _Entry:
             alike.setdefault((len(contacts), len(joints)), []).append(
                 (contacts, components, joints)
             )
-        self.fingers = [
-            tuple(np.array([block[a] for block in blocks], dtype=int) for a in range(3))
-            for blocks in alike.values()
-        ]
+        # (contacts (F, r), components (F, r), joints (F, c), point contacts' rows): in the
+        # last case each finger's rows are the three forces of one contact, whose frame
+        # (orthogonal) changes no singular value, so the block is that of the point's velocity
+        self.fingers = []
+        for blocks in alike.values():
+            contacts, components, joints = (
+                np.array([block[a] for block in blocks], dtype=int) for a in range(3)
+            )
+            points = all(
+                len(set(rows)) == 1 and sorted(comps) == [0, 1, 2]
+                for rows, comps in zip(contacts.tolist(), components.tolist(), strict=True)
+            )
+            self.fingers.append((contacts, components, joints, points))
         self.no_rigid_fingers = not self.fingers
 
 
@@ -314,26 +323,34 @@ def _motions(
     return free, modes_basis
 
 
+_SKEW_ROWS = np.array([0, 0, 1, 1, 2, 2])
+_SKEW_COLUMNS = np.array([4, 5, 3, 5, 3, 4])
+_SKEW_POINT = np.array([2, 1, 2, 0, 1, 0])
+_SKEW_SIGN = np.array([1.0, -1.0, -1.0, 1.0, 1.0, -1.0])
+_ROWS3 = np.arange(3)[None, :, None]
+
+
 def _well_conditioned(entry: _Entry, Jw: np.ndarray, P: np.ndarray, R: np.ndarray) -> bool:
     """Whether every finger's rigid block of J is far from ill-conditioned (see the module).
 
     J's rows from the world joint Jacobian Jw (6, nv): contact i's point moves with
-    v = v₀ + ω × p_i on the joints that carry its link, components in its frame R_i (3, 3).
+    v = v₀ + ω × p_i = [I, −[p_i]×] Jw on the joints that carry its link, components in its
+    frame R_i (3, 3).
     """
-    v, w = Jw[:3], Jw[3:]  # (3, nv): linear velocity at the world origin, angular
-    p = P[:, :, None]  # (k, 3, 1)
-    lin = v + np.stack(
-        [
-            w[1] * p[:, 2] - w[2] * p[:, 1],
-            w[2] * p[:, 0] - w[0] * p[:, 2],
-            w[0] * p[:, 1] - w[1] * p[:, 0],
-        ],
-        axis=1,
-    )
-    Rt = R.transpose(0, 2, 1)
-    local = np.concatenate([Rt @ lin, Rt @ w], axis=1) * entry.chains[:, None, :]  # (k, 6, nv)
-    for contacts, components, joints in entry.fingers:  # (F, r), (F, r), (F, c): alike blocks
-        blocks = local[contacts[:, :, None], components[:, :, None], joints[:, None, :]]
+    A = np.zeros((P.shape[0], 3, 6))  # [I, −[p]×] per contact
+    A[:, _ROWS3[0, :, 0], _ROWS3[0, :, 0]] = 1.0
+    A[:, _SKEW_ROWS, _SKEW_COLUMNS] = P[:, _SKEW_POINT] * _SKEW_SIGN
+    velocity = (A @ Jw) * entry.chains[:, None, :]  # (k, 3, nv), base axes
+    local = None
+    for contacts, components, joints, points in entry.fingers:  # alike blocks
+        if points:
+            blocks = velocity[contacts[:, :1, None], _ROWS3, joints[:, None, :]]  # (F, 3, c)
+        else:
+            if local is None:  # all six components in each contact's frame (k, 6, nv)
+                Rt = R.transpose(0, 2, 1)
+                angular = Jw[3:] * entry.chains[:, None, :]
+                local = np.concatenate([Rt @ velocity, Rt @ angular], axis=1)
+            blocks = local[contacts[:, :, None], components[:, :, None], joints[:, None, :]]
         # σ² are the eigenvalues of the smaller Gram matrix; their rounding (~1e-16 of
         # σ_max²) is far below the margin's 1e-10 of σ_max²
         wide = blocks.shape[1] <= blocks.shape[2]
