@@ -401,7 +401,7 @@ def conditioning_verdict(grasp: Grasp) -> bool:
     Jw = pin.computeJointJacobians(grasp.hand.model, data, grasp.q)
     P = np.array([c.point for c in grasp.contacts])
     R = np.array([c.rotation for c in grasp.contacts])
-    return one_off._well_conditioned(entry, Jw, P, R)
+    return one_off._well_conditioned(entry, Jw, one_off._velocity_maps(P), R)
 
 
 @pytest.mark.parametrize("model", [PointContact(0.8), SoftFinger(0.8, 0.01)])

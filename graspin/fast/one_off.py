@@ -155,31 +155,73 @@ def evaluator_for(grasp: Grasp) -> StiffnessEvaluator | None:
     return None if entry is None else entry.evaluator
 
 
-_recent: OrderedDict[tuple, tuple] = OrderedDict()  # by the objects' ids: the common case
+class _Record:
+    """What one grasp's hand, Kq, Contact objects and O give the path, kept (see _record)."""
+
+    __slots__ = (
+        "hand",
+        "Kq",
+        "contacts",
+        "entry",
+        "points",
+        "normals",
+        "origin",
+        "maps",
+        "motions",
+    )
+
+    def __init__(self, grasp: Grasp, entry: _Entry | None) -> None:
+        self.hand, self.Kq, self.contacts, self.entry = (
+            grasp.hand,
+            grasp.joint_stiffness,
+            grasp.contacts,
+            entry,
+        )
+        # the kernel's inputs (1, k, 3), (1, k, 3), (1, 3): read, never written, by it
+        self.points = np.array([[c.point for c in grasp.contacts]])
+        self.normals = np.array([[c.normal for c in grasp.contacts]])
+        self.origin = np.array(grasp.object_origin, ndmin=2)
+        self.maps = _velocity_maps(self.points[0])
+        self.motions: tuple[np.ndarray, np.ndarray] | None = None  # at the first K
+
+
+_RECORDS_KEPT = 64
+_records: OrderedDict[tuple, _Record] = OrderedDict()
+
+
+def _record(grasp: Grasp) -> _Record:
+    """The kept record of ``grasp``'s hand, Kq, Contact objects (immutable) and O.
+
+    Found by their ids, the objects held and compared by identity, O by value: a grasp
+    re-evaluated at another q with the same contacts reuses the layout's entry, the kernel's
+    inputs and the free motions (G depends on the contacts and O alone).
+    """
+    quick = (
+        id(grasp.hand),
+        id(grasp.joint_stiffness),
+        tuple(map(id, grasp.contacts)),
+        grasp.object_origin.tobytes(),
+    )
+    with _lock:
+        hit = _records.get(quick)
+    if (
+        hit is not None
+        and hit.hand is grasp.hand
+        and hit.Kq is grasp.joint_stiffness
+        and all(a is b for a, b in zip(hit.contacts, grasp.contacts, strict=True))
+    ):
+        return hit
+    record = _Record(grasp, _layout_entry(grasp))
+    with _lock:
+        _records[quick] = record
+        while len(_records) > _RECORDS_KEPT:
+            _records.popitem(last=False)
+    return record
 
 
 def _entry(grasp: Grasp) -> _Entry | None:
-    """The entry of ``grasp``'s layout (None: refused).
-
-    A grasp of the same hand, Kq and Contact objects as a recent one finds it by their ids
-    (held, and compared by identity), without building the layout's key.
-    """
-    quick = (id(grasp.hand), id(grasp.joint_stiffness), tuple(map(id, grasp.contacts)))
-    with _lock:
-        hit = _recent.get(quick)
-    if (
-        hit is not None
-        and hit[0] is grasp.hand
-        and hit[1] is grasp.joint_stiffness
-        and all(a is b for a, b in zip(hit[2], grasp.contacts, strict=True))
-    ):
-        return hit[3]
-    entry = _layout_entry(grasp)
-    with _lock:
-        _recent[quick] = (grasp.hand, grasp.joint_stiffness, grasp.contacts, entry)
-        while len(_recent) > CACHE_SIZE:
-            _recent.popitem(last=False)
-    return entry
+    """The entry of ``grasp``'s layout (None: refused)."""
+    return _record(grasp).entry
 
 
 def _layout_entry(grasp: Grasp) -> _Entry | None:
@@ -231,7 +273,8 @@ def stiffness(
         return None
     if any(c.model.rolls or c.model.zero_length for c in grasp.contacts):
         return None
-    entry = _entry(grasp)
+    record = _record(grasp)
+    entry = record.entry
     if entry is None:
         return None
     try:
@@ -255,10 +298,7 @@ def stiffness(
         wext = np.array(external_wrench, dtype=float, ndmin=2)
         if wext.shape != (1, 6) or not np.isfinite(wext).all():
             return None
-    contacts = grasp.contacts
-    points = np.array([[c.point for c in contacts]])
-    normals = np.array([[c.normal for c in contacts]])
-    origin = np.array(grasp.object_origin, ndmin=2)
+    points, normals, origin = record.points, record.normals, record.origin
     data, out, _ = ev._thread_state()
     Jw = pin.computeJointJacobians(grasp.hand.model, data, grasp.q)[None]
     kernels.evaluate(
@@ -278,49 +318,36 @@ def stiffness(
     )
     if out[5][0]:  # anything the reference raises or warns about, or cannot be taken exactly
         return None
-    if not entry.no_rigid_fingers and not _well_conditioned(entry, Jw[0], out[7][0], out[8][0]):
+    if not entry.no_rigid_fingers and not _well_conditioned(entry, Jw[0], record.maps, out[8][0]):
         return None
-    free, modes_basis = _motions(grasp, entry, out[7][0], out[8][0], origin[0])
+    if "G" in grasp.__dict__:  # computed or assigned: the reference reads that one
+        free, modes_basis = _reference_motions(grasp)
+    else:
+        if record.motions is None:
+            record.motions = _motions(grasp, entry, out[7][0], out[8][0], origin[0])
+        free, modes_basis = record.motions
     return _result(grasp, out[0][0].copy(), out[1][0].copy(), f, free, modes_basis)
 
 
-_MOTIONS_KEPT = 64  # contact sets whose free motions are kept
-_motions_kept: OrderedDict[tuple, tuple] = OrderedDict()
+def _reference_motions(grasp: Grasp) -> tuple[np.ndarray, np.ndarray]:
+    """The reference's free motions null(Gᵗ) (6, k) and their complement (6, 6 − k)."""
+    from graspin.mechanics.equations import complement, null_space
+
+    free = readonly(null_space(grasp.G.T))
+    return free, readonly(complement(free))
 
 
 def _motions(
     grasp: Grasp, entry: _Entry, P: np.ndarray, R: np.ndarray, origin: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The reference's free motions null(Gᵗ) (6, k) and their complement (6, 6 − k).
+    """The reference's free motions and their complement, cheaply where G has rank 6.
 
-    G depends on the contacts and O alone, so the answer is kept per contact set (the same
-    Contact objects, which are immutable) and O: a grasp re-evaluated at another q with the
-    same contacts reuses it. Otherwise G certified of rank 6 (:func:`_full_rank`) has none
-    (the reference's own empty basis and identity complement); else they are the reference's
-    own, from the grasp's G, as is any G assigned to the grasp.
+    G certified of rank 6 (:func:`_full_rank`) has none: the reference's own empty basis and
+    identity complement. Else they are the reference's own, from the grasp's G.
     """
-    from graspin.mechanics.equations import complement, null_space
-
-    if "G" in grasp.__dict__:  # computed or assigned: the reference reads that one
-        free = null_space(grasp.G.T)
-        return free, complement(free)
-    contacts = grasp.contacts
-    key = (tuple(map(id, contacts)), origin.tobytes())
-    with _lock:
-        kept = _motions_kept.get(key)
-        if kept is not None and all(a is b for a, b in zip(kept[0], contacts, strict=True)):
-            _motions_kept.move_to_end(key)
-            return kept[1], kept[2]
     if entry.maybe_full_rank and _full_rank(entry, P, R, origin):
-        free, modes_basis = readonly(np.zeros((6, 0))), readonly(np.eye(6))
-    else:
-        free = readonly(null_space(grasp.G.T))
-        modes_basis = readonly(complement(free))
-    with _lock:
-        _motions_kept[key] = (contacts, free, modes_basis)  # held: their ids stay theirs
-        while len(_motions_kept) > _MOTIONS_KEPT:
-            _motions_kept.popitem(last=False)
-    return free, modes_basis
+        return readonly(np.zeros((6, 0))), readonly(np.eye(6))
+    return _reference_motions(grasp)
 
 
 _SKEW_ROWS = np.array([0, 0, 1, 1, 2, 2])
@@ -330,17 +357,22 @@ _SKEW_SIGN = np.array([1.0, -1.0, -1.0, 1.0, 1.0, -1.0])
 _ROWS3 = np.arange(3)[None, :, None]
 
 
-def _well_conditioned(entry: _Entry, Jw: np.ndarray, P: np.ndarray, R: np.ndarray) -> bool:
+def _velocity_maps(P: np.ndarray) -> np.ndarray:
+    """[I, −[p_i]×] (k, 3, 6) for the points P (k, 3): v_p = v₀ + ω × p from a twist [v₀; ω]."""
+    A = np.zeros((P.shape[0], 3, 6))
+    A[:, _ROWS3[0, :, 0], _ROWS3[0, :, 0]] = 1.0
+    A[:, _SKEW_ROWS, _SKEW_COLUMNS] = P[:, _SKEW_POINT] * _SKEW_SIGN
+    return A
+
+
+def _well_conditioned(entry: _Entry, Jw: np.ndarray, maps: np.ndarray, R: np.ndarray) -> bool:
     """Whether every finger's rigid block of J is far from ill-conditioned (see the module).
 
     J's rows from the world joint Jacobian Jw (6, nv): contact i's point moves with
-    v = v₀ + ω × p_i = [I, −[p_i]×] Jw on the joints that carry its link, components in its
-    frame R_i (3, 3).
+    v = v₀ + ω × p_i = [I, −[p_i]×] Jw (``maps``, :func:`_velocity_maps`) on the joints that
+    carry its link, components in its frame R_i (3, 3).
     """
-    A = np.zeros((P.shape[0], 3, 6))  # [I, −[p]×] per contact
-    A[:, _ROWS3[0, :, 0], _ROWS3[0, :, 0]] = 1.0
-    A[:, _SKEW_ROWS, _SKEW_COLUMNS] = P[:, _SKEW_POINT] * _SKEW_SIGN
-    velocity = (A @ Jw) * entry.chains[:, None, :]  # (k, 3, nv), base axes
+    velocity = (maps @ Jw) * entry.chains[:, None, :]  # (k, 3, nv), base axes
     local = None
     for contacts, components, joints, points in entry.fingers:  # alike blocks
         if points:
