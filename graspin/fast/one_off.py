@@ -168,6 +168,7 @@ class _Record:
         "origin",
         "maps",
         "motions",
+        "result_origin",
     )
 
     def __init__(self, grasp: Grasp, entry: _Entry | None) -> None:
@@ -181,6 +182,7 @@ class _Record:
         self.points = np.array([[c.point for c in grasp.contacts]])
         self.normals = np.array([[c.normal for c in grasp.contacts]])
         self.origin = np.array(grasp.object_origin, ndmin=2)
+        self.result_origin = readonly(np.array(grasp.object_origin))
         self.maps = _velocity_maps(self.points[0])
         self.motions: tuple[np.ndarray, np.ndarray] | None = None  # at the first K
 
@@ -326,7 +328,9 @@ def stiffness(
         if record.motions is None:
             record.motions = _motions(grasp, entry, out[7][0], out[8][0], origin[0])
         free, modes_basis = record.motions
-    return _result(grasp, out[0][0].copy(), out[1][0].copy(), f, free, modes_basis)
+    return _result(
+        grasp, out[0][0].copy(), out[1][0].copy(), f, free, modes_basis, record.result_origin
+    )
 
 
 def _reference_motions(grasp: Grasp) -> tuple[np.ndarray, np.ndarray]:
@@ -420,6 +424,9 @@ def _full_rank(entry: _Entry, P: np.ndarray, R: np.ndarray, origin: np.ndarray) 
     return bool(s2[0] > (1e3 * RANK_TOL) ** 2 * max(s2[-1], 1.0))
 
 
+_NO_RIGID = readonly(np.zeros((6, 0)))  # the kernel takes no grasp with rigidly blocked motions
+
+
 def _result(
     grasp: Grasp,
     K: np.ndarray,
@@ -427,19 +434,25 @@ def _result(
     f: np.ndarray | None,
     free: np.ndarray,
     modes_basis: np.ndarray,
+    origin: np.ndarray,
 ) -> GraspStiffness:
-    """The :class:`GraspStiffness` of the reference, from the kernel's K and K_structural."""
+    """The :class:`GraspStiffness` of the reference, from the kernel's K and K_structural.
+
+    ``free``, ``modes_basis`` and ``origin`` are read-only and may be shared by results;
+    ``f`` is this call's own copy of the forces.
+    """
     from graspin.mechanics.stiffness import GraspStiffness, _Analysis, _assemble
 
-    rigid = np.zeros((6, 0))  # the kernel takes no grasp with rigidly blocked motions
-    scale = max(float(np.abs(np.linalg.eigvalsh(K_s)).max()), TINY)
-    loaded = f is not None and bool(np.any(f != 0))
-    if loaded:
+    eigenvalues = np.linalg.eigvalsh(K_s)  # ascending: the largest |λ| is at an end
+    scale = max(-float(eigenvalues[0]), float(eigenvalues[-1]), TINY)
+    if f is not None:
+        readonly(f)
+    if f is not None and f.any():
         reference = []  # the reference assembly, run once at the first analysis needing it
 
         def analysis() -> _Analysis:
             if not reference:
-                reference.append(_assemble(grasp, readonly(f))._analysis)
+                reference.append(_assemble(grasp, f)._analysis)
             return reference[0]
 
         lazy = _Analysis(
@@ -456,9 +469,9 @@ def _result(
         K=readonly(K),
         K_structural=readonly(K_s),
         K_geometric=readonly(K - K_s),
-        rigid=readonly(rigid),
-        free=readonly(free),
-        origin=readonly(np.array(grasp.object_origin)),
-        forces=None if f is None else readonly(np.array(f)),
+        rigid=_NO_RIGID,
+        free=free,
+        origin=origin,
+        forces=f,
         _analysis=lazy,
     )

@@ -691,10 +691,19 @@ class Hand:
             np.abs(np.hypot(q[circle], q[circle + 1]) - 1.0) > UNIT_CIRCLE_TOLERANCE
         ):
             return False
-        lower = self.model.lowerPositionLimit[single]
-        upper = self.model.upperPositionLimit[single]
-        slack = 1e-9 * np.where(np.isfinite(lower), np.maximum(1.0, np.abs(lower)), 1.0)
-        return not np.any((q[single] < lower - slack) | (q[single] > upper + slack))
+        lower, upper = self.model.lowerPositionLimit, self.model.upperPositionLimit
+        limits = (key, lower.tobytes(), upper.tobytes())
+        bounds = self.__dict__.get("_limit_bounds")
+        if bounds is None or bounds[0] != limits:
+            lower, upper = lower[single], upper[single]
+            slack = 1e-9 * np.where(np.isfinite(lower), np.maximum(1.0, np.abs(lower)), 1.0)
+            bounds = (limits, (lower - slack).tolist(), (upper + slack).tolist())
+            self.__dict__["_limit_bounds"] = bounds
+        # a few joints: Python floats cost less than NumPy calls (q is finite here)
+        return all(
+            lo <= x <= hi
+            for x, lo, hi in zip(q[single].tolist(), bounds[1], bounds[2], strict=True)
+        )
 
     def joint_id(self, name: str) -> int:
         """Pinocchio joint index of the moving joint ``name``."""
