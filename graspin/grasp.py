@@ -601,8 +601,11 @@ def _check_normals(contacts: Sequence[Contact], points: np.ndarray) -> None:
     # a few contacts: Python floats cost less than NumPy calls
     pts = points.tolist()
     k = len(pts)
-    centroid = [sum(p[a] for p in pts) / k for a in range(3)]
-    arms = [[p[0] - centroid[0], p[1] - centroid[1], p[2] - centroid[2]] for p in pts]
+    cx = cy = cz = 0.0
+    for x, y, z in pts:
+        cx, cy, cz = cx + x, cy + y, cz + z
+    cx, cy, cz = cx / k, cy / k, cz / k
+    arms = [(x - cx, y - cy, z - cz) for x, y, z in pts]
     size = max(math.sqrt(max(a[0] * a[0] + a[1] * a[1] + a[2] * a[2] for a in arms)), TINY)
     reach = [  # n·(p − c)
         n[0] * a[0] + n[1] * a[1] + n[2] * a[2]

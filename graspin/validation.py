@@ -79,7 +79,7 @@ def finite_array(
         )
     if posinf and not np.all(np.isfinite(array) | np.isposinf(array)):
         raise InvalidInputError(f"{name} must be finite or +inf (no NaN), got {_short(value)}")
-    if not posinf and not np.all(np.isfinite(array)):
+    if not posinf and not np.isfinite(array).all():
         raise InvalidInputError(f"{name} must be finite (no NaN or inf), got {_short(value)}")
     return array
 

@@ -430,3 +430,11 @@ def test_the_conditioning_check_on_random_hands(seed):
     ratios = reference_ratios(case.grasp)
     assert ratios  # rigid contacts on fingers
     assert conditioning_verdict(case.grasp) == (min(ratios) > 1e-5)
+
+
+def test_the_eigenvalue_call_is_numpys():
+    rng = np.random.default_rng(5)
+    for shape in ((6, 6), (4, 3, 3), (2, 4, 4)):
+        a = rng.normal(size=shape)
+        a = a + np.swapaxes(a, -1, -2)
+        np.testing.assert_array_equal(one_off._eigvalsh(a), np.linalg.eigvalsh(a))

@@ -40,13 +40,13 @@ import pinocchio as pin
 from graspin.exceptions import GraspinError
 from graspin.fast import compiled
 from graspin.fast.compiled import kernels
+from graspin.mechanics.stiffness import GraspStiffness, _Analysis, _assemble
 from graspin.tolerances import ILL_CONDITIONED, RANK_TOL, TINY
 from graspin.validation import readonly
 
 if TYPE_CHECKING:
     from graspin.fast.evaluator import StiffnessEvaluator
     from graspin.grasp import Grasp
-    from graspin.mechanics.stiffness import GraspStiffness
 
 __all__ = ["enabled", "evaluator_for", "stiffness"]
 
@@ -59,6 +59,16 @@ CACHE_SIZE = 32
 #: warns (a factor 10 above the warning's threshold: rounding never decides the path's warning).
 _CONDITIONING_MARGIN = 10 * ILL_CONDITIONED
 _INF = float("inf")
+
+try:  # np.linalg.eigvalsh's own LAPACK call without its checks (half its cost on a 6×6)
+    from numpy.linalg import _umath_linalg
+
+    def _eigvalsh(a: np.ndarray) -> np.ndarray:
+        """np.linalg.eigvalsh of float64 symmetric matrices (..., n, n), ascending."""
+        return _umath_linalg.eigvalsh_lo(a, signature="d->d")
+
+except ImportError:  # pragma: no cover - another NumPy layout
+    _eigvalsh = np.linalg.eigvalsh
 
 _lock = threading.Lock()
 _cache: OrderedDict[tuple, _Entry | None] = OrderedDict()
@@ -273,11 +283,9 @@ def stiffness(
     act = grasp.actuation
     if act.coupled or act.synergy_stiffness is not None:
         return None
-    if any(c.model.rolls or c.model.zero_length for c in grasp.contacts):
-        return None
     record = _record(grasp)
     entry = record.entry
-    if entry is None:
+    if entry is None or entry.evaluator._exact_only:  # rolling contacts, zero-length springs
         return None
     try:
         if not compiled.use_kernels():
@@ -290,8 +298,8 @@ def stiffness(
             return None
         lam, f = ev._no_forces, None
     else:
-        lam = np.array(forces, dtype=float, ndmin=2)
-        if lam.shape != (1, ev.nc) or not np.isfinite(lam).all():
+        lam = np.array(forces, dtype=float, ndmin=2)  # the kernel flags values not finite
+        if lam.shape != (1, ev.nc):
             return None
         f = lam[0]
     if external_wrench is None:
@@ -391,7 +399,7 @@ def _well_conditioned(entry: _Entry, Jw: np.ndarray, maps: np.ndarray, R: np.nda
         # σ_max²) is far below the margin's 1e-10 of σ_max²
         wide = blocks.shape[1] <= blocks.shape[2]
         Bt = blocks.transpose(0, 2, 1)
-        s2 = np.linalg.eigvalsh(blocks @ Bt if wide else Bt @ blocks)  # ascending
+        s2 = _eigvalsh(blocks @ Bt if wide else Bt @ blocks)  # ascending
         if not np.all(s2[:, 0] > _CONDITIONING_MARGIN**2 * s2[:, -1]):
             return False
     return True
@@ -420,7 +428,7 @@ def _full_rank(entry: _Entry, P: np.ndarray, R: np.ndarray, origin: np.ndarray) 
     W[:, 3:, 3:] = R
     contact, component = entry.components
     G = W[contact, :, component].T
-    s2 = np.linalg.eigvalsh(G @ G.T)
+    s2 = _eigvalsh(G @ G.T)
     return bool(s2[0] > (1e3 * RANK_TOL) ** 2 * max(s2[-1], 1.0))
 
 
@@ -441,9 +449,7 @@ def _result(
     ``free``, ``modes_basis`` and ``origin`` are read-only and may be shared by results;
     ``f`` is this call's own copy of the forces.
     """
-    from graspin.mechanics.stiffness import GraspStiffness, _Analysis, _assemble
-
-    eigenvalues = np.linalg.eigvalsh(K_s)  # ascending: the largest |λ| is at an end
+    eigenvalues = _eigvalsh(K_s)  # ascending: the largest |λ| is at an end
     scale = max(-float(eigenvalues[0]), float(eigenvalues[-1]), TINY)
     if f is not None:
         readonly(f)

@@ -729,9 +729,15 @@ class Hand:
 
     def link_frame_id(self, link: str) -> int:
         """Pinocchio frame index of the link ``name`` (an error lists the links)."""
+        # kept per model size: frames are only ever appended, so an index stays valid
+        key = (link, self.model.nframes)
+        found = self.__dict__.setdefault("_link_frame_ids", {}).get(key)
+        if found is not None:
+            return found
         if not self.model.existBodyName(link):
             raise UnknownNameError("link", link, self.links)
-        return self.model.getBodyId(link)
+        found = self._link_frame_ids[key] = self.model.getBodyId(link)
+        return found
 
     def finger_of(self, link: str) -> Finger | None:
         """The finger whose chain carries ``link`` (None for links on the palm)."""
