@@ -164,7 +164,8 @@ class Grasp:
         # then the checks. The Jacobians, G and J are computed at first use (cached
         # properties): a one-off stiffness on the compiled path needs none of them.
         data = _kinematics_data(hand.model)
-        pin.computeJointJacobians(hand.model, data, self.q)
+        # the world joint Jacobian (6, nv), Pinocchio's own copy: the compiled path's input
+        self._joint_jacobians = pin.computeJointJacobians(hand.model, data, self.q)
         pin.updateFramePlacements(hand.model, data)
         points = np.array([c.point for c in contacts])
         self._check_geometry(data)

@@ -35,7 +35,6 @@ from collections import OrderedDict
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
 from graspin.exceptions import GraspinError
 from graspin.fast import compiled
@@ -309,8 +308,8 @@ def stiffness(
         if wext.shape != (1, 6) or not np.isfinite(wext).all():
             return None
     points, normals, origin = record.points, record.normals, record.origin
-    data, out, _ = ev._thread_state()
-    Jw = pin.computeJointJacobians(grasp.hand.model, data, grasp.q)[None]
+    out = ev._thread_state()[1]
+    Jw = grasp._joint_jacobians[None]  # computed at q by the grasp's construction
     kernels.evaluate(
         Jw,
         kernels.POINTS_AND_NORMALS,
