@@ -155,8 +155,9 @@ class Grasp:
 
         slices, start = [], 0
         for c in contacts:
-            slices.append(slice(start, start + int(c.size)))
-            start += int(c.size)
+            size = int(c.size)
+            slices.append(slice(start, start + size))
+            start += size
         self.slices = tuple(slices)
         self.nc = start
 

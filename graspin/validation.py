@@ -5,6 +5,7 @@ Validate at construction; never ``assert`` on user input (it vanishes under ``py
 
 from __future__ import annotations
 
+import math
 import numbers
 import sys
 from pathlib import Path
@@ -49,6 +50,18 @@ def finite_array(
     Strings and booleans are not numbers: ``"0.5"`` or ``True`` is refused rather than read as
     0.5 or 1 (a quoted number in a file is a typo that would otherwise pass unseen).
     """
+    if not posinf and type(value) is np.ndarray and value.dtype == np.float64:
+        # a float array is numeric: only its shape and values to check (else the full path
+        # below names what is wrong)
+        array = np.array(value)
+        # a finite sum has finite terms (NaN and ±inf carry through a sum; an overflow only
+        # sends finite values to the full check); for a few floats Python's sum is cheapest
+        if (shape is None or array.shape == shape) and (
+            math.isfinite(sum(array.ravel().tolist()))
+            if array.size <= 64
+            else np.isfinite(array).all()
+        ):
+            return array
     try:
         raw = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged nesting

@@ -438,3 +438,23 @@ def test_the_eigenvalue_call_is_numpys():
         a = rng.normal(size=shape)
         a = a + np.swapaxes(a, -1, -2)
         np.testing.assert_array_equal(one_off._eigvalsh(a), np.linalg.eigvalsh(a))
+
+
+def test_finite_arrays_of_floats_are_checked_as_any_other_value():
+    from graspin.exceptions import InvalidInputError
+    from graspin.validation import finite_array
+
+    big = np.full(3, 1e308)  # finite, but its sum overflows: the full check accepts it
+    np.testing.assert_array_equal(finite_array("x", big, (3,)), big)
+    for size in (3, 100):  # Python's sum, NumPy's check
+        good = np.linspace(-1.0, 1.0, size)
+        out = finite_array("x", good, (size,))
+        np.testing.assert_array_equal(out, good)
+        assert out is not good  # a copy, as for any value
+        for bad in (np.nan, np.inf, -np.inf):
+            values = good.copy()
+            values[size // 2] = bad
+            with pytest.raises(InvalidInputError, match="must be finite"):
+                finite_array("x", values, (size,))
+        with pytest.raises(InvalidInputError, match="must have shape"):
+            finite_array("x", good, (size + 1,))

@@ -452,7 +452,7 @@ def _result(
     scale = max(-float(eigenvalues[0]), float(eigenvalues[-1]), TINY)
     if f is not None:
         readonly(f)
-    if f is not None and f.any():
+    if f is not None and np.count_nonzero(f):
         reference = []  # the reference assembly, run once at the first analysis needing it
 
         def analysis() -> _Analysis:
