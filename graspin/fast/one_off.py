@@ -6,8 +6,9 @@ per hand, contact layout and joint stiffness (:func:`evaluator_for`), and return
 :class:`graspin.GraspStiffness` that the reference code of :mod:`graspin.mechanics.stiffness`
 would, or None: the caller then takes the reference code. None is the answer
 
-- until the kernels are ready (:func:`graspin.fast.compiled.use_kernels`; they compile in the
-  background at the first evaluator), or when they failed to load;
+- until the kernels are ready (:func:`graspin.fast.compiled.use_kernels`; the first one-off
+  call starts their compile in the background, as the first evaluator does), or when they
+  failed to load;
 - for grasps the evaluator refuses or the kernel does not build: joint couplings, compliant
   synergies, rolling contacts, zero-length springs, forces to project;
 - for every grasp on which the reference would raise or warn: the kernel's status reports
@@ -18,10 +19,16 @@ would, or None: the caller then takes the reference code. None is the answer
   decides whether to warn.
 
 So the fast path never has a warning to issue. K and K_structural are the kernel's (equal to
-the reference's to rounding, tests/test_one_off_fast_path.py); the free motions are the null
-space of the grasp's own G, as in the reference; the kernel only takes grasps without rigidly
-blocked motions. The lazy analyses that need the reference's finger-side terms (finger
-stability, critical load) run the reference assembly at first access.
+the reference's to rounding, tests/test_one_off_fast_path.py); the kernel only takes grasps
+without rigidly blocked motions; the free motions are the reference's: none where G is
+certified of rank 6 with a margin (:func:`_full_rank`), else the null space of the grasp's own
+G. The lazy analyses that need the reference's finger-side terms (finger stability, critical
+load) run the reference assembly at first access.
+
+What depends only on the hand, Kq, the Contact objects (immutable) and O is kept in a small
+record per such combination (:func:`_record`): the layout's evaluator, the kernel's inputs and
+the free motions, so that a grasp re-evaluated at another configuration with the same contacts
+pays only for what changes with q.
 
 Set :data:`enabled` to False to make every ``Grasp.stiffness`` take the reference code (the test
 suite does, so that its comparisons of the fast paths against ``Grasp.stiffness`` compare
@@ -282,14 +289,15 @@ def stiffness(
     act = grasp.actuation
     if act.coupled or act.synergy_stiffness is not None:
         return None
+    try:
+        if not compiled.use_kernels():
+            compiled.start()  # in the background; meanwhile the reference is the path
+            return None
+    except Exception:  # noqa: BLE001 - the kernels failed to load: the reference is the path
+        return None
     record = _record(grasp)
     entry = record.entry
     if entry is None or entry.evaluator._exact_only:  # rolling contacts, zero-length springs
-        return None
-    try:
-        if not compiled.use_kernels():
-            return None
-    except Exception:  # noqa: BLE001 - the kernels failed to load: the reference is the path
         return None
     ev = entry.evaluator
     if forces is None:
