@@ -250,6 +250,22 @@ def test_rolling_contacts_and_zero_length_springs_take_the_reference(model, defa
     assert_same(grasp.stiffness(forces), reference(grasp, forces))
 
 
+def test_forces_as_lists_take_the_fast_path_and_non_numbers_the_reference(default_grasp):
+    from graspin.exceptions import InvalidInputError
+
+    grasp, forces = allegro_case(default_grasp)
+    as_list = fast(grasp, forces.tolist())
+    assert as_list is not None
+    assert_same(as_list, reference(grasp, forces))
+    flags = [True] * forces.size  # booleans are not forces
+    assert fast(grasp, flags) is None
+    with pytest.raises(InvalidInputError, match="numeric"):
+        grasp.stiffness(flags)
+    assert fast(grasp, ["a"] * forces.size) is None
+    with pytest.raises(InvalidInputError, match="numeric"):
+        grasp.stiffness(["a"] * forces.size)
+
+
 def test_projected_or_badly_given_forces_take_the_reference(default_grasp):
     grasp, forces = allegro_case(default_grasp)
     assert one_off.stiffness(grasp, forces, None, 1e-6, True) is None  # project=True

@@ -43,12 +43,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from graspin.exceptions import GraspinError
+from graspin.exceptions import GraspinError, InvalidInputError
 from graspin.fast import compiled
 from graspin.fast.compiled import kernels
 from graspin.mechanics.stiffness import GraspStiffness, _Analysis, _assemble
 from graspin.tolerances import ILL_CONDITIONED, RANK_TOL, TINY
-from graspin.validation import readonly
+from graspin.validation import finite_array, readonly
 
 if TYPE_CHECKING:
     from graspin.fast.evaluator import StiffnessEvaluator
@@ -300,21 +300,20 @@ def stiffness(
     if entry is None or entry.evaluator._exact_only:  # rolling contacts, zero-length springs
         return None
     ev = entry.evaluator
-    if forces is None:
-        if external_wrench is not None:
-            return None
-        lam, f = ev._no_forces, None
-    else:
-        lam = np.array(forces, dtype=float, ndmin=2)  # the kernel flags values not finite
-        if lam.shape != (1, ev.nc):
-            return None
-        f = lam[0]
-    if external_wrench is None:
-        wext = ev._no_wrench
-    else:
-        wext = np.array(external_wrench, dtype=float, ndmin=2)
-        if wext.shape != (1, 6) or not np.isfinite(wext).all():
-            return None
+    try:  # the reference's checks of the values (its own copies); refused: it raises
+        if forces is None:
+            if external_wrench is not None:
+                return None
+            lam, f = ev._no_forces, None
+        else:
+            f = finite_array("contact forces", forces, (ev.nc,))
+            lam = f[None]
+        if external_wrench is None:
+            wext = ev._no_wrench
+        else:
+            wext = finite_array("external_wrench", external_wrench, (6,))[None]
+    except InvalidInputError:
+        return None
     points, normals, origin = record.points, record.normals, record.origin
     out = ev._thread_state()[1]
     Jw = grasp._joint_jacobians[None]  # computed at q by the grasp's construction
