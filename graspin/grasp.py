@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import threading
 import warnings
 from collections import OrderedDict
@@ -538,6 +539,16 @@ def _kinematics_data(model: pin.Model) -> pin.Data:
 _ACTUATIONS_KEPT = 16  # Kq of hands without couplings and synergies whose checks are kept
 _actuations: OrderedDict[tuple, tuple] = OrderedDict()
 _actuations_lock = threading.Lock()
+
+
+def _new_actuations_lock() -> None:
+    """A fresh lock in a forked child: another thread may have held the parent's."""
+    global _actuations_lock
+    _actuations_lock = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_new_actuations_lock)
 
 
 def _actuation_key(hand: Hand, joint_stiffness: ArrayLike) -> tuple | None:

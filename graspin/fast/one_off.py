@@ -37,6 +37,7 @@ against the reference).
 
 from __future__ import annotations
 
+import os
 import threading
 from collections import OrderedDict
 from typing import TYPE_CHECKING
@@ -77,6 +78,16 @@ except ImportError:  # pragma: no cover - another NumPy layout
     _eigvalsh = np.linalg.eigvalsh
 
 _lock = threading.Lock()
+
+
+def _new_lock() -> None:
+    """A fresh lock in a forked child: another thread may have held the parent's."""
+    global _lock
+    _lock = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_new_lock)
 _cache: OrderedDict[tuple, _Entry | None] = OrderedDict()
 
 
