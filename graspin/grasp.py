@@ -52,10 +52,12 @@ DUPLICATE_TOLERANCE = 1e-9
 class Grasp:
     """A hand holding an object through contacts, with joint servos of stiffness Kq.
 
-    A Grasp is state: the hand at q, its contact frames, G, J and the compliances, computed
-    once. Analyses take it as their argument (:func:`graspin.select_internal_forces`,
+    A Grasp is state: the hand at q, its contact frames, G, J and the compliances, each
+    computed once, when first used (construction runs the checks, which raise or warn there).
+    Analyses take it as their argument (:func:`graspin.select_internal_forces`,
     :func:`graspin.passive_response`, ...); :meth:`stiffness` is the one analysis it offers
-    itself, a delegate of :func:`graspin.mechanics.stiffness.grasp_stiffness`.
+    itself, a delegate of :func:`graspin.mechanics.stiffness.grasp_stiffness` (on the compiled
+    kernel where it gives the same result, :mod:`graspin.fast.one_off`).
 
     Args:
         hand: the hand.

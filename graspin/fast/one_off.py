@@ -327,6 +327,7 @@ def stiffness(
         return None
     points, normals, origin = record.points, record.normals, record.origin
     out = ev._thread_state()[1]
+    K, K_s = np.empty((1, 6, 6)), np.empty((1, 6, 6))  # the result's own, written by the kernel
     Jw = grasp._joint_jacobians[None]  # computed at q by the grasp's construction
     kernels.evaluate(
         Jw,
@@ -341,7 +342,9 @@ def stiffness(
         balance_tol,
         False,
         *ev._packed,
-        *out,
+        K,
+        K_s,
+        *out[2:],
     )
     if out[5][0]:  # anything the reference raises or warns about, or cannot be taken exactly
         return None
@@ -353,9 +356,7 @@ def stiffness(
         if record.motions is None:
             record.motions = _motions(grasp, entry, out[7][0], out[8][0], origin[0])
         free, modes_basis = record.motions
-    return _result(
-        grasp, out[0][0].copy(), out[1][0].copy(), f, free, modes_basis, record.result_origin
-    )
+    return _result(grasp, K[0], K_s[0], f, free, modes_basis, record.result_origin)
 
 
 def _reference_motions(grasp: Grasp) -> tuple[np.ndarray, np.ndarray]:
