@@ -191,9 +191,7 @@ def grasp_stiffness(
         UnbalancedForcesError: the forces do not balance the external wrench.
         SingularGraspError: the linearised grasp equations are singular (it names the fingers).
     """
-    from graspin.fast import one_off  # the compiled path imports graspin.grasp
-
-    fast = one_off.stiffness(grasp, forces, external_wrench, balance_tol, project)
+    fast = _one_off().stiffness(grasp, forces, external_wrench, balance_tol, project)
     if fast is not None:  # the same result, and the reference would not have warned
         return fast
     f = None
@@ -205,6 +203,19 @@ def grasp_stiffness(
         raise InvalidInputError("an external_wrench needs contact forces that balance it")
     _warn_ill_conditioned(grasp)
     return _assemble(grasp, f)
+
+
+_compiled_path = None  # graspin.fast.one_off, imported at the first stiffness
+
+
+def _one_off():
+    """:mod:`graspin.fast.one_off`, imported at first use (it imports graspin.grasp)."""
+    global _compiled_path
+    if _compiled_path is None:
+        from graspin.fast import one_off
+
+        _compiled_path = one_off
+    return _compiled_path
 
 
 def _assemble(grasp: Grasp, forces: np.ndarray | None) -> GraspStiffness:
