@@ -88,6 +88,7 @@ def _new_lock() -> None:
 
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_new_lock)
+
 _cache: OrderedDict[tuple, _Entry | None] = OrderedDict()
 
 
