@@ -171,9 +171,8 @@ class Grasp:
         # the world joint Jacobian (6, nv), Pinocchio's own copy: the compiled path's input
         self._joint_jacobians = pin.computeJointJacobians(hand.model, data, self.q)
         pin.updateFramePlacements(hand.model, data)
-        points = np.array([c.point for c in contacts])
         self._check_geometry(data)
-        _check_normals(contacts, points)
+        _check_normals(contacts)
 
     # -- construction -----------------------------------------------------------------------
     def _check_geometry(self, data: pin.Data) -> None:
@@ -602,7 +601,7 @@ def _check_duplicates(contacts: Sequence[Contact]) -> None:
                 )
 
 
-def _check_normals(contacts: Sequence[Contact], points: np.ndarray) -> None:
+def _check_normals(contacts: Sequence[Contact]) -> None:
     """Warn about normals that point into the object rather than out of it.
 
     The centroid c of the contact points lies in the convex hull of the object's surface, so
@@ -614,7 +613,7 @@ def _check_normals(contacts: Sequence[Contact], points: np.ndarray) -> None:
     if len(contacts) < 2:
         return
     # a few contacts: Python floats cost less than NumPy calls
-    pts = points.tolist()
+    pts = [c.point.tolist() for c in contacts]
     k = len(pts)
     cx = cy = cz = 0.0
     for x, y, z in pts:

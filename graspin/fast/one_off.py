@@ -37,6 +37,7 @@ against the reference).
 
 from __future__ import annotations
 
+import operator
 import os
 import threading
 from collections import OrderedDict
@@ -238,7 +239,7 @@ def _record(grasp: Grasp) -> _Record:
         hit is not None
         and hit.hand is grasp.hand
         and hit.Kq is grasp.joint_stiffness
-        and all(a is b for a, b in zip(hit.contacts, grasp.contacts, strict=True))
+        and all(map(operator.is_, hit.contacts, grasp.contacts))  # as many: the key has them
     ):
         return hit
     record = _Record(grasp, _layout_entry(grasp))
