@@ -474,3 +474,14 @@ def test_finite_arrays_of_floats_are_checked_as_any_other_value():
                 finite_array("x", values, (size,))
         with pytest.raises(InvalidInputError, match="must have shape"):
             finite_array("x", good, (size + 1,))
+
+
+def test_a_grasp_given_its_own_g_takes_the_reference(default_grasp):
+    grasp, forces = allegro_case(default_grasp)
+    again = Grasp(
+        grasp.hand, grasp.q, grasp.contacts, joint_stiffness=3.0, object_origin=grasp.object_origin
+    )
+    again.G  # noqa: B018 - computed (read-only): the fast path still applies
+    assert fast(again, forces) is not None
+    again.G = np.array(grasp.G)  # assigned: the reference reads it
+    assert fast(again, forces) is None

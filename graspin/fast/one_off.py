@@ -302,6 +302,10 @@ def stiffness(
     act = grasp.actuation
     if act.coupled or act.synergy_stiffness is not None:
         return None
+    for name in ("G", "J"):  # computed ones are read-only; one assigned is the reference's
+        given = grasp.__dict__.get(name)
+        if given is not None and (type(given) is not np.ndarray or given.flags.writeable):
+            return None
     try:
         if not compiled.use_kernels():
             compiled.start()  # in the background; meanwhile the reference is the path
