@@ -8,6 +8,8 @@ frame O has base-aligned axes.
 from __future__ import annotations
 
 import logging
+import math
+import os
 import threading
 import warnings
 from collections import OrderedDict
@@ -50,10 +52,12 @@ DUPLICATE_TOLERANCE = 1e-9
 class Grasp:
     """A hand holding an object through contacts, with joint servos of stiffness Kq.
 
-    A Grasp is state: the hand at q, its contact frames, G, J and the compliances, computed
-    once. Analyses take it as their argument (:func:`graspin.select_internal_forces`,
+    A Grasp is state: the hand at q, its contact frames, G, J and the compliances, each
+    computed once, when first used (construction runs the checks, which raise or warn there).
+    Analyses take it as their argument (:func:`graspin.select_internal_forces`,
     :func:`graspin.passive_response`, ...); :meth:`stiffness` is the one analysis it offers
-    itself, a delegate of :func:`graspin.mechanics.stiffness.grasp_stiffness`.
+    itself, a delegate of :func:`graspin.mechanics.stiffness.grasp_stiffness` (on the compiled
+    kernel where it gives the same result, :mod:`graspin.fast.one_off`).
 
     Args:
         hand: the hand.
@@ -127,16 +131,23 @@ class Grasp:
         _check_duplicates(contacts)
         self.contacts = contacts
         coupling = hand.coupling  # q honours it: check_configuration checked
-        self.joint_stiffness = readonly(
-            joint_stiffness_matrix(joint_stiffness, hand.nv, coupled=coupling is not None)
-        )
-        self.actuation = actuation(
-            hand.joint_names,
-            self.joint_stiffness,
-            None if coupling is None else coupling.basis(self.q),
-            synergies,
-            synergy_stiffness,
-        )
+        plain = coupling is None and synergies is None and synergy_stiffness is None
+        cached = _plain_actuation(hand, joint_stiffness) if plain else None
+        if cached is not None:
+            self.joint_stiffness, self.actuation = cached
+        else:
+            self.joint_stiffness = readonly(
+                joint_stiffness_matrix(joint_stiffness, hand.nv, coupled=coupling is not None)
+            )
+            self.actuation = actuation(
+                hand.joint_names,
+                self.joint_stiffness,
+                None if coupling is None else coupling.basis(self.q),
+                synergies,
+                synergy_stiffness,
+            )
+            if plain:
+                _keep_plain_actuation(hand, joint_stiffness, self.joint_stiffness, self.actuation)
         self.synergies = self.actuation.synergies
         self.synergy_stiffness = self.actuation.synergy_stiffness
         self.coupling_basis = self.actuation.coupling_basis
@@ -145,58 +156,100 @@ class Grasp:
             object_origin = np.mean([c.point for c in contacts], axis=0)
         self.object_origin = readonly(finite_array("object_origin", object_origin, (3,)))
 
-        sizes = [c.size for c in contacts]
-        offsets = np.concatenate([[0], np.cumsum(sizes)])
-        self.slices = tuple(slice(int(a), int(b)) for a, b in zip(offsets[:-1], offsets[1:]))
-        self.nc = int(offsets[-1])
+        slices, start = [], 0
+        for c in contacts:
+            size = int(c.size)
+            slices.append(slice(start, start + size))
+            start += size
+        self.slices = tuple(slices)
+        self.nc = start
 
-        # The hand's own model, no copy: each contact's frame Jacobian is its link's, shifted
-        # to the contact point; the model with a frame per contact (self.model) is built when
-        # asked for (the quasi-static solver uses it).
+        # Only what raises or warns is computed here: the kinematics for the geometry check,
+        # then the checks. The Jacobians, G and J are computed at first use (cached
+        # properties): a one-off stiffness on the compiled path needs none of them.
         data = _kinematics_data(hand.model)
-        pin.computeJointJacobians(hand.model, data, self.q)
+        # the world joint Jacobian (6, nv), Pinocchio's own copy: the compiled path's input
+        self._joint_jacobians = pin.computeJointJacobians(hand.model, data, self.q)
         pin.updateFramePlacements(hand.model, data)
-        # (k, 6, nv) frame Jacobians at the contact points, base-aligned axes
-        self.frame_jacobians = readonly(np.stack(self._contact_jacobians(data)))
-        self.G = readonly(self._grasp_matrix())
-        self.J = readonly(self._hand_jacobian())
+        self._check_geometry(data)
         _check_normals(contacts)
 
     # -- construction -----------------------------------------------------------------------
+    def _check_geometry(self, data: pin.Data) -> None:
+        """Warn about contact points far from their link's geometry.
+
+        ``data`` holds the hand's frame placements at q. A point within the tolerance of its
+        link's origin is near (the first part of the chain :meth:`graspin.Hand.near_geometry`
+        tries, tried here first).
+        """
+        # a few contacts: Python floats cost less than NumPy calls
+        hand, far = self.hand, []
+        for i, c in enumerate(self.contacts):
+            local = data.oMf[hand.link_frame_id(c.link)].actInv(c.point)  # Rᵀ(p − t)
+            x, y, z = local.tolist()
+            if x * x + y * y + z * z > GEOMETRY_TOLERANCE**2:
+                far.append((i, local))
+        for i, point_in_link in far:
+            c = self.contacts[i]
+            tip_shape = self.tip_shapes.get(c.link)
+            if self.hand.near_geometry(
+                c.link, point_in_link, GEOMETRY_TOLERANCE, tip_shape=tip_shape
+            ):
+                continue
+            distance = self.hand.geometry_distance(c.link, point_in_link, tip_shape=tip_shape)
+            warnings.warn(
+                f"contact {i} at {c.point.tolist()} is {distance:.3g} m from the geometry "
+                f"of link {c.link!r} at this configuration (expected within "
+                f"{GEOMETRY_TOLERANCE} m); is it on the right link?",
+                GraspinWarning,
+                stacklevel=4,
+            )
+
+    @cached_property
+    def frame_jacobians(self) -> np.ndarray:
+        """Frame Jacobians (k, 6, nv) at the contact points, base-aligned axes."""
+        data = _kinematics_data(self.hand.model)  # this thread's, shared: recomputed
+        pin.computeJointJacobians(self.hand.model, data, self.q)
+        pin.updateFramePlacements(self.hand.model, data)
+        return readonly(np.stack(self._contact_jacobians(data)))
+
+    @cached_property
+    def _link_placements(self) -> tuple[pin.SE3, ...]:
+        """Each contact's placement in its link's frame, at q."""
+        self.frame_jacobians  # noqa: B018 - computes them with the placements
+        return self.__dict__["_link_placements"]
+
+    @cached_property
+    def G(self) -> np.ndarray:  # noqa: N802 - the grasp matrix's name in the field
+        """Grasp matrix (6, nc) (see the class's attributes)."""
+        return readonly(self._grasp_matrix())
+
+    @cached_property
+    def J(self) -> np.ndarray:  # noqa: N802 - the hand Jacobian's name in the field
+        """Hand Jacobian (nc, nv) (see the class's attributes)."""
+        return readonly(self._hand_jacobian())
+
     def _contact_jacobians(self, data: pin.Data) -> list[np.ndarray]:
         """Each contact's frame Jacobian (6, nv), LOCAL_WORLD_ALIGNED, from its link's.
 
         ``data`` holds the hand's joint Jacobians and frame placements at q. A point p on the
         link moves with v_p = v_l + ω × (p − p_l), the link frame's origin p_l and angular
         velocity ω: Pinocchio's frame Jacobian of a frame added at p, to rounding. Also
-        keeps each contact's placement in its link's frame (for :attr:`model`) and warns
-        about contact points far from their link's geometry.
+        keeps each contact's placement in its link's frame (for :attr:`model`).
         """
         model, jacobians, placements = self.hand.model, [], []
-        for i, c in enumerate(self.contacts):
+        for c in self.contacts:
             link_id = self.hand.link_frame_id(c.link)
             oMl = data.oMf[link_id]
             oMc = pin.SE3(np.asarray(c.rotation), np.asarray(c.point))
-            lMc = oMl.actInv(oMc)
-            placements.append(lMc)
-            distance = self.hand.geometry_distance(
-                c.link, lMc.translation, tip_shape=self.tip_shapes.get(c.link)
-            )
-            if distance > GEOMETRY_TOLERANCE:
-                warnings.warn(
-                    f"contact {i} at {c.point.tolist()} is {distance:.3g} m from the geometry "
-                    f"of link {c.link!r} at this configuration (expected within "
-                    f"{GEOMETRY_TOLERANCE} m); is it on the right link?",
-                    GraspinWarning,
-                    stacklevel=4,
-                )
+            placements.append(oMl.actInv(oMc))
             # reshaped: for nv == 1 Pinocchio hands back a vector of shape (6,)
             J = np.reshape(
                 pin.getFrameJacobian(model, data, link_id, pin.LOCAL_WORLD_ALIGNED), (6, model.nv)
             )
             J[:3] -= skew(c.point - oMl.translation) @ J[3:]  # ω × r = −[r]× ω
             jacobians.append(J)
-        self._link_placements = tuple(placements)
+        self.__dict__["_link_placements"] = tuple(placements)
         return jacobians
 
     @cached_property
@@ -484,6 +537,58 @@ def _kinematics_data(model: pin.Model) -> pin.Data:
     return entry[1]
 
 
+_ACTUATIONS_KEPT = 16  # Kq of hands without couplings and synergies whose checks are kept
+_actuations: OrderedDict[tuple, tuple] = OrderedDict()
+_actuations_lock = threading.Lock()
+
+
+def _new_actuations_lock() -> None:
+    """A fresh lock in a forked child: another thread may have held the parent's."""
+    global _actuations_lock
+    _actuations_lock = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_new_actuations_lock)
+
+
+def _actuation_key(hand: Hand, joint_stiffness: ArrayLike) -> tuple | None:
+    """Kq's value as given (shape and bytes) with the hand; None for what is not a number."""
+    try:
+        array = np.asarray(joint_stiffness, dtype=float)
+    except (TypeError, ValueError):
+        return None  # the checks name it
+    return (id(hand), array.shape, array.tobytes())
+
+
+def _plain_actuation(hand: Hand, joint_stiffness: ArrayLike) -> tuple | None:
+    """(Kq, actuation) of an earlier grasp on ``hand`` given the same Kq, or None.
+
+    Only checks that passed are kept: both depend on the hand and Kq's value alone (no
+    couplings, no synergies), and both are read-only, so grasps share them. A Kq that fails
+    the checks is checked, and refused, each time.
+    """
+    key = _actuation_key(hand, joint_stiffness)
+    if key is None:
+        return None
+    with _actuations_lock:
+        entry = _actuations.get(key)
+        if entry is None or entry[0] is not hand:
+            return None
+        _actuations.move_to_end(key)
+        return entry[1:]
+
+
+def _keep_plain_actuation(hand: Hand, joint_stiffness: ArrayLike, Kq, act) -> None:
+    key = _actuation_key(hand, joint_stiffness)
+    if key is None:
+        return
+    with _actuations_lock:
+        _actuations[key] = (hand, Kq, act)  # the hand held: its id stays its own
+        while len(_actuations) > _ACTUATIONS_KEPT:
+            _actuations.popitem(last=False)
+
+
 def _check_duplicates(contacts: Sequence[Contact]) -> None:
     """Refuse two contacts on the same link at the same point: their springs would add up."""
     for j, b in enumerate(contacts):
@@ -507,13 +612,26 @@ def _check_normals(contacts: Sequence[Contact]) -> None:
     """
     if len(contacts) < 2:
         return
-    points = np.array([c.point for c in contacts])
-    centroid = points.mean(axis=0)
-    size = max(float(np.max(np.linalg.norm(points - centroid, axis=1))), TINY)
+    # a few contacts: Python floats cost less than NumPy calls
+    pts = [c.point.tolist() for c in contacts]
+    k = len(pts)
+    cx = cy = cz = 0.0
+    for x, y, z in pts:
+        cx, cy, cz = cx + x, cy + y, cz + z
+    cx, cy, cz = cx / k, cy / k, cz / k
+    arms = [(x - cx, y - cy, z - cz) for x, y, z in pts]
+    size = max(math.sqrt(max(a[0] * a[0] + a[1] * a[1] + a[2] * a[2] for a in arms)), TINY)
+    reach = [  # n·(p − c)
+        n[0] * a[0] + n[1] * a[1] + n[2] * a[2]
+        for n, a in zip((c.normal.tolist() for c in contacts), arms, strict=True)
+    ]
+    limit = -NORMAL_TOLERANCE * size
+    if min(reach) >= limit:
+        return
     inward = [
-        f"contact {i} on {c.link!r} (n·(p − c) = {float(c.normal @ (c.point - centroid)):.3g} m)"
+        f"contact {i} on {c.link!r} (n·(p − c) = {reach[i]:.3g} m)"
         for i, c in enumerate(contacts)
-        if c.normal @ (c.point - centroid) < -NORMAL_TOLERANCE * size
+        if reach[i] < limit
     ]
     if inward:
         warnings.warn(

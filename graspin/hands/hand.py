@@ -691,10 +691,19 @@ class Hand:
             np.abs(np.hypot(q[circle], q[circle + 1]) - 1.0) > UNIT_CIRCLE_TOLERANCE
         ):
             return False
-        lower = self.model.lowerPositionLimit[single]
-        upper = self.model.upperPositionLimit[single]
-        slack = 1e-9 * np.where(np.isfinite(lower), np.maximum(1.0, np.abs(lower)), 1.0)
-        return not np.any((q[single] < lower - slack) | (q[single] > upper + slack))
+        lower, upper = self.model.lowerPositionLimit, self.model.upperPositionLimit
+        limits = (key, lower.tobytes(), upper.tobytes())
+        bounds = self.__dict__.get("_limit_bounds")
+        if bounds is None or bounds[0] != limits:
+            lower, upper = lower[single], upper[single]
+            slack = 1e-9 * np.where(np.isfinite(lower), np.maximum(1.0, np.abs(lower)), 1.0)
+            bounds = (limits, (lower - slack).tolist(), (upper + slack).tolist())
+            self.__dict__["_limit_bounds"] = bounds
+        # a few joints: Python floats cost less than NumPy calls (q is finite here)
+        return all(
+            lo <= x <= hi
+            for x, lo, hi in zip(q[single].tolist(), bounds[1], bounds[2], strict=True)
+        )
 
     def joint_id(self, name: str) -> int:
         """Pinocchio joint index of the moving joint ``name``."""
@@ -720,9 +729,15 @@ class Hand:
 
     def link_frame_id(self, link: str) -> int:
         """Pinocchio frame index of the link ``name`` (an error lists the links)."""
+        # kept per model size: frames are only ever appended, so an index stays valid
+        key = (link, self.model.nframes)
+        found = self.__dict__.setdefault("_link_frame_ids", {}).get(key)
+        if found is not None:
+            return found
         if not self.model.existBodyName(link):
             raise UnknownNameError("link", link, self.links)
-        return self.model.getBodyId(link)
+        found = self._link_frame_ids[key] = self.model.getBodyId(link)
+        return found
 
     def finger_of(self, link: str) -> Finger | None:
         """The finger whose chain carries ``link`` (None for links on the palm)."""
@@ -773,6 +788,36 @@ class Hand:
             t = np.clip(point @ end / max(end @ end, 1e-300), 0.0, 1.0)
             distances.append(float(np.linalg.norm(point - t * end)))
         return float(min(distances))
+
+    def near_geometry(
+        self,
+        link: str,
+        point_in_link: ArrayLike,
+        tolerance: float,
+        *,
+        tip_shape: Shape | None = None,
+    ) -> bool:
+        """Whether :meth:`geometry_distance` is at most ``tolerance`` [m]: the same verdict.
+
+        The distance is a minimum, so any part of the chain within ``tolerance`` decides it:
+        the link's origin, mesh origins and joint segments (a vector norm each) are tried
+        before the collision primitives (a coal query each), which only a point far from all
+        of them pays for.
+        """
+        frame_id = self.link_frame_id(link)
+        point = np.asarray(point_in_link, dtype=float)
+        if math.sqrt(float(point @ point)) <= tolerance:  # np.linalg.norm's formula
+            return True
+        for o in self._mesh_origins.get(link, ()):
+            d = point - o
+            if math.sqrt(float(d @ d)) <= tolerance:
+                return True
+        for end in self._child_ends(frame_id):
+            t = np.clip(point @ end / max(end @ end, 1e-300), 0.0, 1.0)
+            d = point - t * end
+            if math.sqrt(float(d @ d)) <= tolerance:
+                return True
+        return self.geometry_distance(link, point, tip_shape=tip_shape) <= tolerance
 
     def _child_ends(self, frame_id: int) -> list[np.ndarray]:
         """``_child_joint_origins`` of a link, kept per model size (a loop over all frames)."""
