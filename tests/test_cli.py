@@ -359,7 +359,6 @@ def test_default_text_prints_the_forces_origin_and_the_slip_margins(capsys, defa
 QUICK = """
 import contextlib, io, json, sys
 import graspin.forces.selection, graspin.forces.lp, graspin.forces.qp, graspin.forces.active_set
-from numba.core.registry import CPUDispatcher
 calls = {"daqp_qp": 0, "daqp_lp": 0, "proxsuite": 0, "lp": 0, "kept_lp": 0}
 def counted(kind, solve):
     def wrapper(*args, **kwargs):
@@ -377,17 +376,23 @@ lp.ColumnLP.solve = counted("kept_lp", lp.ColumnLP.solve)
 from graspin.__main__ import main
 with contextlib.redirect_stdout(io.StringIO()):
     status = main(["stiffness"])
-compiled = sorted(
-    f"{name}.{key}" for name, module in list(sys.modules.items()) if name.startswith("graspin")
-    for key, f in vars(module).items() if isinstance(f, CPUDispatcher) and f.signatures
-)
-print(json.dumps({"status": status, "compiled": compiled, **calls}))
+numba_loaded = "numba" in sys.modules
+compiled = []
+if numba_loaded:
+    from numba.core.registry import CPUDispatcher
+    compiled = sorted(
+        f"{name}.{key}" for name, module in list(sys.modules.items())
+        if name.startswith("graspin")
+        for key, f in vars(module).items() if isinstance(f, CPUDispatcher) and f.signatures
+    )
+print(json.dumps({"status": status, "numba_loaded": numba_loaded, "compiled": compiled, **calls}))
 """
 
 
 def test_the_default_command_is_quick():
     # What makes it quick, counted rather than timed (a wall-clock bound fails on a loaded
-    # machine): no numba kernel is compiled (the first-use compile takes tens of seconds), and
+    # machine): numba is not even loaded (the one-off K takes the reference until a few
+    # evaluations ask for the kernels), no numba kernel is compiled, and
     # the solves are one force-selection QP, one more for the re-optimising hand's forces at
     # the load W₀ (shared by the nine slip directions), and the nine slip LPs, all by DAQP:
     # none by proxsuite or HiGHS (their fallbacks).
@@ -396,8 +401,8 @@ def test_the_default_command_is_quick():
     )
     assert done.returncode == 0, done.stderr
     counts = json.loads(done.stdout)
-    assert counts == {"status": 0, "compiled": [], "daqp_qp": 2, "daqp_lp": 9, "proxsuite": 0,
-                      "lp": 0, "kept_lp": 0}  # fmt: skip
+    assert counts == {"status": 0, "numba_loaded": False, "compiled": [], "daqp_qp": 2,
+                      "daqp_lp": 9, "proxsuite": 0, "lp": 0, "kept_lp": 0}  # fmt: skip
 
 
 def test_a_direction_the_grasp_does_not_resist_is_named(tmp_path, capsys):

@@ -485,3 +485,18 @@ def test_a_grasp_given_its_own_g_takes_the_reference(default_grasp):
     assert fast(again, forces) is not None
     again.G = np.array(grasp.G)  # assigned: the reference reads it
     assert fast(again, forces) is None
+
+
+def test_the_kernels_compile_only_once_a_few_one_off_evaluations_ask(default_grasp, monkeypatch):
+    # kernels not ready: the reference answers, and the compile starts at the START_AFTER-th
+    # call (a command evaluating one K never loads numba)
+    from graspin.fast import compiled
+
+    started = []
+    monkeypatch.setattr(compiled, "use_kernels", lambda: False)
+    monkeypatch.setattr(compiled, "start", lambda: started.append(1))
+    monkeypatch.setattr(one_off, "_waiting", 0)
+    grasp, forces = allegro_case(default_grasp)
+    for call in range(1, one_off.START_AFTER + 2):
+        assert fast(grasp, forces) is None  # the reference's turn
+        assert len(started) == max(0, call - one_off.START_AFTER + 1)

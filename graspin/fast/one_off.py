@@ -6,9 +6,9 @@ per hand, contact layout and joint stiffness (:func:`evaluator_for`), and return
 :class:`graspin.GraspStiffness` that the reference code of :mod:`graspin.mechanics.stiffness`
 would, or None: the caller then takes the reference code. None is the answer
 
-- until the kernels are ready (:func:`graspin.fast.compiled.use_kernels`; the first one-off
-  call starts their compile in the background, as the first evaluator does), or when they
-  failed to load;
+- until the kernels are ready (:func:`graspin.fast.compiled.use_kernels`; the
+  :data:`START_AFTER`-th one-off call starts their compile in the background, the first
+  evaluator at once), or when they failed to load;
 - for grasps the evaluator refuses or the kernel does not build: joint couplings, compliant
   synergies, rolling contacts, zero-length springs, forces to project;
 - for every grasp on which the reference would raise or warn: the kernel's status reports
@@ -60,6 +60,13 @@ __all__ = ["enabled", "evaluator_for", "stiffness"]
 
 #: False: ``Grasp.stiffness`` always takes the reference code.
 enabled = True
+
+#: The one-off evaluations, taken by the reference while the kernels are not ready, after
+#: which their compile is started in the background: a script evaluating grasps in a loop
+#: gets the kernels, while a command that evaluates one or two (``graspin stiffness``) never
+#: loads numba (an evaluator starts the compile at once, as before).
+START_AFTER = 3
+_waiting = 0
 
 #: Layouts (hand, contact links, models and tangents, Kq) whose evaluator is kept.
 CACHE_SIZE = 32
@@ -308,7 +315,10 @@ def stiffness(
             return None
     try:
         if not compiled.use_kernels():
-            compiled.start()  # in the background; meanwhile the reference is the path
+            global _waiting
+            _waiting += 1
+            if _waiting >= START_AFTER:
+                compiled.start()  # in the background; meanwhile the reference is the path
             return None
     except Exception:  # noqa: BLE001 - the kernels failed to load: the reference is the path
         return None
