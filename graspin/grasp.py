@@ -553,11 +553,17 @@ if hasattr(os, "register_at_fork"):
 
 
 def _actuation_key(hand: Hand, joint_stiffness: ArrayLike) -> tuple | None:
-    """Kq's value as given (shape and bytes) with the hand; None for what is not a number."""
-    try:
+    """Kq's value as given (shape and bytes) with the hand; None unless a plain number or array.
+
+    Only a float, an int or a numeric array is kept: a string or a bool (which NumPy would
+    read as a number) must meet the checks, which refuse it, every time.
+    """
+    if type(joint_stiffness) in (float, int):
         array = np.asarray(joint_stiffness, dtype=float)
-    except (TypeError, ValueError):
-        return None  # the checks name it
+    elif type(joint_stiffness) is np.ndarray and joint_stiffness.dtype.kind in "fiu":
+        array = joint_stiffness.astype(float)
+    else:
+        return None  # lists and the rest: checked each time
     return (id(hand), array.shape, array.tobytes())
 
 

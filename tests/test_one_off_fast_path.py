@@ -500,3 +500,15 @@ def test_the_kernels_compile_only_once_a_few_one_off_evaluations_ask(default_gra
     for call in range(1, one_off.START_AFTER + 2):
         assert fast(grasp, forces) is None  # the reference's turn
         assert len(started) == max(0, call - one_off.START_AFTER + 1)
+
+
+@pytest.mark.parametrize("bad", ["3.0", True, [True] * 16])
+def test_a_kept_joint_stiffness_does_not_admit_its_value_written_as_a_string_or_bool(
+    bad, default_grasp
+):
+    from graspin.exceptions import InvalidInputError
+
+    hand, q, contacts = default_grasp.hand, default_grasp.q, default_grasp.contacts
+    Grasp(hand, q, contacts, joint_stiffness=3.0 if bad == "3.0" else 1.0)  # kept now
+    with pytest.raises(InvalidInputError):
+        Grasp(hand, q, contacts, joint_stiffness=bad)
