@@ -126,9 +126,7 @@ def test_where_daqp_finds_no_optimum_proxsuite_answers(monkeypatch):
     expected = select_internal_forces(case.grasp, WEIGHT, limits=limits)
     monkeypatch.setattr(graspin.forces.selection, "solve_stacked", no_optimum)
     # the grasp's kept workspace (it was solved once) finds none either
-    monkeypatch.setattr(
-        ActiveSetModel, "solve", lambda self, b, l, u, **kw: no_optimum(None, self.g)
-    )  # noqa: E741
+    monkeypatch.setattr(ActiveSetModel, "solve", lambda self, *args, **kw: no_optimum(None, self.g))
     fallback = select_internal_forces(case.grasp, WEIGHT, limits=limits)
     assert fallback.qp.method == "proxsuite"
     np.testing.assert_allclose(fallback.forces, expected.forces, rtol=0, atol=1e-8)
@@ -184,3 +182,20 @@ def test_threads_keep_their_own_workspaces_and_get_the_same_forces():
     for forces in results.values():
         for k, f in enumerate(forces):
             np.testing.assert_allclose(f, expected[k % 2], rtol=0, atol=1e-12)
+
+
+def test_the_batch_loop_gives_each_problems_own_optimum():
+    from graspin.forces.active_set import solve_each, stacked
+
+    problems = [random_qp(seed, n=6, n_eq=2, n_in=5) for seed in range(5)]
+    H = np.stack([p[0] for p in problems])
+    rows = np.stack([stacked(p[2], p[4])[0] for p in problems])
+    sense = stacked(problems[0][2], problems[0][4])[1]
+    upper = np.stack([np.concatenate([p[3], p[6]]) for p in problems])
+    lower = np.stack([np.concatenate([p[3], p[5]]) for p in problems])
+    g = problems[0][1]  # one linear term for all (the batch's is zero)
+    x, solved = solve_each(H, g, rows, sense, upper, lower, np.ones(5))
+    assert solved.all()
+    for i, (Hi, _, A, b, C, l, u) in enumerate(problems):  # noqa: E741
+        one = solve_active_set(H=Hi, g=g, A=A, b=b, C=C, l=l, u=u)
+        np.testing.assert_allclose(x[i], one.x, rtol=0, atol=1e-12)

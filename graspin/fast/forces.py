@@ -394,23 +394,21 @@ def solve_batch_force_qp(problem: BatchForceQP) -> tuple[np.ndarray, np.ndarray]
     solved = np.zeros(n, dtype=bool)
     if not todo.size:
         return forces, solved
-    rows = np.concatenate([problem.A, problem.C], axis=1)  # (N, 6 + m, nc): [A; C] per grasp
     m = problem.C.shape[1]
-    senses = {}
-    for g in todo:
-        r = int(problem.rank[g])
-        sense = senses.get(r)
-        if sense is None:
-            sense = senses[r] = np.zeros(r + m, dtype=np.int32)
-            sense[:r] = active_set.EQUALITY
-        stacked = rows[g] if r == 6 else np.vstack([problem.A[g, :r], problem.C[g]])
-        sol = active_set.solve_stacked(
-            np.diag(problem.weights[g]), np.zeros(nc), stacked, sense, problem.b[g, :r],
-            problem.l[g], problem.u[g], scale=float(problem.scale[g]), iter_limit=BATCH_MAX_ITER,
-        )  # fmt: skip
-        if sol.solved:
-            solved[g] = True
-            forces[g] = sol.x
+    ranks = problem.rank[todo]
+    for r in np.unique(ranks):  # grasps of one rank of G: problems of one shape
+        group = todo[ranks == r]
+        rows = np.concatenate([problem.A[group, :r], problem.C[group]], axis=1)
+        b = problem.b[group, :r]
+        upper = np.concatenate([b, problem.u[group]], axis=1)
+        lower = np.concatenate([b, problem.l[group]], axis=1)
+        H = np.zeros((group.size, nc, nc))
+        H[:, np.arange(nc), np.arange(nc)] = problem.weights[group]
+        sense = np.zeros(r + m, dtype=np.int32)
+        sense[:r] = active_set.EQUALITY
+        x, ok = active_set.solve_each(H, np.zeros(nc), rows, sense, upper, lower,
+                                      problem.scale[group], iter_limit=BATCH_MAX_ITER)  # fmt: skip
+        forces[group], solved[group] = x, ok
     passed = solved & _checks(problem, forces)
     forces[~passed] = np.nan
     return forces, passed

@@ -165,6 +165,55 @@ def _solution(x, fval, flag, info, n_eq: int, g: np.ndarray, lp: bool) -> Soluti
     )
 
 
+def solve_each(
+    H: np.ndarray,
+    g: np.ndarray,
+    rows: np.ndarray,
+    sense: np.ndarray,
+    upper: np.ndarray,
+    lower: np.ndarray,
+    scale: np.ndarray,
+    *,
+    iter_limit: int = ITER_LIMIT,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Solve N strictly convex QPs of one shape, one after another: the batch's loop.
+
+    Each is :func:`solve_stacked`'s problem, given as DAQP takes it; only the answers are
+    kept (no :class:`Solution` per problem: a batch of grasps checks them itself).
+
+    Args:
+        H: Hessians (N, n, n), positive definite.
+        g: the linear term shared by all (n,).
+        rows: [A; C] of each (N, n_eq + n_in, n).
+        sense: the rows' flags shared by all (n_eq + n_in,) (:func:`stacked`).
+        upper: each problem's [b; u] (N, n_eq + n_in).
+        lower: each problem's [b; l] (N, n_eq + n_in).
+        scale: each problem's force scale (N,): DAQP's primal tolerance is
+            :data:`PRIMAL_TOL` times it.
+        iter_limit: DAQP's iteration limit (working-set changes).
+
+    Returns:
+        (x (N, n), solved (N,)): the solutions, and where DAQP reports its optimum (elsewhere
+        x is NaN).
+    """
+    solve = _daqp_solve()
+    n = g.shape[0]
+    x = np.full((H.shape[0], n), np.nan)
+    solved = np.zeros(H.shape[0], dtype=bool)
+    # writable buffers (DAQP's wrapper takes no read-only ones): the caller's own arrays
+    H, g, rows = np.require(H, requirements="W"), np.array(g), np.require(rows, requirements="W")
+    upper, lower = np.require(upper, requirements="W"), np.require(lower, requirements="W")
+    sense = np.array(sense)
+    tolerances = (PRIMAL_TOL * np.asarray(scale, dtype=float)).tolist()
+    for i, tol in enumerate(tolerances):
+        xi, _, flag, _ = solve(H[i], g, rows[i], upper[i], lower[i], sense, primal_tol=tol,
+                               dual_tol=DUAL_TOL, iter_limit=iter_limit, eps_prox=0.0)  # fmt: skip
+        if flag in (1, 2):
+            x[i] = xi
+            solved[i] = True
+    return x, solved
+
+
 class ActiveSetModel:
     """One strictly convex QP's DAQP workspace, set up once and solved again with new bounds.
 
