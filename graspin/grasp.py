@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import threading
 import warnings
 from collections import OrderedDict
@@ -25,6 +24,7 @@ from graspin.contacts.finder import checked_tip_shapes
 from graspin.contacts.friction import friction_used
 from graspin.contacts.shapes import Shape
 from graspin.exceptions import GraspinWarning, InvalidInputError, UnbalancedForcesError
+from graspin.fork_safe import ForkSafeLock
 from graspin.hands.hand import Hand
 from graspin.mechanics.actuation import actuation, joint_stiffness_matrix
 from graspin.mechanics.stiffness import grasp_stiffness
@@ -539,17 +539,7 @@ def _kinematics_data(model: pin.Model) -> pin.Data:
 
 _ACTUATIONS_KEPT = 16  # Kq of hands without couplings and synergies whose checks are kept
 _actuations: OrderedDict[tuple, tuple] = OrderedDict()
-_actuations_lock = threading.Lock()
-
-
-def _new_actuations_lock() -> None:
-    """A fresh lock in a forked child: another thread may have held the parent's."""
-    global _actuations_lock
-    _actuations_lock = threading.Lock()
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_new_actuations_lock)
+_actuations_lock = ForkSafeLock()
 
 
 def _actuation_key(hand: Hand, joint_stiffness: ArrayLike) -> tuple | None:

@@ -38,8 +38,6 @@ against the reference).
 from __future__ import annotations
 
 import operator
-import os
-import threading
 from collections import OrderedDict
 from typing import TYPE_CHECKING
 
@@ -48,6 +46,7 @@ import numpy as np
 from graspin.exceptions import GraspinError, InvalidInputError
 from graspin.fast import compiled
 from graspin.fast.compiled import kernels
+from graspin.fork_safe import ForkSafeLock
 from graspin.mechanics.stiffness import GraspStiffness, _Analysis, _assemble
 from graspin.tolerances import ILL_CONDITIONED, RANK_TOL, TINY
 from graspin.validation import finite_array, readonly
@@ -85,17 +84,7 @@ try:  # np.linalg.eigvalsh's own LAPACK call without its checks (half its cost o
 except ImportError:  # pragma: no cover - another NumPy layout
     _eigvalsh = np.linalg.eigvalsh
 
-_lock = threading.Lock()
-
-
-def _new_lock() -> None:
-    """A fresh lock in a forked child: another thread may have held the parent's."""
-    global _lock
-    _lock = threading.Lock()
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_new_lock)
+_lock = ForkSafeLock()
 
 _cache: OrderedDict[tuple, _Entry | None] = OrderedDict()
 
