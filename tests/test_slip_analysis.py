@@ -275,6 +275,16 @@ def test_a_prepared_analysis_of_another_grasp_or_other_options_is_refused():
         SlipAnalysis(grasp, forces, cone="round")
 
 
+def allegro_active_equals_the_reference():
+    """The re-optimising hand of the Allegro grasp along DIRECTIONS, against the reference."""
+    grasp, _ = GRASPS["allegro_right"]
+    limits = ForceLimits(0.5, torque_limits="urdf")
+    prepared = SlipAnalysis(grasp, limits=limits)
+    for d in DIRECTIONS:
+        reference = ("ok", _reference_active_slip(grasp, d, limits=limits))
+        assert_same_optimum(("ok", prepared.active(d)), reference, grasp, d, limits, None)
+
+
 def no_optimum(*args, **kwargs):
     """DAQP's answer where it finds no optimum (cycling): the callers must ask HiGHS."""
     from graspin.forces.solution import Solution
@@ -295,12 +305,7 @@ def test_without_daqp_optimum_nor_highspy_the_re_optimising_hand_uses_solve_lp(m
     monkeypatch.setattr(graspin.forces.active_set, "solve_stacked", no_optimum)
     monkeypatch.setattr(graspin.forces.lp, "column_lp_available", lambda: False)
     monkeypatch.setattr(graspin.forces.lp, "solve_lp", counted)
-    grasp, _ = GRASPS["allegro_right"]
-    limits = ForceLimits(0.5, torque_limits="urdf")
-    prepared = SlipAnalysis(grasp, limits=limits)
-    for d in DIRECTIONS:
-        reference = ("ok", _reference_active_slip(grasp, d, limits=limits))
-        assert_same_optimum(("ok", prepared.active(d)), reference, grasp, d, limits, None)
+    allegro_active_equals_the_reference()
     assert len(calls) == 2 * len(DIRECTIONS)  # the fast path's and the reference's
 
 
@@ -363,12 +368,7 @@ def test_without_daqp_optimum_the_kept_highs_model_answers(monkeypatch):
 
     monkeypatch.setattr(graspin.forces.active_set, "solve_stacked", no_optimum)
     monkeypatch.setattr(ColumnLP, "solve", counted)
-    grasp, _ = GRASPS["allegro_right"]
-    limits = ForceLimits(0.5, torque_limits="urdf")
-    prepared = SlipAnalysis(grasp, limits=limits)
-    for d in DIRECTIONS:
-        reference = ("ok", _reference_active_slip(grasp, d, limits=limits))
-        assert_same_optimum(("ok", prepared.active(d)), reference, grasp, d, limits, None)
+    allegro_active_equals_the_reference()
     assert len(calls) == len(DIRECTIONS)
 
 
