@@ -135,12 +135,7 @@ def quasistatic_maps(
         Gqq, Gxq, Gqx, Gxx = act.terms(geometric_terms(grasp, lam0))
         J = act.jacobian(hand_jacobian(grasp, lam0))
     else:
-        Gqq, Gxq, Gqx, Gxx = (
-            np.zeros((nr, nr)),
-            np.zeros((6, nr)),
-            np.zeros((nr, 6)),
-            np.zeros((6, 6)),
-        )
+        Gqq, Gxq, Gqx, Gxx = act.no_terms()
         J = act.jacobian(np.asarray(grasp.J))
     G, C = np.asarray(grasp.G), np.asarray(grasp.compliance)
     KqS = Kq @ S

@@ -95,6 +95,11 @@ class Actuation:
         Gqq, Gxq, Gqx, Gxx = terms
         return T.T @ Gqq @ T, Gxq @ T, T.T @ Gqx, Gxx
 
+    def no_terms(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The geometric terms without a load: zero blocks of :meth:`terms`' shapes."""
+        nr = self.coupling_basis.shape[1]
+        return np.zeros((nr, nr)), np.zeros((6, nr)), np.zeros((nr, 6)), np.zeros((6, 6))
+
 
 def joint_stiffness_matrix(value: ArrayLike, nv: int, *, coupled: bool) -> np.ndarray:
     """Kq (nv, nv) from a scalar, a vector (nv) or a matrix.

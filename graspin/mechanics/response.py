@@ -159,12 +159,7 @@ def solve_response(
     if geometric and np.any(lam0 != 0):
         Gqq, Gxq, Gqx, Gxx = act.terms(geometric_terms(grasp, lam0))
     else:
-        Gqq, Gxq, Gqx, Gxx = (
-            np.zeros((nr, nr)),
-            np.zeros((6, nr)),
-            np.zeros((nr, 6)),
-            np.zeros((6, 6)),
-        )
+        Gqq, Gxq, Gqx, Gxx = act.no_terms()
     # a zero-length spring's finger point moves with the preload (graspin.mechanics.geometric)
     J = np.asarray(act.jacobian(hand_jacobian(grasp, lam0) if geometric else grasp.J))
     G, C = np.asarray(grasp.G), np.asarray(grasp.compliance)
