@@ -411,8 +411,6 @@ def solve_internal_force_qp(
         readout.setflags(write=False)
         m, nv = problem.C.shape[0], grasp.J.shape[1]
         residual = _equilibrium_residual_of(problem, data, f, readout[:6])
-        if residual <= CHECK_TOL:
-            violation = max(float(np.maximum.reduce(readout[6 : 6 + 2 * m] - data.bounds)), 0.0)
     else:
         residual = _equilibrium_residual(problem, f)
     if residual > CHECK_TOL:
@@ -420,7 +418,9 @@ def solve_internal_force_qp(
         f = f + np.linalg.lstsq(problem.A, problem.b - problem.A @ f, rcond=None)[0]
         residual = _equilibrium_residual(problem, f)
         objective, data = None, None
-    if data is None:
+    if data is not None:  # [C; −C] f − [u; −l] from the same product
+        violation = max(float(np.maximum.reduce(readout[6 : 6 + 2 * m] - data.bounds)), 0.0)
+    else:
         violation = _worst_violation(problem, f)
     if residual > CHECK_TOL or violation > CHECK_TOL * problem.scale:
         raise ConvergenceError(
@@ -543,11 +543,8 @@ def _equilibrium_residual_of(
     return math.sqrt(Gf.dot(Gf)) / max(float(size), 1e-300)  # ‖G f + W_ext‖ / scale
 
 
-def _worst_violation(
-    problem: InternalForceQP, f: np.ndarray, Cf: np.ndarray | None = None
-) -> float:
-    if Cf is None:
-        Cf = problem.C.dot(f)
+def _worst_violation(problem: InternalForceQP, f: np.ndarray) -> float:
+    Cf = problem.C.dot(f)
     if not Cf.size:
         return 0.0
     return max(float(np.maximum.reduce(np.maximum(Cf - problem.u, problem.l - Cf))), 0.0)
