@@ -181,7 +181,12 @@ def outcome(fn, *args, **kwargs):
         return exc
 
 
-def assert_same_outcome(fast, reference, context):
+def assert_same_outcome(fast, reference, context, *, same_start=False):
+    """The same forces, checks and status, and with ``same_start`` the same iterations.
+
+    ``same_start``: both are a grasp's first, cold solve in this thread (a grasp solved again
+    starts from its own kept working set instead).
+    """
     if isinstance(reference, Exception):
         assert type(fast) is type(reference), f"{context}: {fast!r} vs {reference!r}"
         assert str(fast) == str(reference), context
@@ -193,7 +198,8 @@ def assert_same_outcome(fast, reference, context):
     np.testing.assert_allclose(fast.normal_forces, reference.normal_forces, atol=1e-10 * scale)
     np.testing.assert_allclose(fast.torques, reference.torques, atol=1e-10 * scale)
     assert fast.status == reference.status, context
-    # (not the iterations: a grasp solved again starts from its own last working set)
+    if same_start:
+        assert fast.iterations == reference.iterations, context
     assert fast.objective == pytest.approx(reference.objective, rel=1e-9, abs=1e-12)
 
 
@@ -232,7 +238,7 @@ def test_the_fast_path_gives_the_cold_references_forces_or_diagnosis(seed):
                 reference = outcome(
                     solve_internal_force_qp, grasp, reference_problem_k, warm_start=start_ref
                 )
-                assert_same_outcome(fast, reference, f"{context}, warm {warm}")
+                assert_same_outcome(fast, reference, f"{context}, warm {warm}", same_start=not warm)
                 checked += 1
             if not isinstance(reference, Exception):
                 previous_fast, previous_reference = fast, reference
@@ -247,7 +253,7 @@ def test_infeasible_problems_get_the_same_status_and_diagnosis_as_cold_ones():
             fast = outcome(select_internal_forces, grasp, WEIGHT, limits=limits)
             problem = reference_problem(grasp, WEIGHT, limits)
             reference = outcome(solve_internal_force_qp, grasp, problem)
-            assert_same_outcome(fast, reference, f"seed {seed}")
+            assert_same_outcome(fast, reference, f"seed {seed}", same_start=True)
             seen.add(type(reference).__name__)
     assert "InfeasibleError" in seen and "InternalForces" in seen
 
