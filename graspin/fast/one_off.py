@@ -491,9 +491,7 @@ def _result(
             critical_load=lambda: analysis().critical_load(),
         )
     else:
-        lazy = _Analysis(
-            modes_basis, RANK_TOL * scale, fingers_stable=lambda: True, critical_load=lambda: np.inf
-        )
+        lazy = _Analysis.unloaded(modes_basis, RANK_TOL * scale)
     return GraspStiffness(
         K=readonly(K),
         K_structural=readonly(K_s),

@@ -48,6 +48,11 @@ class _Analysis:
     fingers_stable: Callable[[], bool]
     critical_load: Callable[[], float]
 
+    @classmethod
+    def unloaded(cls, modes_basis: np.ndarray, tol: float) -> _Analysis:
+        """Without contact forces: no geometric terms to destabilise a finger, no critical load."""
+        return cls(modes_basis, tol, fingers_stable=lambda: True, critical_load=lambda: np.inf)
+
 
 @dataclass(frozen=True)
 class GraspStiffness:
@@ -273,9 +278,7 @@ def _assemble(grasp: Grasp, forces: np.ndarray | None) -> GraspStiffness:
         )
     else:
         K = K_s
-        analysis = _Analysis(
-            modes_basis, RANK_TOL * scale, fingers_stable=lambda: True, critical_load=lambda: np.inf
-        )
+        analysis = _Analysis.unloaded(modes_basis, RANK_TOL * scale)
     return GraspStiffness(
         K=readonly(K),
         K_structural=readonly(K_s),
