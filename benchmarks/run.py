@@ -667,8 +667,8 @@ def bare_daqp_lp_solves(prepared, directions):
 
     active = prepared._active
     H = np.zeros((active.g.shape[0],) * 2)
-    upper = np.concatenate([active.b, active.hi_clipped])
-    lower = np.concatenate([active.b, active.lo_clipped])
+    upper = np.concatenate([active.b, active.hi])
+    lower = np.concatenate([active.b, active.lo])
     rows = []
     for d in directions:
         r = np.array(active.rows)

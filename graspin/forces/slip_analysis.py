@@ -395,8 +395,9 @@ class _Active:
         C[:-1, :nc] = problem.C
         C[-1, -1] = 1.0
         self.C = C
+        # ±inf at ±INFINITY (DAQP's and the LP wrappers' "no bound"): the cap may be inf
         self.lo = np.concatenate([problem.l, [0.0]])
-        self.hi = np.concatenate([problem.u, [self.max_load]])
+        self.hi = np.clip(np.concatenate([problem.u, [self.max_load]]), -INFINITY, INFINITY)
         self.g = np.zeros(nc + 1)
         self.g[-1] = -1.0
         self.alpha_now = readonly(np.array(self.base.alpha))
@@ -406,10 +407,8 @@ class _Active:
         self.sense = np.zeros(self.rows.shape[0], dtype=np.int32)
         self.sense[:6] = active_set.EQUALITY
         self.b = -self.w0
-        self.lo_clipped = np.clip(self.lo, -INFINITY, INFINITY)
-        self.hi_clipped = np.clip(self.hi, -INFINITY, INFINITY)
-        self.row_lo = np.concatenate([self.b, self.lo_clipped])
-        self.row_hi = np.concatenate([self.b, self.hi_clipped])
+        self.row_lo = np.concatenate([self.b, self.lo])
+        self.row_hi = np.concatenate([self.b, self.hi])
         # the problem's own bounds (not the cap on s): DAQP's tolerance is relative to them
         finite = np.abs(np.concatenate([self.row_lo[:-1], self.row_hi[:-1]]))
         self.bound_scale = max(1.0, float(finite[finite < INFINITY].max(initial=0.0)))
@@ -489,8 +488,8 @@ class _Active:
         """
         rows = self.rows.copy()  # its own copy: an analysis may serve several threads
         rows[:6, -1] = d
-        sol = active_set.solve_stacked(None, self.g, rows, self.sense, self.b, self.lo_clipped,
-                            self.hi_clipped, lp=True, scale=self.bound_scale)  # fmt: skip
+        sol = active_set.solve_stacked(None, self.g, rows, self.sense, self.b, self.lo, self.hi,
+                            lp=True, scale=self.bound_scale)  # fmt: skip
         if not sol.solved:
             return None
         x = sol.x
