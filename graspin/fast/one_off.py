@@ -48,6 +48,7 @@ from graspin.fast import compiled
 from graspin.fast.compiled import kernels
 from graspin.fork_safe import ForkSafeLock
 from graspin.mechanics.stiffness import GraspStiffness, _Analysis, _assemble
+from graspin.spatial import skew_stack
 from graspin.tolerances import ILL_CONDITIONED, RANK_TOL, TINY
 from graspin.validation import finite_array, readonly
 
@@ -385,18 +386,14 @@ def _motions(
     return _reference_motions(grasp)
 
 
-_SKEW_ROWS = np.array([0, 0, 1, 1, 2, 2])
-_SKEW_COLUMNS = np.array([4, 5, 3, 5, 3, 4])
-_SKEW_POINT = np.array([2, 1, 2, 0, 1, 0])
-_SKEW_SIGN = np.array([1.0, -1.0, -1.0, 1.0, 1.0, -1.0])
 _ROWS3 = np.arange(3)[None, :, None]
 
 
 def _velocity_maps(P: np.ndarray) -> np.ndarray:
     """[I, −[p_i]×] (k, 3, 6) for the points P (k, 3): v_p = v₀ + ω × p from a twist [v₀; ω]."""
     A = np.zeros((P.shape[0], 3, 6))
-    A[:, _ROWS3[0, :, 0], _ROWS3[0, :, 0]] = 1.0
-    A[:, _SKEW_ROWS, _SKEW_COLUMNS] = P[:, _SKEW_POINT] * _SKEW_SIGN
+    A[:, :, :3] = np.eye(3)
+    A[:, :, 3:] = -skew_stack(P)
     return A
 
 
